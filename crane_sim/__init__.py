@@ -1,0 +1,1 @@
+"""crane_sim: simulator of the load carried by a mobile (truck) crane."""

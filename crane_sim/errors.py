@@ -1,0 +1,17 @@
+"""The one error hierarchy of crane_sim."""
+
+
+class CraneSimError(Exception):
+    """Base of every error crane_sim raises on purpose."""
+
+
+class ParameterError(CraneSimError, ValueError):
+    """A parameter is missing, of the wrong type, or outside its allowed range."""
+
+
+class ModelError(CraneSimError):
+    """The model cannot go on: NaN, a rigid rope that would push, a singularity, a limit."""
+
+
+class BagError(CraneSimError):
+    """A bag cannot be written or read: missing, truncated, corrupt, unknown type."""

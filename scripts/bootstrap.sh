@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Sets up the virtual environment crane_sim runs in, and installs crane_sim into it.
+# With ROS 2 Jazzy installed and sourced (ROS_DISTRO=jazzy and rclpy importable), the venv sees
+# the system's rclpy and messages and no ROS wheel is installed; otherwise the Jazzy wheels from
+# PyPI are. Re-running it is cheap: it reinstalls only when a requirements file changed.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+venv=${CRANE_SIM_VENV:-$root/.venv}
+python=${PYTHON:-python3}
+
+system_ros=0
+if [ "${ROS_DISTRO:-}" = jazzy ] && "$python" -c 'import rclpy' >/dev/null 2>&1; then
+  system_ros=1
+fi
+
+if [ ! -x "$venv/bin/python" ]; then
+  if [ "$system_ros" = 1 ]; then
+    echo "bootstrap: ROS 2 Jazzy is sourced: using its rclpy, installing no ROS wheels"
+    "$python" -m venv --system-site-packages "$venv"
+    touch "$venv/.crane_sim_system_ros"
+  else
+    echo "bootstrap: no ROS 2 Jazzy sourced: installing the Jazzy wheels from PyPI"
+    "$python" -m venv "$venv"
+  fi
+fi
+
+stamp="$venv/.crane_sim_requirements"
+want=$(cat "$root"/requirements*.txt "$root/setup.py" | sha256sum | cut -d' ' -f1)
+if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  "$venv/bin/python" -m pip install -q --upgrade pip
+  reqs=(-r "$root/requirements.txt" -r "$root/requirements-dev.txt")
+  if [ ! -f "$venv/.crane_sim_system_ros" ]; then
+    reqs+=(-r "$root/requirements-ros-wheels.txt")
+  fi
+  "$venv/bin/python" -m pip install -q "${reqs[@]}"
+  "$venv/bin/python" -m pip install -q --no-deps -e "$root"
+  echo "$want" >"$stamp"
+fi

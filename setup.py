@@ -1,0 +1,34 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'crane_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config/loads', glob('config/loads/*.yaml')),
+        ('share/' + package_name + '/launch', glob('launch/*.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='crane_sim developers',
+    maintainer_email='crane-sim@example.com',
+    description='Simulator of the load carried by a mobile (truck) crane.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'dynamics = crane_sim.nodes.dynamics:main',
+            'control_profiles = crane_sim.nodes.control_profiles:main',
+            'recorder = crane_sim.nodes.recorder:main',
+            'replay = crane_sim.nodes.replay:main',
+            'crane-sim = crane_sim.cli:main',
+        ],
+    },
+)
