@@ -1,0 +1,1 @@
+"""Bags in the rosbag2 layout with MCAP storage: write, read, inspect, recover. No rclpy here."""

@@ -1,0 +1,260 @@
+"""metadata.yaml of a rosbag2 bag, version 9, as rosbag2 for ROS 2 Jazzy writes it.
+
+Offered QoS profiles are plain mappings in rosbag2's version-9 form::
+
+    {'history': 'keep_last', 'depth': 10, 'reliability': 'reliable', 'durability': 'volatile',
+     'deadline': {'sec': 9223372036, 'nsec': 854775807}, 'lifespan': {...},
+     'liveliness': 'automatic', 'liveliness_lease_duration': {...},
+     'avoid_ros_namespace_conventions': False}
+
+In metadata.yaml they are a YAML sequence; in an MCAP channel's `offered_qos_profiles` metadata
+entry the same sequence is dumped to a YAML string.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from crane_sim.bag.errors import BagReaderError
+
+METADATA_FILE = 'metadata.yaml'
+METADATA_VERSION = 9
+STORAGE_ID = 'mcap'
+ROS_DISTRO = 'jazzy'
+
+# RMW_DURATION_INFINITE as rmw_time_t (seconds, nanoseconds), as rosbag2 writes it.
+INFINITE_DURATION = {'sec': 9223372036, 'nsec': 854775807}
+
+QOS_KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
+            'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
+
+
+def default_qos_profile(*, reliability: str = 'reliable', durability: str = 'volatile',
+                        depth: int = 10) -> dict[str, Any]:
+    """An offered QoS profile in rosbag2's version-9 form (infinite deadline and lifespan)."""
+    return {
+        'history': 'keep_last', 'depth': depth, 'reliability': reliability,
+        'durability': durability, 'deadline': dict(INFINITE_DURATION),
+        'lifespan': dict(INFINITE_DURATION), 'liveliness': 'automatic',
+        'liveliness_lease_duration': dict(INFINITE_DURATION),
+        'avoid_ros_namespace_conventions': False,
+    }
+
+
+def dump_qos_profiles(profiles: list[dict[str, Any]]) -> str:
+    """The YAML string of an MCAP channel's `offered_qos_profiles` entry ('' if none)."""
+    if not profiles:
+        return ''
+    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=False)
+
+
+def parse_qos_profiles(value: str | list[dict[str, Any]] | None) -> list[dict[str, Any]]:
+    """Offered QoS profiles from a channel entry (YAML string) or metadata.yaml (a list).
+
+    Integer policies of metadata version 8 and older are kept as they are.
+    """
+    if not value:
+        return []
+    if isinstance(value, str):
+        try:
+            loaded = yaml.safe_load(value)
+        except yaml.YAMLError as err:
+            msg = f'offered_qos_profiles is not YAML: {str(err).splitlines()[0]}'
+            raise BagReaderError(msg) from err
+    else:
+        loaded = value
+    if not isinstance(loaded, list) or not all(isinstance(x, dict) for x in loaded):
+        msg = 'offered_qos_profiles is not a list of QoS mappings'
+        raise BagReaderError(msg)
+    return loaded
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic of a bag.
+
+    Attributes:
+        name: topic name, e.g. '/joint_states'.
+        msgtype: type name, e.g. 'sensor_msgs/msg/JointState'.
+        serialization_format: 'cdr'.
+        offered_qos_profiles: QoS profiles the publishers offered (rosbag2 version-9 mappings).
+        type_description_hash: 'RIHS01_...' or '' if unknown.
+        message_count: messages of this topic in the bag.
+    """
+
+    name: str
+    msgtype: str
+    serialization_format: str = 'cdr'
+    offered_qos_profiles: tuple[dict[str, Any], ...] = ()
+    type_description_hash: str = ''
+    message_count: int = 0
+
+
+@dataclass(frozen=True)
+class FileInfo:
+    """One storage file of a bag; times in nanoseconds since the epoch of the recorded clock."""
+
+    path: str
+    starting_time_ns: int
+    duration_ns: int
+    message_count: int
+
+
+@dataclass(frozen=True)
+class BagMetadata:
+    """What metadata.yaml holds; times in nanoseconds."""
+
+    files: tuple[FileInfo, ...]
+    topics: tuple[TopicInfo, ...]
+    starting_time_ns: int
+    duration_ns: int
+    message_count: int
+    storage_identifier: str = STORAGE_ID
+    version: int = METADATA_VERSION
+    compression_format: str = ''
+    compression_mode: str = ''
+    ros_distro: str = ROS_DISTRO
+    custom_data: dict[str, str] = field(default_factory=dict)
+
+
+def combine_files(files: list[FileInfo]) -> tuple[int, int, int]:
+    """(starting time ns, duration ns, message count) over the files that hold messages."""
+    used = [f for f in files if f.message_count]
+    if not used:
+        return 0, 0, 0
+    start = min(f.starting_time_ns for f in used)
+    end = max(f.starting_time_ns + f.duration_ns for f in used)
+    return start, end - start, sum(f.message_count for f in used)
+
+
+def to_yaml_mapping(meta: BagMetadata) -> dict[str, Any]:
+    """metadata.yaml's content, keys in the order rosbag2 (Jazzy) writes them."""
+    return {
+        'rosbag2_bagfile_information': {
+            'version': meta.version,
+            'storage_identifier': meta.storage_identifier,
+            'duration': {'nanoseconds': meta.duration_ns},
+            'starting_time': {'nanoseconds_since_epoch': meta.starting_time_ns},
+            'message_count': meta.message_count,
+            'topics_with_message_count': [
+                {
+                    'topic_metadata': {
+                        'name': t.name,
+                        'type': t.msgtype,
+                        'serialization_format': t.serialization_format,
+                        'offered_qos_profiles': list(t.offered_qos_profiles),
+                        'type_description_hash': t.type_description_hash,
+                    },
+                    'message_count': t.message_count,
+                }
+                for t in meta.topics
+            ],
+            'compression_format': meta.compression_format,
+            'compression_mode': meta.compression_mode,
+            'relative_file_paths': [f.path for f in meta.files],
+            'files': [
+                {
+                    'path': f.path,
+                    'starting_time': {'nanoseconds_since_epoch': f.starting_time_ns},
+                    'duration': {'nanoseconds': f.duration_ns},
+                    'message_count': f.message_count,
+                }
+                for f in meta.files
+            ],
+            'custom_data': dict(meta.custom_data) or None,
+            'ros_distro': meta.ros_distro,
+        },
+    }
+
+
+def dump_metadata(meta: BagMetadata) -> str:
+    """metadata.yaml's text."""
+    return yaml.safe_dump(to_yaml_mapping(meta), sort_keys=False, default_flow_style=False)
+
+
+def write_metadata(folder: Path, meta: BagMetadata) -> Path:
+    """Write `folder/metadata.yaml` atomically (a temporary file, then a rename)."""
+    target = folder / METADATA_FILE
+    tmp = target.with_name(METADATA_FILE + '.tmp')
+    with tmp.open('w', encoding='utf-8') as stream:
+        stream.write(dump_metadata(meta))
+        stream.flush()
+        os.fsync(stream.fileno())
+    tmp.replace(target)
+    return target
+
+
+def _get(mapping: Any, *keys: str) -> Any:
+    value = mapping
+    for key in keys:
+        if not isinstance(value, dict) or key not in value:
+            msg = f'metadata.yaml lacks {".".join(keys)}'
+            raise BagReaderError(msg)
+        value = value[key]
+    return value
+
+
+def read_metadata(folder: Path) -> BagMetadata:
+    """Parse `folder/metadata.yaml` (versions 4 to 9; QoS of older versions stay as parsed).
+
+    Raises:
+        BagReaderError: missing, not YAML, or lacking a field.
+    """
+    path = folder / METADATA_FILE
+    try:
+        text = path.read_text(encoding='utf-8')
+    except FileNotFoundError:
+        msg = (f'{folder} has no {METADATA_FILE}: not a bag, or its recording was killed '
+               f'(run: crane-sim bag recover {folder})')
+        raise BagReaderError(msg) from None
+    except OSError as err:
+        msg = f'cannot read {path}: {err.strerror}'
+        raise BagReaderError(msg) from err
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        msg = f'{path} is not valid YAML: {str(err).splitlines()[0]}'
+        raise BagReaderError(msg) from err
+    info = _get(doc, 'rosbag2_bagfile_information')
+    try:
+        topics = tuple(
+            TopicInfo(
+                name=_get(t, 'topic_metadata', 'name'),
+                msgtype=_get(t, 'topic_metadata', 'type'),
+                serialization_format=t['topic_metadata'].get('serialization_format', 'cdr'),
+                offered_qos_profiles=tuple(parse_qos_profiles(
+                    t['topic_metadata'].get('offered_qos_profiles'))),
+                type_description_hash=t['topic_metadata'].get('type_description_hash', ''),
+                message_count=int(t.get('message_count', 0)),
+            )
+            for t in info.get('topics_with_message_count') or []
+        )
+        files_raw = info.get('files') or [
+            {'path': p, 'starting_time': info['starting_time'], 'duration': info['duration'],
+             'message_count': 0} for p in info.get('relative_file_paths') or []]
+        files = tuple(
+            FileInfo(path=_get(f, 'path'),
+                     starting_time_ns=int(_get(f, 'starting_time', 'nanoseconds_since_epoch')),
+                     duration_ns=int(_get(f, 'duration', 'nanoseconds')),
+                     message_count=int(f.get('message_count', 0)))
+            for f in files_raw
+        )
+        return BagMetadata(
+            files=files, topics=topics,
+            starting_time_ns=int(_get(info, 'starting_time', 'nanoseconds_since_epoch')),
+            duration_ns=int(_get(info, 'duration', 'nanoseconds')),
+            message_count=int(_get(info, 'message_count')),
+            storage_identifier=str(_get(info, 'storage_identifier')),
+            version=int(_get(info, 'version')),
+            compression_format=info.get('compression_format') or '',
+            compression_mode=info.get('compression_mode') or '',
+            ros_distro=info.get('ros_distro') or '',
+            custom_data=dict(info.get('custom_data') or {}),
+        )
+    except (TypeError, ValueError, AttributeError, KeyError) as err:
+        msg = f'{path} is malformed: {type(err).__name__}: {err}'
+        raise BagReaderError(msg) from err
