@@ -1,0 +1,327 @@
+"""Frozen parameter sets built from ROS 2 params files, checked on construction."""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import yaml
+
+from crane_sim.errors import ParameterError
+from crane_sim.model import schema
+from crane_sim.model.schema import ACTUATORS
+
+DYNAMICS_NODE = 'crane_dynamics'
+CONTROL_NODE = 'control_profiles'
+
+Vec = npt.NDArray[np.float64]
+
+
+class _ParamsLoader(yaml.SafeLoader):
+    """YAML loader that reads 1e5 and 1.0e5 as floats, as ROS 2's params parser does."""
+
+
+_ParamsLoader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?'
+               r'|\.[0-9_]+(?:[eE][-+]?[0-9]+)?|[0-9][0-9_]*[eE][-+]?[0-9]+'
+               r'|\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$'),
+    list('-+0123456789.'))
+
+
+def read_params_files(paths: list[str | Path] | tuple[str | Path, ...]) -> dict[str, dict]:
+    """Read ROS 2 params files, later files overriding earlier ones.
+
+    Args:
+        paths: YAML files in the params-file format (``node: ros__parameters: ...``).
+    Returns:
+        The raw sections: the key as written (``crane_dynamics``, ``/**/crane_dynamics``,
+        ``/**``) to its flattened parameters, merged over the files in order.
+    Raises:
+        ParameterError: a file is missing, not YAML, or not in the params-file format.
+    """
+    sections: dict[str, dict[str, Any]] = {}
+    for path in paths:
+        try:
+            text = Path(path).read_text()
+        except OSError as err:
+            raise ParameterError(f'params file {path}: cannot read: {err.strerror}') from err
+        try:
+            doc = yaml.load(text, Loader=_ParamsLoader)  # noqa: S506 (a SafeLoader)
+        except yaml.YAMLError as err:
+            raise ParameterError(f'params file {path}: not valid YAML: {err}') from err
+        if not isinstance(doc, dict):
+            raise ParameterError(f'params file {path}: expected a mapping of node names')
+        for key, body in doc.items():
+            if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
+                raise ParameterError(
+                    f'params file {path}: section {key!r} has no ros__parameters mapping')
+            sections.setdefault(str(key), {}).update(schema.flatten(body['ros__parameters']))
+    return sections
+
+
+def node_parameters(sections: dict[str, dict], node: str) -> dict[str, Any]:
+    """The parameters a node named ``node`` (in any namespace) receives from these sections."""
+    merged: dict[str, Any] = {}
+    for key, values in sections.items():
+        if key in ('/**', node) or key.endswith('/' + node):
+            merged.update(values)
+    return merged
+
+
+@dataclass(frozen=True)
+class CraneGeometry:
+    """Boom heel, luffing cylinder pins, as in crane_model.md section 2 (m, rad)."""
+
+    heel_pivot_m: tuple[float, float, float]
+    cylinder_base_distance_m: float
+    cylinder_base_angle_rad: float
+    cylinder_boom_distance_m: float
+
+    def cylinder_length(self, boom_angle_rad: float) -> float:
+        """Luffing cylinder length s (m) giving the boom angle alpha (rad)."""
+        a, d = self.cylinder_base_distance_m, self.cylinder_boom_distance_m
+        gamma = boom_angle_rad + self.cylinder_base_angle_rad
+        return math.sqrt(a * a + d * d - 2.0 * a * d * math.cos(gamma))
+
+    def boom_angle(self, cylinder_length_m: float) -> float:
+        """Boom angle alpha (rad) above horizontal for a cylinder length s (m)."""
+        a, d = self.cylinder_base_distance_m, self.cylinder_boom_distance_m
+        cos_gamma = (a * a + d * d - cylinder_length_m ** 2) / (2.0 * a * d)
+        return math.acos(cos_gamma) - self.cylinder_base_angle_rad
+
+    def cylinder_range_m(self) -> tuple[float, float]:
+        """Open interval of cylinder lengths the pin triangle allows (m)."""
+        a, d = self.cylinder_base_distance_m, self.cylinder_boom_distance_m
+        return abs(a - d), a + d
+
+
+@dataclass(frozen=True)
+class RopeParams:
+    """Rope model and constants (N/m, N s/m, rad/s)."""
+
+    model: str
+    stiffness_n_per_m: float
+    damping_n_s_per_m: float
+    constraint_stabilisation_rad_per_s: float
+
+
+@dataclass(frozen=True)
+class LoadParams:
+    """The load: model, coupling, orientation coordinates, mass (kg) and cuboid size (m)."""
+
+    model: str
+    coupling: str
+    orientation: str
+    mass_kg: float
+    size_m: tuple[float, float, float]
+    min_cos_theta: float
+
+    def inertia_centre(self) -> Vec:
+        """J_C (kg m^2), 3x3, about the centre of mass in the body frame."""
+        a, b, c = self.size_m
+        m = self.mass_kg
+        return np.diag([m / 12 * (b * b + c * c), m / 12 * (a * a + c * c),
+                        m / 12 * (a * a + b * b)])
+
+    def hook_offset(self) -> Vec:
+        """r_h (m): the hook-up point, centre of the top face, in the body frame."""
+        return np.array([0.0, 0.0, self.size_m[2] / 2.0])
+
+    def inertia_hook(self) -> Vec:
+        """J_H (kg m^2), 3x3, about the hook-up point in the body frame."""
+        r = self.hook_offset()
+        return self.inertia_centre() + self.mass_kg * (r @ r * np.eye(3) - np.outer(r, r))
+
+
+@dataclass(frozen=True)
+class InitialLoad:
+    """Initial placement and motion of the load (crane_model.md section 6)."""
+
+    eta_m: float
+    xi_m: float
+    hook_depth: str
+    zeta_m: float
+    hook_velocity_m_per_s: tuple[float, float, float]
+    bryant_angles_rad: tuple[float, float, float]
+    angular_velocity_rad_per_s: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class DynamicsParams:
+    """Everything crane_dynamics and the offline runs need to build and step the model."""
+
+    rate_hz: float
+    substeps: int
+    real_time_factor: float
+    lockstep: bool
+    publish_tf: bool
+    gravity_m_per_s2: float
+    crane: CraneGeometry
+    q0: tuple[float, float, float, float]
+    q_low: tuple[float, float, float, float]
+    q_high: tuple[float, float, float, float]
+    rope: RopeParams
+    load: LoadParams
+    initial: InitialLoad
+    method: str
+    rtol: float
+    atol: float
+
+    @property
+    def step_ns(self) -> int:
+        """Output (and command) period in integer nanoseconds."""
+        return int(round(1e9 / self.rate_hz))
+
+    @classmethod
+    def from_parameters(cls, given: dict[str, Any]) -> DynamicsParams:
+        """Build from dotted parameter names (a flattened ros__parameters mapping).
+
+        Raises:
+            ParameterError: a value is of the wrong type, out of range, or geometrically
+                infeasible (cylinder triangle, limits, initial state).
+        """
+        v = schema.resolve(schema.DYNAMICS, given, DYNAMICS_NODE)
+        crane = CraneGeometry(
+            heel_pivot_m=tuple(v['crane.heel_pivot_m']),  # type: ignore[arg-type]
+            cylinder_base_distance_m=v['crane.cylinder_base_distance_m'],  # type: ignore
+            cylinder_base_angle_rad=math.radians(v['crane.cylinder_base_angle_deg']),  # type: ignore
+            cylinder_boom_distance_m=v['crane.cylinder_boom_distance_m'],  # type: ignore
+        )
+        limits = {}
+        for name in ('luff_cylinder', 'telescope', 'winch'):
+            key = f'crane.{name}_limits_m'
+            low, high = v[key]  # type: ignore[misc]
+            if not low < high:
+                raise ParameterError(
+                    f'parameter {key} = {v[key]!r} m: lower limit not below upper limit; '
+                    'allowed: [low, high] with low < high')
+            limits[name] = (low, high)
+        s_min, s_max = crane.cylinder_range_m()
+        s_low, s_high = limits['luff_cylinder']
+        if not (s_min < s_low and s_high < s_max):
+            raise ParameterError(
+                f'parameter crane.luff_cylinder_limits_m = {[s_low, s_high]!r} m: outside the '
+                f'pin triangle of a = {crane.cylinder_base_distance_m:g} m, '
+                f'd = {crane.cylinder_boom_distance_m:g} m; allowed: limits strictly inside '
+                f'({s_min:g}, {s_max:g}) m')
+        alpha0 = math.radians(v['crane.initial_boom_angle_deg'])  # type: ignore[arg-type]
+        s0 = crane.cylinder_length(alpha0)
+        q0 = (v['crane.initial_slew_rad'], s0, v['crane.initial_telescope_m'],
+              v['crane.initial_rope_length_m'])
+        names = ('crane.initial_boom_angle_deg', 'crane.initial_telescope_m',
+                 'crane.initial_rope_length_m')
+        for i, (name, key) in enumerate(zip(('luff_cylinder', 'telescope', 'winch'), names)):
+            low, high = limits[name]
+            if not low <= q0[i + 1] <= high:  # type: ignore[operator]
+                shown = f'{v[key]!r} (cylinder length {s0:.6f} m)' if i == 0 else repr(v[key])
+                raise ParameterError(
+                    f'parameter {key} = {shown}: initial {name} outside its limits; allowed: '
+                    f'crane.{name}_limits_m = [{low:g}, {high:g}] m')
+        load = LoadParams(
+            model=v['load.model'], coupling=v['load.coupling'],  # type: ignore[arg-type]
+            orientation=v['load.orientation'], mass_kg=v['load.mass_kg'],  # type: ignore
+            size_m=tuple(v['load.size_m']),  # type: ignore[arg-type]
+            min_cos_theta=v['load.min_cos_theta'])  # type: ignore[arg-type]
+        if min(load.size_m) <= 0.0:
+            raise ParameterError(
+                f'parameter load.size_m = {list(load.size_m)!r} m: an edge is not positive; '
+                'allowed: three lengths > 0 m')
+        initial = InitialLoad(
+            eta_m=v['initial_load.eta_m'], xi_m=v['initial_load.xi_m'],  # type: ignore
+            hook_depth=v['initial_load.hook_depth'], zeta_m=v['initial_load.zeta_m'],  # type: ignore
+            hook_velocity_m_per_s=tuple(v['initial_load.hook_velocity_m_per_s']),  # type: ignore
+            bryant_angles_rad=tuple(v['initial_load.bryant_angles_rad']),  # type: ignore
+            angular_velocity_rad_per_s=tuple(  # type: ignore[arg-type]
+                v['initial_load.angular_velocity_rad_per_s']))
+        l0 = q0[3]
+        offset = math.hypot(initial.eta_m, initial.xi_m)
+        if initial.hook_depth != 'given' and not offset < l0:  # type: ignore[operator]
+            raise ParameterError(
+                f'parameter initial_load.eta_m = {initial.eta_m!r} m (with xi = '
+                f'{initial.xi_m!r} m): horizontal hook offset {offset:g} m not shorter than the '
+                f'rope (crane.initial_rope_length_m = {l0!r} m); allowed: sqrt(eta^2 + xi^2) '
+                f'< {l0!r} m')
+        theta0 = initial.bryant_angles_rad[1]
+        if abs(math.cos(theta0)) < load.min_cos_theta:
+            raise ParameterError(
+                f'parameter initial_load.bryant_angles_rad = {list(initial.bryant_angles_rad)!r}'
+                f' rad: Theta at the Bryant-angle singularity; allowed: |cos(Theta)| >= '
+                f'load.min_cos_theta = {load.min_cos_theta:g}')
+        return cls(
+            rate_hz=v['rate_hz'], substeps=v['substeps'],  # type: ignore[arg-type]
+            real_time_factor=v['real_time_factor'], lockstep=v['lockstep'],  # type: ignore
+            publish_tf=v['publish_tf'], gravity_m_per_s2=v['gravity_m_per_s2'],  # type: ignore
+            crane=crane, q0=q0,  # type: ignore[arg-type]
+            q_low=(-math.inf, limits['luff_cylinder'][0], limits['telescope'][0],
+                   limits['winch'][0]),
+            q_high=(math.inf, limits['luff_cylinder'][1], limits['telescope'][1],
+                    limits['winch'][1]),
+            rope=RopeParams(
+                model=v['rope.model'], stiffness_n_per_m=v['rope.stiffness_n_per_m'],  # type: ignore
+                damping_n_s_per_m=v['rope.damping_n_s_per_m'],  # type: ignore[arg-type]
+                constraint_stabilisation_rad_per_s=v[  # type: ignore[arg-type]
+                    'rope.constraint_stabilisation_rad_per_s']),
+            load=load, initial=initial,
+            method=v['integrator.method'], rtol=v['integrator.rtol'],  # type: ignore[arg-type]
+            atol=v['integrator.atol'])  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class Pulse:
+    """One trapezoid velocity pulse: start t0, stop t1 (s), peak V (rad/s or m/s), ramp tr (s)."""
+
+    start_s: float
+    stop_s: float
+    peak_velocity: float
+    ramp_s: float
+
+
+@dataclass(frozen=True)
+class DutyCycle:
+    """The pulses of each actuator, in the order of ACTUATORS, and the cycle's timing."""
+
+    pulses: tuple[tuple[Pulse, ...], ...]
+    duration_s: float
+    rate_hz: float
+    repeat: bool
+
+    @classmethod
+    def from_parameters(cls, given: dict[str, Any]) -> DutyCycle:
+        """Build from dotted control_profiles parameter names.
+
+        Raises:
+            ParameterError: lists of unequal length, a pulse shorter than its two ramps, or a
+                pulse outside the cycle.
+        """
+        v = schema.resolve(schema.CONTROL_PROFILES, given, CONTROL_NODE)
+        ramp = float(v['ramp_time_s'])  # type: ignore[arg-type]
+        duration = float(v['cycle_duration_s'])  # type: ignore[arg-type]
+        pulses = []
+        for actuator in ACTUATORS:
+            starts, stops, peaks = (v[f'{actuator}.{k}'] for k in
+                                    ('start_s', 'stop_s', 'peak_velocity'))
+            if not len(starts) == len(stops) == len(peaks):  # type: ignore[arg-type]
+                raise ParameterError(
+                    f'parameters {actuator}.start_s, .stop_s, .peak_velocity have '
+                    f'{len(starts)}, {len(stops)}, {len(peaks)} elements; '  # type: ignore
+                    'allowed: one of each per pulse')
+            own = []
+            for i, (t0, t1, peak) in enumerate(zip(starts, stops, peaks)):  # type: ignore
+                if t1 - t0 < 2.0 * ramp:
+                    raise ParameterError(
+                        f'parameter {actuator}.stop_s[{i}] = {t1!r} s: pulse from {t0!r} s '
+                        f'shorter than its two ramps; allowed: stop_s >= start_s + '
+                        f'2 * ramp_time_s = {t0 + 2 * ramp:g} s')
+                if t1 > duration:
+                    raise ParameterError(
+                        f'parameter {actuator}.stop_s[{i}] = {t1!r} s: after the end of the '
+                        f'cycle; allowed: <= cycle_duration_s = {duration:g} s')
+                own.append(Pulse(float(t0), float(t1), float(peak), ramp))
+            pulses.append(tuple(own))
+        return cls(tuple(pulses), duration, float(v['rate_hz']),  # type: ignore[arg-type]
+                   bool(v['repeat']))

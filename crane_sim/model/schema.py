@@ -1,0 +1,237 @@
+"""Every parameter crane_sim reads, with its default, unit and allowed values.
+
+The nodes declare their ROS parameters from these tables and the offline runs check YAML files
+against them, so a name, a default or a range is written once, here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from crane_sim.errors import ParameterError
+
+ParamValue = bool | int | float | str | list[float] | list[int] | list[str]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: dotted ROS name, default, unit, and the values allowed.
+
+    kind is one of 'bool', 'int', 'float', 'str', 'float_array', 'int_array', 'str_array'.
+    low/high bound every element of numeric kinds; choices bound 'str'; length fixes an array's
+    size (0: any size).
+    """
+
+    name: str
+    kind: str
+    default: ParamValue
+    unit: str
+    description: str
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    choices: tuple[str, ...] = ()
+    length: int = 0
+
+    def allowed(self) -> str:
+        """Human-readable statement of the allowed values."""
+        if self.choices:
+            return 'one of ' + ', '.join(repr(c) for c in self.choices)
+        if self.kind in ('bool', 'str', 'str_array'):
+            return f'a {self.kind}'
+        lo = '(' if self.low_open else '['
+        rng = f'{lo}{self.low:g}, {self.high:g}]'
+        if self.kind.endswith('_array'):
+            size = f'{self.length} ' if self.length else ''
+            return f'a list of {size}numbers, each in {rng}'
+        return f'a number in {rng}'
+
+    def check(self, value: Any) -> ParamValue:
+        """Return value converted to this parameter's kind, or raise ParameterError."""
+        unit = f' {self.unit}' if self.unit else ''
+
+        def fail(why: str) -> ParameterError:
+            return ParameterError(
+                f'parameter {self.name} = {value!r}{unit}: {why}; allowed: {self.allowed()}')
+
+        if self.kind == 'bool':
+            if not isinstance(value, bool):
+                raise fail('not a bool')
+            return value
+        if self.kind == 'str':
+            if not isinstance(value, str):
+                raise fail('not a string')
+            if self.choices and value not in self.choices:
+                raise fail('unknown value')
+            return value
+        if self.kind == 'str_array':
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+                raise fail('not a list of strings')
+            return list(value)
+        if self.kind in ('int', 'float'):
+            return self._number(value, fail)
+        if not isinstance(value, (list, tuple)):
+            raise fail('not a list')
+        if self.length and len(value) != self.length:
+            raise fail(f'has {len(value)} elements')
+        return [self._number(v, fail) for v in value]
+
+    def _number(self, value: Any, fail: Any) -> float | int:
+        integer = self.kind.startswith('int')
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise fail('not a number')
+        if integer and not isinstance(value, int):
+            raise fail('not an integer')
+        if not math.isfinite(value):
+            raise fail('not finite')
+        below = value <= self.low if self.low_open else value < self.low
+        if below or value > self.high:
+            raise fail('out of range')
+        return int(value) if integer else float(value)
+
+
+def _f(name: str, default: float, unit: str, description: str, low: float = -math.inf,
+       high: float = math.inf, low_open: bool = False) -> ParamSpec:
+    return ParamSpec(name, 'float', default, unit, description, low, high, low_open)
+
+
+def _v(name: str, default: list[float], unit: str, description: str, low: float = -math.inf,
+       high: float = math.inf, length: int = 0) -> ParamSpec:
+    return ParamSpec(name, 'float_array', default, unit, description, low, high, length=length)
+
+
+def _s(name: str, default: str, description: str, choices: tuple[str, ...]) -> ParamSpec:
+    return ParamSpec(name, 'str', default, '', description, choices=choices)
+
+
+DYNAMICS: tuple[ParamSpec, ...] = (
+    _f('rate_hz', 100.0, 'Hz', 'output and command rate of the fixed-rate integration',
+       0.0, 10000.0, low_open=True),
+    ParamSpec('substeps', 'int', 10, '', 'RK4 substeps per output step', 1, 10000),
+    _f('real_time_factor', 1.0, '', 'simulated seconds per wall second; 0 runs free', 0.0, 1e6),
+    ParamSpec('lockstep', 'bool', False, '', 'integrate step k only once the command for step k'
+              ' has arrived'),
+    ParamSpec('publish_tf', 'bool', True, '', 'broadcast /tf where tf2_msgs imports'),
+    _f('gravity_m_per_s2', 9.81, 'm/s^2', 'gravitational acceleration along -z', 0.0, 100.0),
+    _v('crane.heel_pivot_m', [0.30, 0.0, 1.50], 'm', 'boom heel pivot in the platform frame',
+       -100.0, 100.0, 3),
+    _f('crane.cylinder_base_distance_m', 0.90, 'm',
+       'a: heel pivot to the luffing cylinder lower pin', 0.0, 100.0, low_open=True),
+    _f('crane.cylinder_base_angle_deg', 60.0, 'deg',
+       'beta: lower pin angle below the horizontal, towards +x', -90.0, 90.0),
+    _f('crane.cylinder_boom_distance_m', 1.20, 'm',
+       'd: heel pivot to the cylinder upper pin on the boom axis', 0.0, 100.0, low_open=True),
+    _f('crane.initial_slew_rad', 0.0, 'rad', 'phi at t = 0', -1e3, 1e3),
+    _f('crane.initial_boom_angle_deg', 20.0, 'deg', 'alpha at t = 0; fixes the initial'
+       ' cylinder length s0', -90.0, 90.0),
+    _f('crane.initial_telescope_m', 2.00, 'm', 'L at t = 0', 0.0, 100.0, low_open=True),
+    _f('crane.initial_rope_length_m', 1.50, 'm', 'unstretched rope length l at t = 0',
+       0.0, 100.0, low_open=True),
+    _v('crane.luff_cylinder_limits_m', [1.20, 2.00], 'm', 'luffing cylinder stroke range s',
+       0.0, 100.0, 2),
+    _v('crane.telescope_limits_m', [1.80, 3.20], 'm', 'telescopic boom length range L',
+       0.0, 100.0, 2),
+    _v('crane.winch_limits_m', [0.30, 3.00], 'm', 'unstretched rope length range l',
+       0.0, 100.0, 2),
+    _s('rope.model', 'elastic', 'elastic (tension only, may go slack) or rigid (inextensible)',
+       ('elastic', 'rigid')),
+    _f('rope.stiffness_n_per_m', 1.0e5, 'N/m', 'k: axial stiffness of the elastic rope',
+       0.0, 1e12, low_open=True),
+    _f('rope.damping_n_s_per_m', 500.0, 'N s/m', 'c: axial damping of the elastic rope',
+       0.0, 1e9),
+    _f('rope.constraint_stabilisation_rad_per_s', 50.0, 'rad/s',
+       'Baumgarte frequency of the rigid-rope constraint', 0.0, 1e6),
+    _s('load.model', 'rigid_body', 'particle or rigid_body', ('particle', 'rigid_body')),
+    _s('load.coupling', 'one_way', 'rigid_body coupling: full (Newton-Euler) or one_way'
+       ' (the paper: the hook moves as a particle, the body hangs from it)',
+       ('full', 'one_way')),
+    _s('load.orientation', 'quaternion', 'orientation coordinates integrated',
+       ('quaternion', 'bryant')),
+    _f('load.mass_kg', 50.0, 'kg', 'load mass m', 0.0, 1e6, low_open=True),
+    _v('load.size_m', [0.5, 0.5, 0.5], 'm', 'cuboid edges a, b, c along body x, y, z',
+       0.0, 100.0, 3),
+    _f('load.min_cos_theta', 1e-2, '', 'smallest |cos(Theta)| the Bryant-angle integration'
+       ' accepts before it reports the singularity', 0.0, 1.0, low_open=True),
+    _f('initial_load.eta_m', 0.5, 'm', "eta: hook offset along +x from below the tip"
+       " (the paper's eta)", -100.0, 100.0),
+    _f('initial_load.xi_m', 0.0, 'm', "xi: hook offset along -y (the paper's xi)",
+       -100.0, 100.0),
+    _s('initial_load.hook_depth', 'unstretched', 'how deep the hook starts below the tip:'
+       ' unstretched rope, rope stretched by the static load m g / k, or zeta_m as given',
+       ('unstretched', 'static', 'given')),
+    _f('initial_load.zeta_m', 1.5, 'm', "zeta: hook depth below the tip when hook_depth is"
+       " 'given' (the paper's literal zeta = rho0)", 0.0, 100.0, low_open=True),
+    _v('initial_load.hook_velocity_m_per_s', [0.0, 0.0, 0.0], 'm/s', 'initial hook velocity',
+       -1e3, 1e3, 3),
+    _v('initial_load.bryant_angles_rad', [0.0, 0.0, 0.0], 'rad', 'initial Psi, Theta, Phi',
+       -10.0, 10.0, 3),
+    _v('initial_load.angular_velocity_rad_per_s', [0.0, 0.0, 0.0], 'rad/s',
+       'initial angular velocity in the body frame', -1e3, 1e3, 3),
+    _s('integrator.method', 'adaptive', 'offline integrator: adaptive (DOP853 landing on every'
+       ' breakpoint and output step) or fixed_step (RK4 with substeps, as the node)',
+       ('adaptive', 'fixed_step')),
+    _f('integrator.rtol', 1e-9, '', 'adaptive integrator relative tolerance', 1e-14, 1e-2),
+    _f('integrator.atol', 1e-10, '', 'adaptive integrator absolute tolerance (SI units)',
+       1e-16, 1e-2),
+)
+
+ACTUATORS: tuple[str, ...] = ('slew', 'luff_cylinder', 'telescope', 'winch')
+"""The four actuated coordinates, in the order of q = (phi, s, L, l)."""
+
+ACTUATOR_UNITS: dict[str, str] = {
+    'slew': 'rad/s', 'luff_cylinder': 'm/s', 'telescope': 'm/s', 'winch': 'm/s'}
+
+
+def _pulse_specs(actuator: str) -> tuple[ParamSpec, ...]:
+    unit = ACTUATOR_UNITS[actuator]
+    return (
+        _v(f'{actuator}.start_s', [], 's', f'{actuator} pulse start times t0', 0.0, 1e7),
+        _v(f'{actuator}.stop_s', [], 's', f'{actuator} pulse stop times t1', 0.0, 1e7),
+        _v(f'{actuator}.peak_velocity', [], unit, f'{actuator} pulse peak velocities V',
+           -1e3, 1e3),
+    )
+
+
+CONTROL_PROFILES: tuple[ParamSpec, ...] = (
+    _f('rate_hz', 100.0, 'Hz', 'command publishing rate', 0.0, 10000.0, low_open=True),
+    _f('ramp_time_s', 0.5, 's', 'tr: start-up and braking time of every pulse', 0.0, 1e3,
+       low_open=True),
+    _f('cycle_duration_s', 50.0, 's', 'duty cycle length; zero velocity after the pulses',
+       0.0, 1e7, low_open=True),
+    ParamSpec('repeat', 'bool', False, '', 'start the cycle again when it ends'),
+) + tuple(spec for a in ACTUATORS for spec in _pulse_specs(a))
+
+
+def flatten(mapping: dict[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested YAML mapping to dotted ROS parameter names."""
+    flat: dict[str, Any] = {}
+    for key, value in mapping.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            flat.update(flatten(value, name + '.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def resolve(specs: tuple[ParamSpec, ...], given: dict[str, Any],
+            section: str) -> dict[str, ParamValue]:
+    """Defaults overlaid with the given values, each checked; unknown names are refused.
+
+    Args:
+        specs: the parameter table.
+        given: dotted names to values (already flattened).
+        section: the node name, for error messages.
+    Returns:
+        Every parameter of the table with its checked value.
+    Raises:
+        ParameterError: naming the parameter, its value, unit and what is allowed.
+    """
+    known = {spec.name: spec for spec in specs}
+    unknown = sorted(set(given) - set(known) - {'use_sim_time'})
+    if unknown:
+        raise ParameterError(
+            f'{section}: unknown parameter {unknown[0]} = {given[unknown[0]]!r}; known: '
+            + ', '.join(sorted(known)))
+    return {name: spec.check(given.get(name, spec.default)) for name, spec in known.items()}
