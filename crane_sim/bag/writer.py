@@ -45,7 +45,8 @@ DEFAULT_CHUNK_SIZE_BYTES = 768 * 1024
 PROFILE = 'ros2'
 
 
-def _library() -> str:
+def library_name() -> str:
+    """The MCAP header's library field."""
     try:
         return f'crane_sim {version("crane_sim")}; mcap {version("mcap")}'
     except PackageNotFoundError:
@@ -337,7 +338,7 @@ class BagWriter:
             raise BagWriterError(msg) from err
         mcap = McapWriter(stream, chunk_size=self.options.chunk_size_bytes,
                           compression=COMPRESSIONS[self.options.compression])
-        mcap.start(profile=PROFILE, library=_library())
+        mcap.start(profile=PROFILE, library=library_name())
         file = _File(path=path, stream=stream, mcap=mcap)
         for topic in self._topics:
             self._register(file, topic)
