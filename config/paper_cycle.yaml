@@ -3,11 +3,13 @@
 # config/loads/paper_body_{1,2,3}.yaml, given after this file. Units are in the names.
 /**/crane_dynamics:
   ros__parameters:
-    rate_hz: 100.0
-    substeps: 10
+    rate_hz: 50.0
+    substeps: 20
+    diagnostics_rate_hz: 1.0
     real_time_factor: 1.0
     lockstep: false
     publish_tf: true
+    frame_prefix: ''
     gravity_m_per_s2: 9.81
     crane:
       heel_pivot_m: [0.30, 0.0, 1.50]
@@ -48,7 +50,7 @@
 
 /**/control_profiles:
   ros__parameters:
-    rate_hz: 100.0
+    rate_hz: 50.0
     ramp_time_s: 0.5
     cycle_duration_s: 50.0
     repeat: false

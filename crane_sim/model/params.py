@@ -157,9 +157,11 @@ class DynamicsParams:
 
     rate_hz: float
     substeps: int
+    diagnostics_rate_hz: float
     real_time_factor: float
     lockstep: bool
     publish_tf: bool
+    frame_prefix: str
     gravity_m_per_s2: float
     crane: CraneGeometry
     q0: tuple[float, float, float, float]
@@ -254,8 +256,10 @@ class DynamicsParams:
                 f'load.min_cos_theta = {load.min_cos_theta:g}')
         return cls(
             rate_hz=v['rate_hz'], substeps=v['substeps'],  # type: ignore[arg-type]
+            diagnostics_rate_hz=v['diagnostics_rate_hz'],  # type: ignore[arg-type]
             real_time_factor=v['real_time_factor'], lockstep=v['lockstep'],  # type: ignore
-            publish_tf=v['publish_tf'], gravity_m_per_s2=v['gravity_m_per_s2'],  # type: ignore
+            publish_tf=v['publish_tf'], frame_prefix=v['frame_prefix'],  # type: ignore
+            gravity_m_per_s2=v['gravity_m_per_s2'],  # type: ignore[arg-type]
             crane=crane, q0=q0,  # type: ignore[arg-type]
             q_low=(-math.inf, limits['luff_cylinder'][0], limits['telescope'][0],
                    limits['winch'][0]),

@@ -106,13 +106,17 @@ def _s(name: str, default: str, description: str, choices: tuple[str, ...]) -> P
 
 
 DYNAMICS: tuple[ParamSpec, ...] = (
-    _f('rate_hz', 100.0, 'Hz', 'output and command rate of the fixed-rate integration',
+    _f('rate_hz', 50.0, 'Hz', 'output and command rate of the fixed-rate integration',
        0.0, 10000.0, low_open=True),
-    ParamSpec('substeps', 'int', 10, '', 'RK4 substeps per output step', 1, 10000),
+    ParamSpec('substeps', 'int', 20, '', 'RK4 substeps per output step', 1, 10000),
+    _f('diagnostics_rate_hz', 1.0, 'Hz', 'diagnostics publishing rate, simulation time',
+       0.0, 10000.0, low_open=True),
     _f('real_time_factor', 1.0, '', 'simulated seconds per wall second; 0 runs free', 0.0, 1e6),
     ParamSpec('lockstep', 'bool', False, '', 'integrate step k only once the command for step k'
               ' has arrived'),
     ParamSpec('publish_tf', 'bool', True, '', 'broadcast /tf where tf2_msgs imports'),
+    ParamSpec('frame_prefix', 'str', '', '', 'prefix of every frame id (world, boom_tip, load),'
+              ' to tell two cranes apart on one /tf'),
     _f('gravity_m_per_s2', 9.81, 'm/s^2', 'gravitational acceleration along -z', 0.0, 100.0),
     _v('crane.heel_pivot_m', [0.30, 0.0, 1.50], 'm', 'boom heel pivot in the platform frame',
        -100.0, 100.0, 3),
@@ -194,7 +198,7 @@ def _pulse_specs(actuator: str) -> tuple[ParamSpec, ...]:
 
 
 CONTROL_PROFILES: tuple[ParamSpec, ...] = (
-    _f('rate_hz', 100.0, 'Hz', 'command publishing rate', 0.0, 10000.0, low_open=True),
+    _f('rate_hz', 50.0, 'Hz', 'command publishing rate', 0.0, 10000.0, low_open=True),
     _f('ramp_time_s', 0.5, 's', 'tr: start-up and braking time of every pulse', 0.0, 1e3,
        low_open=True),
     _f('cycle_duration_s', 50.0, 's', 'duty cycle length; zero velocity after the pulses',

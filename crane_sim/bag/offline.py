@@ -1,0 +1,126 @@
+"""Offline bags: a trajectory written as the contract's topics, serialized by rosbags.
+
+The messages are the same mappings the dynamics node publishes (crane_sim.contract), in the
+same types, under the default namespace; no rclpy is involved.
+"""
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from rosbags.interfaces import Nodetype
+
+from crane_sim.bag.typestore import ensure_type, jazzy_typestore
+from crane_sim.bag.writer import BagWriter
+from crane_sim.contract import (CLOCK, DIAGNOSTIC_ERROR, DIAGNOSTIC_OK, DIAGNOSTICS, STATE_TOPICS,
+                                TF, ContractMessages, Fields)
+from crane_sim.model.params import DynamicsParams
+from crane_sim.model.system import Trajectory
+
+_DTYPES = {
+    'bool': np.bool_, 'byte': np.uint8, 'char': np.uint8, 'int8': np.int8, 'uint8': np.uint8,
+    'int16': np.int16, 'uint16': np.uint16, 'int32': np.int32, 'uint32': np.uint32,
+    'int64': np.int64, 'uint64': np.uint64, 'float32': np.float32, 'float64': np.float64,
+}
+
+
+def _base_value(name: str, value: Any) -> Any:
+    if name == 'string':
+        return '' if value is None else str(value)
+    if name == 'bool':
+        return bool(value)
+    if name in ('float32', 'float64'):
+        return 0.0 if value is None else float(value)
+    return 0 if value is None else int(value)
+
+
+@cache
+def _builder(msgtype: str) -> Callable[[Fields], Any]:
+    """A function from a contract mapping to the rosbags message of msgtype; absent fields are
+    zero, empty or default-built."""
+    store = ensure_type(msgtype)
+    cls = store.types[msgtype]
+    _, fields = store.fielddefs[msgtype]
+    converters: list[tuple[str, Callable[[Any], Any]]] = []
+    for name, (node, detail) in fields:
+        converters.append((name, _converter(node, detail)))
+
+    def build(values: Fields) -> Any:
+        return cls(**{name: conv(values.get(name)) for name, conv in converters})
+    return build
+
+
+def _converter(node: Nodetype, detail: Any) -> Callable[[Any], Any]:
+    if node == Nodetype.BASE:
+        base = detail[0]
+        return lambda v: _base_value(base, v)
+    if node == Nodetype.NAME:
+        sub = detail
+        return lambda v: _builder(sub)(v or {})
+    (sub_node, sub_detail), length = detail
+    if sub_node == Nodetype.BASE and sub_detail[0] != 'string':
+        dtype = _DTYPES[sub_detail[0]]
+        if node == Nodetype.ARRAY:
+            return lambda v: (np.zeros(length, dtype) if v is None else np.asarray(v, dtype))
+        return lambda v: np.asarray([] if v is None else v, dtype)
+    element = _converter(sub_node, sub_detail)
+    if node == Nodetype.ARRAY:
+        return lambda v: [element(e) for e in (v if v is not None else [None] * length)]
+    return lambda v: [element(e) for e in (v or [])]
+
+
+def serialize(msgtype: str, values: Fields) -> bytes:
+    """CDR bytes of a contract mapping, by rosbags' Jazzy type store."""
+    store = ensure_type(msgtype) if msgtype not in jazzy_typestore().fielddefs \
+        else jazzy_typestore()
+    return bytes(store.serialize_cdr(_builder(msgtype)(values), msgtype))
+
+
+def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: Trajectory, *,
+                         compression: str = 'zstd', namespace: str = '') -> Path:
+    """Write a trajectory as the contract's topics into a new MCAP bag (rosbag2 layout).
+
+    Every output row becomes one message on each state topic and the clock; diagnostics
+    follow diagnostics_rate_hz; /tf is written when publish_tf is set. Log times are the
+    simulation times.
+
+    Args:
+        path: the bag folder to create (refused if it exists).
+        params: the parameters the trajectory was computed with.
+        trajectory: the run.
+        compression: 'zstd', 'lz4' or 'none'.
+        namespace: topic namespace, '' for the root.
+    Returns:
+        The bag folder.
+    """
+    contract = ContractMessages(params)
+    prefix = namespace.rstrip('/') + '/'
+    topics = [(t.name, t.msgtype) for t in STATE_TOPICS] + [(CLOCK.name, CLOCK.msgtype)]
+    diag_period_ns = int(round(1e9 / params.diagnostics_rate_hz))
+    with BagWriter(path, compression=compression) as bag:
+        ids = {name: bag.add_topic(prefix + name, msgtype) for name, msgtype in topics}
+        diag_id = bag.add_topic(prefix + DIAGNOSTICS.name, DIAGNOSTICS.msgtype)
+        tf_id = bag.add_topic(TF.name, TF.msgtype) if params.publish_tf else None
+        types = dict(topics)
+        next_diag = 0
+        last = len(trajectory.t_ns) - 1
+        for k, (t_ns, row) in enumerate(zip(trajectory.t_ns, trajectory.table)):
+            t_ns = int(t_ns)
+            bag.write(ids[CLOCK.name], t_ns, serialize(CLOCK.msgtype, contract.clock(t_ns)))
+            for name, fields in contract.state(t_ns, row).items():
+                bag.write(ids[name], t_ns, serialize(types[name], fields))
+            if tf_id is not None:
+                bag.write(tf_id, t_ns, serialize(TF.msgtype, contract.transforms(t_ns, row)))
+            failed = k == last and trajectory.status != 0
+            if t_ns >= next_diag or failed:
+                level = DIAGNOSTIC_ERROR if failed else DIAGNOSTIC_OK
+                message = trajectory.message if failed else 'offline run'
+                values = {'sim_time_s': t_ns / 1e9,
+                          'energy_j': float(trajectory['energy'][k]),
+                          'rope_tension_n': float(trajectory['tension'][k])}
+                bag.write(diag_id, t_ns, serialize(
+                    DIAGNOSTICS.msgtype, contract.diagnostics(t_ns, level, message, values)))
+                next_diag += diag_period_ns
+    return Path(path)

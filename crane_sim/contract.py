@@ -1,0 +1,224 @@
+"""The ROS contract's messages, described once as plain nested mappings.
+
+Each function here turns the model's output row (kernels.OUTPUT_COLUMNS) into the fields of one
+contract message: ``{'header': {'stamp': {...}, 'frame_id': 'world'}, 'pose': {...}}``. The
+mappings are serialized twice: by rosbags for offline bags (crane_sim.bag.offline) and by
+rclpy in the nodes (crane_sim.nodes.conversions). Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from crane_sim.model import kernels as kn
+from crane_sim.model.params import DynamicsParams
+
+Vec = npt.NDArray[np.float64]
+Fields = dict[str, Any]
+
+JOINT_NAMES = ('slew', 'luff_cylinder', 'boom_angle', 'telescope', 'winch')
+"""joint_states names: phi, s, alpha, L and the rope length l."""
+
+COMMAND_JOINTS = ('slew', 'luff_cylinder', 'telescope', 'winch')
+"""Names crane/command may hold, in the order of q."""
+
+
+@dataclass(frozen=True)
+class Topic:
+    """A topic of the contract: name relative to the node's namespace, and ROS type."""
+
+    name: str
+    msgtype: str
+
+
+STATE_TOPICS = (
+    Topic('joint_states', 'sensor_msgs/msg/JointState'),
+    Topic('load/pose', 'geometry_msgs/msg/PoseStamped'),
+    Topic('load/odom', 'nav_msgs/msg/Odometry'),
+    Topic('load/hook', 'geometry_msgs/msg/PointStamped'),
+    Topic('load/bryant_angles', 'geometry_msgs/msg/Vector3Stamped'),
+    Topic('load/sway', 'geometry_msgs/msg/Vector3Stamped'),
+    Topic('rope/wrench', 'geometry_msgs/msg/WrenchStamped'),
+    Topic('boom/tip', 'geometry_msgs/msg/PointStamped'),
+    Topic('markers', 'visualization_msgs/msg/MarkerArray'),
+)
+"""Published every step, stamped with simulation time."""
+CLOCK = Topic('clock', 'rosgraph_msgs/msg/Clock')
+DIAGNOSTICS = Topic('diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
+TF = Topic('/tf', 'tf2_msgs/msg/TFMessage')
+COMMAND = Topic('crane/command', 'sensor_msgs/msg/JointState')
+
+DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR = 0, 1, 2
+
+_C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
+
+
+def stamp(t_ns: int) -> Fields:
+    """builtin_interfaces/Time of integer nanoseconds."""
+    return {'sec': int(t_ns // 1_000_000_000), 'nanosec': int(t_ns % 1_000_000_000)}
+
+
+def _xyz(row: Vec, first: str) -> Fields:
+    i = _C[first]
+    return {'x': float(row[i]), 'y': float(row[i + 1]), 'z': float(row[i + 2])}
+
+
+def _quat(row: Vec) -> Fields:
+    i = _C['quat_w']
+    return {'x': float(row[i + 1]), 'y': float(row[i + 2]), 'z': float(row[i + 3]),
+            'w': float(row[i])}
+
+
+def _rotation(row: Vec) -> Vec:
+    w, x, y, z = row[_C['quat_w']:_C['quat_w'] + 4]
+    rot = np.zeros((3, 3))
+    kn.quat_to_matrix(w, x, y, z, rot)
+    return rot
+
+
+class ContractMessages:
+    """Builds the contract's messages of one crane from output rows.
+
+    Args:
+        params: the crane and load (for the markers' geometry and the frame names).
+    """
+
+    def __init__(self, params: DynamicsParams) -> None:
+        prefix = params.frame_prefix
+        self.world = prefix + 'world'
+        self.load_frame = prefix + 'load'
+        self.tip_frame = prefix + 'boom_tip'
+        self._params = params
+        self._size = params.load.size_m
+
+    def header(self, t_ns: int) -> Fields:
+        """std_msgs/Header in the world frame."""
+        return {'stamp': stamp(t_ns), 'frame_id': self.world}
+
+    def state(self, t_ns: int, row: Vec) -> dict[str, Fields]:
+        """The STATE_TOPICS' messages of one output row, by topic name."""
+        header = self.header(t_ns)
+        pose = {'position': _xyz(row, 'com_x'), 'orientation': _quat(row)}
+        rot = _rotation(row)
+        v_body = rot.T @ row[_C['com_vx']:_C['com_vx'] + 3]
+        tension = float(row[_C['tension']])
+        rope = row[_C['hook_x']:_C['hook_x'] + 3] - row[_C['tip_x']:_C['tip_x'] + 3]
+        force = -tension * rope / max(float(np.linalg.norm(rope)), 1e-12)
+        i = _C['slew']
+        return {
+            'joint_states': {
+                'header': header, 'name': list(JOINT_NAMES),
+                'position': [float(row[i]), float(row[i + 1]), float(row[_C['boom_angle']]),
+                             float(row[i + 2]), float(row[i + 3])],
+                'velocity': [float(row[i + 4]), float(row[i + 5]),
+                             float(row[_C['boom_angle_rate']]), float(row[i + 6]),
+                             float(row[i + 7])],
+                'effort': [],
+            },
+            'load/pose': {'header': header, 'pose': pose},
+            'load/odom': {
+                'header': header, 'child_frame_id': self.load_frame,
+                'pose': {'pose': pose},
+                # nav_msgs/Odometry: the twist is in the child frame (the load's body frame).
+                'twist': {'twist': {
+                    'linear': {'x': float(v_body[0]), 'y': float(v_body[1]),
+                               'z': float(v_body[2])},
+                    'angular': _xyz(row, 'omega_x')}},
+            },
+            'load/hook': {'header': header, 'point': _xyz(row, 'hook_x')},
+            'load/bryant_angles': {'header': header, 'vector': _xyz(row, 'psi')},
+            'load/sway': {'header': header, 'vector': _xyz(row, 'sway_radial')},
+            'rope/wrench': {'header': header, 'wrench': {
+                'force': {'x': float(force[0]), 'y': float(force[1]), 'z': float(force[2])},
+                'torque': {'x': 0.0, 'y': 0.0, 'z': 0.0}}},
+            'boom/tip': {'header': header, 'point': _xyz(row, 'tip_x')},
+            'markers': {'markers': self._markers(header, row, pose)},
+        }
+
+    def _markers(self, header: Fields, row: Vec, pose: Fields) -> list[Fields]:
+        crane = self._params.crane
+        phi, alpha = float(row[_C['slew']]), float(row[_C['boom_angle']])
+        c, s = math.cos(phi), math.sin(phi)
+
+        def world(v: tuple[float, float, float]) -> Fields:
+            return {'x': c * v[0] - s * v[1], 'y': s * v[0] + c * v[1], 'z': v[2]}
+
+        hx, hy, hz = crane.heel_pivot_m
+        a, d, beta = (crane.cylinder_base_distance_m, crane.cylinder_boom_distance_m,
+                      crane.cylinder_base_angle_rad)
+        pin_low = (hx + a * math.cos(beta), hy, hz - a * math.sin(beta))
+        pin_high = (hx + d * math.cos(alpha), hy, hz + d * math.sin(alpha))
+        identity = {'position': {'x': 0.0, 'y': 0.0, 'z': 0.0},
+                    'orientation': {'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}}
+
+        def marker(ident: int, kind: int, points: list[Fields], width: float,
+                   rgba: tuple[float, float, float, float]) -> Fields:
+            return {'header': header, 'ns': 'crane', 'id': ident, 'type': kind, 'action': 0,
+                    'pose': identity, 'scale': {'x': width, 'y': width, 'z': width},
+                    'color': dict(zip('rgba', rgba)), 'points': points}
+
+        line_strip, line_list, cube = 4, 5, 1
+        tip, hook = _xyz(row, 'tip_x'), _xyz(row, 'hook_x')
+        box = marker(3, cube, [], 0.0, (0.2, 0.4, 0.8, 0.9))
+        box['ns'] = 'load'
+        box['pose'] = pose
+        box['scale'] = dict(zip('xyz', (float(e) for e in self._size)))
+        return [
+            marker(0, line_strip, [world((hx, hy, hz)), tip], 0.06, (0.9, 0.6, 0.1, 1.0)),
+            marker(1, line_list, [world(pin_low), world(pin_high)], 0.04, (0.5, 0.5, 0.5, 1.0)),
+            marker(2, line_strip, [tip, hook], 0.01, (0.1, 0.1, 0.1, 1.0)),
+            box,
+        ]
+
+    def clock(self, t_ns: int) -> Fields:
+        """rosgraph_msgs/Clock."""
+        return {'clock': stamp(t_ns)}
+
+    def transforms(self, t_ns: int, row: Vec) -> Fields:
+        """tf2_msgs/TFMessage: world to boom tip and world to load (centre of mass)."""
+        header = self.header(t_ns)
+        none = {'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}
+        return {'transforms': [
+            {'header': header, 'child_frame_id': self.tip_frame,
+             'transform': {'translation': _xyz(row, 'tip_x'), 'rotation': none}},
+            {'header': header, 'child_frame_id': self.load_frame,
+             'transform': {'translation': _xyz(row, 'com_x'), 'rotation': _quat(row)}},
+        ]}
+
+    def diagnostics(self, t_ns: int, level: int, message: str,
+                    values: dict[str, float | str]) -> Fields:
+        """diagnostic_msgs/DiagnosticArray with one status, 'crane_dynamics'."""
+        return {'header': self.header(t_ns), 'status': [{
+            'level': level, 'name': 'crane_dynamics', 'message': message,
+            'hardware_id': 'crane_sim',
+            'values': [{'key': k, 'value': v if isinstance(v, str) else f'{v:.9g}'}
+                       for k, v in values.items()],
+        }]}
+
+
+def parse_command(names: list[str], velocities: list[float]) -> Vec:
+    """Actuator rates (4,) of a crane/command JointState, rad/s or m/s; unnamed stay zero.
+
+    Raises:
+        ValueError: an unknown or repeated joint name, a length mismatch, NaN or infinity;
+            the message says which.
+    """
+    if len(names) != len(velocities):
+        raise ValueError(f'command has {len(names)} names but {len(velocities)} velocities')
+    rates = np.zeros(4)
+    seen: set[str] = set()
+    for name, value in zip(names, velocities):
+        if name not in COMMAND_JOINTS:
+            raise ValueError(f'command names unknown joint {name!r}; known: '
+                             + ', '.join(COMMAND_JOINTS))
+        if name in seen:
+            raise ValueError(f'command names joint {name!r} twice')
+        if not math.isfinite(value):
+            raise ValueError(f'command velocity of {name!r} is {value!r}; allowed: finite')
+        seen.add(name)
+        rates[COMMAND_JOINTS.index(name)] = value
+    return rates
