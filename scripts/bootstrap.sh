@@ -2,7 +2,8 @@
 # Sets up the virtual environment crane_sim runs in, and installs crane_sim into it.
 # With ROS 2 Jazzy installed and sourced (ROS_DISTRO=jazzy and rclpy importable), the venv sees
 # the system's rclpy and messages and no ROS wheel is installed; otherwise the Jazzy wheels from
-# PyPI are. Re-running it is cheap: it reinstalls only when a requirements file changed.
+# PyPI are, and tf2_msgs (not on PyPI) is generated from its .msg files with rosidl.
+# Re-running it is cheap: it reinstalls only when a requirements file or setup.py changed.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 venv=${CRANE_SIM_VENV:-$root/.venv}
@@ -34,5 +35,9 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   fi
   "$venv/bin/python" -m pip install -q "${reqs[@]}"
   "$venv/bin/python" -m pip install -q --no-deps -e "$root"
+  if [ ! -f "$venv/.crane_sim_system_ros" ]; then
+    # No tf2_msgs wheel on PyPI: generate it with rosidl into the venv (about 15 s).
+    (CRANE_SIM_VENV=$venv; . "$root/scripts/env.sh"; bash "$root/scripts/build_tf2_msgs.sh")
+  fi
   echo "$want" >"$stamp"
 fi
