@@ -5,17 +5,26 @@ same types, under the default namespace; no rclpy is involved.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from rosbags.interfaces import Nodetype
 
 from crane_sim.bag.typestore import ensure_type, jazzy_typestore
 from crane_sim.bag.writer import BagWriter
-from crane_sim.contract import (CLOCK, DIAGNOSTIC_ERROR, DIAGNOSTIC_OK, DIAGNOSTICS, STATE_TOPICS,
-                                TF, ContractMessages, Fields)
+from crane_sim.contract import (
+    CLOCK,
+    DIAGNOSTIC_ERROR,
+    DIAGNOSTIC_OK,
+    DIAGNOSTICS,
+    STATE_TOPICS,
+    TF,
+    ContractMessages,
+    Fields,
+)
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.system import Trajectory
 
@@ -79,7 +88,8 @@ def serialize(msgtype: str, values: Fields) -> bytes:
 
 
 def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: Trajectory, *,
-                         compression: str = 'zstd', namespace: str = '') -> Path:
+                         compression: str = 'zstd', namespace: str = '',
+                         custom_data: dict[str, str] | None = None) -> Path:
     """Write a trajectory as the contract's topics into a new MCAP bag (rosbag2 layout).
 
     Every output row becomes one message on each state topic and the clock; diagnostics
@@ -92,6 +102,7 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
         trajectory: the run.
         compression: 'zstd', 'lz4' or 'none'.
         namespace: topic namespace, '' for the root.
+        custom_data: string pairs for metadata.yaml (the run's parameters, for one).
     Returns:
         The bag folder.
     """
@@ -99,7 +110,7 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     prefix = namespace.rstrip('/') + '/'
     topics = [(t.name, t.msgtype) for t in STATE_TOPICS] + [(CLOCK.name, CLOCK.msgtype)]
     diag_period_ns = int(round(1e9 / params.diagnostics_rate_hz))
-    with BagWriter(path, compression=compression) as bag:
+    with BagWriter(path, compression=compression, custom_data=custom_data) as bag:
         ids = {name: bag.add_topic(prefix + name, msgtype) for name, msgtype in topics}
         diag_id = bag.add_topic(prefix + DIAGNOSTICS.name, DIAGNOSTICS.msgtype)
         tf_id = bag.add_topic(TF.name, TF.msgtype) if params.publish_tf else None

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,8 +17,14 @@ from scipy.integrate._ivp import dop853_coefficients as dop853
 from crane_sim.errors import ModelError
 from crane_sim.model import kernels as kn
 from crane_sim.model.params import DutyCycle, DynamicsParams
-from crane_sim.model.profiles import (NS, SegmentTable, command_segment, cycle_segments,
-                                      limit_violation, to_ns)
+from crane_sim.model.profiles import (
+    NS,
+    SegmentTable,
+    command_segment,
+    cycle_segments,
+    limit_violation,
+    to_ns,
+)
 from crane_sim.model.schema import ACTUATORS
 
 Vec = npt.NDArray[np.float64]
@@ -205,8 +212,13 @@ def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int6
     return int(status), int(rows), states, auxes, stats
 
 
+CHUNK_S = 5.0
+"""Offline runs integrate in pieces of this much simulated time (s), to report progress."""
+
+
 def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | None = None,
-             method: str | None = None) -> Trajectory:
+             method: str | None = None,
+             progress: Callable[[float, float], None] | None = None) -> Trajectory:
     """Integrate a duty cycle offline and return the section 7 quantities at rate_hz.
 
     Args:
@@ -214,6 +226,7 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
         cycle: the duty cycle (its own limits already checked on params).
         duration_s: how long to run; default the cycle's duration.
         method: 'adaptive' or 'fixed_step'; default params.method.
+        progress: called with (simulated s, total s) after every CHUNK_S of simulated time.
     Returns:
         The trajectory; on a model failure its status and message say why and it ends at the
         last good output step.
@@ -225,10 +238,29 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
         t_ns = np.append(t_ns, end_ns)
     segs = cycle_segments(cycle, params.q0, end_ns)
     p = parameter_vector(params)
-    y0 = initial_state(params)
-    status, rows, states, auxes, stats = integrate(params, p, y0, t_ns, segs,
-                                                   method or params.method)
-    table = output_table(t_ns[:rows], states[:rows], auxes[:rows], segs, p,
+    y = initial_state(params)
+    states = np.zeros((len(t_ns), len(y)))
+    auxes = np.zeros((len(t_ns), kn.N_AUX))
+    stats: dict[str, float] = {}
+    chunk = max(1, int(round(CHUNK_S * 1e9 / step_ns)))
+    first, rows, status = 0, 0, kn.OK
+    while first < len(t_ns) - 1 or rows == 0:
+        last = min(first + chunk, len(t_ns) - 1)
+        status, filled, part, part_aux, part_stats = integrate(
+            params, p, y, t_ns[first:last + 1], segs, method or params.method)
+        states[first:first + filled] = part[:filled]
+        auxes[first:first + filled] = part_aux[:filled]
+        for key, value in part_stats.items():
+            stats[key] = stats.get(key, 0.0) + value
+        rows = first + filled
+        if status != kn.OK:
+            break
+        y = part[filled - 1]
+        first = last
+        if progress is not None:
+            progress(t_ns[last] / NS, end_ns / NS)
+    states, auxes = states[:rows], auxes[:rows]
+    table = output_table(t_ns[:rows], states, auxes, segs, p,
                          unwrap=params.load.orientation == 'quaternion')
     message = ''
     if status != kn.OK:

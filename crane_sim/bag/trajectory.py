@@ -1,0 +1,145 @@
+"""A run read back from a bag of the contract's topics, as the same Trajectory an offline run
+gives, so recorded and offline runs are exported and plotted alike.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from crane_sim.bag.errors import BagError
+from crane_sim.bag.reader import BagReader
+from crane_sim.contract import COMMAND_JOINTS
+from crane_sim.model import kernels as kn
+from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams, node_parameters
+from crane_sim.model.profiles import NS, SegmentTable
+from crane_sim.model.system import Trajectory, output_table, parameter_vector, state_size
+
+PARAMETERS_KEY = 'crane_sim.parameters'
+"""metadata.yaml custom_data key holding the crane_dynamics parameters as a params file."""
+
+_NEEDED = ('joint_states', 'load/odom', 'load/hook')
+
+
+def parameters_yaml(given: dict[str, object]) -> str:
+    """A params file holding crane_dynamics parameters (dotted names), for custom_data."""
+    return yaml.safe_dump({f'/**/{DYNAMICS_NODE}': {'ros__parameters': dict(given)}},
+                          sort_keys=True)
+
+
+def _params_from(text: str) -> DynamicsParams:
+    doc = yaml.safe_load(text)
+    sections = {k: v['ros__parameters'] for k, v in doc.items()}
+    return DynamicsParams.from_parameters(node_parameters(sections, DYNAMICS_NODE))
+
+
+def _stamp_ns(msg: object) -> int:
+    stamp = msg.header.stamp  # type: ignore[attr-defined]
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
+                        namespace: str | None = None) -> tuple[Trajectory, DynamicsParams]:
+    """Rebuild the section 7 quantities from a bag's joint_states, load/odom and load/hook.
+
+    The model state is taken from the messages at each header stamp present on all three
+    topics; actuator accelerations are the differences of consecutive rates (exact for the
+    piecewise-linear rates the node integrates); tension and stretch are evaluated from the
+    state by the model itself.
+
+    Args:
+        path: bag folder or .mcap file.
+        params: the crane and load; default the parameters stored in the bag's metadata.
+        namespace: the crane's namespace; default the first with all needed topics.
+    Raises:
+        BagError: missing topics, no parameters, or an unreadable bag.
+    """
+    with BagReader(path) as reader:
+        if params is None:
+            text = reader.metadata.custom_data.get(PARAMETERS_KEY)
+            if text is None:
+                raise BagError(f'{path}: the bag holds no {PARAMETERS_KEY}; give the params '
+                               'files the run used (--params)')
+            params = _params_from(text)
+        names = {t.name for t in reader.topics}
+        prefixes = sorted({n[:-len('joint_states')] for n in names if n.endswith('joint_states')})
+        if namespace is not None:
+            prefixes = [namespace.rstrip('/') + '/']
+        prefix = next((p for p in prefixes if all(p + t in names for t in _NEEDED)), None)
+        if prefix is None:
+            raise BagError(f'{path}: no namespace holds all of ' + ', '.join(_NEEDED))
+        data: dict[str, dict[int, object]] = {t: {} for t in _NEEDED}
+        for msg in reader.messages(topics=[prefix + t for t in _NEEDED]):
+            decoded = reader.deserialize(msg.cdr, msg.msgtype)
+            data[msg.topic[len(prefix):]][_stamp_ns(decoded)] = decoded
+    stamps = sorted(set.intersection(*(set(d) for d in data.values())))
+    if len(stamps) < 2:
+        raise BagError(f'{path}: fewer than two complete steps on {prefix}')
+    return _rebuild(params, stamps, data), params
+
+
+def _rebuild(params: DynamicsParams, stamps: list[int],
+             data: dict[str, dict[int, object]]) -> Trajectory:
+    n = len(stamps)
+    t_ns = np.array(stamps, dtype=np.int64)
+    q, v = np.zeros((n, 4)), np.zeros((n, 4))
+    ny = state_size(params)
+    states = np.zeros((n, ny))
+    r_h = params.load.hook_offset()
+    for k, stamp in enumerate(stamps):
+        joints = data['joint_states'][stamp]
+        index = {name: i for i, name in enumerate(joints.name)}  # type: ignore[attr-defined]
+        for i, name in enumerate(COMMAND_JOINTS):
+            q[k, i] = joints.position[index[name]]  # type: ignore[attr-defined]
+            v[k, i] = joints.velocity[index[name]]  # type: ignore[attr-defined]
+        odom = data['load/odom'][stamp]
+        pose, twist = odom.pose.pose, odom.twist.twist  # type: ignore[attr-defined]
+        quat = np.array([pose.orientation.w, pose.orientation.x, pose.orientation.y,
+                         pose.orientation.z])
+        rot = np.zeros((3, 3))
+        kn.quat_to_matrix(*quat, rot)
+        com = np.array([pose.position.x, pose.position.y, pose.position.z])
+        v_com = rot @ np.array([twist.linear.x, twist.linear.y, twist.linear.z])
+        w = np.array([twist.angular.x, twist.angular.y, twist.angular.z])
+        hook_msg = data['load/hook'][stamp].point  # type: ignore[attr-defined]
+        hook = np.array([hook_msg.x, hook_msg.y, hook_msg.z])
+        y = states[k]
+        if params.load.model == 'rigid_body' and params.load.coupling == 'full':
+            y[:3], y[3:6] = com, v_com
+        else:
+            y[:3], y[3:6] = hook, v_com + rot @ np.cross(w, r_h)
+        if params.load.model == 'particle':
+            continue
+        if params.load.orientation == 'quaternion':
+            y[6:10], y[10:13] = quat, w
+        else:
+            theta = math.asin(max(-1.0, min(1.0, rot[0, 2])))
+            psi = math.atan2(-rot[1, 2], rot[2, 2])
+            phi = math.atan2(-rot[0, 1], rot[0, 0])
+            ct, st, cf, sf = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
+            dpsi = (cf * w[0] - sf * w[1]) / ct
+            y[6:12] = (psi, theta, phi, dpsi, sf * w[0] + cf * w[1], w[2] - st * dpsi)
+    dt = np.diff(t_ns) / NS
+    accel = np.zeros((n, 4))
+    accel[:-1] = np.diff(v, axis=0) / dt[:, None]
+    accel[-1] = accel[-2]
+    bounds = np.append(t_ns, t_ns[-1] + (t_ns[-1] - t_ns[-2]))
+    segs = SegmentTable(bounds, bounds / NS, q, v, accel)
+    p = parameter_vector(params)
+    auxes = np.zeros((n, kn.N_AUX))
+    dy = np.zeros(ny)
+    for k in range(n):
+        kn.rhs(t_ns[k] / NS, states[k], segs.t[k], q[k], v[k], accel[k], p, dy, auxes[k])
+    table = output_table(t_ns, states, auxes, segs, p,
+                         unwrap=params.load.orientation == 'quaternion')
+    return Trajectory(t_ns, table)
+
+
+def write_csv(trajectory: Trajectory, path: str | Path) -> Path:
+    """The section 7 quantities as CSV: t_s then kernels.OUTPUT_COLUMNS, SI units, radians."""
+    header = ','.join(('t_s',) + kn.OUTPUT_COLUMNS)
+    data = np.column_stack([trajectory.t, trajectory.table])
+    np.savetxt(path, data, delimiter=',', header=header, comments='', fmt='%.12g')
+    return Path(path)

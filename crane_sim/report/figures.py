@@ -1,0 +1,150 @@
+"""Figures of runs: the paper's Fig. 2 (3D trajectory with the load drawn at chosen times) and
+time plots of the Bryant angles, sway angles and rope tension.
+"""
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import numpy.typing as npt  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+
+from crane_sim.model.system import Trajectory  # noqa: E402
+
+Vec = npt.NDArray[np.float64]
+SNAPSHOT_TIMES_S = (0.0, 10.0, 50.0)
+"""The instants at which the paper's Fig. 2 draws the load."""
+
+
+def box_faces(centre: Vec, quat_wxyz: Vec, size: tuple[float, float, float]) -> list[Vec]:
+    """The six faces (4 corners each, world frame) of a cuboid at centre with orientation."""
+    w, x, y, z = quat_wxyz
+    rot = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    half = np.array(size) / 2
+    corners = {s: centre + rot @ (np.array(s) * half)
+               for s in itertools.product((-1, 1), repeat=3)}
+    faces = []
+    for axis in range(3):
+        for sign in (-1, 1):
+            ring = [c for c in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+            face = []
+            for a, b in ring:
+                key = [0, 0, 0]
+                key[axis] = sign
+                others = [i for i in range(3) if i != axis]
+                key[others[0]], key[others[1]] = a, b
+                face.append(corners[tuple(key)])
+            faces.append(np.array(face))
+    return faces
+
+
+def _index_at(run: Trajectory, t_s: float) -> int:
+    return int(np.argmin(np.abs(run.t - t_s)))
+
+
+def trajectory_3d(runs: dict[str, tuple[Trajectory, tuple[float, float, float]]], path: Path,
+                  title: str, times_s: tuple[float, ...] = SNAPSHOT_TIMES_S) -> Path:
+    """The paper's Fig. 2: per run, the hook and centre-of-mass paths, the boom, rope and load
+    box at the given times. runs maps a panel label to (trajectory, load size in m)."""
+    fig = plt.figure(figsize=(5.2 * len(runs), 5.4))
+    colours = plt.get_cmap('viridis')(np.linspace(0.1, 0.9, len(times_s)))
+    for n, (label, (run, size)) in enumerate(runs.items()):
+        ax = fig.add_subplot(1, len(runs), n + 1, projection='3d')
+        hook, com, tip = run.vector('hook'), run.vector('com'), run.vector('tip')
+        ax.plot(*hook.T, color='tab:red', lw=1.0, label='hook H')
+        ax.plot(*com.T, color='tab:blue', lw=0.6, alpha=0.6, label='centre of mass')
+        ax.plot(*tip.T, color='tab:orange', lw=1.0, ls='--', label='boom tip')
+        for t_s, colour in zip(times_s, colours):
+            k = _index_at(run, t_s)
+            quat = run.vector('quat', ('w', 'x', 'y', 'z'))[k]
+            ax.add_collection3d(Poly3DCollection(
+                box_faces(com[k], quat, size), facecolor=colour, edgecolor='k', lw=0.4,
+                alpha=0.55))
+            ax.plot(*np.array([tip[k], hook[k]]).T, color='k', lw=0.8)
+            ax.text(*(com[k] + [0, 0, -0.45]), f'{run.t[k]:.0f} s', fontsize=8)
+        pts = np.vstack([hook, com, tip])
+        centre = (pts.max(0) + pts.min(0)) / 2
+        span = (pts.max(0) - pts.min(0)).max() / 2 + 0.5
+        ax.set_xlim(centre[0] - span, centre[0] + span)
+        ax.set_ylim(centre[1] - span, centre[1] + span)
+        ax.set_zlim(centre[2] - span, centre[2] + span)
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_xlabel('x, m')
+        ax.set_ylabel('y, m')
+        ax.set_zlabel('z, m')
+        ax.set_title(label, fontsize=10)
+        if n == 0:
+            ax.legend(loc='upper left', fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def time_plots(runs: dict[str, Trajectory], path: Path, title: str,
+               panels: tuple[tuple[str, str, float], ...]) -> Path:
+    """One panel per (column, axis label, scale) against time, every run overlaid."""
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.1 * len(panels) + 0.6), sharex=True)
+    for ax, (column, ylabel, scale) in zip(np.atleast_1d(axes), panels):
+        for label, run in runs.items():
+            ax.plot(run.t, run[column] * scale, lw=0.8, label=label)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes = np.atleast_1d(axes)
+    axes[0].legend(fontsize=8, ncol=len(runs))
+    axes[-1].set_xlabel('time, s')
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def series_plot(series: dict[str, tuple[Vec, Vec]], path: Path, title: str, ylabel: str, *,
+                log: bool = False) -> Path:
+    """Curves given as label to (time s, values), on one axis (log scale if asked)."""
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    for label, (t, values) in series.items():
+        ax.plot(t, np.maximum(values, 1e-16) if log else values, lw=0.8, label=label)
+    if log:
+        ax.set_yscale('log')
+    ax.set_xlabel('time, s')
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+DEG = 180.0 / np.pi
+BRYANT_PANELS = (('psi', 'Psi, deg', DEG), ('theta', 'Theta, deg', DEG), ('phi', 'Phi, deg', DEG))
+SWAY_PANELS = (('sway_radial', 'radial sway, deg', DEG),
+               ('sway_tangential', 'tangential sway, deg', DEG))
+TENSION_PANELS = (('tension', 'rope tension T, N', 1.0),)
+
+
+def run_figures(runs: dict[str, tuple[Trajectory, tuple[float, float, float]]], folder: Path,
+                stem: str, title: str) -> list[Path]:
+    """The figure set of a group of runs: 3D trajectory, Bryant angles, sway, tension."""
+    folder.mkdir(parents=True, exist_ok=True)
+    plain = {label: run for label, (run, _) in runs.items()}
+    return [
+        trajectory_3d(runs, folder / f'{stem}_trajectory.png', f'{title}: trajectory'),
+        time_plots(plain, folder / f'{stem}_bryant_angles.png', f'{title}: Bryant angles',
+                   BRYANT_PANELS),
+        time_plots(plain, folder / f'{stem}_sway.png', f'{title}: rope sway', SWAY_PANELS),
+        time_plots(plain, folder / f'{stem}_tension.png', f'{title}: rope tension',
+                   TENSION_PANELS),
+    ]

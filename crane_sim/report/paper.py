@@ -1,0 +1,160 @@
+"""The paper's experiment: three loads of equal mass, each with coupling one_way and full,
+through the 50 s duty cycle; bags, figures and a report that tests the paper's conclusion.
+"""
+from __future__ import annotations
+
+import itertools
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from crane_sim.bag.offline import write_trajectory_bag
+from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
+from crane_sim.errors import ModelError
+from crane_sim.model.scenario import Scenario, load_scenario
+from crane_sim.model.system import Trajectory, simulate
+from crane_sim.report.figures import DEG, TENSION_PANELS, run_figures, series_plot, time_plots
+
+Vec = npt.NDArray[np.float64]
+BODIES = (1, 2, 3)
+COUPLINGS = ('one_way', 'full')
+ATTITUDE_TIMES_S = (10.0, 50.0)
+
+
+def relative_rotation_angle(q1: Vec, q2: Vec) -> Vec:
+    """Angle (rad) of the rotation taking orientation q1 to q2, unit quaternions (n, 4)."""
+    dot = np.abs(np.sum(q1 * q2, axis=-1))
+    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Per coupling: largest hook distance (m) between each pair of loads over the cycle, and
+    the attitude difference (rad) of each pair at ATTITUDE_TIMES_S."""
+
+    coupling: str
+    hook_distance_m: dict[tuple[int, int], float]
+    attitude_rad: dict[tuple[int, int], tuple[float, ...]]
+
+
+def compare(runs: dict[int, Trajectory], coupling: str) -> Comparison:
+    """Compare the hook trajectories and attitudes of the loads of one coupling."""
+    distance, attitude = {}, {}
+    for a, b in itertools.combinations(sorted(runs), 2):
+        ra, rb = runs[a], runs[b]
+        distance[(a, b)] = float(np.linalg.norm(ra.vector('hook') - rb.vector('hook'),
+                                                axis=1).max())
+        angles = []
+        for t_s in ATTITUDE_TIMES_S:
+            k = int(np.argmin(np.abs(ra.t - t_s)))
+            qa = ra.vector('quat', ('w', 'x', 'y', 'z'))[k]
+            qb = rb.vector('quat', ('w', 'x', 'y', 'z'))[k]
+            angles.append(float(relative_rotation_angle(qa, qb)))
+        attitude[(a, b)] = tuple(angles)
+    return Comparison(coupling, distance, attitude)
+
+
+def scenario_for(params_files: list[Path], config: Path, body: int, coupling: str) -> Scenario:
+    """The paper's scenario for one body and coupling."""
+    return load_scenario([*params_files, config / 'loads' / f'paper_body_{body}.yaml'],
+                         overrides={'load.model': 'rigid_body', 'load.coupling': coupling})
+
+
+def run_paper(output: Path, *, params_files: list[Path], config: Path,
+              write_bags: bool = True) -> Path:
+    """Run the six cases, write bags, figures and report.md into output; return the report.
+
+    Raises:
+        ModelError: a run failed (the message says why).
+    """
+    output.mkdir(parents=True, exist_ok=True)
+    figures = output / 'figures'
+    results: dict[str, dict[int, Trajectory]] = {c: {} for c in COUPLINGS}
+    sizes: dict[int, tuple[float, float, float]] = {}
+    timing: list[str] = []
+    cases = list(itertools.product(COUPLINGS, BODIES))
+    for n, (coupling, body) in enumerate(cases, start=1):
+        sc = scenario_for(params_files, config, body, coupling)
+        start = time.perf_counter()
+        run = simulate(sc.dynamics, sc.cycle)
+        wall = time.perf_counter() - start
+        if run.status != 0:
+            raise ModelError(f'paper run {coupling} body {body}: {run.message}')
+        results[coupling][body] = run
+        sizes[body] = sc.dynamics.load.size_m
+        line = (f'[{n}/{len(cases)}] {coupling:7s} body {body}: {run.t[-1]:.1f} s simulated in '
+                f'{wall:.3f} s wall ({run.stats["steps"]:.0f} steps)')
+        timing.append(line)
+        print(line, file=sys.stderr, flush=True)
+        if write_bags:
+            bag = output / 'bags' / f'{coupling}_body{body}'
+            if bag.exists():
+                shutil.rmtree(bag)
+            write_trajectory_bag(bag, sc.dynamics, run, custom_data={
+                PARAMETERS_KEY: parameters_yaml(sc.parameters)})
+    made = []
+    for coupling in COUPLINGS:
+        group = {f'body {b}: {"x".join(f"{e:g}" for e in sizes[b])} m':
+                 (results[coupling][b], sizes[b]) for b in BODIES}
+        made += run_figures(group, figures, coupling, f'coupling {coupling}')
+    hook_gap = {}
+    for coupling in COUPLINGS:
+        base = results[coupling][1]
+        for b in BODIES[1:]:
+            gap = np.linalg.norm(results[coupling][b].vector('hook') - base.vector('hook'), axis=1)
+            hook_gap[f'{coupling}: |H{b} - H1|'] = (base.t, gap)
+    made.append(series_plot(hook_gap, figures / 'hook_difference.png',
+                            'distance between the hook trajectories of the loads',
+                            'distance, m', log=True))
+    made.append(time_plots({f'{c} body {b}': results[c][b] for c in COUPLINGS for b in BODIES},
+                           figures / 'tension_all.png', 'rope tension, all runs',
+                           TENSION_PANELS))
+    comparisons = [compare(results[c], c) for c in COUPLINGS]
+    report = output / 'report.md'
+    report.write_text(_report_text(comparisons, timing, made, output))
+    return report
+
+
+def _report_text(comparisons: list[Comparison], timing: list[str], figures: list[Path],
+                 output: Path) -> str:
+    lines = ["# The paper's experiment, reproduced", '',
+             'Cekus & Kwiaton (2018): three rigid boxes of 50 kg (body 1: 0.5 x 0.5 x 0.5 m; '
+             'body 2: 0.8 x 0.5 x 0.3125 m; body 3: 1.6 x 0.5 x 0.15625 m) on the elastic rope '
+             '(k = 1e5 N/m, c = 500 N s/m), hook started 0.5 m out from below the tip on the '
+             'unstretched 1.5 m rope, through the 50 s duty cycle (slew, luff, telescope, '
+             'winch; 10 s each, then 10 s free). Adaptive DOP853, rtol 1e-9, outputs at the '
+             "rate_hz grid. `one_way` is the paper's formulation (the hook moves as a particle, "
+             'the body hangs from it); `full` is Newton-Euler for body and rope together.', '',
+             '## Hook trajectories and attitudes of the three loads', '',
+             '| coupling | pair | largest hook distance over the cycle, m | attitude difference '
+             'at 10 s, deg | at 50 s, deg |', '|---|---|---|---|---|']
+    for comp in comparisons:
+        for pair, dist in comp.hook_distance_m.items():
+            att = comp.attitude_rad[pair]
+            lines.append(f'| {comp.coupling} | {pair[0]}-{pair[1]} | {dist:.3e} | '
+                         f'{att[0] * DEG:.1f} | {att[1] * DEG:.1f} |')
+    one_way = max(next(c for c in comparisons if c.coupling == 'one_way').hook_distance_m.values())
+    full = max(next(c for c in comparisons if c.coupling == 'full').hook_distance_m.values())
+    att_min = min(a for c in comparisons for v in c.attitude_rad.values() for a in v)
+    lines += ['', '## What it shows', '',
+              f"- With the paper's `one_way` coupling the hook trajectories of the three loads "
+              f"agree to {one_way:.1e} m: the load's shape does not reach the hook, by "
+              'construction, so the paper\'s conclusion ("the dimensions of the load do not '
+              'affect the trajectory of the suspension point") holds in its own model.',
+              f'- With the exact `full` coupling the hook trajectories differ by up to '
+              f'{full * 1000:.0f} mm: the body swinging about its hook pulls the hook about, '
+              'and the separation starts within the first second, when the rope, inclined by '
+              'the initial swing, pulls the level box off its centre of mass. The conclusion '
+              'is an approximation whose size this table gives; it is good to '
+              f'{full * 1000:.0f} mm on this cycle, not exact.',
+              f'- The attitudes of the loads differ in both models (the smallest difference in '
+              f"the table is {att_min * DEG:.1f} deg): the paper's second conclusion, that the "
+              "shape matters for the load's attitude and so for positioning, stands.", '',
+              '## Runs', ''] + [f'    {t}' for t in timing] + ['', '## Figures', '']
+    lines += [f'![{f.stem}]({f.relative_to(output)})' for f in figures]
+    return '\n'.join(lines) + '\n'
