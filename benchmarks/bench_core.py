@@ -1,0 +1,104 @@
+"""Benchmark of the numerical core: the paper's 50 s cycle per load model and integrator.
+
+Prints wall time (best of --repeat runs, one core), real-time factor, and the accuracy each
+buys (largest hook error against an adaptive run at rtol 1e-12), beside a naive baseline
+measured in the same run: scipy's solve_ivp (DOP853) over the whole cycle with a plain numpy
+right-hand side and no breakpoint handling (benchmarks/naive_model.py).
+
+    python benchmarks/bench_core.py [--repeat 5] [--body 3]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from naive_model import make_rhs  # noqa: E402
+
+from crane_sim.model import kernels  # noqa: E402
+from crane_sim.model.scenario import load_scenario  # noqa: E402
+from crane_sim.model.system import initial_state, simulate  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+MODELS = (('particle', 'one_way'), ('rigid_body', 'one_way'), ('rigid_body', 'full'))
+
+
+def best_of(repeat: int, fun):  # type: ignore[no-untyped-def]
+    """(best wall time s, last result) of repeat calls."""
+    best, result = float('inf'), None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        result = fun()
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--repeat', type=int, default=5)
+    parser.add_argument('--body', type=int, default=3, choices=(1, 2, 3))
+    args = parser.parse_args()
+    sc = load_scenario([ROOT / 'config/paper_cycle.yaml',
+                        ROOT / f'config/loads/paper_body_{args.body}.yaml'])
+    duration = sc.cycle.duration_s
+    compiled = hasattr(kernels.rhs, 'py_func')
+    print(f'numba: {"on" if compiled else "off (plain Python)"}; '
+          f'paper cycle {duration:g} s, body {args.body}, outputs at '
+          f'{sc.dynamics.rate_hz:g} Hz, best of {args.repeat}')
+    print(f'{"model":22s} {"integrator":24s} {"wall s":>9s} {"RTF":>9s} {"hook err m":>10s} '
+          f'{"steps":>7s}')
+    rows = []
+    for model, coupling in MODELS:
+        base = dataclasses.replace(sc.dynamics, load=dataclasses.replace(
+            sc.dynamics.load, model=model, coupling=coupling))
+        reference = simulate(dataclasses.replace(base, rtol=1e-12, atol=1e-13), sc.cycle)
+        cases = [(f'adaptive rtol {r:.0e}', dataclasses.replace(base, rtol=r, atol=r / 10),
+                  'adaptive') for r in (1e-6, 1e-7, 1e-8, 1e-9)]
+        cases += [(f'fixed RK4 {base.rate_hz:g} Hz x {n}',
+                   dataclasses.replace(base, substeps=n), 'fixed_step') for n in (5, 10, 20)]
+        label = f'{model}/{coupling}' if model != 'particle' else 'particle'
+        for name, params, method in cases:
+            simulate(params, sc.cycle, method=method)  # compile outside the timing
+            wall, run = best_of(args.repeat, lambda p=params, m=method: simulate(
+                p, sc.cycle, method=m))
+            err = float(np.linalg.norm(run.vector('hook') - reference.vector('hook'),
+                                       axis=1).max())
+            rows.append((label, name, wall, err))
+            print(f'{label:22s} {name:24s} {wall:9.4f} {duration / wall:9.0f} {err:10.2e} '
+                  f'{run.stats["steps"]:7.0f}', flush=True)
+        if model == 'rigid_body' and coupling == 'full':
+            full_ref = reference
+            full_params = base
+    rhs, hook_of = make_rhs(full_params, sc.cycle)
+    y0 = initial_state(full_params)
+    t_eval = full_ref.t
+    for rtol in (1e-6, 1e-9):
+        start = time.perf_counter()
+        sol = solve_ivp(rhs, (0.0, duration), y0, method='DOP853', rtol=rtol, atol=rtol / 10,
+                        t_eval=t_eval)
+        wall = time.perf_counter() - start
+        err = float(np.linalg.norm(hook_of(sol.y.T) - full_ref.vector('hook'), axis=1).max())
+        rows.append(('naive rigid_body/full', f'solve_ivp DOP853 {rtol:.0e}', wall, err))
+        print(f'{"naive rigid_body/full":22s} {f"solve_ivp DOP853 {rtol:.0e}":24s} {wall:9.4f} '
+              f'{duration / wall:9.0f} {err:10.2e} {sol.t.size:7d}', flush=True)
+    goal = [r for r in rows if r[0] == 'rigid_body/full' and r[3] <= 1e-6]
+    naive = [r for r in rows if r[0].startswith('naive') and r[3] <= 1e-6]
+    if goal:
+        fastest = min(goal, key=lambda r: r[2])
+        print(f'\nfull rigid body at <= 1e-6 m hook error: {fastest[1]}, {fastest[2]:.4f} s wall, '
+              f'{duration / fastest[2]:.0f} x real time (goal: < 0.1 s, 500 x)')
+        if naive:
+            slow = min(naive, key=lambda r: r[2])
+            print(f'naive baseline at <= 1e-6 m: {slow[1]}, {slow[2]:.2f} s: '
+                  f'{slow[2] / fastest[2]:.0f} x slower')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
