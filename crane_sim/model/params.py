@@ -73,6 +73,10 @@ def node_parameters(sections: dict[str, dict], node: str) -> dict[str, Any]:
     return merged
 
 
+def _vec3(values: tuple[float, ...]) -> tuple[float, float, float]:
+    return values[0], values[1], values[2]
+
+
 @dataclass(frozen=True)
 class CraneGeometry:
     """Boom heel, luffing cylinder pins, as in crane_model.md section 2 (m, rad)."""
@@ -189,18 +193,18 @@ class DynamicsParams:
         """
         v = schema.resolve(schema.DYNAMICS, given, DYNAMICS_NODE)
         crane = CraneGeometry(
-            heel_pivot_m=tuple(v['crane.heel_pivot_m']),  # type: ignore[arg-type]
-            cylinder_base_distance_m=v['crane.cylinder_base_distance_m'],  # type: ignore
-            cylinder_base_angle_rad=math.radians(v['crane.cylinder_base_angle_deg']),  # type: ignore
-            cylinder_boom_distance_m=v['crane.cylinder_boom_distance_m'],  # type: ignore
+            heel_pivot_m=_vec3(v.vec('crane.heel_pivot_m')),
+            cylinder_base_distance_m=v.num('crane.cylinder_base_distance_m'),
+            cylinder_base_angle_rad=math.radians(v.num('crane.cylinder_base_angle_deg')),
+            cylinder_boom_distance_m=v.num('crane.cylinder_boom_distance_m'),
         )
-        limits = {}
+        limits: dict[str, tuple[float, float]] = {}
         for name in ('luff_cylinder', 'telescope', 'winch'):
             key = f'crane.{name}_limits_m'
-            low, high = v[key]  # type: ignore[misc]
+            low, high = v.vec(key)
             if not low < high:
                 raise ParameterError(
-                    f'parameter {key} = {v[key]!r} m: lower limit not below upper limit; '
+                    f'parameter {key} = {v.raw(key)!r} m: lower limit not below upper limit; '
                     'allowed: [low, high] with low < high')
             limits[name] = (low, high)
         s_min, s_max = crane.cylinder_range_m()
@@ -211,38 +215,37 @@ class DynamicsParams:
                 f'pin triangle of a = {crane.cylinder_base_distance_m:g} m, '
                 f'd = {crane.cylinder_boom_distance_m:g} m; allowed: limits strictly inside '
                 f'({s_min:g}, {s_max:g}) m')
-        alpha0 = math.radians(v['crane.initial_boom_angle_deg'])  # type: ignore[arg-type]
+        alpha0 = math.radians(v.num('crane.initial_boom_angle_deg'))
         s0 = crane.cylinder_length(alpha0)
-        q0 = (v['crane.initial_slew_rad'], s0, v['crane.initial_telescope_m'],
-              v['crane.initial_rope_length_m'])
+        q0 = (v.num('crane.initial_slew_rad'), s0, v.num('crane.initial_telescope_m'),
+              v.num('crane.initial_rope_length_m'))
         names = ('crane.initial_boom_angle_deg', 'crane.initial_telescope_m',
                  'crane.initial_rope_length_m')
         for i, (name, key) in enumerate(zip(('luff_cylinder', 'telescope', 'winch'), names)):
             low, high = limits[name]
-            if not low <= q0[i + 1] <= high:  # type: ignore[operator]
-                shown = f'{v[key]!r} (cylinder length {s0:.6f} m)' if i == 0 else repr(v[key])
+            if not low <= q0[i + 1] <= high:
+                shown = (f'{v.raw(key)!r} (cylinder length {s0:.6f} m)' if i == 0
+                         else repr(v.raw(key)))
                 raise ParameterError(
                     f'parameter {key} = {shown}: initial {name} outside its limits; allowed: '
                     f'crane.{name}_limits_m = [{low:g}, {high:g}] m')
         load = LoadParams(
-            model=v['load.model'], coupling=v['load.coupling'],  # type: ignore[arg-type]
-            orientation=v['load.orientation'], mass_kg=v['load.mass_kg'],  # type: ignore
-            size_m=tuple(v['load.size_m']),  # type: ignore[arg-type]
-            min_cos_theta=v['load.min_cos_theta'])  # type: ignore[arg-type]
+            model=v.text('load.model'), coupling=v.text('load.coupling'),
+            orientation=v.text('load.orientation'), mass_kg=v.num('load.mass_kg'),
+            size_m=_vec3(v.vec('load.size_m')), min_cos_theta=v.num('load.min_cos_theta'))
         if min(load.size_m) <= 0.0:
             raise ParameterError(
                 f'parameter load.size_m = {list(load.size_m)!r} m: an edge is not positive; '
                 'allowed: three lengths > 0 m')
         initial = InitialLoad(
-            eta_m=v['initial_load.eta_m'], xi_m=v['initial_load.xi_m'],  # type: ignore
-            hook_depth=v['initial_load.hook_depth'], zeta_m=v['initial_load.zeta_m'],  # type: ignore
-            hook_velocity_m_per_s=tuple(v['initial_load.hook_velocity_m_per_s']),  # type: ignore
-            bryant_angles_rad=tuple(v['initial_load.bryant_angles_rad']),  # type: ignore
-            angular_velocity_rad_per_s=tuple(  # type: ignore[arg-type]
-                v['initial_load.angular_velocity_rad_per_s']))
+            eta_m=v.num('initial_load.eta_m'), xi_m=v.num('initial_load.xi_m'),
+            hook_depth=v.text('initial_load.hook_depth'), zeta_m=v.num('initial_load.zeta_m'),
+            hook_velocity_m_per_s=_vec3(v.vec('initial_load.hook_velocity_m_per_s')),
+            bryant_angles_rad=_vec3(v.vec('initial_load.bryant_angles_rad')),
+            angular_velocity_rad_per_s=_vec3(v.vec('initial_load.angular_velocity_rad_per_s')))
         l0 = q0[3]
         offset = math.hypot(initial.eta_m, initial.xi_m)
-        if initial.hook_depth != 'given' and not offset < l0:  # type: ignore[operator]
+        if initial.hook_depth != 'given' and not offset < l0:
             raise ParameterError(
                 f'parameter initial_load.eta_m = {initial.eta_m!r} m (with xi = '
                 f'{initial.xi_m!r} m): horizontal hook offset {offset:g} m not shorter than the '
@@ -255,24 +258,24 @@ class DynamicsParams:
                 f' rad: Theta at the Bryant-angle singularity; allowed: |cos(Theta)| >= '
                 f'load.min_cos_theta = {load.min_cos_theta:g}')
         return cls(
-            rate_hz=v['rate_hz'], substeps=v['substeps'],  # type: ignore[arg-type]
-            diagnostics_rate_hz=v['diagnostics_rate_hz'],  # type: ignore[arg-type]
-            real_time_factor=v['real_time_factor'], lockstep=v['lockstep'],  # type: ignore
-            publish_tf=v['publish_tf'], frame_prefix=v['frame_prefix'],  # type: ignore
-            gravity_m_per_s2=v['gravity_m_per_s2'],  # type: ignore[arg-type]
-            crane=crane, q0=q0,  # type: ignore[arg-type]
+            rate_hz=v.num('rate_hz'), substeps=v.integer('substeps'),
+            diagnostics_rate_hz=v.num('diagnostics_rate_hz'),
+            real_time_factor=v.num('real_time_factor'), lockstep=v.flag('lockstep'),
+            publish_tf=v.flag('publish_tf'), frame_prefix=v.text('frame_prefix'),
+            gravity_m_per_s2=v.num('gravity_m_per_s2'),
+            crane=crane, q0=q0,
             q_low=(-math.inf, limits['luff_cylinder'][0], limits['telescope'][0],
                    limits['winch'][0]),
             q_high=(math.inf, limits['luff_cylinder'][1], limits['telescope'][1],
                     limits['winch'][1]),
             rope=RopeParams(
-                model=v['rope.model'], stiffness_n_per_m=v['rope.stiffness_n_per_m'],  # type: ignore
-                damping_n_s_per_m=v['rope.damping_n_s_per_m'],  # type: ignore[arg-type]
-                constraint_stabilisation_rad_per_s=v[  # type: ignore[arg-type]
-                    'rope.constraint_stabilisation_rad_per_s']),
+                model=v.text('rope.model'), stiffness_n_per_m=v.num('rope.stiffness_n_per_m'),
+                damping_n_s_per_m=v.num('rope.damping_n_s_per_m'),
+                constraint_stabilisation_rad_per_s=v.num(
+                    'rope.constraint_stabilisation_rad_per_s')),
             load=load, initial=initial,
-            method=v['integrator.method'], rtol=v['integrator.rtol'],  # type: ignore[arg-type]
-            atol=v['integrator.atol'])  # type: ignore[arg-type]
+            method=v.text('integrator.method'), rtol=v.num('integrator.rtol'),
+            atol=v.num('integrator.atol'))
 
 
 @dataclass(frozen=True)
@@ -303,19 +306,19 @@ class DutyCycle:
                 pulse outside the cycle.
         """
         v = schema.resolve(schema.CONTROL_PROFILES, given, CONTROL_NODE)
-        ramp = float(v['ramp_time_s'])  # type: ignore[arg-type]
-        duration = float(v['cycle_duration_s'])  # type: ignore[arg-type]
+        ramp = v.num('ramp_time_s')
+        duration = v.num('cycle_duration_s')
         pulses = []
         for actuator in ACTUATORS:
-            starts, stops, peaks = (v[f'{actuator}.{k}'] for k in
+            starts, stops, peaks = (v.vec(f'{actuator}.{k}') for k in
                                     ('start_s', 'stop_s', 'peak_velocity'))
-            if not len(starts) == len(stops) == len(peaks):  # type: ignore[arg-type]
+            if not len(starts) == len(stops) == len(peaks):
                 raise ParameterError(
                     f'parameters {actuator}.start_s, .stop_s, .peak_velocity have '
-                    f'{len(starts)}, {len(stops)}, {len(peaks)} elements; '  # type: ignore
+                    f'{len(starts)}, {len(stops)}, {len(peaks)} elements; '
                     'allowed: one of each per pulse')
             own = []
-            for i, (t0, t1, peak) in enumerate(zip(starts, stops, peaks)):  # type: ignore
+            for i, (t0, t1, peak) in enumerate(zip(starts, stops, peaks)):
                 if t1 - t0 < 2.0 * ramp:
                     raise ParameterError(
                         f'parameter {actuator}.stop_s[{i}] = {t1!r} s: pulse from {t0!r} s '
@@ -327,5 +330,4 @@ class DutyCycle:
                         f'cycle; allowed: <= cycle_duration_s = {duration:g} s')
                 own.append(Pulse(float(t0), float(t1), float(peak), ramp))
             pulses.append(tuple(own))
-        return cls(tuple(pulses), duration, float(v['rate_hz']),  # type: ignore[arg-type]
-                   bool(v['repeat']))
+        return cls(tuple(pulses), duration, v.num('rate_hz'), v.flag('repeat'))

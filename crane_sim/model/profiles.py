@@ -84,16 +84,19 @@ def cycle_segments(cycle: DutyCycle, q0: tuple[float, ...], end_ns: int) -> Segm
     marks = {0, end_ns}
     for pulses in cycle.pulses:
         for p in pulses:
-            for t in (p.start_s, p.start_s + p.ramp_s, p.stop_s - p.ramp_s, p.stop_s):
-                if 0 < to_ns(t) < end_ns:
-                    marks.add(to_ns(t))
+            for mark in (p.start_s, p.start_s + p.ramp_s, p.stop_s - p.ramp_s, p.stop_s):
+                if 0 < to_ns(mark) < end_ns:
+                    marks.add(to_ns(mark))
     t_ns = np.array(sorted(marks), dtype=np.int64)
-    t = t_ns / NS
-    n = len(t) - 1
+    times: Vec = t_ns / NS
+    n = len(times) - 1
     q, v, a = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4))
     for j in range(n):
-        q[j], v[j], a[j] = actuator_state(cycle, q0, float(t[j]))
-    return SegmentTable(t_ns, t, q, v, a)
+        q[j], v[j], _ = actuator_state(cycle, q0, float(times[j]))
+        # The acceleration is constant on the segment: read it at the middle, not at its
+        # start, which (rounded to ns) may fall a hair before the breakpoint it stands for.
+        a[j] = actuator_state(cycle, q0, 0.5 * float(times[j] + times[j + 1]))[2]
+    return SegmentTable(t_ns, times, q, v, a)
 
 
 def command_segment(q: Vec, v_start: Vec, v_end: Vec, start_ns: int,

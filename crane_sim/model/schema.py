@@ -219,8 +219,48 @@ def flatten(mapping: dict[str, Any], prefix: str = '') -> dict[str, Any]:
     return flat
 
 
-def resolve(specs: tuple[ParamSpec, ...], given: dict[str, Any],
-            section: str) -> dict[str, ParamValue]:
+class Values:
+    """Checked parameter values with typed access by dotted name."""
+
+    def __init__(self, values: dict[str, ParamValue]) -> None:
+        self._values = values
+
+    def raw(self, name: str) -> ParamValue:
+        """The value as checked."""
+        return self._values[name]
+
+    def num(self, name: str) -> float:
+        """A float (or int) parameter."""
+        value = self._values[name]
+        assert isinstance(value, (int, float))
+        return float(value)
+
+    def integer(self, name: str) -> int:
+        """An int parameter."""
+        value = self._values[name]
+        assert isinstance(value, int)
+        return value
+
+    def text(self, name: str) -> str:
+        """A string parameter."""
+        value = self._values[name]
+        assert isinstance(value, str)
+        return value
+
+    def flag(self, name: str) -> bool:
+        """A bool parameter."""
+        value = self._values[name]
+        assert isinstance(value, bool)
+        return value
+
+    def vec(self, name: str) -> tuple[float, ...]:
+        """A float-array parameter."""
+        value = self._values[name]
+        assert isinstance(value, list)
+        return tuple(float(v) for v in value)  # type: ignore[arg-type]
+
+
+def resolve(specs: tuple[ParamSpec, ...], given: dict[str, Any], section: str) -> Values:
     """Defaults overlaid with the given values, each checked; unknown names are refused.
 
     Args:
@@ -238,4 +278,5 @@ def resolve(specs: tuple[ParamSpec, ...], given: dict[str, Any],
         raise ParameterError(
             f'{section}: unknown parameter {unknown[0]} = {given[unknown[0]]!r}; known: '
             + ', '.join(sorted(known)))
-    return {name: spec.check(given.get(name, spec.default)) for name, spec in known.items()}
+    return Values({name: spec.check(given.get(name, spec.default))
+                   for name, spec in known.items()})
