@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import CONFIG
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -11,8 +12,6 @@ from crane_sim.cli import main
 from crane_sim.contract import JOINT_NAMES, STATE_TOPICS
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
-
-from conftest import CONFIG
 
 DURATION_S = 4.0
 

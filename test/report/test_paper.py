@@ -17,8 +17,8 @@ def paper(tmp_path_factory):  # type: ignore[no-untyped-def]
 
 def test_report_table_tests_the_papers_conclusion(paper):  # type: ignore[no-untyped-def]
     text = (paper / 'report.md').read_text()
-    rows = re.findall(r'^\| (one_way|full) \| (\d-\d) \| ([0-9.e+-]+) \| ([0-9.]+) \| ([0-9.]+) \|$',
-                      text, re.M)
+    row = r'^\| (one_way|full) \| (\d-\d) \| ([0-9.e+-]+) \| ([0-9.]+) \| ([0-9.]+) \|$'
+    rows = re.findall(row, text, re.M)
     assert len(rows) == 6
     gaps = {(c, pair): float(d) for c, pair, d, _, _ in rows}
     # one_way: the hook moves as the particle does whatever the body, so the three hook
