@@ -1,0 +1,145 @@
+"""Helpers shared by crane_sim's nodes: parameters declared from the schema tables, main().
+
+The nodes declare their ROS parameters from crane_sim.model.schema (name, type, default,
+description with unit and allowed values), read them back as the flat dotted mapping that
+DynamicsParams.from_parameters and DutyCycle.from_parameters check, and refuse names that a
+params file gives but no table knows (rclpy would otherwise ignore a misspelt name silently).
+"""
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model.schema import ParamSpec
+
+_TYPES = {
+    'bool': (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
+    'int': (ParameterType.PARAMETER_INTEGER, Parameter.Type.INTEGER),
+    'float': (ParameterType.PARAMETER_DOUBLE, Parameter.Type.DOUBLE),
+    'str': (ParameterType.PARAMETER_STRING, Parameter.Type.STRING),
+    'float_array': (ParameterType.PARAMETER_DOUBLE_ARRAY, Parameter.Type.DOUBLE_ARRAY),
+    'int_array': (ParameterType.PARAMETER_INTEGER_ARRAY, Parameter.Type.INTEGER_ARRAY),
+    'str_array': (ParameterType.PARAMETER_STRING_ARRAY, Parameter.Type.STRING_ARRAY),
+}
+
+TOPIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""QoS of every topic the nodes publish and of crane/command: reliable, 100 messages deep."""
+
+# Declared by rclpy itself or by every node.
+_ALWAYS_KNOWN = frozenset({'use_sim_time', 'start_type_description_service'})
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ParameterDescriptor of a schema entry: its type, and its unit and range as text."""
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    return ParameterDescriptor(
+        name=spec.name, type=_TYPES[spec.kind][0],
+        description=f'{spec.description}{unit}',
+        additional_constraints=spec.allowed())
+
+
+def declare(node: Node, specs: Iterable[ParamSpec]) -> None:
+    """Declare every parameter of a schema table on node, with its default and descriptor.
+
+    Raises:
+        ParameterError: an override (params file or -p) of the wrong type, naming the
+            parameter, the value given, the unit and what is allowed; or a name no table knows.
+    """
+    specs = tuple(specs)
+    for spec in specs:
+        default: Any = spec.default
+        if isinstance(default, list) and not default:
+            # rclpy cannot type an empty list: declare the type, read None back as [].
+            default = _TYPES[spec.kind][1]
+        try:
+            node.declare_parameter(spec.name, default, descriptor(spec))
+        except ParameterException as err:
+            given = _override(node, spec.name)
+            unit = f' {spec.unit}' if spec.unit else ''
+            hint = ' (write a double with a decimal point, e.g. 1.0)' if 'float' in spec.kind \
+                else ''
+            raise ParameterError(
+                f'{node.get_name()}: parameter {spec.name} = {given!r}{unit}: wrong type{hint}; '
+                f'allowed: {spec.allowed()}') from err
+    known = {spec.name for spec in specs} | _ALWAYS_KNOWN
+    unknown = sorted(set(_overrides(node)) - known)
+    if unknown:
+        raise ParameterError(
+            f'{node.get_name()}: unknown parameter {unknown[0]} = '
+            f'{_override(node, unknown[0])!r}; known: ' + ', '.join(sorted(known - _ALWAYS_KNOWN)))
+
+
+def _overrides(node: Node) -> dict[str, Parameter]:
+    # rclpy keeps the params-file and -p values here; there is no public accessor in Jazzy.
+    return dict(getattr(node, '_parameter_overrides', {}) or {})
+
+
+def _override(node: Node, name: str) -> Any:
+    param = _overrides(node).get(name)
+    return None if param is None else param.value
+
+
+def plain(value: Any) -> Any:
+    """A parameter value as the schema expects it: lists for arrays, [] for an unset array."""
+    if value is None:
+        return []
+    if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
+        return list(value)
+    return value
+
+
+def read(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
+    """The current values of a table's parameters as a flat dotted mapping."""
+    return {spec.name: plain(node.get_parameter(spec.name).value) for spec in specs}
+
+
+def candidate(current: dict[str, Any], params: list[Parameter]) -> dict[str, Any]:
+    """current overlaid with the parameters being set (an on-set callback's list)."""
+    merged = dict(current)
+    for param in params:
+        merged[param.name] = plain(param.value)
+    return merged
+
+
+def run_main(make_node: Callable[[], Node], args: list[str] | None,
+             spin: Callable[[Node], None] | None = None) -> int:
+    """Jazzy's main(): init, build the node, spin, shut down; a CraneSimError ends it cleanly.
+
+    A bad parameter (or any CraneSimError raised while the node is built) is printed to
+    stderr as one line, without a traceback, and the exit code is 2.
+
+    Args:
+        make_node: builds the node (after rclpy.init).
+        args: command-line arguments (None: sys.argv).
+        spin: how to run the node (default rclpy.spin).
+    Returns:
+        The exit code: 0, or 2 after a CraneSimError.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        (spin or rclpy.spin)(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except CraneSimError as err:
+        print(f'error: {err}', file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,120 @@
+"""control_profiles: publishes the trapezoid actuator commands of a duty cycle on crane/command.
+
+A feed-forward trajectory generator on simulation time. It ticks on the crane's `clock` topic
+(relative, so it follows the crane's namespace) at rate_hz: the cycle starts at the first clock
+message it receives, at t_0, and on the tick t_k = t_0 + k / rate_hz it publishes the command
+stamped t_k + 1 / rate_hz that holds the actuator rates v(t_k + 1 / rate_hz) of the cycle
+(crane_sim.model.profiles.actuator_state): a command holds the rates AT its stamp, and the
+dynamics node ramps to it across the step that ends there (docs/ros.md). After the cycle it
+commands zero; with repeat it starts the cycle again. When the clock jumps back (the crane was
+reset) the cycle starts again from that time. A clock message repeated with the same time (a
+lockstep crane waiting for its command) is answered again with the same command.
+
+Run: python -m crane_sim.nodes.control_profiles --ros-args --params-file config/paper_cycle.yaml
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from crane_sim import contract
+from crane_sim.errors import ParameterError
+from crane_sim.model import schema
+from crane_sim.model.params import CONTROL_NODE, DutyCycle
+from crane_sim.model.profiles import actuator_state
+from crane_sim.nodes import _ros, conversions
+
+NS = 1_000_000_000
+
+
+def command_fields(t_ns: int, rates: Any) -> dict[str, Any]:
+    """The crane/command JointState of rates (4,) at t_ns, as a contract field mapping."""
+    return {'header': {'stamp': contract.stamp(t_ns), 'frame_id': ''},
+            'name': list(contract.COMMAND_JOINTS),
+            'position': [], 'velocity': [float(v) for v in rates], 'effort': []}
+
+
+class ControlProfiles(Node):
+    """The control_profiles node (see the module docstring).
+
+    Raises:
+        ParameterError: a parameter is of the wrong type, unknown, or out of range, or the
+            pulses do not fit (unequal lists, a pulse shorter than its ramps, past the cycle).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(CONTROL_NODE, **kwargs)
+        _ros.declare(self, schema.CONTROL_PROFILES)
+        if 'use_sim_time' not in _ros._overrides(self):
+            # The contract: every node but the crane runs on simulation time.
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        self._flat = _ros.read(self, schema.CONTROL_PROFILES)
+        self.cycle = DutyCycle.from_parameters(self._flat)
+        self._origin_ns: int | None = None
+        self._last_tick = -1
+        self._last_clock_ns = -1
+        self.commands_published = 0
+        self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS)
+        self._msg = JointState()
+        self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        pulses = sum(len(p) for p in self.cycle.pulses)
+        self.get_logger().info(
+            f'duty cycle of {self.cycle.duration_s:g} s, {pulses} pulses, '
+            f'{self.cycle.rate_hz:g} Hz, repeat {self.cycle.repeat}; waiting for the clock')
+
+    @property
+    def period_ns(self) -> int:
+        """Command period, ns."""
+        return int(round(NS / self.cycle.rate_hz))
+
+    def cycle_time_ns(self, since_start_ns: int) -> int:
+        """Time into the duty cycle (ns) of a time since the cycle started (ns)."""
+        duration = int(round(self.cycle.duration_s * NS))
+        if self.cycle.repeat:
+            return since_start_ns % duration
+        return since_start_ns
+
+    def _on_clock(self, msg: Clock) -> None:
+        t = int(msg.clock.sec) * NS + int(msg.clock.nanosec)
+        if self._origin_ns is None or t < self._last_clock_ns:
+            if self._origin_ns is not None:
+                self.get_logger().info(f'clock went back to {t / NS:.3f} s: cycle restarts')
+            self._origin_ns, self._last_tick = t, -1
+        repeated = t == self._last_clock_ns
+        self._last_clock_ns = t
+        tick = (t - self._origin_ns) // self.period_ns
+        if tick > self._last_tick or repeated:
+            self._last_tick = tick
+            self.publish_command(self._origin_ns + (tick + 1) * self.period_ns)
+
+    def publish_command(self, stamp_ns: int) -> None:
+        """Publish the command stamped stamp_ns: the cycle's rates at that time."""
+        tau = self.cycle_time_ns(stamp_ns - (self._origin_ns or 0))
+        _, rates, _ = actuator_state(self.cycle, (0.0, 0.0, 0.0, 0.0), tau / NS)
+        conversions.fill(self._msg, command_fields(stamp_ns, rates))
+        self._pub.publish(self._msg)
+        self.commands_published += 1
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        flat = _ros.candidate(self._flat, [p for p in params if p.name != 'use_sim_time'])
+        try:
+            cycle = DutyCycle.from_parameters(flat)
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self._flat, self.cycle = flat, cycle
+        return SetParametersResult(successful=True)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run control_profiles (python -m crane_sim.nodes.control_profiles --ros-args ...)."""
+    return _ros.run_main(ControlProfiles, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,508 @@
+"""dynamics: the crane_dynamics node. Integrates the crane and its load, publishes the state.
+
+The node is a thin adapter around crane_sim.model.system.CraneSimulator: it reads its
+parameters (declared from crane_sim.model.schema.DYNAMICS), steps the simulator once per period
+1/rate_hz, and publishes every contract topic (crane_sim.contract) stamped with simulation time,
+with `clock` first. It is the time source of the graph.
+
+Command semantics (docs/ros.md): a crane/command stamped t holds the actuator rates at time t.
+The step from t_k to t_{k+1} ramps the rates linearly from the command in force at t_k to the
+command for t_{k+1}. In lockstep the node integrates that step only once it holds a command
+stamped t_{k+1} or later (it uses the newest one stamped at or before t_{k+1}); without lockstep
+it uses the latest good command.
+
+Pacing: real_time_factor > 0 runs a wall-clock deadline loop (spin the executor until just
+before the deadline, sleep, then wait out the last fraction of a millisecond); 0 runs free.
+The loop is the node's own (CraneDynamics.run), not a ROS timer.
+
+Run: python -m crane_sim.nodes.dynamics --ros-args --params-file config/paper_cycle.yaml
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from crane_sim import contract
+from crane_sim.errors import ModelError, ParameterError
+from crane_sim.model import kernels as kn
+from crane_sim.model import schema
+from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams
+from crane_sim.model.schema import ACTUATORS, ParamSpec
+from crane_sim.model.system import CraneSimulator
+from crane_sim.nodes import _ros, conversions
+
+try:  # every real Jazzy install has it; the PyPI wheels do not (scripts/build_tf2_msgs.sh)
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # pragma: no cover - depends on the machine
+    TFMessage = None
+
+NS = 1_000_000_000
+
+NODE_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec('stop_at_s', 'float', 0.0, 's', 'pause once simulation time reaches this'
+              ' (the end of a run started by crane-sim run); 0: never', 0.0, 1e7),
+)
+"""Parameters of the node beside schema.DYNAMICS: how a run is driven, not the model."""
+
+LIVE_PARAMETERS = frozenset({'real_time_factor', 'lockstep', 'diagnostics_rate_hz',
+                             'publish_tf', 'stop_at_s', 'use_sim_time'})
+"""Parameters that take effect at once; every other change waits for ~/reset."""
+
+TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+"""QoS of /tf, as tf2_ros' broadcaster offers it."""
+
+RECLOCK_PERIOD_S = 0.1
+"""While waiting for a lockstep command, `clock` is published again this often (wall s), so a
+controller that joins late, or whose first command was lost to discovery, gets its tick."""
+SPIN_MARGIN_S = 0.002
+"""Paced runs spin the executor until this long before a step's deadline, then sleep."""
+BUSY_WAIT_S = 0.0003
+"""... and wait out the last BUSY_WAIT_S on the clock, for a low jitter."""
+PERIOD_WINDOW = 100_000
+"""Step periods kept for the jitter figures in diagnostics."""
+
+_COL = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
+
+
+def _stamp_ns(stamp: Any) -> int:
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+class CraneDynamics(Node):
+    """The crane_dynamics node (see the module docstring and docs/ros.md).
+
+    Raises:
+        ParameterError: a parameter is of the wrong type, unknown, or out of range.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(DYNAMICS_NODE, **kwargs)
+        _ros.declare(self, schema.DYNAMICS + NODE_PARAMETERS)
+        self._flat = _ros.read(self, schema.DYNAMICS)
+        self.params = DynamicsParams.from_parameters(self._flat)
+        self._stop_at_ns = self._node_value('stop_at_s')
+        self._pending: DynamicsParams | None = None
+        self._pending_names: list[str] = []
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self)
+
+        names = [t.name for t in contract.STATE_TOPICS]
+        self._state_pubs = {
+            t.name: self.create_publisher(conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
+            for t in contract.STATE_TOPICS}
+        self._messages = {name: self._state_pubs[name].msg_type() for name in names}
+        self._clock_pub = self.create_publisher(Clock, contract.CLOCK.name, _ros.TOPIC_QOS)
+        self._clock_msg = Clock()
+        self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                               _ros.TOPIC_QOS)
+        self._tf_pub = None
+        self._tf_msg = None
+        self._counts: dict[str, int] = dict.fromkeys(
+            names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name], 0)
+        self._set_tf(self.params.publish_tf)
+
+        self.create_subscription(JointState, contract.COMMAND.name, self._on_command,
+                                 _ros.TOPIC_QOS)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/pause', self._on_pause)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._commands_received = 0
+        self._commands_rejected = 0
+        self._last_reject: tuple[str, float] = ('', -math.inf)
+        self._paused = False
+        self._pause_reason = ''
+        self._failure = ''
+        self._step_costs: deque[float] = deque(maxlen=1000)
+        self._integrate_costs: deque[float] = deque(maxlen=1000)
+        self._periods: deque[float] = deque(maxlen=PERIOD_WINDOW)
+        self._build_model(self.params)
+        self.get_logger().info(
+            f'crane {self.params.load.model} load ({self.params.load.coupling}, '
+            f'{self.params.load.orientation}), {self.params.rope.model} rope, '
+            f'{self.params.rate_hz:g} Hz x {self.params.substeps} RK4 substeps, '
+            f'real_time_factor {self.params.real_time_factor:g}, lockstep '
+            f'{self.params.lockstep}, /tf {"on" if self._tf_pub else "off"}')
+
+    # -- set-up ----------------------------------------------------------------------------
+
+    def _node_value(self, name: str) -> int:
+        return int(round(float(self.get_parameter(name).value) * NS))
+
+    def _build_model(self, params: DynamicsParams) -> None:
+        """(Re)build the simulator and the message templates; back to t = 0."""
+        self.params = params
+        self.sim = CraneSimulator(params)
+        self._contract = contract.ContractMessages(params)
+        self._step_ns = params.step_ns
+        self._hold = np.zeros(4)          # the command in force (rates at t_k)
+        self._latest = np.zeros(4)        # the latest good command (without lockstep)
+        self._queue: dict[int, np.ndarray] = {}  # lockstep: commands by stamp, ns
+        self._state_published = False     # has the state at sim.t_ns been published?
+        self._steps = 0
+        self._next_diag_ns = 0
+        self._window = (time.perf_counter(), 0, 0)  # wall, steps, sim ns at the window start
+        self._rates = (0.0, 0.0)                    # achieved rate (Hz) and real-time factor
+        self._anchor: tuple[float, int] | None = None
+        self._last_step_wall: float | None = None
+        self._last_reclock = -math.inf
+        self._last_idle_diag = time.perf_counter()
+        self._periods.clear()
+
+    def _set_tf(self, on: bool) -> None:
+        if on and self._tf_pub is None:
+            if TFMessage is None:
+                self.get_logger().info('tf2_msgs does not import here: /tf is not broadcast')
+                return
+            self._tf_pub = self.create_publisher(TFMessage, contract.TF.name, TF_QOS)
+            self._tf_msg = TFMessage()
+        elif not on and self._tf_pub is not None:
+            self.destroy_publisher(self._tf_pub)
+            self._tf_pub = None
+
+    # -- callbacks -------------------------------------------------------------------------
+
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            rates = contract.parse_command(list(msg.name), list(msg.velocity))
+        except ValueError as err:
+            self._commands_rejected += 1
+            reason, last = self._last_reject
+            now = time.monotonic()
+            if str(err) != reason or now - last > 1.0:
+                self.get_logger().warning(
+                    f'{contract.COMMAND.name} rejected: {err}; the last good command stays '
+                    f'in force ({self._rates_text(self._latest)})')
+                self._last_reject = (str(err), now)
+            return
+        self._commands_received += 1
+        self._latest = rates
+        if self.params.lockstep:
+            self._queue[_stamp_ns(msg.header.stamp)] = rates
+
+    @staticmethod
+    def _rates_text(rates: np.ndarray) -> str:
+        return ', '.join(f'{name} {value:g}' for name, value in zip(ACTUATORS, rates))
+
+    def _on_reset(self, _request: Trigger.Request,
+                  response: Trigger.Response) -> Trigger.Response:
+        applied = ''
+        params = self.params
+        if self._pending is not None:
+            params = self._pending
+            applied = '; applied ' + ', '.join(self._pending_names)
+            self._pending, self._pending_names = None, []
+        self._build_model(params)
+        self._failure = ''
+        self._set_tf(self.params.publish_tf)
+        self.get_logger().info(f'reset to t = 0{applied}')
+        if not self._paused:
+            self._start()
+        response.success = True
+        response.message = f'reset to t = 0{applied}'
+        return response
+
+    def _on_pause(self, request: SetBool.Request,
+                  response: SetBool.Response) -> SetBool.Response:
+        t = self.sim.t_ns / NS
+        if request.data:
+            self._paused, self._pause_reason = True, 'paused by ~/pause'
+            response.message = f'paused at t = {t:.3f} s'
+        elif self._failure:
+            response.success = False
+            response.message = f'cannot resume: {self._failure}; call ~/reset'
+            return response
+        else:
+            self._paused, self._pause_reason = False, ''
+            self._anchor = None
+            self._last_step_wall = None
+            response.message = f'running from t = {t:.3f} s'
+        self.get_logger().info(response.message)
+        response.success = True
+        self._publish_diagnostics()
+        return response
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        own = {spec.name: spec for spec in NODE_PARAMETERS}
+        try:
+            for p in params:
+                if p.name in own:
+                    own[p.name].check(_ros.plain(p.value))
+            flat = _ros.candidate(self._flat, [p for p in params if p.name not in own
+                                               and p.name != 'use_sim_time'])
+            new = DynamicsParams.from_parameters(flat)
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        names = {p.name for p in params}
+        self._flat = flat
+        later = sorted(names - LIVE_PARAMETERS)
+        live = {name: getattr(new, name) for name in names & LIVE_PARAMETERS
+                if hasattr(new, name)}
+        for p in params:
+            if p.name == 'stop_at_s':
+                self._stop_at_ns = int(round(float(p.value) * NS))
+        if later:
+            self._pending = new
+            self._pending_names = sorted(set(self._pending_names) | set(later))
+        elif self._pending is not None:
+            self._pending = new
+        if live:
+            # Take effect at once: the running model keeps its other parameters.
+            self.params = dataclasses.replace(self.params, **live)
+            if 'publish_tf' in live:
+                self._set_tf(self.params.publish_tf)
+            if 'real_time_factor' in live or 'lockstep' in live:
+                self._anchor = None
+                self._queue.clear()
+        reason = ''
+        if later:
+            reason = (', '.join(later) + ': accepted, takes effect at the next ~/reset '
+                      '(the model is rebuilt from t = 0)')
+            self.get_logger().warning(reason)
+        return SetParametersResult(successful=True, reason=reason)
+
+    # -- the loop --------------------------------------------------------------------------
+
+    def run(self) -> None:
+        """Step and publish until shutdown: the node's own deadline loop (docs/ros.md)."""
+        self._start()
+        while rclpy.ok(context=self.context):
+            if not self._can_step():
+                self._idle()
+                continue
+            if not self._wait_for_deadline():
+                continue
+            self._advance()
+
+    def _start(self) -> None:
+        """Publish the state at the current time (without lockstep) and the clock."""
+        self._publish_clock()
+        if not self.params.lockstep:
+            self._publish_state()
+        self._publish_diagnostics()
+
+    def _can_step(self) -> bool:
+        if self._paused or self._failure:
+            return False
+        if self.params.lockstep:
+            target = self.sim.t_ns + self._step_ns
+            return bool(self._queue) and max(self._queue) >= target
+        return True
+
+    def _idle(self) -> None:
+        """Not stepping: serve callbacks, keep the clock and the diagnostics alive."""
+        self._executor.spin_once(timeout_sec=0.01)
+        now = time.perf_counter()
+        waiting = self.params.lockstep and not (self._paused or self._failure)
+        if waiting and now - self._last_reclock > RECLOCK_PERIOD_S:
+            self._publish_clock()
+            self._last_reclock = now
+        if now - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
+            self._publish_diagnostics()
+        if not waiting:
+            # Paused or failed: pace afresh, and leave the pause out of the period figures.
+            self._anchor = None
+            self._last_step_wall = None
+
+    def _wait_for_deadline(self) -> bool:
+        """Wait for the wall-clock deadline of the next step; False if something changed."""
+        rtf = self.params.real_time_factor
+        if rtf <= 0.0:
+            # Free running: still serve what is waiting (commands, services, parameters). In
+            # lockstep the wait for each command serves them already, mostly.
+            if not self.params.lockstep or self._steps % 10 == 0:
+                self._executor.spin_once(timeout_sec=0.0)
+            return self._can_step()
+        now = time.perf_counter()
+        if self._anchor is None or now - self._deadline(rtf) > 10 * self._step_ns / NS / rtf:
+            # Start, resume, a changed factor, or far behind: pace from here, do not catch up.
+            self._anchor = (now, self.sim.t_ns)
+        deadline = self._deadline(rtf)
+        while True:
+            remaining = deadline - time.perf_counter()
+            if remaining > SPIN_MARGIN_S:
+                self._executor.spin_once(timeout_sec=remaining - SPIN_MARGIN_S)
+                if not self._can_step() or self._anchor is None:
+                    return False
+            elif remaining > BUSY_WAIT_S:
+                time.sleep(remaining - BUSY_WAIT_S)
+            elif remaining > 0.0:
+                pass
+            else:
+                return True
+
+    def _deadline(self, rtf: float) -> float:
+        assert self._anchor is not None
+        wall, sim_ns = self._anchor
+        return wall + (self.sim.t_ns + self._step_ns - sim_ns) / NS / rtf
+
+    def _advance(self) -> None:
+        """Integrate one step under the command for its end, then publish."""
+        start = time.perf_counter()
+        if self._last_step_wall is not None:
+            self._periods.append(start - self._last_step_wall)
+        self._last_step_wall = start
+        target = self.sim.t_ns + self._step_ns
+        if self.params.lockstep:
+            stamps = [s for s in self._queue if s <= target]
+            if stamps:
+                self._hold = self._queue[max(stamps)]
+            for s in stamps:
+                del self._queue[s]
+            if not self._state_published:
+                self._publish_state()   # the first step of a lockstep run: its initial state
+        else:
+            self._hold = self._latest
+        try:
+            self.sim.step(self._hold)
+            row = self.sim.outputs()
+            if not np.all(np.isfinite(row)):
+                bad = [kn.OUTPUT_COLUMNS[i] for i in np.nonzero(~np.isfinite(row))[0]]
+                raise ModelError(f'output {", ".join(bad[:5])} not finite at t = '
+                                 f'{self.sim.t_ns / NS:.6f} s')
+        except ModelError as err:
+            self._fail(str(err))
+            return
+        integrated = time.perf_counter()
+        self._steps += 1
+        self._state_published = False
+        self._publish_clock()
+        self._publish_state(row)
+        end = time.perf_counter()
+        self._integrate_costs.append(integrated - start)
+        self._step_costs.append(end - start)
+        if self.sim.t_ns >= self._next_diag_ns:
+            self._publish_diagnostics()
+        stop = self._stop_at_ns
+        if stop and self.sim.t_ns - self._step_ns < stop <= self.sim.t_ns:
+            self._paused, self._pause_reason = True, f'reached stop_at_s = {stop / NS:g} s'
+            self.get_logger().info(f'{self._pause_reason}: paused')
+            self._publish_diagnostics()
+
+    def _fail(self, why: str) -> None:
+        self._failure = why
+        self.get_logger().error(
+            f'model failure: {why}; integration stopped at t = {self.sim.t_ns / NS:.6f} s, '
+            'nothing more is published but diagnostics; call ~/reset to start again')
+        self._publish_diagnostics()
+
+    # -- publishing ------------------------------------------------------------------------
+
+    def _publish_clock(self) -> None:
+        t = self.sim.t_ns
+        stamp = self._clock_msg.clock
+        stamp.sec, stamp.nanosec = t // NS, t % NS
+        self._clock_pub.publish(self._clock_msg)
+        self._counts[contract.CLOCK.name] += 1
+
+    def _publish_state(self, row: np.ndarray | None = None) -> None:
+        t = self.sim.t_ns
+        if row is None:
+            row = self.sim.outputs()
+        for name, fields in self._contract.state(t, row).items():
+            msg = self._messages[name]
+            conversions.fill(msg, fields)
+            self._state_pubs[name].publish(msg)
+            self._counts[name] += 1
+        if self._tf_pub is not None:
+            conversions.fill(self._tf_msg, self._contract.transforms(t, row))
+            self._tf_pub.publish(self._tf_msg)
+            self._counts[contract.TF.name] += 1
+        self._state_published = True
+
+    def _publish_diagnostics(self) -> None:
+        t = self.sim.t_ns
+        period_ns = int(round(NS / self.params.diagnostics_rate_hz))
+        self._next_diag_ns = (t // period_ns + 1) * period_ns
+        self._last_idle_diag = time.perf_counter()
+        level, message = self._status()
+        fields = self._contract.diagnostics(t, level, message, self._values())
+        self._diag_pub.publish(conversions.build(DiagnosticArray, fields))
+        self._counts[contract.DIAGNOSTICS.name] += 1
+
+    def _status(self) -> tuple[int, str]:
+        if self._failure:
+            return contract.DIAGNOSTIC_ERROR, f'ERROR: {self._failure}'
+        if self._paused:
+            return contract.DIAGNOSTIC_OK, self._pause_reason
+        if self.params.lockstep and not self._can_step():
+            return contract.DIAGNOSTIC_OK, 'waiting for crane/command (lockstep)'
+        rtf = self.params.real_time_factor
+        if rtf > 0 and self._rates[1] and self._rates[1] < 0.9 * rtf:
+            return contract.DIAGNOSTIC_WARN, (
+                f'behind real time: factor {self._rates[1]:.3g} of {rtf:g}')
+        return contract.DIAGNOSTIC_OK, 'running'
+
+    def _values(self) -> dict[str, float | str]:
+        now = time.perf_counter()
+        wall0, steps0, sim0 = self._window
+        if now - wall0 > 0 and self._steps > steps0:
+            self._rates = ((self._steps - steps0) / (now - wall0),
+                           (self.sim.t_ns - sim0) / NS / (now - wall0))
+        self._window = (now, self._steps, self.sim.t_ns)
+        row = self.sim.outputs()
+        costs = np.array(self._step_costs) * 1e3 if self._step_costs else np.zeros(1)
+        integ = np.array(self._integrate_costs) * 1e3 if self._integrate_costs else np.zeros(1)
+        periods = np.array(self._periods) * 1e3 if self._periods else np.zeros(1)
+        self._step_costs.clear()
+        self._integrate_costs.clear()
+        values: dict[str, float | str] = {
+            'state': ('error' if self._failure else 'paused' if self._paused
+                      else 'running' if self._can_step() or not self.params.lockstep
+                      else 'waiting for command'),
+            'sim_time_s': self.sim.t_ns / NS,
+            'steps': float(self._steps),
+            'rate_hz': self.params.rate_hz,
+            'achieved_rate_hz': self._rates[0],
+            'real_time_factor_target': self.params.real_time_factor,
+            'real_time_factor': self._rates[1],
+            'step_cost_ms_mean': float(costs.mean()),
+            'step_cost_ms_max': float(costs.max()),
+            'integrate_cost_ms_mean': float(integ.mean()),
+            'step_period_ms_p50': float(np.percentile(periods, 50)),
+            'step_period_ms_p99': float(np.percentile(periods, 99)),
+            'step_period_ms_max': float(periods.max()),
+            'step_period_samples': float(len(self._periods)),
+            'energy_j': float(row[_COL['energy']]),
+            'rope_tension_n': float(row[_COL['tension']]),
+            'limits_reached': self._limits_reached(),
+            'commands_received': float(self._commands_received),
+            'commands_rejected': float(self._commands_rejected),
+            'lockstep': str(self.params.lockstep).lower(),
+            'pending_reset': ', '.join(self._pending_names) or 'none',
+            'error': self._failure or 'none',
+        }
+        for name, count in self._counts.items():
+            values[f'published {name}'] = float(count)
+        return values
+
+    def _limits_reached(self) -> str:
+        q = self.sim.q
+        hit = [name for i, name in enumerate(ACTUATORS)
+               if q[i] <= self.params.q_low[i] + 1e-9 or q[i] >= self.params.q_high[i] - 1e-9]
+        return ', '.join(hit) or 'none'
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run crane_dynamics (python -m crane_sim.nodes.dynamics --ros-args ...)."""
+    return _ros.run_main(CraneDynamics, args, spin=lambda node: node.run())
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
