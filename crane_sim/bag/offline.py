@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from rosbags.interfaces import Nodetype
 
+from crane_sim.bag.metadata import default_qos_profile
 from crane_sim.bag.typestore import ensure_type, jazzy_typestore
 from crane_sim.bag.writer import BagWriter
 from crane_sim.contract import (
@@ -111,9 +112,13 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     topics = [(t.name, t.msgtype) for t in STATE_TOPICS] + [(CLOCK.name, CLOCK.msgtype)]
     diag_period_ns = int(round(1e9 / params.diagnostics_rate_hz))
     with BagWriter(path, compression=compression, custom_data=custom_data) as bag:
-        ids = {name: bag.add_topic(prefix + name, msgtype) for name, msgtype in topics}
-        diag_id = bag.add_topic(prefix + DIAGNOSTICS.name, DIAGNOSTICS.msgtype)
-        tf_id = bag.add_topic(TF.name, TF.msgtype) if params.publish_tf else None
+        qos = [default_qos_profile()]
+        ids = {name: bag.add_topic(prefix + name, msgtype, offered_qos_profiles=qos)
+               for name, msgtype in topics}
+        diag_id = bag.add_topic(prefix + DIAGNOSTICS.name, DIAGNOSTICS.msgtype,
+                                offered_qos_profiles=qos)
+        tf_id = (bag.add_topic(TF.name, TF.msgtype, offered_qos_profiles=qos)
+                 if params.publish_tf else None)
         types = dict(topics)
         next_diag = 0
         last = len(trajectory.t_ns) - 1
