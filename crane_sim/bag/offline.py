@@ -1,7 +1,8 @@
 """Offline bags: a trajectory written as the contract's topics, serialized by rosbags.
 
 The messages are the same mappings the dynamics node publishes (crane_sim.contract), in the
-same types, under the default namespace; no rclpy is involved.
+same types, under the default namespace, with the QoS the node offers (reliable, volatile,
+keep last 10); no rclpy is involved.
 """
 from __future__ import annotations
 
