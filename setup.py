@@ -21,7 +21,7 @@ setup(
     maintainer_email='crane-sim@example.com',
     description='Simulator of the load carried by a mobile (truck) crane.',
     license='Apache-2.0',
-    tests_require=['pytest'],
+    extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
             'dynamics = crane_sim.nodes.dynamics:main',
