@@ -314,9 +314,9 @@ class DutyCycle:
                                     ('start_s', 'stop_s', 'peak_velocity'))
             if not len(starts) == len(stops) == len(peaks):
                 raise ParameterError(
-                    f'parameters {actuator}.start_s, .stop_s, .peak_velocity have '
-                    f'{len(starts)}, {len(stops)}, {len(peaks)} elements; '
-                    'allowed: one of each per pulse')
+                    f'parameters {actuator}.start_s = {list(starts)!r} s, .stop_s = '
+                    f'{list(stops)!r} s, .peak_velocity = {list(peaks)!r}: {len(starts)}, '
+                    f'{len(stops)}, {len(peaks)} elements; allowed: one of each per pulse')
             own = []
             for i, (t0, t1, peak) in enumerate(zip(starts, stops, peaks)):
                 if t1 - t0 < 2.0 * ramp:

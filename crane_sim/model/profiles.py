@@ -117,25 +117,29 @@ def command_segment(q: Vec, v_start: Vec, v_end: Vec, start_ns: int,
 
 def limit_violation(table: SegmentTable, q_low: tuple[float, ...],
                     q_high: tuple[float, ...]) -> tuple[int, float, float, float] | None:
-    """First (actuator, time s, position, limit) where the motion leaves [q_low, q_high].
+    """First (actuator, time s, furthest position, limit) where the motion leaves its limits.
 
-    Positions are piecewise quadratic, so boundaries and the turning points inside each
-    segment are all that need looking at.
+    Positions are piecewise quadratic: on each segment the extremes lie at its ends or at the
+    turning point, and the crossing time is a root of the quadratic.
     """
-    hits: list[tuple[float, int, float, float]] = []
     for j in range(len(table.q)):
         dt = table.t[j + 1] - table.t[j]
+        hits: list[tuple[float, int, float, float]] = []
         for i in range(4):
-            v, a = table.v[j, i], table.a[j, i]
+            q0, v, a = table.q[j, i], table.v[j, i], table.a[j, i]
             taus = [0.0, dt]
             if a != 0.0 and 0.0 < -v / a < dt:
                 taus.append(-v / a)
-            for tau in taus:
-                x = table.q[j, i] + v * tau + 0.5 * a * tau * tau
-                if x < q_low[i] - 1e-12:
-                    hits.append((table.t[j] + tau, i, x, q_low[i]))
-                elif x > q_high[i] + 1e-12:
-                    hits.append((table.t[j] + tau, i, x, q_high[i]))
+            xs = [q0 + v * tau + 0.5 * a * tau * tau for tau in taus]
+            for limit, beyond in ((q_low[i], min(xs) < q_low[i] - 1e-12),
+                                  (q_high[i], max(xs) > q_high[i] + 1e-12)):
+                if beyond:
+                    worst = min(xs) if limit == q_low[i] else max(xs)
+                    roots = np.roots([0.5 * a, v, q0 - limit]) if (a or v) else np.array([])
+                    real = [r.real for r in np.atleast_1d(roots)
+                            if abs(r.imag) < 1e-12 and -1e-12 <= r.real <= dt + 1e-12]
+                    hits.append((table.t[j] + max(0.0, min(real, default=0.0)), i, worst,
+                                 limit))
         if hits:
             t, i, x, limit = min(hits)
             return i, t, x, limit
@@ -153,7 +157,8 @@ def check_cycle_limits(dynamics: DynamicsParams, cycle: DutyCycle) -> None:
     if hit is not None:
         i, t, x, limit = hit
         name = ACTUATORS[i]
+        unit = 'rad' if i == 0 else 'm'
         raise ParameterError(
-            f'parameters {name}.peak_velocity / {name}.stop_s: the duty cycle drives {name} to '
-            f'{x:.6g} m at t = {t:.3f} s, past its limit {limit:g} m; allowed: within '
-            f'crane.{name}_limits_m = [{dynamics.q_low[i]:g}, {dynamics.q_high[i]:g}] m')
+            f'parameters {name}.peak_velocity / {name}.stop_s: the duty cycle drives {name} past '
+            f'its limit {limit:g} {unit} at t = {t:.3f} s (to {x:.6g} {unit}); allowed: within '
+            f'crane.{name}_limits_m = [{dynamics.q_low[i]:g}, {dynamics.q_high[i]:g}] {unit}')

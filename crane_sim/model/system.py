@@ -311,8 +311,8 @@ class CraneSimulator:
         if hit is not None:
             i, t, x, limit = hit
             raise ModelError(
-                f'{ACTUATORS[i]} commanded to {x:.6g} at t = {t:.3f} s, past its limit '
-                f'{limit:g} (crane.{ACTUATORS[i]}_limits_m)')
+                f'{ACTUATORS[i]} commanded past its limit {limit:g} m at t = {t:.3f} s (to '
+                f'{x:.6g} m by the end of the step; crane.{ACTUATORS[i]}_limits_m)')
         t_ns = np.array([self.t_ns, self.t_ns + step_ns], dtype=np.int64)
         status, rows, states, auxes, _ = integrate(self.params, self._p, self.y, t_ns, segs,
                                                    'fixed_step')

@@ -68,7 +68,8 @@ BAD_CYCLE = [
     ({'winch.start_s': [0.0, 3.0], 'winch.stop_s': [2.0, 3.9], 'winch.peak_velocity': [1, 1]},
      [r'winch.stop_s\[1\] = 3.9 s', 'from 3.0 s', 'shorter than its two ramps', '= 4 s']),
     ({'slew.start_s': [0.0, 1.0], 'slew.stop_s': [5.0], 'slew.peak_velocity': [0.1]},
-     ['slew.start_s, .stop_s, .peak_velocity', '2, 1, 1 elements', 'one of each per pulse']),
+     [r'slew.start_s = \[0.0, 1.0\] s, .stop_s = \[5.0\] s', '2, 1, 1 elements',
+      'one of each per pulse']),
     ({'telescope.start_s': [0.0], 'telescope.stop_s': [5.0], 'telescope.peak_velocity': []},
      ['telescope.start_s', '1, 1, 0 elements']),
     ({'slew.start_s': [0.0], 'slew.stop_s': [60.0], 'slew.peak_velocity': [0.1]},
@@ -111,9 +112,9 @@ def test_duty_cycle_past_an_actuator_limit(tmp_path: Path) -> None:
     for part in ('winch.peak_velocity', 'winch.stop_s', 'past its limit 3 m',
                  r'crane.winch_limits_m = \[0.3, 3\] m'):
         assert re.search(part, msg), (part, msg)
-    # It passes 3.0 m at 37.5 s (1.5 + 0.05 + 0.2 (t - 30.5) = 3): the first violation is
-    # reported at the first segment boundary past it, the 39.5 s start of braking.
-    assert re.search(r'to 3\.35 m at t = 39\.500 s', msg), msg
+    # It passes 3.0 m at 37.75 s (1.5 + 0.05 + 0.2 (t - 30.5) = 3), the crossing time it
+    # reports, and would reach 3.35 m by the end of that segment.
+    assert re.search(r'at t = 37\.750 s \(to 3\.35 m\)', msg), msg
     # Reeling in past the lower limit: 1.5 - 0.15 * 9.5 = 0.075 m < 0.3 m.
     under = write_params(tmp_path / 'in.yaml', control=(
         '    winch:\n      peak_velocity: [-0.15]\n'))

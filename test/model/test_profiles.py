@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from model_helpers import dynamics
 from scipy.integrate import quad
+from scipy.optimize import brentq
 
 from crane_sim.errors import ParameterError
 from crane_sim.model.params import DutyCycle, Pulse
@@ -179,5 +180,10 @@ def test_cycle_limits_are_checked_through_the_whole_motion() -> None:
     table = cycle_segments(overshoot, params.q0, to_ns(50.0))
     assert np.all(table.q[:, 3] < 3.0)
     assert actuator_state(overshoot, params.q0, 15.42)[0][3] == pytest.approx(3.004, abs=1e-9)
-    with pytest.raises(ParameterError, match=r'winch to 3\.004 m at t = 15\.420 s'):
+    # Reported: the crossing time (the root of the quadratic, found here independently) and
+    # the furthest the rope would go on that segment.
+    crossing = brentq(lambda t: actuator_state(overshoot, params.q0, t)[0][3] - 3.0,
+                      15.22, 15.42, xtol=1e-9)
+    with pytest.raises(ParameterError,
+                       match=rf'past its limit 3 m at t = {crossing:.3f} s \(to 3\.004 m'):
         check_cycle_limits(params, overshoot)
