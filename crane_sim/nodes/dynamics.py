@@ -61,7 +61,8 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
 
 LIVE_PARAMETERS = frozenset({'real_time_factor', 'lockstep', 'diagnostics_rate_hz',
                              'publish_tf', 'stop_at_s', 'use_sim_time'})
-"""Parameters that take effect at once; every other change waits for ~/reset."""
+"""Parameters that take effect at once. Every other one changes the model: it is accepted only
+while the node is paused (or failed) and takes effect at the next ~/reset."""
 
 TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -250,8 +251,13 @@ class CraneDynamics(Node):
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
         names = {p.name for p in params}
-        self._flat = flat
         later = sorted(names - LIVE_PARAMETERS)
+        if later and not (self._paused or self._failure):
+            # rclpy drops the reason of a successful result: refuse, and say what to do.
+            return SetParametersResult(successful=False, reason=(
+                ', '.join(later) + ' needs a reset (the model is rebuilt from t = 0): pause '
+                'with ~/pause, set it, then call ~/reset'))
+        self._flat = flat
         live = {name: getattr(new, name) for name in names & LIVE_PARAMETERS
                 if hasattr(new, name)}
         for p in params:
@@ -270,12 +276,10 @@ class CraneDynamics(Node):
             if 'real_time_factor' in live or 'lockstep' in live:
                 self._anchor = None
                 self._queue.clear()
-        reason = ''
         if later:
-            reason = (', '.join(later) + ': accepted, takes effect at the next ~/reset '
-                      '(the model is rebuilt from t = 0)')
-            self.get_logger().warning(reason)
-        return SetParametersResult(successful=True, reason=reason)
+            self.get_logger().warning(', '.join(later) + ': accepted, takes effect at the next '
+                                      '~/reset (the model is rebuilt from t = 0)')
+        return SetParametersResult(successful=True)
 
     # -- the loop --------------------------------------------------------------------------
 

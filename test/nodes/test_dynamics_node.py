@@ -1,0 +1,255 @@
+"""crane_dynamics in a process of its own, observed from this one over loopback DDS."""
+from __future__ import annotations
+
+import math
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from ros_helpers import PAPER, Children, Observer, diag_level, diag_values, node_argv, stamp_ns
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from crane_sim import contract
+from crane_sim.nodes import conversions
+
+try:
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # the node runs without it; /tf is then not checked
+    TFMessage = None
+
+NS = 1_000_000_000
+STEP_NS = 20_000_000  # rate_hz 50 in config/paper_cycle.yaml
+
+
+@pytest.fixture
+def observer(ros_env):
+    obs = Observer(ros_env)
+    yield obs
+    obs.close()
+
+
+def dynamics(*ros_args: str) -> list[str]:
+    return node_argv('dynamics', '--params-file', str(PAPER), *ros_args)
+
+
+def command(**rates: float) -> JointState:
+    return conversions.build(JointState, {'name': list(rates),
+                                          'velocity': [float(v) for v in rates.values()]})
+
+
+def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, observer):
+    topics = [(t.name, conversions.msg_class(t.msgtype)) for t in contract.STATE_TOPICS]
+    topics += [('clock', Clock), ('diagnostics', DiagnosticArray)]
+    if TFMessage is not None:
+        topics.append(('/tf', TFMessage))
+    for name, cls in topics:
+        observer.subscribe(name, cls)
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0'))
+        n = 60  # 1.2 s of simulation at 50 Hz, paced to the wall clock
+        observer.spin_until(
+            lambda: all(len(observer.messages[name]) >= n for name, _ in topics if
+                        name != 'diagnostics') and observer.messages['diagnostics'],
+            what='every topic', children=[node])
+        # The types offered on the graph are the contract's.
+        graph = dict(observer.node.get_topic_names_and_types())
+        for t in contract.STATE_TOPICS + (contract.CLOCK, contract.DIAGNOSTICS):
+            assert graph['/' + t.name] == [t.msgtype]
+        if TFMessage is not None:
+            assert graph['/tf'] == ['tf2_msgs/msg/TFMessage']
+        else:
+            assert '/tf' not in graph
+        assert node.alive()
+
+    clock = [stamp_ns(m) for _, m in observer.messages['clock']]
+    assert clock[:n] == [clock[0] + k * STEP_NS for k in range(n)]
+    # Every state topic is stamped with simulation time, on the step grid, frame world.
+    for name, _ in topics:
+        if name in ('clock', 'diagnostics'):
+            continue
+        msgs = [m for _, m in observer.messages[name]]
+        if name == 'markers':
+            stamps = [stamp_ns(m.markers[0]) for m in msgs]
+            frames = {mk.header.frame_id for m in msgs for mk in m.markers}
+        elif name == '/tf':
+            stamps = [stamp_ns(m.transforms[0]) for m in msgs]
+            frames = {tr.header.frame_id for m in msgs for tr in m.transforms}
+            assert {tr.child_frame_id for tr in msgs[0].transforms} == {'boom_tip', 'load'}
+        else:
+            stamps = [stamp_ns(m) for m in msgs]
+            frames = {m.header.frame_id for m in msgs}
+        assert frames == {'world'}, name
+        assert all(s % STEP_NS == 0 for s in stamps), name
+        assert all(b - a == STEP_NS for a, b in zip(stamps, stamps[1:])), name
+    # Rates: paced at real_time_factor 1, 50 messages per wall second.
+    wall = [w for w, _ in observer.messages['joint_states']]
+    rate = (len(wall) - 1) / (wall[-1] - wall[0])
+    assert 40.0 < rate < 60.0, rate
+    joints = observer.last('joint_states')
+    assert list(joints.name) == list(contract.JOINT_NAMES)
+    assert len(joints.position) == len(joints.velocity) == 5
+    assert observer.last('load/odom').child_frame_id == 'load'
+    assert len(observer.last('markers').markers) == 4
+    values = diag_values(observer.last('diagnostics'))
+    for key in ('achieved_rate_hz', 'real_time_factor', 'step_cost_ms_mean', 'energy_j',
+                'limits_reached', 'state'):
+        assert key in values
+    assert observer.last('diagnostics').status[0].level == bytes([contract.DIAGNOSTIC_OK])
+
+
+def _slew_rate(observer: Observer) -> float:
+    return observer.last('joint_states').velocity[0]
+
+
+def test_bad_commands_refused_and_last_good_held(ros_env, tmp_path, observer):
+    observer.subscribe('joint_states', JointState, depth=10)
+    observer.subscribe('diagnostics', DiagnosticArray, depth=10)
+    pub = observer.node.create_publisher(JointState, 'crane/command', 10)
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0',
+                                               '-p', 'diagnostics_rate_hz:=10.0'))
+        observer.spin_until(lambda: observer.last('joint_states'), what='joint_states',
+                            children=[node])
+        observer.spin_until(lambda: pub.get_subscription_count() > 0, what='command match')
+        pub.publish(command(slew=0.1, winch=0.0))
+        observer.spin_until(lambda: abs(_slew_rate(observer) - 0.1) < 1e-12,
+                            what='the good command in force', children=[node])
+        bad = [command(boom_angle=0.1),                                    # unknown joint
+               command(slew=math.nan),                                     # NaN
+               command(slew=math.inf),                                     # infinity
+               conversions.build(JointState, {'name': ['slew', 'winch'], 'velocity': [0.3]})]
+        for msg in bad:
+            pub.publish(msg)
+        observer.spin_until(
+            lambda: diag_values(observer.last('diagnostics')).get('commands_rejected') == '4',
+            what='four rejections', children=[node])
+        count = len(observer.messages['joint_states'])
+        observer.spin_until(lambda: len(observer.messages['joint_states']) > count + 10,
+                            what='more steps', children=[node])
+        assert all(abs(m.velocity[0] - 0.1) < 1e-12
+                   for _, m in observer.messages['joint_states'][count:])
+        assert node.alive()
+    log = node.output
+    assert "unknown joint 'boom_angle'" in log
+    assert 'nan' in log and 'inf' in log
+    assert '2 names but 1 velocities' in log
+    assert 'the last good command stays in force' in log
+
+
+def test_pause_and_reset(ros_env, tmp_path, observer):
+    observer.subscribe('clock', Clock, depth=100)
+    observer.subscribe('diagnostics', DiagnosticArray, depth=10)
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=2.0',
+                                               '-p', 'diagnostics_rate_hz:=20.0'))
+        observer.spin_until(lambda: len(observer.messages['clock']) > 20, what='clock',
+                            children=[node])
+        reply = observer.call(SetBool, '/crane_dynamics/pause', SetBool.Request(data=True))
+        assert reply.success, reply.message
+        # Paused: diagnostics keep coming (on the wall clock), simulation time stands still.
+        observer.spin_until(lambda: diag_values(observer.last('diagnostics')).get('state')
+                            == 'paused', what='paused state', children=[node])
+        held = observer.last('clock')
+        n_diag = len(observer.messages['diagnostics'])
+        observer.spin_until(lambda: len(observer.messages['diagnostics']) >= n_diag + 3,
+                            what='diagnostics while paused', children=[node])
+        assert stamp_ns(observer.last('clock')) == stamp_ns(held)
+        paused_at = diag_values(observer.last('diagnostics'))['sim_time_s']
+        assert float(paused_at) == pytest.approx(stamp_ns(held) / NS)
+
+        reply = observer.call(SetBool, '/crane_dynamics/pause', SetBool.Request(data=False))
+        assert reply.success
+        observer.spin_until(lambda: stamp_ns(observer.last('clock')) > stamp_ns(held) + STEP_NS,
+                            what='running again', children=[node])
+
+        before = len(observer.messages['clock'])
+        reply = observer.call(Trigger, '/crane_dynamics/reset', Trigger.Request())
+        assert reply.success and 't = 0' in reply.message
+        observer.spin_until(
+            lambda: any(stamp_ns(m) < 5 * STEP_NS for _, m in observer.messages['clock'][before:]),
+            what='clock back at 0', children=[node])
+        assert node.alive()
+
+
+def test_runtime_parameters_validated(ros_env, tmp_path, observer):
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0'))
+
+        def set_(name: str, value: object):
+            param = Parameter(name, value=value).to_parameter_msg()
+            req = SetParameters.Request(parameters=[param])
+            return observer.call(SetParameters, '/crane_dynamics/set_parameters', req).results[0]
+
+        refused = set_('real_time_factor', -1.0)
+        assert not refused.successful
+        assert 'real_time_factor' in refused.reason and '-1.0' in refused.reason
+        refused = set_('rope.model', 'chain')
+        assert not refused.successful and "'elastic', 'rigid'" in refused.reason
+        refused = set_('rope.stiffness_n_per_m', 2.0e5)
+        assert not refused.successful and 'needs a reset' in refused.reason
+        assert set_('real_time_factor', 3.0).successful   # takes effect at once
+        reply = observer.call(SetBool, '/crane_dynamics/pause', SetBool.Request(data=True))
+        assert reply.success
+        assert set_('rope.stiffness_n_per_m', 2.0e5).successful   # while paused
+        reply = observer.call(Trigger, '/crane_dynamics/reset', Trigger.Request())
+        assert reply.success and 'applied rope.stiffness_n_per_m' in reply.message
+        assert node.alive()
+    assert 'takes effect at the next ~/reset' in node.output
+
+
+@pytest.mark.parametrize('yaml_text, expect', [
+    ('rope:\n      stiffness_n_per_m: -5.0\n', ['rope.stiffness_n_per_m', '-5.0', 'N/m', '(0, ']),
+    ('rate_hz: 50\n', ['rate_hz', '50', 'write a double']),
+    ('rope:\n      stiffnes_n_per_m: 1.0\n', ['unknown parameter rope.stiffnes_n_per_m']),
+])
+def test_bad_parameter_file_stops_the_node_with_a_clear_error(ros_env, tmp_path, yaml_text,
+                                                              expect):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**/crane_dynamics:\n  ros__parameters:\n    ' + yaml_text)
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('--params-file', str(bad)))
+        assert node.wait() == 2
+    err = node.stderr
+    assert 'Traceback' not in err
+    assert err.startswith('error: crane_dynamics') or 'error: parameter' in err, err
+    for text in expect:
+        assert text in err, err
+
+
+def test_model_failure_keeps_the_node_up_and_reporting(ros_env, tmp_path, observer):
+    observer.subscribe('diagnostics', DiagnosticArray, depth=10)
+    observer.subscribe('joint_states', JointState, depth=1000)
+    pub = observer.node.create_publisher(JointState, 'crane/command', 10)
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0',
+                                               '-p', 'diagnostics_rate_hz:=10.0'))
+        observer.spin_until(lambda: observer.last('joint_states'), what='joint_states',
+                            children=[node])
+        observer.spin_until(lambda: pub.get_subscription_count() > 0, what='command match')
+        pub.publish(command(winch=-5.0))   # hauls the rope in past its 0.30 m limit
+        observer.spin_until(lambda: diag_level(observer.last('diagnostics'))
+                            == contract.DIAGNOSTIC_ERROR, what='ERROR',
+                            children=[node])
+        status = observer.last('diagnostics').status[0]
+        assert 'winch' in status.message and 'past its limit' in status.message
+        # No more state once failed, but diagnostics keep coming and the node is up.
+        count = len(observer.messages['joint_states'])
+        n_diag = len(observer.messages['diagnostics'])
+        observer.spin_until(lambda: len(observer.messages['diagnostics']) >= n_diag + 3,
+                            what='diagnostics after the failure', children=[node])
+        assert len(observer.messages['joint_states']) == count
+        last = observer.last('joint_states')
+        assert last.position[4] >= 0.30 - 1e-9 and all(map(math.isfinite, last.position))
+        reply = observer.call(SetBool, '/crane_dynamics/pause', SetBool.Request(data=False))
+        assert not reply.success and 'reset' in reply.message
+        # ~/reset brings it back (the bad command is still the latest: command zero first).
+        pub.publish(command(winch=0.0))
+        reply = observer.call(Trigger, '/crane_dynamics/reset', Trigger.Request())
+        assert reply.success
+        observer.spin_until(lambda: len(observer.messages['joint_states']) > count + 5,
+                            what='running after reset', children=[node])
+        assert node.alive()
+    assert 'model failure: winch commanded' in node.output and 'past its limit' in node.output
