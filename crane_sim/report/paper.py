@@ -87,8 +87,12 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
             raise ModelError(f'paper run {coupling} body {body}: {run.message}')
         results[coupling][body] = run
         sizes[body] = sc.dynamics.load.size_m
+        fixed = simulate(sc.dynamics, sc.cycle, method='fixed_step')
+        stray = float(np.linalg.norm(fixed.vector('hook') - run.vector('hook'), axis=1).max())
         line = (f'[{n}/{len(cases)}] {coupling:7s} body {body}: {run.t[-1]:.1f} s simulated in '
-                f'{wall:.3f} s wall ({run.stats["steps"]:.0f} steps)')
+                f'{wall:.3f} s wall ({run.stats["steps"]:.0f} steps); the fixed-step run at '
+                f'{sc.dynamics.rate_hz:g} Hz x {sc.dynamics.substeps} RK4 substeps, as the node '
+                f'runs, strays from it by {stray:.1e} m at the hook')
         timing.append(line)
         print(line, file=sys.stderr, flush=True)
         if write_bags:
