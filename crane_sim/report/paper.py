@@ -120,12 +120,19 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
                            TENSION_PANELS))
     comparisons = [compare(results[c], c) for c in COUPLINGS]
     report = output / 'report.md'
-    report.write_text(_report_text(comparisons, timing, made, output))
+    report.write_text(_report_text(comparisons, results, timing, made, output))
     return report
 
 
-def _report_text(comparisons: list[Comparison], timing: list[str], figures: list[Path],
-                 output: Path) -> str:
+def _turns(run: Trajectory) -> float:
+    """Net turns of the load about its body z axis (Phi) over a run."""
+    return float(abs(run['phi'][-1] - run['phi'][0]) / (2 * np.pi))
+
+
+def _report_text(comparisons: list[Comparison], results: dict[str, dict[int, Trajectory]],
+                 timing: list[str], figures: list[Path], output: Path) -> str:
+    spins = {c: _turns(results[c][3]) for c in COUPLINGS}
+    spins_cube = {c: _turns(results[c][1]) for c in COUPLINGS}
     lines = ["# The paper's experiment, reproduced", '',
              'Cekus & Kwiaton (2018): three rigid boxes of 50 kg (body 1: 0.5 x 0.5 x 0.5 m; '
              'body 2: 0.8 x 0.5 x 0.3125 m; body 3: 1.6 x 0.5 x 0.15625 m) on the elastic rope '
@@ -153,12 +160,20 @@ def _report_text(comparisons: list[Comparison], timing: list[str], figures: list
               f'- With the exact `full` coupling the hook trajectories differ by up to '
               f'{full * 1000:.0f} mm: the body swinging about its hook pulls the hook about, '
               'and the separation starts within the first second, when the rope, inclined by '
-              'the initial swing, pulls the level box off its centre of mass. The conclusion '
-              'is an approximation whose size this table gives; it is good to '
-              f'{full * 1000:.0f} mm on this cycle, not exact.',
+              'the initial swing, pulls the level box off its centre of mass. In the exact '
+              'model the conclusion does not hold: the shape moves the hook by up to '
+              f'{full * 1000:.0f} mm on this cycle.',
               f'- The attitudes of the loads differ in both models (the smallest difference in '
               f"the table is {att_min * DEG:.1f} deg): the paper's second conclusion, that the "
-              "shape matters for the load's attitude and so for positioning, stands.", '',
+              "shape matters for the load's attitude and so for positioning, stands.",
+              '- Yaw is free: a single rope fixed at the centre of the top face puts no torque '
+              "about the body's z axis, and nothing here models rope torsion or a hook block, so "
+              'the flat body 3 is spun up by the gyroscopic coupling of its two swings '
+              '((J_y - J_x) w_x w_y): over the cycle it turns '
+              + ', '.join(f'{turns:.1f} times ({c})' for c, turns in spins.items())
+              + ', body 1 '
+              + ', '.join(f'{turns:.2f} ({c})' for c, turns in spins_cube.items())
+              + ' times.', '',
               '## Runs', ''] + [f'    {t}' for t in timing] + ['', '## Figures', '']
     lines += [f'![{f.stem}]({f.relative_to(output)})' for f in figures]
     return '\n'.join(lines) + '\n'
