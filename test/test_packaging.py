@@ -1,0 +1,63 @@
+"""The package as a ROS 2 user expects it: package.xml, setup.cfg, and what pip installs."""
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from conftest import REPO
+
+# Import name -> the package.xml key that provides it.
+ROSDEP_KEYS = {
+    'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+    'matplotlib': 'python3-matplotlib', 'mpl_toolkits': 'python3-matplotlib',
+    'numba': 'python3-numba', 'mcap': 'python3-mcap-pip', 'rosbags': 'python3-rosbags-pip',
+    'zstandard': 'python3-zstandard',
+}
+
+
+def _third_party_imports() -> set[str]:
+    found = set()
+    for path in (REPO / 'crane_sim').rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                found |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                found.add(node.module.split('.')[0])
+    return {m for m in found if m not in sys.stdlib_module_names and m != 'crane_sim'}
+
+
+def test_package_xml_declares_every_import() -> None:
+    root = ET.parse(REPO / 'package.xml').getroot()
+    assert root.get('format') == '3'
+    assert root.findtext('name') == 'crane_sim'
+    assert root.find('export/build_type').text == 'ament_python'  # type: ignore[union-attr]
+    depends = {e.text for e in root.findall('exec_depend')}
+    missing = {m for m in _third_party_imports() if ROSDEP_KEYS.get(m, m) not in depends}
+    assert not missing, f'imports without an exec_depend: {sorted(missing)}'
+
+
+def test_setup_cfg_puts_scripts_where_ros2_run_looks() -> None:
+    text = (REPO / 'setup.cfg').read_text()
+    assert '[develop]\nscript_dir=$base/lib/crane_sim' in text
+    assert '[install]\ninstall_scripts=$base/lib/crane_sim' in text
+
+
+def test_wheel_carries_the_ament_index_config_and_launch(tmp_path: Path) -> None:
+    subprocess.run([sys.executable, '-m', 'pip', 'wheel', '--no-deps',
+                    '-q', '-w', str(tmp_path), str(REPO)], check=True, capture_output=True)
+    (wheel,) = tmp_path.glob('crane_sim-*.whl')
+    names = zipfile.ZipFile(wheel).namelist()
+    data = 'crane_sim-0.1.0.data/data/share/'
+    for needed in ('ament_index/resource_index/packages/crane_sim', 'crane_sim/package.xml',
+                   'crane_sim/config/paper_cycle.yaml',
+                   'crane_sim/config/loads/paper_body_3.yaml'):
+        assert data + needed in names, needed
+    assert 'crane_sim/model/kernels.py' in names
+    assert not any(n.startswith('test/') for n in names)
+    entry = zipfile.ZipFile(wheel).read('crane_sim-0.1.0.dist-info/entry_points.txt').decode()
+    for exe in ('dynamics', 'control_profiles', 'recorder', 'replay', 'crane-sim'):
+        assert f'{exe} = crane_sim.' in entry
