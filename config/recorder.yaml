@@ -1,0 +1,24 @@
+# Parameters of the recorder node (crane_sim/nodes/recorder.py: RecorderOptions).
+# Run: python -m crane_sim.nodes.recorder --ros-args --params-file config/recorder.yaml \
+#        -p output:=runs/run1
+/**/recorder:
+  ros__parameters:
+    # Bag folder to create; '' names it rosbag2_YYYY_MM_DD-HH_MM_SS in the working folder.
+    output: ''
+    # The contract's topics (relative: they follow the node's namespace, e.g. __ns:=/crane1).
+    topics: [joint_states, load/pose, load/odom, load/hook, load/bryant_angles, load/sway,
+             rope/wrench, boom/tip, markers, clock, diagnostics, crane/command]
+    include_regex: ''
+    exclude_regex: ''
+    all_topics: false
+    include_hidden: false
+    compression: zstd            # zstd, lz4 or none (MCAP chunk compression)
+    max_bag_size_bytes: 0        # split at this .mcap size, bytes (0: never)
+    max_bag_duration_s: 0.0      # split after this much recorded time per file, s (0: never)
+    chunk_size_bytes: 786432     # uncompressed MCAP chunk, bytes (rosbag2's default)
+    qos_depth: 1000              # subscription history depth, messages
+    discovery_period_s: 0.1      # graph discovery of new topics, s (wall clock)
+    flush_period_s: 1.0          # write the open chunk out this often, s: bounds a SIGKILL's loss
+    max_take_per_wakeup: 1000    # messages taken per subscription per executor wake-up
+    start_paused: false
+    use_sim_time: false

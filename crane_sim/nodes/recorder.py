@@ -1,0 +1,409 @@
+"""recorder: records topics into an MCAP bag in the rosbag2 layout (crane_sim.bag.writer).
+
+Messages are written as received (raw CDR, never decoded). The node subscribes to the chosen
+topics as their publishers appear (periodic graph discovery), with a QoS adapted to what the
+publishers offer, as `ros2 bag record` does. To keep up with fast publishers, the callback of a
+subscription takes every message waiting in that subscription's queue (up to
+`max_take_per_wakeup`), so the executor wakes once per burst, not once per message.
+
+Parameters (config/recorder.yaml): see RecorderOptions. Services: ~/pause, ~/resume, ~/split
+(std_srvs/Trigger). SIGINT, SIGTERM and shutdown finish the bag and write metadata.yaml; after
+SIGKILL, `crane-sim bag recover BAG` rebuilds it up to the last flushed chunk.
+
+Run: python -m crane_sim.nodes.recorder --ros-args --params-file config/recorder.yaml
+"""
+from __future__ import annotations
+
+import importlib
+import re
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+from rclpy.subscription import Subscription
+from std_srvs.srv import Trigger
+
+from crane_sim.bag.errors import BagError
+from crane_sim.bag.typestore import msgdef_and_hash
+from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
+from crane_sim.errors import CraneSimError, ParameterError
+
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class RecorderOptions:
+    """Parameters of the recorder node.
+
+    Attributes:
+        output: bag folder to create ('' : rosbag2_YYYY_MM_DD-HH_MM_SS in the working folder).
+        topics: topics to record (relative names resolve in the node's namespace).
+        include_regex: also record topics whose full name matches (re.search; '' : none).
+        exclude_regex: never record topics whose full name matches ('' : none).
+        all_topics: record every topic (hidden ones only with include_hidden).
+        include_hidden: with all_topics or include_regex, also topics with a '_'-led token.
+        compression: MCAP chunk compression, 'zstd', 'lz4' or 'none'.
+        max_bag_size_bytes: split at this .mcap size, bytes (0: never).
+        max_bag_duration_s: split at this recorded duration per file, s (0: never).
+        chunk_size_bytes: uncompressed MCAP chunk size, bytes.
+        qos_depth: history depth of the subscriptions, messages (>= 1).
+        discovery_period_s: period of the graph discovery of new topics, s (wall clock).
+        flush_period_s: period at which the open chunk is written out, s (wall clock); bounds
+            what a SIGKILL loses.
+        max_take_per_wakeup: messages taken from one subscription per executor wake-up.
+        start_paused: start without recording (until ~/resume).
+    """
+
+    output: str = ''
+    topics: tuple[str, ...] = ()
+    include_regex: str = ''
+    exclude_regex: str = ''
+    all_topics: bool = False
+    include_hidden: bool = False
+    compression: str = 'zstd'
+    max_bag_size_bytes: int = 0
+    max_bag_duration_s: float = 0.0
+    chunk_size_bytes: int = DEFAULT_CHUNK_SIZE_BYTES
+    qos_depth: int = 1000
+    discovery_period_s: float = 0.1
+    flush_period_s: float = 1.0
+    max_take_per_wakeup: int = 1000
+    start_paused: bool = False
+
+    def __post_init__(self) -> None:
+        if not (self.topics or self.include_regex or self.all_topics):
+            msg = 'recorder: nothing to record: set topics, include_regex or all_topics'
+            raise ParameterError(msg)
+        for name in ('include_regex', 'exclude_regex'):
+            try:
+                re.compile(getattr(self, name))
+            except re.error as err:
+                msg = f'{name} = {getattr(self, name)!r} is not a regular expression: {err}'
+                raise ParameterError(msg) from err
+        if self.compression not in COMPRESSIONS:
+            msg = f'compression = {self.compression!r}: one of {", ".join(COMPRESSIONS)}'
+            raise ParameterError(msg)
+        checks = (('max_bag_size_bytes', 0, 'bytes'), ('max_bag_duration_s', 0, 's'),
+                  ('chunk_size_bytes', 1, 'bytes'), ('qos_depth', 1, 'messages'),
+                  ('max_take_per_wakeup', 1, 'messages'))
+        for name, low, unit in checks:
+            if getattr(self, name) < low:
+                msg = f'{name} = {getattr(self, name)!r} {unit}: must be >= {low}'
+                raise ParameterError(msg)
+        for name in ('discovery_period_s', 'flush_period_s'):
+            if not getattr(self, name) > 0:
+                msg = f'{name} = {getattr(self, name)!r} s: must be > 0'
+                raise ParameterError(msg)
+
+
+def message_class(msgtype: str) -> type:
+    """The Python class of a ROS message type name ('sensor_msgs/msg/JointState').
+
+    Raises:
+        ImportError: the interface package is not installed or lacks the type.
+    """
+    try:
+        package, kind, name = msgtype.split('/')
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ValueError, ModuleNotFoundError, AttributeError) as err:
+        msg = f'no Python message class for {msgtype!r}: {err}'
+        raise ImportError(msg) from err
+
+
+def _duration(ns: int) -> dict[str, int]:
+    sec, nsec = divmod(ns, NS_PER_S)
+    return {'sec': sec, 'nsec': nsec}
+
+
+def qos_to_bag(qos: QoSProfile) -> dict[str, Any]:
+    """An offered QoS profile in rosbag2's version-9 metadata form."""
+    return {
+        'history': qos.history.name.lower(),
+        'depth': qos.depth,
+        'reliability': qos.reliability.name.lower(),
+        'durability': qos.durability.name.lower(),
+        'deadline': _duration(qos.deadline.nanoseconds),
+        'lifespan': _duration(qos.lifespan.nanoseconds),
+        'liveliness': qos.liveliness.name.lower(),
+        'liveliness_lease_duration': _duration(qos.liveliness_lease_duration.nanoseconds),
+        'avoid_ros_namespace_conventions': qos.avoid_ros_namespace_conventions,
+    }
+
+
+def adapted_qos(offers: list[QoSProfile], depth: int) -> QoSProfile:
+    """The subscription QoS that matches every offer (rosbag2's adapt_request_to_offers).
+
+    Reliable only if every publisher is, transient-local only if every publisher is.
+    """
+    reliable = all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    latched = all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def is_hidden(topic: str) -> bool:
+    """A hidden topic has a name token that starts with '_'."""
+    return any(token.startswith('_') for token in topic.split('/'))
+
+
+@dataclass
+class _TopicRecording:
+    """One recorded topic: its bag id, subscription and what was lost."""
+
+    name: str
+    topic_id: int
+    msg_class: type
+    subscription: Subscription | None = None
+    single_publisher: bool = True
+    last_sequence: int = 0
+    received: int = 0
+    lost_reported_by_dds: int = 0
+    sequence_gaps: int = 0
+
+    @property
+    def lost(self) -> int:
+        """Messages known lost: DDS reports and sequence gaps count the same losses."""
+        return max(self.lost_reported_by_dds, self.sequence_gaps)
+
+
+class Recorder(Node):
+    """Records the chosen topics into an MCAP bag (see the module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
+        self.options = self._read_options()
+        opts = self.options
+        self._topics_wanted = {self.resolve_topic_name(t) for t in opts.topics}
+        self._include = re.compile(opts.include_regex) if opts.include_regex else None
+        self._exclude = re.compile(opts.exclude_regex) if opts.exclude_regex else None
+        output = opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+        self._bag: BagWriter | None = BagWriter(
+            output, compression=opts.compression, max_bag_size_bytes=opts.max_bag_size_bytes,
+            max_bag_duration_ns=round(opts.max_bag_duration_s * NS_PER_S),
+            chunk_size_bytes=opts.chunk_size_bytes)
+        self._bag.open()
+        self._recordings: dict[str, _TopicRecording] = {}
+        self._ignored: set[str] = set()
+        self._paused = opts.start_paused
+        self._skipped_while_paused = 0
+        self._lost_logged = 0
+        self._sim_time = self.get_parameter('use_sim_time').value
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_service(Trigger, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/resume', self._on_resume)
+        self.create_service(Trigger, '~/split', self._on_split)
+        self._stop_guard = self.create_guard_condition(self._on_stop)
+        self.create_timer(opts.discovery_period_s, self._discover, clock=steady)
+        self.create_timer(opts.flush_period_s, self._flush, clock=steady)
+        self.get_logger().info(f'recording into {self._bag.path}'
+                               + (' (paused)' if self._paused else ''))
+        self._discover()
+
+    def _read_options(self) -> RecorderOptions:
+        values: dict[str, Any] = {}
+        for name, spec in RecorderOptions.__dataclass_fields__.items():
+            if name == 'topics':
+                self.declare_parameter(name, Parameter.Type.STRING_ARRAY)
+                try:
+                    values[name] = tuple(t for t in self.get_parameter(name).value if t)
+                except ParameterUninitializedException:
+                    values[name] = ()
+            else:
+                values[name] = self.declare_parameter(name, spec.default).value
+        return RecorderOptions(**values)
+
+    # -- discovery ----------------------------------------------------------------------------
+    def _wanted(self, topic: str) -> bool:
+        if self._exclude is not None and self._exclude.search(topic):
+            return False
+        if topic in self._topics_wanted:
+            return True
+        if is_hidden(topic) and not self.options.include_hidden:
+            return False
+        return self.options.all_topics or bool(
+            self._include is not None and self._include.search(topic))
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recordings:
+                self._recordings[topic].single_publisher = self.count_publishers(topic) <= 1
+                continue
+            if topic in self._ignored or not self._wanted(topic):
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if publishers:
+                self._subscribe(topic, types, publishers)
+
+    def _subscribe(self, topic: str, types: list[str], publishers: list[Any]) -> None:
+        msgtype = types[0]
+        if len(types) > 1:
+            self.get_logger().warning(f'{topic} has several types {types}: recording {msgtype}')
+        try:
+            msg_class = message_class(msgtype)
+        except ImportError as err:
+            self.get_logger().warning(f'not recording {topic}: {err}')
+            self._ignored.add(topic)
+            return
+        try:
+            msgdef, known_hash = msgdef_and_hash(msgtype)
+        except BagError as err:
+            self.get_logger().warning(f'{topic}: {err}; its bag schema stays empty')
+            msgdef, known_hash = '', ''
+        offered_hash = str(publishers[0].topic_type_hash)
+        rihs01 = offered_hash if offered_hash.startswith('RIHS01_') else known_hash
+        offers = [p.qos_profile for p in publishers]
+        topic_id = self._bag.add_topic(topic, msgtype, msgdef=msgdef, rihs01=rihs01,
+                                       offered_qos_profiles=[qos_to_bag(q) for q in offers])
+        recording = _TopicRecording(name=topic, topic_id=topic_id, msg_class=msg_class,
+                                    single_publisher=len(publishers) == 1)
+        qos = adapted_qos(offers, self.options.qos_depth)
+        recording.subscription = self.create_subscription(
+            msg_class, topic, _Intake(self, recording), qos, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(
+                message_lost=lambda info, r=recording: self._on_lost(r, info)))
+        self._recordings[topic] = recording
+        self.get_logger().info(
+            f'recording {topic} [{msgtype}] {qos.reliability.name.lower()} '
+            f'{qos.durability.name.lower()} depth {qos.depth}')
+
+    # -- messages -----------------------------------------------------------------------------
+    def store(self, recording: _TopicRecording, cdr: bytes, info: dict[str, Any]) -> None:
+        """Write one received message (or count it, while paused)."""
+        recording.received += 1
+        sequence = info.get('publication_sequence_number') or 0
+        if recording.single_publisher and recording.last_sequence and \
+                sequence > recording.last_sequence + 1:
+            recording.sequence_gaps += sequence - recording.last_sequence - 1
+        recording.last_sequence = sequence
+        if self._paused:
+            self._skipped_while_paused += 1
+            return
+        log_time = self.get_clock().now().nanoseconds if self._sim_time \
+            else info['received_timestamp']
+        self._bag.write(recording.topic_id, log_time, cdr,
+                        publish_time_ns=info['source_timestamp'])
+
+    def _on_lost(self, recording: _TopicRecording, info: QoSMessageLostInfo) -> None:
+        recording.lost_reported_by_dds += info.total_count_change
+
+    def _flush(self) -> None:
+        self._bag.flush()
+        lost = sum(r.lost for r in self._recordings.values())
+        if lost > self._lost_logged:
+            self._lost_logged = lost
+            self.get_logger().warning(f'{lost} messages lost so far: {self._lost_summary()}')
+
+    def _lost_summary(self) -> str:
+        return ', '.join(
+            f'{r.name}: {r.lost} (DDS {r.lost_reported_by_dds}, sequence gaps '
+            f'{r.sequence_gaps})' for r in self._recordings.values() if r.lost) or 'none'
+
+    # -- services -----------------------------------------------------------------------------
+    def _on_pause(self, _request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        self._paused = True
+        response.success, response.message = True, 'paused'
+        return response
+
+    def _on_resume(self, _request: Trigger.Request, response: Trigger.Response
+                   ) -> Trigger.Response:
+        self._paused = False
+        response.success, response.message = True, 'recording'
+        return response
+
+    def _on_split(self, _request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        self._bag.split()
+        response.success, response.message = True, str(self._bag.files[-1])
+        return response
+
+    # -- the end --------------------------------------------------------------------------------
+    def request_stop(self, signum: int = 0, _frame: FrameType | None = None) -> None:
+        """Signal handler: wake the executor, which then shuts the context down cleanly."""
+        self._stop_guard.trigger()
+
+    def _on_stop(self) -> None:
+        self.get_logger().info('stopping: finishing the bag')
+        self.context.try_shutdown()
+
+    def close_bag(self) -> None:
+        """Finish the bag and write metadata.yaml (once); logs what was recorded and lost."""
+        if self._bag is None:
+            return
+        bag, self._bag = self._bag, None
+        lost = sum(r.lost for r in self._recordings.values())
+        bag.set_custom_data('lost_messages', str(lost))
+        bag.set_custom_data('skipped_while_paused', str(self._skipped_while_paused))
+        bag.close()
+        self.get_logger().info(
+            f'bag {bag.path} closed: {bag.message_count} messages, lost {lost} '
+            f'({self._lost_summary()})')
+
+    def destroy_node(self) -> None:
+        self.close_bag()
+        super().destroy_node()
+
+
+class _Intake:
+    """Subscription callback: stores the message, then takes the rest of the queue directly."""
+
+    def __init__(self, recorder: Recorder, recording: _TopicRecording) -> None:
+        self._recorder = recorder
+        self._recording = recording
+
+    def __call__(self, cdr: bytes, info: dict[str, Any]) -> None:
+        recorder, recording = self._recorder, self._recording
+        recorder.store(recording, cdr, info)
+        subscription = recording.subscription
+        assert subscription is not None
+        handle = subscription.handle
+        with handle:
+            for _ in range(recorder.options.max_take_per_wakeup - 1):
+                taken = handle.take_message(recording.msg_class, True)
+                if taken is None:
+                    return
+                recorder.store(recording, taken[0], taken[1])
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the recorder node until SIGINT, SIGTERM or shutdown; the bag is always finished."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Recorder()
+        # Instead of rclpy's handlers (a KeyboardInterrupt could strike inside a write): wake
+        # the executor, which shuts down between callbacks.
+        signal.signal(signal.SIGINT, node.request_stop)
+        signal.signal(signal.SIGTERM, node.request_stop)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except CraneSimError as err:
+        print(f'recorder: {err}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
