@@ -13,7 +13,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -102,7 +102,13 @@ def plain(value: Any) -> Any:
 
 def read(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
     """The current values of a table's parameters as a flat dotted mapping."""
-    return {spec.name: plain(node.get_parameter(spec.name).value) for spec in specs}
+    values = {}
+    for spec in specs:
+        try:
+            values[spec.name] = plain(node.get_parameter(spec.name).value)
+        except ParameterUninitializedException:   # an empty array, declared by its type
+            values[spec.name] = []
+    return values
 
 
 def candidate(current: dict[str, Any], params: list[Parameter]) -> dict[str, Any]:

@@ -103,10 +103,11 @@ class Observer:
         self.executor.add_node(self.node)
         self.messages: dict[str, list[tuple[float, Any]]] = defaultdict(list)
 
-    def subscribe(self, topic: str, msg_class: type, depth: int = 1000) -> None:
+    def subscribe(self, topic: str, msg_class: type, depth: int = 1000) -> Any:
+        """Keep every message of topic with its arrival time; returns the subscription."""
         def keep(msg: Any) -> None:
             self.messages[topic].append((time.perf_counter(), msg))
-        self.node.create_subscription(msg_class, topic, keep, depth)
+        return self.node.create_subscription(msg_class, topic, keep, depth)
 
     def spin_until(self, condition: Callable[[], Any], timeout: float = DEADLINE_S,
                    what: str = 'condition', children: list[Child] | None = None) -> Any:
