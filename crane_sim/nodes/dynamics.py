@@ -473,6 +473,7 @@ class CraneDynamics(Node):
             'sim_time_s': self.sim.t_ns / NS,
             'steps': float(self._steps),
             'rate_hz': self.params.rate_hz,
+            'diagnostics_rate_hz': self.params.diagnostics_rate_hz,
             'achieved_rate_hz': self._rates[0],
             'real_time_factor_target': self.params.real_time_factor,
             'real_time_factor': self._rates[1],

@@ -1,0 +1,389 @@
+"""Bring up the ROS graph of one run (`crane-sim run`), since `ros2 launch` is not everywhere.
+
+Each node runs as its own process, as `ros2 launch` would start it (launch/crane_sim.launch.py
+is the launch-file equivalent):
+
+    recorder          python -m crane_sim.nodes.recorder  (config/recorder.yaml, output/bag)
+    crane_dynamics    python -m crane_sim.nodes.dynamics  (lockstep, stop_at_s = the cycle)
+    control_profiles  python -m crane_sim.nodes.control_profiles
+
+The launcher itself is a small rclpy node in the same ROS domain: it waits for the recorder to
+subscribe to the crane's topics before it starts the controller (a lockstep crane does not
+move, and publishes its initial state only, once the first command arrives), follows the
+crane's diagnostics to the end of the cycle (the crane pauses itself at stop_at_s) or to a
+model failure, lets the recorder drain, stops every child (SIGINT, then SIGTERM, then SIGKILL)
+and checks that the bag holds every message the crane published during the run.
+
+DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST); ROS_DOMAIN_ID is taken from
+the environment.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from crane_sim.errors import CraneSimError
+
+NS = 1_000_000_000
+
+RECORD_FALLBACK_REAL_TIME_FACTOR = 2.0
+"""Pace of the second attempt of a recorded run whose first, free-running attempt lost
+messages (the recorder could not keep up). The recorder takes several thousand messages per
+wall second here; the crane publishes 12 per step at 50 Hz, 600 per simulated second, so
+factor 2 (1,200 messages/s) leaves it a wide margin even on a loaded 2-core machine."""
+
+STOP_SIGNALS = ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0))
+"""How a child is stopped: each signal, then that long (s) for it to exit."""
+
+
+class LaunchError(CraneSimError):
+    """The graph could not be brought up, failed during the run, or lost messages."""
+
+
+class IncompleteBagError(LaunchError):
+    """The bag misses messages the crane published: the recorder did not keep up."""
+
+
+@dataclass
+class _Child:
+    name: str
+    proc: subprocess.Popen
+    log: Path
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def tail(self, chars: int = 2000) -> str:
+        try:
+            return self.log.read_text()[-chars:]
+        except OSError:
+            return ''
+
+    def stop(self) -> int | None:
+        for sig, grace in STOP_SIGNALS:
+            if self.proc.poll() is not None:
+                break
+            self.proc.send_signal(sig)
+            try:
+                self.proc.wait(grace)
+            except subprocess.TimeoutExpired:
+                continue
+        return self.proc.returncode
+
+
+@dataclass
+class RunResult:
+    """What a run did: steps, wall time, the crane's final diagnostics, the bag's counts."""
+
+    steps: int = 0
+    sim_time_s: float = 0.0
+    wall_s: float = 0.0
+    real_time_factor: float = 0.0
+    final_values: dict[str, str] = field(default_factory=dict)
+    bag: Path | None = None
+    bag_counts: dict[str, int] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+
+
+def graph_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """The children's environment: base (default os.environ), DDS on loopback, unbuffered."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def node_command(module: str, params_files: list[Path], *ros_args: str,
+                 namespace: str = '') -> list[str]:
+    """`python -m crane_sim.nodes.MODULE --ros-args --params-file F ... ROS_ARGS`.
+
+    Under a namespace the node is pushed into it (-r __ns:=NS), and rclpy's time source, which
+    listens on the absolute /clock, is remapped to the crane's own clock (-r /clock:=clock).
+    """
+    argv = [sys.executable, '-m', f'crane_sim.nodes.{module}', '--ros-args']
+    for path in params_files:
+        argv += ['--params-file', str(path)]
+    if namespace:
+        argv += ['-r', f'__ns:={namespace}', '-r', '/clock:=clock']
+    return argv + list(ros_args)
+
+
+def _config_file(name: str) -> Path:
+    from crane_sim.cli import config_dir
+    return config_dir() / name
+
+
+def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float | None = None,
+              record: bool = True, namespace: str = '', plot: bool = False,
+              recorder_params: Path | None = None, timeout_s: float | None = None,
+              log: Callable[[str], None] | None = None) -> int:
+    """Run the duty cycle of params_files through the ROS graph, one process per node.
+
+    Args:
+        params_files: ROS 2 params files with the /**/crane_dynamics and /**/control_profiles
+            sections (later files override earlier ones).
+        output: run folder: logs/ (one log per node), bag/ (with record), figures/ (with plot).
+        real_time_factor: the crane's pace (1.0: real time); None: as fast as it goes (0),
+            and, should the recorder not keep up (the bag misses messages), once more paced at
+            RECORD_FALLBACK_REAL_TIME_FACTOR.
+        record: also run the recorder into output/bag and check it holds every message the
+            crane published.
+        namespace: run the crane under this namespace ('' : the root).
+        plot: draw the figures of the recorded run into output/figures.
+        recorder_params: the recorder's params file (default the shipped config/recorder.yaml).
+        timeout_s: wall-clock limit of the run, s (default: 120 s plus ten times the cycle's
+            wall duration at the real-time factor, or 10 s per simulated second when free).
+        log: where progress lines go (default stderr).
+    Returns:
+        0 when the cycle ran to its end (and the bag is complete); 1 when the model failed, a
+        node died, the run timed out or the bag lost messages; 2 for bad parameters.
+    """
+    say = log or (lambda line: print(f'crane-sim run: {line}', file=sys.stderr, flush=True))
+    from crane_sim.model.scenario import load_scenario
+    try:
+        scenario = load_scenario(params_files)
+    except CraneSimError as err:
+        say(f'error: {err}')
+        return 2
+    files = [Path(p).resolve() for p in params_files]
+    options = dict(record=record, namespace=namespace, recorder_params=recorder_params,
+                   timeout_s=timeout_s, say=say)
+    try:
+        try:
+            result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
+                          **options)
+        except IncompleteBagError as err:
+            if real_time_factor is not None:
+                raise
+            say(f'{err}: the recorder did not keep up with the free-running crane; running '
+                f'again paced at real-time factor {RECORD_FALLBACK_REAL_TIME_FACTOR:g}')
+            result = _run(scenario, files, Path(output),
+                          real_time_factor=RECORD_FALLBACK_REAL_TIME_FACTOR, **options)
+    except LaunchError as err:
+        say(f'error: {err}')
+        return 1
+    if plot and result.bag is not None:
+        _plot(result.bag, scenario.dynamics, Path(output) / 'figures', say)
+    return 0
+
+
+def _run(scenario: Any, params_files: list[Path], output: Path, *,
+         real_time_factor: float, record: bool, namespace: str,
+         recorder_params: Path | None, timeout_s: float | None,
+         say: Callable[[str], None]) -> RunResult:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    duration = scenario.cycle.duration_s
+    rtf = float(real_time_factor)
+    if rtf < 0:
+        raise LaunchError(f'real_time_factor = {rtf!r}: allowed: 0 (free) or > 0')
+    if timeout_s is None:
+        timeout_s = 120.0 + (10.0 * duration / rtf if rtf > 0 else 10.0 * duration)
+    output.mkdir(parents=True, exist_ok=True)
+    logs = output / 'logs'
+    logs.mkdir(exist_ok=True)
+    bag = output / 'bag'
+    if record and bag.exists():
+        shutil.rmtree(bag)
+    ns = ('/' + namespace.strip('/')) if namespace.strip('/') else ''
+    env = graph_env()
+    pace = 'as fast as it goes' if rtf == 0 else f'real-time factor {rtf:g}'
+    say(f'{duration:g} s cycle through ROS (domain {env.get("ROS_DOMAIN_ID", "0")}, '
+        f'lockstep, {pace}{", recorded" if record else ""})')
+
+    context = Context()
+    domain = int(env.get('ROS_DOMAIN_ID', '0') or 0)
+    rclpy.init(context=context, domain_id=domain, args=[])
+    node = rclpy.create_node('crane_sim_launcher', context=context,
+                             namespace=ns or '/', start_parameter_services=False)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    diagnostics: list[Any] = []
+    node.create_subscription(DiagnosticArray, 'diagnostics', diagnostics.append, 100)
+    children: list[_Child] = []
+
+    def start(name: str, argv: list[str]) -> _Child:
+        path = logs / f'{name}.log'
+        handle = path.open('w')
+        proc = subprocess.Popen(argv, env=env, stdout=handle, stderr=subprocess.STDOUT)
+        handle.close()
+        child = _Child(name, proc, path)
+        children.append(child)
+        return child
+
+    def spin_until(condition: Callable[[], Any], what: str, limit: float) -> Any:
+        end = time.monotonic() + limit
+        while time.monotonic() < end:
+            value = condition()
+            if value:
+                return value
+            executor.spin_once(timeout_sec=0.05)
+            for child in children:
+                if not child.alive():
+                    raise LaunchError(f'{child.name} exited with {child.proc.returncode} '
+                                      f'while waiting for {what}:\n{child.tail()}')
+        raise LaunchError(f'timed out after {limit:g} s waiting for {what}')
+
+    result = RunResult()
+    started = time.monotonic()
+    try:
+        if record:
+            rec_args = ['-p', f'output:={bag}', '-p', 'use_sim_time:=false']
+            recorder = start('recorder', node_command(
+                'recorder', [recorder_params or _config_file('recorder.yaml')], *rec_args,
+                namespace=ns))
+        start('crane_dynamics', node_command(
+            'dynamics', params_files, '-p', 'lockstep:=true',
+            '-p', f'real_time_factor:={rtf!r}', '-p', f'stop_at_s:={float(duration)!r}',
+            namespace=ns))
+        prefix = (ns + '/') if ns else '/'
+        watched = [prefix + t for t in ('joint_states', 'load/hook', 'clock', 'diagnostics')]
+        spin_until(lambda: all(node.count_publishers(t) for t in watched), 'the crane', 60.0)
+        if record:
+            from crane_sim.contract import CLOCK, DIAGNOSTICS, STATE_TOPICS
+            topics = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)]
+
+            def recorder_listens() -> bool:
+                return all(any(info.node_name == 'recorder' for info in
+                               node.get_subscriptions_info_by_topic(t)) for t in topics)
+            spin_until(recorder_listens, 'the recorder to subscribe', 60.0)
+        start('control_profiles', node_command('control_profiles', params_files,
+                                               namespace=ns))
+
+        def finished() -> Any:
+            for msg in diagnostics:
+                status = msg.status[0]
+                if status.level[0] == 2:
+                    raise LaunchError(f'the crane failed: {status.message}')
+                if 'stop_at_s' in status.message:
+                    return msg
+            diagnostics.clear()
+            return None
+        final = spin_until(finished, 'the end of the cycle', timeout_s)
+        result.wall_s = time.monotonic() - started
+        result.final_values = {kv.key: kv.value for kv in final.status[0].values}
+        result.steps = int(float(result.final_values.get('steps', 0)))
+        result.sim_time_s = float(result.final_values.get('sim_time_s', 0.0))
+        say(f'cycle done: {result.steps} steps, {result.sim_time_s:g} s simulated in '
+            f'{result.wall_s:.1f} s wall')
+        if record:
+            _drain(recorder, say)
+            recorder.stop()
+    finally:
+        for child in reversed(children):
+            code = child.stop()
+            if code not in (0, None, -signal.SIGINT):
+                say(f'{child.name} exited with {code} (log: {child.log})')
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    if record:
+        result.bag = bag
+        result.bag_counts, result.problems = check_bag(bag, result.final_values, ns)
+        for line in result.problems:
+            say(f'bag: {line}')
+        if result.problems:
+            raise IncompleteBagError(f'the bag {bag} misses messages the crane published')
+        say(f'bag: {bag} ({sum(result.bag_counts.values())} messages, every message of the '
+            'crane recorded)')
+    return result
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _drain(recorder: _Child, say: Callable[[str], None], limit_s: float = 30.0) -> None:
+    """Wait until the recorder is idle (no CPU used over 0.3 s), i.e. has taken every message
+    waiting in its subscriptions; at most limit_s."""
+    end = time.monotonic() + limit_s
+    last = _cpu_seconds(recorder.proc.pid)
+    if last is None:   # no /proc: give it a moment
+        time.sleep(2.0)
+        return
+    while time.monotonic() < end and recorder.alive():
+        time.sleep(0.3)
+        now = _cpu_seconds(recorder.proc.pid)
+        if now is None or now - last < 0.005:
+            return
+        last = now
+    say('the recorder was still busy when the run ended')
+
+
+def check_bag(bag: Path, final_values: dict[str, str],
+              namespace: str = '') -> tuple[dict[str, int], list[str]]:
+    """Compare a run's bag with what the crane says it published (its final diagnostics).
+
+    Every state topic must hold exactly the messages the crane published, one per step time
+    from 0 to the end; the clock every step time; diagnostics every message of the run (the
+    crane's keep-alive clock and diagnostics from before the recorder subscribed are not
+    required).
+
+    Returns:
+        (messages per topic in the bag, problems found; empty when complete).
+    """
+    from crane_sim.bag.reader import BagReader
+    from crane_sim.contract import CLOCK, DIAGNOSTICS, STATE_TOPICS
+
+    prefix = (namespace + '/') if namespace else '/'
+    steps = int(float(final_values.get('steps', '0')))
+    step_ns = int(round(NS / float(final_values.get('rate_hz', '50'))))
+    expected_times = {k * step_ns for k in range(steps + 1)}
+    stamps: dict[str, list[int]] = {}
+    with BagReader(bag) as reader:
+        counts = {t.name: t.message_count for t in reader.topics}
+        wanted = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)]
+        for msg in reader.messages(topics=[t for t in wanted if t in counts]):
+            decoded = reader.deserialize(msg.cdr, msg.msgtype)
+            stamps.setdefault(msg.topic, []).append(_stamp(decoded))
+    problems = []
+    for topic in STATE_TOPICS:
+        name = prefix + topic.name
+        published = int(float(final_values.get(f'published {topic.name}', '-1')))
+        got = stamps.get(name, [])
+        if len(got) != published or set(got) != expected_times:
+            problems.append(f'{name}: the crane published {published}, the bag holds '
+                            f'{len(got)} ({len(expected_times - set(got))} step times missing)')
+    missing = expected_times - set(stamps.get(prefix + CLOCK.name, []))
+    if missing:
+        problems.append(f'{prefix}{CLOCK.name}: {len(missing)} step times missing')
+    diag_period_ns = int(round(NS / float(final_values.get('diagnostics_rate_hz', '1'))))
+    due = {k * diag_period_ns for k in range(1, steps * step_ns // diag_period_ns + 1)}
+    missing = due - set(stamps.get(prefix + DIAGNOSTICS.name, []))
+    if missing:
+        problems.append(f'{prefix}{DIAGNOSTICS.name}: {len(missing)} of the {len(due)} '
+                        'diagnostics of the run missing')
+    return counts, problems
+
+
+def _stamp(msg: Any) -> int:
+    if hasattr(msg, 'clock'):
+        stamp = msg.clock
+    elif hasattr(msg, 'header'):
+        stamp = msg.header.stamp
+    else:   # MarkerArray
+        stamp = msg.markers[0].header.stamp
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def _plot(bag: Path, params: Any, folder: Path, say: Callable[[str], None]) -> None:
+    from crane_sim.bag.trajectory import trajectory_from_bag
+    from crane_sim.report.figures import run_figures
+    run, _ = trajectory_from_bag(bag, params)
+    for path in run_figures({'ROS run': (run, params.load.size_m)}, folder, 'run', 'ROS run'):
+        say(f'figure: {path}')
