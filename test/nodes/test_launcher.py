@@ -1,0 +1,102 @@
+"""crane_sim.launcher.run_graph (`crane-sim run`): the graph of processes, and the launch file."""
+from __future__ import annotations
+
+import importlib
+import os
+from pathlib import Path
+
+import pytest
+from ros_helpers import PAPER, REPO
+
+from crane_sim.bag.reader import BagReader
+from crane_sim.launcher import check_bag, node_command, run_graph
+
+SHORT = """/**/control_profiles:
+  ros__parameters:
+    cycle_duration_s: 4.0
+    slew: {start_s: [0.0], stop_s: [2.0], peak_velocity: [0.2]}
+    luff_cylinder: {start_s: [1.0], stop_s: [3.0], peak_velocity: [0.04]}
+    telescope: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
+    winch: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
+"""
+
+
+@pytest.fixture
+def in_domain(ros_env, monkeypatch):
+    """run_graph takes ROS_DOMAIN_ID from the environment: give it this test's own."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', ros_env['ROS_DOMAIN_ID'])
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return ros_env
+
+
+def short_cycle(tmp_path: Path) -> list[Path]:
+    extra = tmp_path / 'short.yaml'
+    extra.write_text(SHORT)
+    return [PAPER, extra]
+
+
+def test_run_records_every_message_of_the_crane(in_domain, tmp_path):
+    lines: list[str] = []
+    out = tmp_path / 'run'
+    assert run_graph(short_cycle(tmp_path), out, log=lines.append) == 0, '\n'.join(lines)
+    assert any('cycle done: 200 steps' in line for line in lines), lines
+    assert any('every message of the crane recorded' in line for line in lines), lines
+    with BagReader(out / 'bag') as reader:
+        counts = {t.name: t.message_count for t in reader.topics}
+    for topic in ('/joint_states', '/load/hook', '/load/odom', '/markers', '/rope/wrench'):
+        assert counts[topic] == 201, (topic, counts)
+    assert counts['/clock'] >= 201
+    assert (out / 'logs' / 'crane_dynamics.log').read_text()
+    # The check sees a message the crane published and the bag does not hold.
+    final = {'steps': '210', 'rate_hz': '50', 'diagnostics_rate_hz': '1',
+             'published joint_states': '211'}
+    _, problems = check_bag(out / 'bag', final)
+    assert any(p.startswith('/joint_states: the crane published 211, the bag holds 201')
+               for p in problems), problems
+
+
+def test_bad_parameters_exit_2_before_anything_starts(in_domain, tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**/crane_dynamics:\n  ros__parameters:\n    substeps: 0\n')
+    lines: list[str] = []
+    assert run_graph([PAPER, bad], tmp_path / 'run', log=lines.append) == 2
+    assert 'substeps' in lines[0] and 'allowed' in lines[0]
+    assert not (tmp_path / 'run' / 'logs').exists()
+
+
+def test_a_node_that_dies_fails_the_run(in_domain, tmp_path):
+    bad = tmp_path / 'recorder.yaml'
+    bad.write_text('/**/recorder:\n  ros__parameters:\n    compression: rar\n')
+    lines: list[str] = []
+    code = run_graph(short_cycle(tmp_path), tmp_path / 'run', recorder_params=bad,
+                     log=lines.append)
+    assert code == 1
+    assert any('recorder exited' in line for line in lines), lines
+
+
+def test_namespace_pushes_every_node_and_the_clock():
+    argv = node_command('control_profiles', [PAPER], namespace='/crane1')
+    assert argv[argv.index('--ros-args') + 1:] == [
+        '--params-file', str(PAPER), '-r', '__ns:=/crane1', '-r', '/clock:=clock']
+
+
+def _launch_available() -> bool:
+    try:
+        launch = importlib.import_module('launch')
+        importlib.import_module('launch_ros')
+    except ImportError:
+        return False
+    # The repository's own launch/ folder imports as an empty namespace package.
+    return hasattr(launch, 'LaunchDescription')
+
+
+@pytest.mark.skipif(not _launch_available(),
+                    reason='ROS 2 `launch` and `launch_ros` do not import here (not on PyPI); '
+                           'crane-sim run (crane_sim.launcher) is the tested path')
+def test_launch_file_describes_the_graph():  # pragma: no cover - needs a ROS install
+    from launch.launch_description_sources import get_launch_description_from_python_launch_file
+    os.environ.setdefault('AMENT_PREFIX_PATH', '')
+    path = REPO / 'launch' / 'crane_sim.launch.py'
+    description = get_launch_description_from_python_launch_file(str(path))
+    nodes = [e for e in description.entities if type(e).__name__ == 'Node']
+    assert {n.node_executable for n in nodes} == {'dynamics', 'control_profiles', 'recorder'}
