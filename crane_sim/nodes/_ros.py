@@ -13,6 +13,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -133,7 +134,11 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
     Returns:
         The exit code: 0, or 2 after a CraneSimError.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RCLError as err:   # e.g. a -p rule rcl cannot parse
+        print(f'error: invalid ROS arguments: {err}', file=sys.stderr, flush=True)
+        return 2
     node = None
     code = 0
     try:
