@@ -1,0 +1,202 @@
+"""The recorder node across real processes: complete bags on SIGINT and SIGTERM, a recoverable
+one after SIGKILL, contents read by rosbags and by mcap independently, latched topics."""
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from crane_sim.bag.errors import BagReaderError
+from crane_sim.bag.reader import BagReader
+from crane_sim.bag.recover import recover_bag
+
+REPO = Path(__file__).resolve().parents[2]
+COUNT = 400
+DEADLINE_S = 90.0
+
+PUBLISHER = """
+import sys, time
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+count = int(sys.argv[1])
+rclpy.init()
+node = rclpy.create_node('test_publisher')
+latched = node.create_publisher(String, 'crane/mode', QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL))
+latched.publish(String(data='lifting'))
+joints = node.create_publisher(JointState, 'joint_states', QoSProfile(
+    depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+while joints.get_subscription_count() == 0:
+    time.sleep(0.02)
+print('MATCHED', flush=True)
+for k in range(count):
+    msg = JointState(name=['slew', 'winch'], position=[float(k), -float(k)],
+                     velocity=[0.5, 0.25])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1, k
+    msg.header.frame_id = 'world'
+    joints.publish(msg)
+    if k % 50 == 49:
+        time.sleep(0.01)
+joints.wait_for_all_acked(Duration(seconds=30))
+print('DONE', flush=True)
+while rclpy.ok():
+    time.sleep(0.1)
+"""
+
+
+def wait_for(condition: Callable[[], bool], what: str, timeout_s: float = DEADLINE_S) -> None:
+    """Poll `condition` until it holds; fail naming `what` after `timeout_s`."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f'timed out after {timeout_s} s waiting for {what}')
+        time.sleep(0.05)
+
+
+def wait_for_line(proc: subprocess.Popen[str], word: str, timeout_s: float = DEADLINE_S) -> None:
+    """Read the child's stdout until a line holds `word` (the child must print it)."""
+    assert proc.stdout is not None
+    deadline = time.monotonic() + timeout_s
+    for line in proc.stdout:
+        if word in line:
+            return
+        if time.monotonic() > deadline:
+            break
+    pytest.fail(f'{proc.args!r} did not print {word!r}')
+
+
+def stop(proc: subprocess.Popen[str], sig: int = signal.SIGINT, timeout_s: float = 30) -> int:
+    """Send `sig`, wait for the exit; kill it if it does not exit in time."""
+    if proc.poll() is None:
+        proc.send_signal(sig)
+    try:
+        return proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        pytest.fail(f'{proc.args!r} ignored signal {sig}')
+
+
+@pytest.fixture
+def processes() -> Iterator[list[subprocess.Popen[str]]]:
+    """Children of a test; every one still running at the end is killed."""
+    children: list[subprocess.Popen[str]] = []
+    yield children
+    for child in children:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+
+
+def start_recorder(processes: list, python: str, env: dict[str, str], bag: Path,
+                   *extra: str) -> subprocess.Popen[str]:
+    command = [python, '-m', 'crane_sim.nodes.recorder', '--ros-args',
+               '--params-file', str(REPO / 'config' / 'recorder.yaml'),
+               '-p', f'output:={bag}', '-p', 'topics:=[joint_states, crane/mode]', *extra]
+    proc = subprocess.Popen(command, env=env, cwd=REPO, text=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT)
+    processes.append(proc)
+    return proc
+
+
+def start_publisher(processes: list, python: str, env: dict[str, str], tmp_path: Path
+                    ) -> subprocess.Popen[str]:
+    script = tmp_path / 'publisher.py'
+    script.write_text(PUBLISHER)
+    proc = subprocess.Popen([python, str(script), str(COUNT)], env=env, text=True,
+                            stdout=subprocess.PIPE)
+    processes.append(proc)
+    return proc
+
+
+def joint_positions_rosbags(bag: Path) -> list[float]:
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == '/joint_states']
+        return [reader.deserialize(raw, c.msgtype).position[0]
+                for c, _, raw in reader.messages(connections=conns)]
+
+
+def joint_positions_mcap(bag: Path) -> list[float]:
+    values = []
+    for path in sorted(bag.glob('*.mcap')):
+        with path.open('rb') as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            values += [m.position[0] for _, _, _, m in
+                       reader.iter_decoded_messages(topics=['/joint_states'])]
+    return values
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signal_leaves_a_complete_bag(tmp_path: Path, ros_env: dict[str, str], python: str,
+                                      processes: list, sig: int) -> None:
+    bag = tmp_path / 'bag'
+    publisher = start_publisher(processes, python, ros_env, tmp_path)
+    recorder = start_recorder(processes, python, ros_env, bag)
+    wait_for_line(publisher, 'MATCHED')
+    wait_for_line(publisher, 'DONE')
+    assert stop(recorder, sig) == 0
+    stop(publisher)
+    with BagReader(bag) as reader:
+        counts = {t.name: t.message_count for t in reader.topics}
+        assert counts == {'/joint_states': COUNT, '/crane/mode': 1}
+        assert reader.message_count == COUNT + 1
+        assert reader.metadata.custom_data['lost_messages'] == '0'
+        topics = {t.name: t for t in reader.topics}
+        mode = topics['/crane/mode']
+        assert mode.offered_qos_profiles[0]['durability'] == 'transient_local'
+        assert topics['/joint_states'].type_description_hash.startswith('RIHS01_')
+        latched = [m for m in reader.messages() if m.topic == '/crane/mode']
+        assert reader.deserialize(latched[0].cdr, latched[0].msgtype).data == 'lifting'
+    expected = [float(k) for k in range(COUNT)]
+    assert joint_positions_rosbags(bag) == expected
+    assert joint_positions_mcap(bag) == expected
+
+
+def test_sigkill_leaves_a_recoverable_bag(tmp_path: Path, ros_env: dict[str, str],
+                                          python: str, processes: list) -> None:
+    bag = tmp_path / 'bag'
+    publisher = start_publisher(processes, python, ros_env, tmp_path)
+    recorder = start_recorder(processes, python, ros_env, bag, '-p', 'flush_period_s:=0.2')
+    wait_for_line(publisher, 'DONE')
+    probe = tmp_path / 'probe'
+
+    def all_flushed() -> bool:
+        shutil.rmtree(probe, ignore_errors=True)
+        shutil.copytree(bag, probe)
+        return recover_bag(probe).message_count == COUNT + 1
+
+    wait_for(all_flushed, 'the recorder to flush every message')
+    recorder.kill()
+    recorder.wait()
+    assert not (bag / 'metadata.yaml').exists()
+    with pytest.raises(BagReaderError, match='bag recover'):
+        BagReader(bag).open()
+    report = recover_bag(bag)
+    assert report.rebuilt_files == ('bag_0.mcap',)
+    assert report.message_count == COUNT + 1
+    assert joint_positions_rosbags(bag) == [float(k) for k in range(COUNT)]
+
+
+def test_bad_parameters_give_one_line(tmp_path: Path, ros_env: dict[str, str],
+                                      python: str) -> None:
+    (tmp_path / 'exists').mkdir()
+    result = subprocess.run(
+        ['timeout', '-k', '5', '60', python, '-m', 'crane_sim.nodes.recorder', '--ros-args',
+         '-p', f'output:={tmp_path / "exists"}', '-p', 'all_topics:=true'],
+        env=ros_env, capture_output=True, text=True, check=False)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        f'recorder: {tmp_path / "exists"} exists already: not overwriting a bag']
