@@ -1,0 +1,272 @@
+"""Benchmark of the ROS nodes (issue 3 item 7): prints figures, asserts nothing.
+
+    python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced]
+
+1. Lockstep, free running (real_time_factor 0): crane_dynamics and control_profiles in two
+   processes over the paper's 50 s cycle at the default 50 Hz with the full rigid-body model;
+   the real-time factor achieved, and CPU seconds per simulated second of each process.
+2. Paced at real_time_factor 1.0 for --paced-s seconds (lockstep, with the controller): the
+   achieved step rate, and the step-period jitter p50/p99/max as the crane measures it (the
+   wall time between the starts of consecutive steps) and as a subscriber in a third process
+   sees it (the arrival of `clock`, transport included).
+3. Where the time of one step goes, in this process: integration, the contract's field
+   mappings, filling the messages, publishing.
+
+Each run gets ROS_DOMAIN_ID from the environment (scripts/env.sh sets one) and keeps DDS on
+loopback.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / 'config' / 'paper_cycle.yaml'
+NS = 1_000_000_000
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('ROS_DOMAIN_ID', '61')
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def _cpu_s(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+class Graph:
+    """crane_dynamics and control_profiles as processes, and an observer in this one."""
+
+    def __init__(self, *dyn_args: str) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+        self.env = _env()
+        self.logs = Path(tempfile.mkdtemp(prefix='bench_nodes_'))
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=int(self.env['ROS_DOMAIN_ID']), args=[])
+        self.node = rclpy.create_node('bench_observer', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.diag: list[tuple[float, object]] = []
+        self.clock: list[tuple[float, int]] = []
+        self.node.create_subscription(
+            DiagnosticArray, 'diagnostics',
+            lambda m: self.diag.append((time.perf_counter(), m)), 100)
+        self._clock_sub = None
+        self._clock_type = Clock
+        self.procs: list[subprocess.Popen] = []
+        self._start('dynamics', ['--params-file', str(PAPER), *dyn_args])
+
+    def watch_clock(self) -> None:
+        def keep(msg: object) -> None:
+            self.clock.append((time.perf_counter(),
+                               msg.clock.sec * NS + msg.clock.nanosec))  # type: ignore
+        self._clock_sub = self.node.create_subscription(self._clock_type, 'clock', keep, 1000)
+
+    def _start(self, module: str, args: list[str]) -> None:
+        log = (self.logs / f'{module}.log').open('w')
+        self.procs.append(subprocess.Popen(
+            [sys.executable, '-m', f'crane_sim.nodes.{module}', '--ros-args', *args],
+            env=self.env, stdout=log, stderr=subprocess.STDOUT))
+
+    def start_controller(self) -> None:
+        self._start('control_profiles', ['--params-file', str(PAPER)])
+
+    def spin_until(self, condition, limit: float = 300.0) -> None:
+        end = time.monotonic() + limit
+        while time.monotonic() < end and not condition():
+            self.executor.spin_once(timeout_sec=0.05)
+            for proc in self.procs:
+                if proc.poll() is not None:
+                    raise RuntimeError(f'{proc.args} exited; logs in {self.logs}')
+        if not condition():
+            raise RuntimeError(f'timed out; logs in {self.logs}')
+
+    def values(self, index: int = -1) -> dict[str, str]:
+        return {kv.key: kv.value for kv in self.diag[index][1].status[0].values}
+
+    def at_stop(self) -> bool:
+        return any('stop_at_s' in m.status[0].message for _, m in self.diag)
+
+    def close(self) -> None:
+        import rclpy
+        for proc in self.procs:
+            proc.send_signal(2)
+        for proc in self.procs:
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def lockstep_free() -> None:
+    graph = Graph('-p', 'lockstep:=true', '-p', 'real_time_factor:=0.0',
+                  '-p', 'stop_at_s:=50.0', '-p', 'diagnostics_rate_hz:=1.0')
+    try:
+        graph.spin_until(lambda: graph.node.count_publishers('/joint_states') > 0)
+        graph.spin_until(lambda: bool(graph.diag))   # waiting for the first command
+        dyn, = graph.procs
+        graph.start_controller()
+        ctl = graph.procs[1]
+        graph.spin_until(lambda: any(float(graph.values(i).get('sim_time_s', 0)) > 0
+                                     for i in range(len(graph.diag))))
+        first = next(i for i in range(len(graph.diag))
+                     if float(graph.values(i)['sim_time_s']) > 0)
+        cpu0 = (_cpu_s(dyn.pid), _cpu_s(ctl.pid))
+        graph.spin_until(graph.at_stop)
+        cpu1 = (_cpu_s(dyn.pid), _cpu_s(ctl.pid))
+        last = len(graph.diag) - 1
+        sim = float(graph.values(last)['sim_time_s']) - float(graph.values(first)['sim_time_s'])
+        wall = graph.diag[last][0] - graph.diag[first][0]
+        costs = [graph.values(i) for i in range(first, last + 1)]
+        v = max(costs, key=lambda values: float(values.get('step_cost_ms_mean', 0)))
+        mean_cost = np.mean([float(c['step_cost_ms_mean']) for c in costs
+                             if float(c.get('step_cost_ms_mean', 0)) > 0])
+        print('1. lockstep, free running, paper cycle, 50 Hz, rigid-body load, controller in '
+              'its own process')
+        print(f'   real-time factor          {sim / wall:8.2f}   ({sim:.0f} s simulated in '
+              f'{wall:.2f} s wall, goal >= 20)')
+        print(f'   step cost (crane)         {mean_cost:8.3f} ms mean over the diagnostics '
+              f'windows, worst window {float(v["step_cost_ms_mean"]):.3f} ms (integration '
+              f'{float(v["integrate_cost_ms_mean"]):.3f} ms of it), max step '
+              f'{max(float(c["step_cost_ms_max"]) for c in costs):.3f} ms')
+        print(f'   CPU per simulated second  crane {(cpu1[0] - cpu0[0]) / sim:.3f} s, '
+              f'controller {(cpu1[1] - cpu0[1]) / sim:.3f} s')
+    finally:
+        graph.close()
+
+
+def paced(seconds: float) -> None:
+    graph = Graph('-p', 'lockstep:=true', '-p', 'real_time_factor:=1.0',
+                  '-p', f'stop_at_s:={float(seconds)!r}', '-p', 'diagnostics_rate_hz:=1.0')
+    try:
+        graph.watch_clock()
+        graph.spin_until(lambda: graph.node.count_publishers('/joint_states') > 0)
+        graph.spin_until(lambda: bool(graph.diag))
+        dyn, = graph.procs
+        graph.start_controller()
+        graph.spin_until(lambda: len(graph.clock) > 2)
+        cpu0, t0 = _cpu_s(dyn.pid), time.perf_counter()
+        graph.spin_until(graph.at_stop, limit=seconds * 2 + 60)
+        cpu1, t1 = _cpu_s(dyn.pid), time.perf_counter()
+        v = graph.values()
+        arrivals = [(w, t) for w, t in graph.clock]
+        # Steps only (the keep-alive clock before the first command repeats t = 0).
+        steps = [(w, t) for (w, t), (_, prev) in zip(arrivals[1:], arrivals) if t > prev]
+        wall = np.array([w for w, _ in steps])
+        sim = np.array([t for _, t in steps]) / NS
+        rate = (len(wall) - 1) / (wall[-1] - wall[0])
+        period_ms = np.diff(wall) * 1e3
+        nominal = 20.0
+        print(f'2. paced, real_time_factor 1.0, {seconds:g} s, lockstep with the controller')
+        print(f'   achieved rate (subscriber)  {rate:8.3f} Hz  ({(rate / 50.0 - 1) * 100:+.3f} '
+              f'% of 50 Hz, goal within 0.5 %); real-time factor '
+              f'{(sim[-1] - sim[0]) / (wall[-1] - wall[0]):.4f}')
+        print(f'   step period (crane)         p50 {float(v["step_period_ms_p50"]):.3f} ms, '
+              f'p99 {float(v["step_period_ms_p99"]):.3f} ms, max '
+              f'{float(v["step_period_ms_max"]):.3f} ms over '
+              f'{int(float(v["step_period_samples"]))} steps; jitter p99 |period - 20 ms| '
+              f'{max(abs(float(v["step_period_ms_p99"]) - nominal), 0):.3f} ms')
+        jitter = np.abs(period_ms - nominal)
+        print(f'   clock arrival (subscriber)  |period - 20 ms| p50 '
+              f'{np.percentile(jitter, 50):.3f} ms, p99 {np.percentile(jitter, 99):.3f} ms, '
+              f'max {jitter.max():.3f} ms over {len(jitter)} periods (goal p99 < 2 ms)')
+        print(f'   CPU per simulated second    crane {(cpu1 - cpu0) / (t1 - t0):.3f} s')
+    finally:
+        graph.close()
+
+
+def hot_path(n: int = 3000) -> None:
+    import rclpy
+    from rclpy.context import Context
+
+    from crane_sim import contract
+    from crane_sim.model.params import (
+        DYNAMICS_NODE,
+        DynamicsParams,
+        node_parameters,
+        read_params_files,
+    )
+    from crane_sim.model.system import CraneSimulator
+    from crane_sim.nodes import conversions
+
+    params = DynamicsParams.from_parameters(
+        node_parameters(read_params_files([PAPER]), DYNAMICS_NODE))
+    sim = CraneSimulator(params)
+    messages = contract.ContractMessages(params)
+    topics = list(contract.STATE_TOPICS) + [contract.CLOCK]
+    try:
+        from tf2_msgs.msg import TFMessage  # noqa: F401
+        topics.append(contract.TF)
+    except ImportError:
+        pass
+    msgs = {t.name: conversions.msg_class(t.msgtype)() for t in topics}
+    context = Context()
+    rclpy.init(context=context, domain_id=int(_env()['ROS_DOMAIN_ID']), args=[])
+    node = rclpy.create_node('bench_hot_path', context=context)
+    pubs = {t.name: node.create_publisher(type(msgs[t.name]), t.name.lstrip('/') + '_bench',
+                                          100) for t in topics}
+    rates = np.array([0.01, 0.0, 0.0, 0.0])
+    cost = dict.fromkeys(('integrate + outputs', 'contract mappings', 'fill messages',
+                          'publish'), 0.0)
+    for _ in range(n):
+        a = time.perf_counter()
+        sim.step(rates)
+        row = sim.outputs()
+        b = time.perf_counter()
+        fields = messages.state(sim.t_ns, row)
+        fields['clock'] = messages.clock(sim.t_ns)
+        if contract.TF.name in msgs:
+            fields[contract.TF.name] = messages.transforms(sim.t_ns, row)
+        c = time.perf_counter()
+        for name, value in fields.items():
+            conversions.fill(msgs[name], value)
+        d = time.perf_counter()
+        for name, msg in msgs.items():
+            pubs[name].publish(msg)
+        e = time.perf_counter()
+        for key, dt in zip(cost, (b - a, c - b, d - c, e - d)):
+            cost[key] += dt
+    total = sum(cost.values())
+    print(f'3. one step in one process ({len(msgs)} messages, no subscriber), mean of {n}')
+    for key, value in cost.items():
+        print(f'   {key:22s} {value / n * 1e3:7.3f} ms  ({value / total * 100:4.1f} %)')
+    print(f'   {"total":22s} {total / n * 1e3:7.3f} ms  (a bound of {1 / (total / n) / 50:.1f}'
+          ' x real time at 50 Hz)')
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def main() -> None:
+    print(f'load average before: {os.getloadavg()[0]:.2f} (2 cores; other work on the machine '
+          'shows in the jitter figures)')
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--paced-s', type=float, default=60.0)
+    parser.add_argument('--skip-paced', action='store_true')
+    args = parser.parse_args()
+    hot_path()
+    lockstep_free()
+    if not args.skip_paced:
+        paced(args.paced_s)
+
+
+if __name__ == '__main__':
+    main()
