@@ -8,9 +8,10 @@ The same phases run against a naive recorder (an executor callback per message t
 message and re-encodes it with rclpy.serialization before writing it), and one phase uses
 100 kB messages for MB/s.
 
-Run (about 4 min with the defaults):
+Run (about 6 min with the defaults):
     source scripts/env.sh
     python benchmarks/bench_recorder.py [--duration 30] [--rates 10000,20000,0] [--depth 10000]
+        [--naive-rates 2000,10000,0] [--big-rates 2000,0] [--big-naive-rates 0]
 A rate of 0 means as fast as the publisher can. Every process runs with
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST in the ROS_DOMAIN_ID given by --domain.
 """
@@ -216,6 +217,8 @@ def main() -> None:
     parser.add_argument('--rates', default='10000,20000,0', help='msg/s; 0: flat out')
     parser.add_argument('--naive-rates', default='2000,10000,0', help='msg/s; 0: flat out')
     parser.add_argument('--big-bytes', type=int, default=100_000, help='large message, bytes')
+    parser.add_argument('--big-rates', default='2000,0', help='msg/s of large messages')
+    parser.add_argument('--big-naive-rates', default='0', help='msg/s of large messages')
     parser.add_argument('--depth', type=int, default=10000, help='QoS depth, messages')
     parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', 61)))
     parser.add_argument('--rate', type=int, default=0)
@@ -230,9 +233,10 @@ def main() -> None:
         return
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=str(args.domain), PYTHONUNBUFFERED='1')
-    phases = [Phase('raw', int(r), 40) for r in args.rates.split(',')]
-    phases += [Phase('naive', int(r), 40) for r in args.naive_rates.split(',')]
-    phases += [Phase('raw', 0, args.big_bytes), Phase('naive', 0, args.big_bytes)]
+    phases = [Phase(recorder, int(r), size) for recorder, rates, size in (
+        ('raw', args.rates, 40), ('naive', args.naive_rates, 40),
+        ('raw', args.big_rates, args.big_bytes), ('naive', args.big_naive_rates, args.big_bytes))
+        for r in rates.split(',') if r.strip()]
     print(f'{os.cpu_count()} cores, {args.duration:.0f} s per phase, reliable QoS, depth '
           f'{args.depth}; sizes are the position payload (a JointState is ~120 B more)')
     print('recorder  payload B  offered  pub msg/s published  recorded             lost'

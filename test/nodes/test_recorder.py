@@ -200,3 +200,65 @@ def test_bad_parameters_give_one_line(tmp_path: Path, ros_env: dict[str, str],
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [
         f'recorder: {tmp_path / "exists"} exists already: not overwriting a bag']
+
+
+CLIENT = """
+import sys, time
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+rclpy.init()
+node = rclpy.create_node('test_client')
+joints = node.create_publisher(JointState, 'joint_states', QoSProfile(
+    depth=100, reliability=ReliabilityPolicy.RELIABLE))
+clients = {name: node.create_client(Trigger, f'/recorder/{name}')
+           for name in ('pause', 'resume', 'split')}
+for client in clients.values():
+    client.wait_for_service(timeout_sec=60.0)
+while joints.get_subscription_count() == 0:
+    time.sleep(0.02)
+
+
+def call(name):
+    future = clients[name].call_async(Trigger.Request())
+    rclpy.spin_until_future_complete(node, future, timeout_sec=30.0)
+    assert future.result().success, name
+
+
+def burst(first):
+    for k in range(first, first + 10):
+        joints.publish(JointState(name=['winch'], position=[float(k)]))
+    joints.wait_for_all_acked(Duration(seconds=30))
+
+
+burst(0)        # paused at start: skipped
+call('resume')
+burst(10)
+call('split')
+burst(20)
+call('pause')
+burst(30)       # skipped
+print('DONE', flush=True)
+"""
+
+
+def test_pause_resume_split_services(tmp_path: Path, ros_env: dict[str, str], python: str,
+                                     processes: list) -> None:
+    bag = tmp_path / 'bag'
+    recorder = start_recorder(processes, python, ros_env, bag, '-p', 'start_paused:=true')
+    script = tmp_path / 'client.py'
+    script.write_text(CLIENT)
+    client = subprocess.Popen([python, str(script)], env=ros_env, text=True,
+                              stdout=subprocess.PIPE)
+    processes.append(client)
+    wait_for_line(client, 'DONE')
+    assert client.wait(30) == 0
+    assert stop(recorder) == 0
+    with BagReader(bag) as reader:
+        assert [f.name for f in reader.files] == ['bag_0.mcap', 'bag_1.mcap']
+        assert [f.message_count for f in reader.metadata.files] == [10, 10]
+        assert reader.metadata.custom_data['skipped_while_paused'] == '20'
+    assert joint_positions_rosbags(bag) == [float(k) for k in range(10, 30)]
