@@ -183,12 +183,14 @@ def paced(seconds: float) -> None:
         print(f'   step period (crane)         p50 {float(v["step_period_ms_p50"]):.3f} ms, '
               f'p99 {float(v["step_period_ms_p99"]):.3f} ms, max '
               f'{float(v["step_period_ms_max"]):.3f} ms over '
-              f'{int(float(v["step_period_samples"]))} steps; jitter p99 |period - 20 ms| '
-              f'{max(abs(float(v["step_period_ms_p99"]) - nominal), 0):.3f} ms')
+              f'{int(float(v["step_period_samples"]))} steps')
+        print(f'   step jitter (crane)         |period - 20 ms| p50 '
+              f'{float(v["step_jitter_ms_p50"]):.3f} ms, p99 {float(v["step_jitter_ms_p99"]):.3f}'
+              f' ms, max {float(v["step_jitter_ms_max"]):.3f} ms (goal p99 < 2 ms)')
         jitter = np.abs(period_ms - nominal)
         print(f'   clock arrival (subscriber)  |period - 20 ms| p50 '
               f'{np.percentile(jitter, 50):.3f} ms, p99 {np.percentile(jitter, 99):.3f} ms, '
-              f'max {jitter.max():.3f} ms over {len(jitter)} periods (goal p99 < 2 ms)')
+              f'max {jitter.max():.3f} ms over {len(jitter)} periods')
         print(f'   CPU per simulated second    crane {(cpu1 - cpu0) / (t1 - t0):.3f} s')
     finally:
         graph.close()

@@ -369,10 +369,12 @@ class CraneDynamics(Node):
                 self._hold = self._queue[max(stamps)]
             for s in stamps:
                 del self._queue[s]
-            if not self._state_published:
-                self._publish_state()   # the first step of a lockstep run: its initial state
         else:
             self._hold = self._latest
+        if not self._state_published:
+            # The first step of a lockstep run, or after a reset while paused: the state the
+            # step starts from.
+            self._publish_state()
         try:
             self.sim.step(self._hold)
             row = self.sim.outputs()
@@ -464,6 +466,9 @@ class CraneDynamics(Node):
         costs = np.array(self._step_costs) * 1e3 if self._step_costs else np.zeros(1)
         integ = np.array(self._integrate_costs) * 1e3 if self._integrate_costs else np.zeros(1)
         periods = np.array(self._periods) * 1e3 if self._periods else np.zeros(1)
+        rtf = self.params.real_time_factor
+        nominal_ms = self._step_ns / 1e6 / rtf if rtf > 0 else 0.0
+        jitter = np.abs(periods - nominal_ms) if rtf > 0 and self._periods else np.zeros(1)
         self._step_costs.clear()
         self._integrate_costs.clear()
         values: dict[str, float | str] = {
@@ -484,6 +489,9 @@ class CraneDynamics(Node):
             'step_period_ms_p99': float(np.percentile(periods, 99)),
             'step_period_ms_max': float(periods.max()),
             'step_period_samples': float(len(self._periods)),
+            'step_jitter_ms_p50': float(np.percentile(jitter, 50)),
+            'step_jitter_ms_p99': float(np.percentile(jitter, 99)),
+            'step_jitter_ms_max': float(jitter.max()),
             'energy_j': float(row[_COL['energy']]),
             'rope_tension_n': float(row[_COL['tension']]),
             'limits_reached': self._limits_reached(),

@@ -253,3 +253,18 @@ def test_model_failure_keeps_the_node_up_and_reporting(ros_env, tmp_path, observ
                             what='running after reset', children=[node])
         assert node.alive()
     assert 'model failure: winch commanded' in node.output and 'past its limit' in node.output
+
+
+def test_runs_without_tf2_msgs(ros_env, tmp_path, observer):
+    """PyPI has no tf2_msgs wheel: where it does not import, the node runs without /tf."""
+    hide = tmp_path / 'hide' / 'tf2_msgs'
+    hide.mkdir(parents=True)
+    (hide / '__init__.py').write_text("raise ImportError('tf2_msgs hidden by the test')\n")
+    env = dict(ros_env, PYTHONPATH=f'{hide.parent}:{ros_env.get("PYTHONPATH", "")}')
+    observer.subscribe('joint_states', JointState, depth=10)
+    with Children(env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0'))
+        observer.spin_until(lambda: len(observer.messages['joint_states']) > 5,
+                            what='joint_states', children=[node])
+        assert '/tf' not in dict(observer.node.get_topic_names_and_types())
+    assert 'tf2_msgs does not import here: /tf is not broadcast' in node.output
