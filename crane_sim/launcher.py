@@ -251,8 +251,10 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         watched = [prefix + t for t in ('joint_states', 'load/hook', 'clock', 'diagnostics')]
         spin_until(lambda: all(node.count_publishers(t) for t in watched), 'the crane', 60.0)
         if record:
-            from crane_sim.contract import CLOCK, DIAGNOSTICS, STATE_TOPICS
+            from crane_sim.contract import CLOCK, DIAGNOSTICS, STATE_TOPICS, TF
             topics = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)]
+            if TF.name in _recorded_topics(recorder_params) and node.count_publishers(TF.name):
+                topics.append(TF.name)   # absolute, in every namespace
 
             def recorder_listens() -> bool:
                 return all(any(info.node_name == 'recorder' for info in
@@ -300,6 +302,12 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     return result
 
 
+def _recorded_topics(recorder_params: Path | None) -> list[str]:
+    from crane_sim.model.params import node_parameters, read_params_files
+    sections = read_params_files([recorder_params or _config_file('recorder.yaml')])
+    return list(node_parameters(sections, 'recorder').get('topics', []))
+
+
 def _cpu_seconds(pid: int) -> float | None:
     try:
         fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
@@ -338,7 +346,7 @@ def check_bag(bag: Path, final_values: dict[str, str],
         (messages per topic in the bag, problems found; empty when complete).
     """
     from crane_sim.bag.reader import BagReader
-    from crane_sim.contract import CLOCK, DIAGNOSTICS, STATE_TOPICS
+    from crane_sim.contract import CLOCK, DIAGNOSTICS, STATE_TOPICS, TF
 
     prefix = (namespace + '/') if namespace else '/'
     steps = int(float(final_values.get('steps', '0')))
@@ -347,7 +355,7 @@ def check_bag(bag: Path, final_values: dict[str, str],
     stamps: dict[str, list[int]] = {}
     with BagReader(bag) as reader:
         counts = {t.name: t.message_count for t in reader.topics}
-        wanted = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)]
+        wanted = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)] + [TF.name]
         for msg in reader.messages(topics=[t for t in wanted if t in counts]):
             decoded = reader.deserialize(msg.cdr, msg.msgtype)
             stamps.setdefault(msg.topic, []).append(_stamp(decoded))
@@ -359,6 +367,12 @@ def check_bag(bag: Path, final_values: dict[str, str],
         if len(got) != published or set(got) != expected_times:
             problems.append(f'{name}: the crane published {published}, the bag holds '
                             f'{len(got)} ({len(expected_times - set(got))} step times missing)')
+    if TF.name in counts:
+        published = int(float(final_values.get(f'published {TF.name}', '-1')))
+        got = stamps.get(TF.name, [])
+        if len(got) != published or set(got) != expected_times:
+            problems.append(f'{TF.name}: the crane published {published}, the bag holds '
+                            f'{len(got)}')
     missing = expected_times - set(stamps.get(prefix + CLOCK.name, []))
     if missing:
         problems.append(f'{prefix}{CLOCK.name}: {len(missing)} step times missing')
@@ -376,6 +390,8 @@ def _stamp(msg: Any) -> int:
         stamp = msg.clock
     elif hasattr(msg, 'header'):
         stamp = msg.header.stamp
+    elif hasattr(msg, 'transforms'):   # TFMessage
+        stamp = msg.transforms[0].header.stamp
     else:   # MarkerArray
         stamp = msg.markers[0].header.stamp
     return int(stamp.sec) * NS + int(stamp.nanosec)
