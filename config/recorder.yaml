@@ -6,8 +6,9 @@
     # Bag folder to create; '' names it rosbag2_YYYY_MM_DD-HH_MM_SS in the working folder.
     output: ''
     # The contract's topics (relative: they follow the node's namespace, e.g. __ns:=/crane1).
+    # /tf is absolute, as tf2 has it; it is skipped with a warning where tf2_msgs is missing.
     topics: [joint_states, load/pose, load/odom, load/hook, load/bryant_angles, load/sway,
-             rope/wrench, boom/tip, markers, clock, diagnostics, crane/command]
+             rope/wrench, boom/tip, markers, clock, diagnostics, crane/command, /tf]
     include_regex: ''
     exclude_regex: ''
     all_topics: false
@@ -21,4 +22,5 @@
     flush_period_s: 1.0          # write the open chunk out this often, s: bounds a SIGKILL's loss
     max_take_per_wakeup: 1000    # messages taken per subscription per executor wake-up
     start_paused: false
-    use_sim_time: false
+    # The crane is the clock (ros_interface.md): log times are simulation times.
+    use_sim_time: true

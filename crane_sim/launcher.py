@@ -239,7 +239,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     started = time.monotonic()
     try:
         if record:
-            rec_args = ['-p', f'output:={bag}', '-p', 'use_sim_time:=false']
+            rec_args = ['-p', f'output:={bag}', '-p', 'use_sim_time:=true']
             recorder = start('recorder', node_command(
                 'recorder', [recorder_params or _config_file('recorder.yaml')], *rec_args,
                 namespace=ns))
