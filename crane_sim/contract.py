@@ -200,6 +200,12 @@ class ContractMessages:
         }]}
 
 
+def command(t_ns: int, rates: Vec | list[float]) -> Fields:
+    """crane/command: the actuator rates (4,) that hold at t_ns, rad/s or m/s."""
+    return {'header': {'stamp': stamp(t_ns), 'frame_id': ''}, 'name': list(COMMAND_JOINTS),
+            'position': [], 'velocity': [float(v) for v in rates], 'effort': []}
+
+
 def parse_command(names: list[str], velocities: list[float]) -> Vec:
     """Actuator rates (4,) of a crane/command JointState, rad/s or m/s; unnamed stay zero.
 

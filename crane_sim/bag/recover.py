@@ -171,6 +171,7 @@ def recover_bag(path: str | Path) -> RecoveryReport:
     final = replace(meta, ros_distro=ROS_DISTRO,
                     custom_data={'recovered_files': ','.join(rebuilt)} if rebuilt else {})
     write_metadata(folder, final)
-    return RecoveryReport(path=folder, rebuilt_files=tuple(rebuilt), message_count=final.message_count,
-                          dropped_bytes=dropped, already_complete=False)
+    return RecoveryReport(path=folder, rebuilt_files=tuple(rebuilt),
+                          message_count=final.message_count, dropped_bytes=dropped,
+                          already_complete=False)
 

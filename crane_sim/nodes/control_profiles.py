@@ -32,13 +32,6 @@ from crane_sim.nodes import _ros, conversions
 NS = 1_000_000_000
 
 
-def command_fields(t_ns: int, rates: Any) -> dict[str, Any]:
-    """The crane/command JointState of rates (4,) at t_ns, as a contract field mapping."""
-    return {'header': {'stamp': contract.stamp(t_ns), 'frame_id': ''},
-            'name': list(contract.COMMAND_JOINTS),
-            'position': [], 'velocity': [float(v) for v in rates], 'effort': []}
-
-
 class ControlProfiles(Node):
     """The control_profiles node (see the module docstring).
 
@@ -97,7 +90,7 @@ class ControlProfiles(Node):
         """Publish the command stamped stamp_ns: the cycle's rates at that time."""
         tau = self.cycle_time_ns(stamp_ns - (self._origin_ns or 0))
         _, rates, _ = actuator_state(self.cycle, (0.0, 0.0, 0.0, 0.0), tau / NS)
-        conversions.fill(self._msg, command_fields(stamp_ns, rates))
+        conversions.fill(self._msg, contract.command(stamp_ns, rates))
         self._pub.publish(self._msg)
         self.commands_published += 1
 
