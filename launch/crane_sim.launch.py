@@ -2,7 +2,8 @@
 
 The graph of `crane-sim run` (crane_sim/launcher.py) for installs that have `launch`:
 crane_dynamics (lockstep, paused at the end of the cycle), control_profiles and, with
-record:=true, the recorder into bag_output. Every node but the crane runs on simulation time.
+record:=true, the recorder into bag_output. Every node but the crane runs on simulation time
+(the recorder's log times are then simulation times).
 Unlike `crane-sim run`, launch keeps the graph up after the cycle (the crane pauses at
 stop_at_s); Ctrl-C ends it and the recorder finishes its bag.
 """
@@ -37,7 +38,7 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('bag_output', default_value='crane_sim_bag',
                               description='bag folder the recorder creates'),
         Node(package='crane_sim', executable='recorder', name='recorder',
-             namespace=namespace, output='screen',
+             namespace=namespace, output='screen', remappings=clock_remap,
              condition=IfCondition(LaunchConfiguration('record')),
              parameters=[os.path.join(config, 'recorder.yaml'),
                          {'output': LaunchConfiguration('bag_output')}]),
