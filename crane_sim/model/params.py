@@ -191,7 +191,7 @@ class DynamicsParams:
             ParameterError: a value is of the wrong type, out of range, or geometrically
                 infeasible (cylinder triangle, limits, initial state).
         """
-        v = schema.resolve(schema.DYNAMICS, given, DYNAMICS_NODE)
+        v = schema.resolve(schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY, given, DYNAMICS_NODE)
         crane = CraneGeometry(
             heel_pivot_m=_vec3(v.vec('crane.heel_pivot_m')),
             cylinder_base_distance_m=v.num('crane.cylinder_base_distance_m'),

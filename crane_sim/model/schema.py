@@ -180,6 +180,13 @@ DYNAMICS: tuple[ParamSpec, ...] = (
        1e-16, 1e-2),
 )
 
+DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
+    ParamSpec('stop_at_s', 'float', 0.0, 's', 'pause once simulation time reaches this'
+              ' (the end of a run started by crane-sim run); 0: never', 0.0, 1e7),
+)
+"""crane_dynamics parameters of how a run through ROS is driven, not of the model: offline
+runs accept and ignore them, so one params file serves both."""
+
 ACTUATORS: tuple[str, ...] = ('slew', 'luff_cylinder', 'telescope', 'winch')
 """The four actuated coordinates, in the order of q = (phi, s, L, l)."""
 

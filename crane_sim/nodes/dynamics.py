@@ -42,7 +42,7 @@ from crane_sim.errors import ModelError, ParameterError
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
 from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams
-from crane_sim.model.schema import ACTUATORS, ParamSpec
+from crane_sim.model.schema import ACTUATORS
 from crane_sim.model.system import CraneSimulator
 from crane_sim.nodes import _ros, conversions
 
@@ -53,11 +53,7 @@ except ImportError:  # pragma: no cover - depends on the machine
 
 NS = 1_000_000_000
 
-NODE_PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec('stop_at_s', 'float', 0.0, 's', 'pause once simulation time reaches this'
-              ' (the end of a run started by crane-sim run); 0: never', 0.0, 1e7),
-)
-"""Parameters of the node beside schema.DYNAMICS: how a run is driven, not the model."""
+NODE_PARAMETERS = schema.DYNAMICS_NODE_ONLY
 
 LIVE_PARAMETERS = frozenset({'real_time_factor', 'lockstep', 'diagnostics_rate_hz',
                              'publish_tf', 'stop_at_s', 'use_sim_time'})
