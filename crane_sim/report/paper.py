@@ -78,6 +78,9 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
     sizes: dict[int, tuple[float, float, float]] = {}
     timing: list[str] = []
     cases = list(itertools.product(COUPLINGS, BODIES))
+    warm = scenario_for(params_files, config, 1, COUPLINGS[0])
+    for method in ('adaptive', 'fixed_step'):  # compile the kernels outside the timings
+        simulate(warm.dynamics, warm.cycle, duration_s=0.1, method=method)
     for n, (coupling, body) in enumerate(cases, start=1):
         sc = scenario_for(params_files, config, body, coupling)
         start = time.perf_counter()
