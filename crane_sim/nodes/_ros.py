@@ -121,7 +121,7 @@ def candidate(current: dict[str, Any], params: list[Parameter]) -> dict[str, Any
 
 
 def run_main(make_node: Callable[[], Node], args: list[str] | None,
-             spin: Callable[[Node], None] | None = None) -> int:
+             spin: Callable[[Node], None] | None = None, *, label: str = 'error') -> int:
     """Jazzy's main(): init, build the node, spin, shut down; a CraneSimError ends it cleanly.
 
     A bad parameter (or any CraneSimError raised while the node is built) is printed to
@@ -131,6 +131,7 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
         make_node: builds the node (after rclpy.init).
         args: command-line arguments (None: sys.argv).
         spin: how to run the node (default rclpy.spin).
+        label: what the one-line error starts with.
     Returns:
         The exit code: 0, or 2 after a CraneSimError.
     """
@@ -147,7 +148,7 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except CraneSimError as err:
-        print(f'error: {err}', file=sys.stderr, flush=True)
+        print(f'{label}: {err}', file=sys.stderr, flush=True)
         code = 2
     finally:
         if node is not None:

@@ -17,7 +17,6 @@ from __future__ import annotations
 import importlib
 import re
 import signal
-import sys
 import time
 from dataclasses import dataclass
 from types import FrameType
@@ -27,7 +26,6 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (
@@ -42,7 +40,8 @@ from std_srvs.srv import Trigger
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.typestore import msgdef_and_hash
 from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
-from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.errors import ParameterError
+from crane_sim.nodes import _ros
 
 NS_PER_S = 1_000_000_000
 
@@ -383,27 +382,18 @@ class _Intake:
                 recorder.store(recording, taken[0], taken[1])
 
 
-def main(args: list[str] | None = None) -> None:
+def _spin(node: Recorder) -> None:
+    # Instead of rclpy's handlers (a KeyboardInterrupt could strike inside a write): wake the
+    # executor, which shuts down between callbacks.
+    signal.signal(signal.SIGINT, node.request_stop)
+    signal.signal(signal.SIGTERM, node.request_stop)
+    rclpy.spin(node)
+
+
+def main(args: list[str] | None = None) -> int:
     """Run the recorder node until SIGINT, SIGTERM or shutdown; the bag is always finished."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = Recorder()
-        # Instead of rclpy's handlers (a KeyboardInterrupt could strike inside a write): wake
-        # the executor, which shuts down between callbacks.
-        signal.signal(signal.SIGINT, node.request_stop)
-        signal.signal(signal.SIGTERM, node.request_stop)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except CraneSimError as err:
-        print(f'recorder: {err}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return _ros.run_main(Recorder, args, spin=_spin, label='recorder')  # type: ignore[arg-type]
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

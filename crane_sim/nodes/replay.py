@@ -12,16 +12,13 @@ Run: python -m crane_sim.nodes.replay --ros-args --params-file config/replay.yam
 from __future__ import annotations
 
 import re
-import sys
 import threading
 import time
 from dataclasses import dataclass
 from typing import Any
 
-import rclpy
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
@@ -31,7 +28,8 @@ from std_srvs.srv import Trigger
 
 from crane_sim.bag.metadata import TopicInfo
 from crane_sim.bag.reader import BagMessage, BagReader
-from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.errors import ParameterError
+from crane_sim.nodes import _ros
 from crane_sim.nodes.recorder import message_class
 
 NS_PER_S = 1_000_000_000
@@ -253,23 +251,10 @@ class Replay(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
+def main(args: list[str] | None = None) -> int:
     """Run the replay node until the bag is played, SIGINT, SIGTERM or shutdown."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = Replay()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except CraneSimError as err:
-        print(f'replay: {err}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return _ros.run_main(Replay, args, label='replay')
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())
