@@ -170,8 +170,11 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
     except LaunchError as err:
         say(f'error: {err}')
         return 1
-    if plot and result.bag is not None:
-        _plot(result.bag, scenario.dynamics, Path(output) / 'figures', say)
+    if result.bag is not None:
+        from crane_sim.bag.trajectory import store_parameters
+        store_parameters(result.bag, scenario.parameters)
+        if plot:
+            _plot(result.bag, scenario.dynamics, Path(output) / 'figures', say)
     return 0
 
 

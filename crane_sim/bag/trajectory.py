@@ -3,6 +3,7 @@ gives, so recorded and offline runs are exported and plotted alike.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import numpy as np
 import yaml
 
 from crane_sim.bag.errors import BagError
+from crane_sim.bag.metadata import read_metadata, write_metadata
 from crane_sim.bag.reader import BagReader
 from crane_sim.contract import COMMAND_JOINTS
 from crane_sim.model import kernels as kn
@@ -27,6 +29,15 @@ def parameters_yaml(given: dict[str, object]) -> str:
     """A params file holding crane_dynamics parameters (dotted names), for custom_data."""
     return yaml.safe_dump({f'/**/{DYNAMICS_NODE}': {'ros__parameters': dict(given)}},
                           sort_keys=True)
+
+
+def store_parameters(bag: str | Path, given: dict[str, object]) -> None:
+    """Add the run's crane_dynamics parameters to a closed bag's metadata.yaml custom_data,
+    so that export and plot need no params files."""
+    folder = Path(bag)
+    meta = read_metadata(folder)
+    write_metadata(folder, dataclasses.replace(
+        meta, custom_data={**meta.custom_data, PARAMETERS_KEY: parameters_yaml(given)}))
 
 
 def _params_from(text: str) -> DynamicsParams:

@@ -5,11 +5,15 @@ import importlib
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 from ros_helpers import PAPER, REPO
 
 from crane_sim.bag.reader import BagReader
+from crane_sim.bag.trajectory import trajectory_from_bag
 from crane_sim.launcher import check_bag, node_command, run_graph
+from crane_sim.model.scenario import load_scenario
+from crane_sim.model.system import simulate
 
 SHORT = """/**/control_profiles:
   ros__parameters:
@@ -47,6 +51,17 @@ def test_run_records_every_message_of_the_crane(in_domain, tmp_path):
         assert counts[topic] == 201, (topic, counts)
     assert counts['/clock'] >= 201
     assert (out / 'logs' / 'crane_dynamics.log').read_text()
+    # The bag is on simulation time and carries the run's parameters: it reads back, with no
+    # params file, into the offline fixed-step run (the lockstep ROS run equals it to rounding;
+    # 1e-9 m leaves room for the bag's float64 round trip).
+    with BagReader(out / 'bag') as reader:
+        assert reader.start_time_ns <= 1_000_000_000 and reader.end_time_ns == 4_000_000_000
+    run, params = trajectory_from_bag(out / 'bag')
+    scenario = load_scenario(short_cycle(tmp_path))
+    offline = simulate(scenario.dynamics, scenario.cycle, method='fixed_step')
+    assert params == scenario.dynamics
+    np.testing.assert_array_equal(run.t_ns, offline.t_ns)
+    np.testing.assert_allclose(run.vector('hook'), offline.vector('hook'), rtol=0, atol=1e-9)
     # The check sees a message the crane published and the bag does not hold.
     final = {'steps': '210', 'rate_hz': '50', 'diagnostics_rate_hz': '1',
              'published joint_states': '211'}
