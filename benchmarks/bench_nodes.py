@@ -34,7 +34,7 @@ NS = 1_000_000_000
 
 def _env() -> dict[str, str]:
     env = dict(os.environ)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('ROS_DOMAIN_ID', '61')
     env['PYTHONUNBUFFERED'] = '1'
     return env

@@ -231,8 +231,8 @@ def main() -> None:
     if args.role == 'naive-recorder':
         run_naive_recorder(args)
         return
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=str(args.domain), PYTHONUNBUFFERED='1')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain), PYTHONUNBUFFERED='1')
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     phases = [Phase(recorder, int(r), size) for recorder, rates, size in (
         ('raw', args.rates, 40), ('naive', args.naive_rates, 40),
         ('raw', args.big_rates, args.big_bytes), ('naive', args.big_naive_rates, args.big_bytes))

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import time
@@ -201,6 +202,8 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the crane-sim console script."""
     args = parser().parse_args(argv)
+    # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
         return int(args.func(args))
     except CraneSimError as err:

@@ -93,10 +93,16 @@ class RunResult:
     problems: list[str] = field(default_factory=list)
 
 
+DEFAULT_DOMAIN_ID = '61'
+"""The ROS domain of a run when ROS_DOMAIN_ID is not set (scripts/env.sh sets the same)."""
+
+
 def graph_env(base: dict[str, str] | None = None) -> dict[str, str]:
-    """The children's environment: base (default os.environ), DDS on loopback, unbuffered."""
+    """The children's environment: base (default os.environ), DDS on loopback and in domain
+    DEFAULT_DOMAIN_ID unless base says otherwise, output unbuffered."""
     env = dict(os.environ if base is None else base)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('ROS_DOMAIN_ID', DEFAULT_DOMAIN_ID)
     env['PYTHONUNBUFFERED'] = '1'
     return env
 

@@ -7,6 +7,7 @@ params file gives but no table knows (rclpy would otherwise ignore a misspelt na
 """
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -135,6 +136,8 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
     Returns:
         The exit code: 0, or 2 after a CraneSimError.
     """
+    # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
         rclpy.init(args=args)
     except RCLError as err:   # e.g. a -p rule rcl cannot parse
