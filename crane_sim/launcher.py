@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
 from crane_sim.errors import CraneSimError
 
 NS = 1_000_000_000
@@ -192,6 +193,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import SetBool
 
     duration = scenario.cycle.duration_s
     rtf = float(real_time_factor)
@@ -244,6 +246,12 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
                                       f'while waiting for {what}:\n{child.tail()}')
         raise LaunchError(f'timed out after {limit:g} s waiting for {what}')
 
+    def call_pause(client: Any, hold: bool) -> None:
+        future = client.call_async(SetBool.Request(data=hold))
+        spin_until(future.done, 'the crane to answer ~/pause', 30.0)
+        if not future.result().success:
+            raise LaunchError(f'~/pause({hold}) refused: {future.result().message}')
+
     result = RunResult()
     started = time.monotonic()
     try:
@@ -260,17 +268,25 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         watched = [prefix + t for t in ('joint_states', 'load/hook', 'clock', 'diagnostics')]
         spin_until(lambda: all(node.count_publishers(t) for t in watched), 'the crane', 60.0)
         if record:
-            from crane_sim.contract import CLOCK, DIAGNOSTICS, STATE_TOPICS, TF
             topics = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)]
             if TF.name in _recorded_topics(recorder_params) and node.count_publishers(TF.name):
                 topics.append(TF.name)   # absolute, in every namespace
 
-            def recorder_listens() -> bool:
+            def recorder_listens(names: list[str]) -> bool:
                 return all(any(info.node_name == 'recorder' for info in
-                               node.get_subscriptions_info_by_topic(t)) for t in topics)
-            spin_until(recorder_listens, 'the recorder to subscribe', 60.0)
+                               node.get_subscriptions_info_by_topic(t)) for t in names)
+            # Hold the crane while the recorder discovers the controller's commands, so the
+            # bag holds those from the first one on (the lockstep crane waits for them).
+            pause = node.create_client(SetBool, prefix + 'crane_dynamics/pause')
+            spin_until(pause.service_is_ready, 'the crane pause service', 60.0)
+            call_pause(pause, True)
+            spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
         start('control_profiles', node_command('control_profiles', params_files,
                                                namespace=ns))
+        if record:
+            spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
+                       'the recorder to subscribe to the commands', 60.0)
+            call_pause(pause, False)
 
         def finished() -> Any:
             for msg in diagnostics:
@@ -355,7 +371,6 @@ def check_bag(bag: Path, final_values: dict[str, str],
         (messages per topic in the bag, problems found; empty when complete).
     """
     from crane_sim.bag.reader import BagReader
-    from crane_sim.contract import CLOCK, DIAGNOSTICS, STATE_TOPICS, TF
 
     prefix = (namespace + '/') if namespace else '/'
     steps = int(float(final_values.get('steps', '0')))

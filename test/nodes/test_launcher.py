@@ -56,6 +56,13 @@ def test_run_records_every_message_of_the_crane(in_domain, tmp_path):
     # 1e-9 m leaves room for the bag's float64 round trip).
     with BagReader(out / 'bag') as reader:
         assert reader.start_time_ns <= 1_000_000_000 and reader.end_time_ns == 4_000_000_000
+        # The crane is held until the recorder hears the controller: every step's command
+        # (stamped with the end of its step, 20 ms to 4 s) is in the bag.
+        stamps = set()
+        for msg in reader.messages(topics=['/crane/command']):
+            stamp = reader.deserialize(msg.cdr, msg.msgtype).header.stamp
+            stamps.add(stamp.sec * 1_000_000_000 + stamp.nanosec)
+    assert {k * 20_000_000 for k in range(1, 201)} <= stamps
     run, params = trajectory_from_bag(out / 'bag')
     scenario = load_scenario(short_cycle(tmp_path))
     offline = simulate(scenario.dynamics, scenario.cycle, method='fixed_step')
