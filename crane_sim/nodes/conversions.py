@@ -27,14 +27,14 @@ def msg_class(msgtype: str) -> type:
     """The rclpy message class of a type name such as 'geometry_msgs/msg/PointStamped'.
 
     Raises:
-        ImportError: the message package is not installed.
-        ValueError: the name is not of the form pkg/msg/Name.
+        ImportError: the name is not of the form pkg/msg/Name, or the interface package is not
+            installed or lacks the type.
     """
-    parts = msgtype.split('/')
-    if len(parts) != 3:
-        raise ValueError(f'message type {msgtype!r}: expected pkg/msg/Name')
-    module = importlib.import_module(f'{parts[0]}.{parts[1]}')
-    return getattr(module, parts[2])
+    try:
+        package, kind, name = msgtype.split('/')
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ValueError, ModuleNotFoundError, AttributeError) as err:
+        raise ImportError(f'no Python message class for {msgtype!r}: {err}') from err
 
 
 def _element_class(cls: type, field: str) -> type | None:

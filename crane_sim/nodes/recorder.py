@@ -14,7 +14,6 @@ Run: python -m crane_sim.nodes.recorder --ros-args --params-file config/recorder
 """
 from __future__ import annotations
 
-import importlib
 import re
 import signal
 import time
@@ -41,7 +40,7 @@ from crane_sim.bag.errors import BagError
 from crane_sim.bag.typestore import msgdef_and_hash
 from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
 from crane_sim.errors import ParameterError
-from crane_sim.nodes import _ros
+from crane_sim.nodes import _ros, conversions
 
 NS_PER_S = 1_000_000_000
 
@@ -109,20 +108,6 @@ class RecorderOptions:
             if not getattr(self, name) > 0:
                 msg = f'{name} = {getattr(self, name)!r} s: must be > 0'
                 raise ParameterError(msg)
-
-
-def message_class(msgtype: str) -> type:
-    """The Python class of a ROS message type name ('sensor_msgs/msg/JointState').
-
-    Raises:
-        ImportError: the interface package is not installed or lacks the type.
-    """
-    try:
-        package, kind, name = msgtype.split('/')
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
-    except (ValueError, ModuleNotFoundError, AttributeError) as err:
-        msg = f'no Python message class for {msgtype!r}: {err}'
-        raise ImportError(msg) from err
 
 
 def _duration(ns: int) -> dict[str, int]:
@@ -256,7 +241,7 @@ class Recorder(Node):
         if len(types) > 1:
             self.get_logger().warning(f'{topic} has several types {types}: recording {msgtype}')
         try:
-            msg_class = message_class(msgtype)
+            msg_class = conversions.msg_class(msgtype)
         except ImportError as err:
             self.get_logger().warning(f'not recording {topic}: {err}')
             self._ignored.add(topic)

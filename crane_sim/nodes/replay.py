@@ -29,8 +29,7 @@ from std_srvs.srv import Trigger
 from crane_sim.bag.metadata import TopicInfo
 from crane_sim.bag.reader import BagMessage, BagReader
 from crane_sim.errors import ParameterError
-from crane_sim.nodes import _ros
-from crane_sim.nodes.recorder import message_class
+from crane_sim.nodes import _ros, conversions
 
 NS_PER_S = 1_000_000_000
 CLOCK_TOPIC = '/clock'
@@ -130,7 +129,7 @@ class Replay(Node):
             if not self.options.selects(topic.name):
                 continue
             try:
-                msg_class = message_class(topic.msgtype)
+                msg_class = conversions.msg_class(topic.msgtype)
             except ImportError as err:
                 self.get_logger().warning(f'not playing {topic.name}: {err}')
                 continue
