@@ -158,3 +158,23 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def declare_options(node: Node, options: type[Any], arrays: tuple[str, ...] = ('topics',)) -> Any:
+    """Declare one parameter per field of a frozen options dataclass and build it from them.
+
+    Fields named in arrays are string arrays that may be left unset (an empty tuple); every
+    other field takes its type and default from the dataclass.
+    """
+    values: dict[str, Any] = {}
+    for name, spec in options.__dataclass_fields__.items():
+        if name in arrays:
+            node.declare_parameter(name, Parameter.Type.STRING_ARRAY)
+            try:
+                values[name] = tuple(t for t in node.get_parameter(name).value if t)
+            except ParameterUninitializedException:
+                values[name] = ()
+        else:
+            values[name] = node.declare_parameter(name, spec.default).value
+    return options(**values)
+

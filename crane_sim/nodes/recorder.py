@@ -24,9 +24,7 @@ from typing import Any
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -173,7 +171,7 @@ class Recorder(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
-        self.options = self._read_options()
+        self.options = _ros.declare_options(self, RecorderOptions)
         opts = self.options
         self._topics_wanted = {self.resolve_topic_name(t) for t in opts.topics}
         self._include = re.compile(opts.include_regex) if opts.include_regex else None
@@ -200,19 +198,6 @@ class Recorder(Node):
         self.get_logger().info(f'recording into {self._bag.path}'
                                + (' (paused)' if self._paused else ''))
         self._discover()
-
-    def _read_options(self) -> RecorderOptions:
-        values: dict[str, Any] = {}
-        for name, spec in RecorderOptions.__dataclass_fields__.items():
-            if name == 'topics':
-                self.declare_parameter(name, Parameter.Type.STRING_ARRAY)
-                try:
-                    values[name] = tuple(t for t in self.get_parameter(name).value if t)
-                except ParameterUninitializedException:
-                    values[name] = ()
-            else:
-                values[name] = self.declare_parameter(name, spec.default).value
-        return RecorderOptions(**values)
 
     # -- discovery ----------------------------------------------------------------------------
     def _wanted(self, topic: str) -> bool:

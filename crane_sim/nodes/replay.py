@@ -18,9 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -121,7 +119,7 @@ class Replay(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('replay', **kwargs)
-        self.options = self._read_options()
+        self.options = _ros.declare_options(self, ReplayOptions)
         self._reader = BagReader(self.options.bag)
         self._reader.open()
         self._bag_publishers: dict[str, Publisher] = {}
@@ -146,19 +144,6 @@ class Replay(Node):
         self.published = 0
         self._thread = threading.Thread(target=self._play, name='replay', daemon=True)
         self._thread.start()
-
-    def _read_options(self) -> ReplayOptions:
-        values: dict[str, Any] = {}
-        for name, spec in ReplayOptions.__dataclass_fields__.items():
-            if name == 'topics':
-                self.declare_parameter(name, Parameter.Type.STRING_ARRAY)
-                try:
-                    values[name] = tuple(t for t in self.get_parameter(name).value if t)
-                except ParameterUninitializedException:
-                    values[name] = ()
-            else:
-                values[name] = self.declare_parameter(name, spec.default).value
-        return ReplayOptions(**values)
 
     # -- playing ------------------------------------------------------------------------------
     def _play(self) -> None:
