@@ -6,7 +6,6 @@ it, which is exactly what these tests do, in the environment of the built instal
 """
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 import subprocess
@@ -103,18 +102,21 @@ def test_executables_start_and_publish(install, ros_env, tmp_path):
                                 what='joint_states and crane/command', children=every)
             # -p rate_hz:=25.0 over the params file's 50 Hz: a 40 ms step.
             stamps = [stamp_ns(m) for _, m in observer.messages['joint_states']]
-            assert {b - a for a, b in zip(stamps, stamps[1:])} == {40_000_000}
+            gaps = {b - a for a, b in zip(stamps, stamps[1:])}
+            # Multiples of 40 ms, 40 ms itself among them (a message the observer missed on a
+            # loaded machine shows as an 80 ms gap, not as a failure of the rate).
+            assert min(gaps) == 40_000_000 and all(g % 40_000_000 == 0 for g in gaps), gaps
             observer.spin_until(lambda: 'recorder' in observer.node.get_node_names(),
                                 what='the recorder', children=every)
             assert joints.get_publisher_count() == 1
         assert (bag / 'metadata.yaml').is_file()
-        if importlib.util.find_spec('crane_sim.nodes.replay') is None:
-            pytest.skip('crane_sim.nodes.replay is not written yet')
         observer.messages.clear()
         with Children(env, tmp_path) as kids:
+            # The bag spans a second or so of simulation time: loop it, so the observer's
+            # discovery of the replay's publishers, however slow, does not decide the test.
             replay = kids.start('replay', [
                 ros2_run_path(install, 'replay'), '--ros-args', '--params-file',
-                str(config / 'replay.yaml'), '-p', f'bag:={bag}',
+                str(config / 'replay.yaml'), '-p', f'bag:={bag}', '-p', 'loop:=true',
                 '-p', 'exit_when_done:=false'])
             observer.spin_until(lambda: len(observer.messages['joint_states']) > 5,
                                 what='replayed joint_states', children=[replay])
@@ -170,10 +172,14 @@ def test_two_cranes_under_two_namespaces_without_crosstalk(install, ros_env, tmp
     assert not observer.messages['/clock']
     for ns, step in (('crane1', 20_000_000), ('crane2', 40_000_000)):
         stamps = [stamp_ns(m) for _, m in observer.messages[f'/{ns}/joint_states']]
-        assert {b - a for a, b in zip(stamps, stamps[1:])} == {step}, ns
-        # Each controller ticks on its own crane's clock: commands one period after it.
-        clock = {stamp_ns(m) for _, m in observer.messages[f'/{ns}/clock']}
+        gaps = {b - a for a, b in zip(stamps, stamps[1:])}
+        assert min(gaps) == step and all(g % step == 0 for g in gaps), (ns, gaps)
+        # Each controller ticks on its own crane's clock: a command one controller period
+        # (20 ms) after a step of its crane, so crane2's commands sit at 20 ms + k 40 ms; a
+        # tick on crane1's clock would show as a command on the 40 ms grid itself. (Checked
+        # on the grid, not against the clock messages seen here: the observer may miss one.)
         commands = [stamp_ns(m) for _, m in observer.messages[f'/{ns}/crane/command']]
-        assert all(c - 20_000_000 in clock or c - 20_000_000 < min(clock) for c in commands), ns
+        odd = [c for c in commands if (c - 20_000_000) % step]
+        assert not odd, (ns, odd[:5], commands[:5])
         names = {tuple(m.name) for _, m in observer.messages[f'/{ns}/crane/command']}
         assert names == {tuple(contract.COMMAND_JOINTS)}
