@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import itertools
 import os
+import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -34,3 +36,14 @@ def ros_env() -> dict[str, str]:
 def python() -> str:
     """The interpreter the tests run under, for child processes."""
     return sys.executable
+
+
+@pytest.fixture
+def processes() -> Iterator[list[subprocess.Popen[str]]]:
+    """Children of a test; every one still running at the end is killed."""
+    children: list[subprocess.Popen[str]] = []
+    yield children
+    for child in children:
+        if child.poll() is None:
+            child.kill()
+            child.wait()

@@ -8,6 +8,7 @@ params file gives but no table knows (rclpy would otherwise ignore a misspelt na
 from __future__ import annotations
 
 import os
+import re
 import sys
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -178,3 +179,14 @@ def declare_options(node: Node, options: type[Any], arrays: tuple[str, ...] = ('
             values[name] = node.declare_parameter(name, spec.default).value
     return options(**values)
 
+
+def check_regex(name: str, pattern: str) -> None:
+    """Refuse a parameter that is not a regular expression.
+
+    Raises:
+        ParameterError: naming the parameter, its value and the regex error.
+    """
+    try:
+        re.compile(pattern)
+    except re.error as err:
+        raise ParameterError(f'{name} = {pattern!r} is not a regular expression: {err}') from err

@@ -87,11 +87,7 @@ class RecorderOptions:
             msg = 'recorder: nothing to record: set topics, include_regex or all_topics'
             raise ParameterError(msg)
         for name in ('include_regex', 'exclude_regex'):
-            try:
-                re.compile(getattr(self, name))
-            except re.error as err:
-                msg = f'{name} = {getattr(self, name)!r} is not a regular expression: {err}'
-                raise ParameterError(msg) from err
+            _ros.check_regex(name, getattr(self, name))
         if self.compression not in COMPRESSIONS:
             msg = f'compression = {self.compression!r}: one of {", ".join(COMPRESSIONS)}'
             raise ParameterError(msg)

@@ -84,11 +84,7 @@ class ReplayOptions:
             msg = f'qos_depth = {self.qos_depth!r} messages: must be >= 1'
             raise ParameterError(msg)
         for name in ('include_regex', 'exclude_regex'):
-            try:
-                re.compile(getattr(self, name))
-            except re.error as err:
-                msg = f'{name} = {getattr(self, name)!r} is not a regular expression: {err}'
-                raise ParameterError(msg) from err
+            _ros.check_regex(name, getattr(self, name))
 
     def selects(self, topic: str) -> bool:
         """Whether `topic` is played."""

@@ -6,7 +6,7 @@ import shutil
 import signal
 import subprocess
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -88,17 +88,6 @@ def stop(proc: subprocess.Popen[str], sig: int = signal.SIGINT, timeout_s: float
         proc.kill()
         proc.wait()
         pytest.fail(f'{proc.args!r} ignored signal {sig}')
-
-
-@pytest.fixture
-def processes() -> Iterator[list[subprocess.Popen[str]]]:
-    """Children of a test; every one still running at the end is killed."""
-    children: list[subprocess.Popen[str]] = []
-    yield children
-    for child in children:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
 
 
 def start_recorder(processes: list, python: str, env: dict[str, str], bag: Path,

@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import signal
 import subprocess
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from crane_sim.bag.reader import BagReader
 from crane_sim.bag.typestore import jazzy_typestore
@@ -21,17 +19,6 @@ SEC = 1_000_000_000
 MS = 1_000_000
 STEPS = 200  # 10 ms apart: 2 s of bag time
 RATE = 4.0
-
-
-@pytest.fixture
-def processes() -> Iterator[list[subprocess.Popen[str]]]:
-    """Children of a test; every one still running at the end is killed."""
-    children: list[subprocess.Popen[str]] = []
-    yield children
-    for child in children:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
 
 
 def offline_bag(path: Path) -> Path:
