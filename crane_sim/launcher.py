@@ -94,6 +94,9 @@ class RunResult:
     problems: list[str] = field(default_factory=list)
 
 
+PROGRESS_PERIOD_S = 10.0
+"""crane-sim run reports its progress every this much simulated time, s."""
+
 DEFAULT_DOMAIN_ID = '61'
 """The ROS domain of a run when ROS_DOMAIN_ID is not set (scripts/env.sh sets the same)."""
 
@@ -288,6 +291,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
                        'the recorder to subscribe to the commands', 60.0)
             call_pause(pause, False)
 
+        reported = [0.0]
+
         def finished() -> Any:
             for msg in diagnostics:
                 status = msg.status[0]
@@ -295,6 +300,12 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
                     raise LaunchError(f'the crane failed: {status.message}')
                 if 'stop_at_s' in status.message:
                     return msg
+                sim_s = float(next((kv.value for kv in status.values
+                                    if kv.key == 'sim_time_s'), 0.0))
+                if reported[0] + PROGRESS_PERIOD_S <= sim_s < duration:
+                    reported[0] = sim_s
+                    say(f'{sim_s:5.1f} / {duration:g} s simulated, '
+                        f'{time.monotonic() - started:.1f} s wall')
             diagnostics.clear()
             return None
         final = spin_until(finished, 'the end of the cycle', timeout_s)
