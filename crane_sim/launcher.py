@@ -69,15 +69,20 @@ class _Child:
             return ''
 
     def stop(self) -> int | None:
-        for sig, grace in STOP_SIGNALS:
-            if self.proc.poll() is not None:
-                break
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(grace)
-            except subprocess.TimeoutExpired:
-                continue
-        return self.proc.returncode
+        return stop_process(self.proc)
+
+
+def stop_process(proc: subprocess.Popen) -> int | None:
+    """Stop a child by STOP_SIGNALS in turn (rclpy may swallow SIGTERM); its exit code."""
+    for sig, grace in STOP_SIGNALS:
+        if proc.poll() is not None:
+            break
+        proc.send_signal(sig)
+        try:
+            proc.wait(grace)
+        except subprocess.TimeoutExpired:
+            continue
+    return proc.returncode
 
 
 @dataclass

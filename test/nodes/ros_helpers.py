@@ -6,7 +6,6 @@ conditions with generous deadlines, never fixed sleeps.
 """
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
 import time
@@ -18,6 +17,8 @@ from typing import Any
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+
+from crane_sim.launcher import stop_process
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'config'
@@ -53,18 +54,11 @@ class Child:
         return self.proc.wait(timeout)
 
     def stop(self) -> int | None:
-        """SIGINT, then SIGTERM, then SIGKILL (rclpy may swallow SIGTERM)."""
-        for sig, grace in ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-            if self.proc.poll() is not None:
-                break
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(grace)
-            except subprocess.TimeoutExpired:
-                continue
+        """SIGINT, then SIGTERM, then SIGKILL, as crane-sim run stops its children."""
+        code = stop_process(self.proc)
         self._out.close()
         self._err.close()
-        return self.proc.returncode
+        return code
 
 
 def node_argv(module: str, *ros_args: str) -> list[str]:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -100,6 +101,16 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
     assert observer.last('diagnostics').status[0].level == bytes([contract.DIAGNOSTIC_OK])
 
 
+def start_commanded_crane(kids: Children, observer: Observer, pub: Any) -> Any:
+    """A paced crane with 10 Hz diagnostics, publishing, and listening to pub's commands."""
+    node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0',
+                                           '-p', 'diagnostics_rate_hz:=10.0'))
+    observer.spin_until(lambda: observer.last('joint_states'), what='joint_states',
+                        children=[node])
+    observer.spin_until(lambda: pub.get_subscription_count() > 0, what='command match')
+    return node
+
+
 def _slew_rate(observer: Observer) -> float:
     return observer.last('joint_states').velocity[0]
 
@@ -109,11 +120,7 @@ def test_bad_commands_refused_and_last_good_held(ros_env, tmp_path, observer):
     observer.subscribe('diagnostics', DiagnosticArray, depth=10)
     pub = observer.node.create_publisher(JointState, 'crane/command', 10)
     with Children(ros_env, tmp_path) as kids:
-        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0',
-                                               '-p', 'diagnostics_rate_hz:=10.0'))
-        observer.spin_until(lambda: observer.last('joint_states'), what='joint_states',
-                            children=[node])
-        observer.spin_until(lambda: pub.get_subscription_count() > 0, what='command match')
+        node = start_commanded_crane(kids, observer, pub)
         pub.publish(command(slew=0.1, winch=0.0))
         observer.spin_until(lambda: abs(_slew_rate(observer) - 0.1) < 1e-12,
                             what='the good command in force', children=[node])
@@ -224,11 +231,7 @@ def test_model_failure_keeps_the_node_up_and_reporting(ros_env, tmp_path, observ
     observer.subscribe('joint_states', JointState, depth=1000)
     pub = observer.node.create_publisher(JointState, 'crane/command', 10)
     with Children(ros_env, tmp_path) as kids:
-        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0',
-                                               '-p', 'diagnostics_rate_hz:=10.0'))
-        observer.spin_until(lambda: observer.last('joint_states'), what='joint_states',
-                            children=[node])
-        observer.spin_until(lambda: pub.get_subscription_count() > 0, what='command match')
+        node = start_commanded_crane(kids, observer, pub)
         pub.publish(command(winch=-5.0))   # hauls the rope in past its 0.30 m limit
         observer.spin_until(lambda: diag_level(observer.last('diagnostics'))
                             == contract.DIAGNOSTIC_ERROR, what='ERROR',

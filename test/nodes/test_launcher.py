@@ -55,7 +55,10 @@ def test_run_records_every_message_of_the_crane(in_domain, tmp_path):
     # params file, into the offline fixed-step run (the lockstep ROS run equals it to rounding;
     # 1e-9 m leaves room for the bag's float64 round trip).
     with BagReader(out / 'bag') as reader:
-        assert reader.start_time_ns <= 1_000_000_000 and reader.end_time_ns == 4_000_000_000
+        # Log times are the recorder's receipt times on its own copy of the simulation clock,
+        # which may still read the previous step when a step's last messages arrive.
+        assert reader.start_time_ns <= 1_000_000_000
+        assert 4_000_000_000 - 20_000_000 <= reader.end_time_ns <= 4_000_000_000
         # The crane is held until the recorder hears the controller: every step's command
         # (stamped with the end of its step, 20 ms to 4 s) is in the bag.
         stamps = set()
