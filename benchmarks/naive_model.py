@@ -2,7 +2,7 @@
 full rigid-body model (quaternion, elastic rope), as a first version would be written, for
 scipy's solve_ivp over the whole cycle with no breakpoint handling.
 
-Written independently of crane_sim.model.kernels, from crane_model.md, so its agreement with
+Written independently of crane_sim.model.kernels, from docs/model.md, so its agreement with
 the kernels is a second check of the physics.
 """
 from __future__ import annotations

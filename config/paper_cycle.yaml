@@ -1,4 +1,4 @@
-# The paper's experiment (Cekus & Kwiaton 2018) as crane_model.md fixes it: the laboratory crane,
+# The paper's experiment (Cekus & Kwiaton 2018) as docs/model.md fixes it: the laboratory crane,
 # load 1 (0.5 m cube, 50 kg) on the elastic rope, and the 50 s duty cycle. Other loads:
 # config/loads/paper_body_{1,2,3}.yaml, given after this file. Units are in the names.
 /**/crane_dynamics:

@@ -22,5 +22,5 @@
     flush_period_s: 1.0          # write the open chunk out this often, s: bounds a SIGKILL's loss
     max_take_per_wakeup: 1000    # messages taken per subscription per executor wake-up
     start_paused: false
-    # The crane is the clock (ros_interface.md): log times are simulation times.
+    # The crane is the clock (docs/interface.md): log times are simulation times.
     use_sim_time: true

@@ -182,7 +182,7 @@ def parser() -> argparse.ArgumentParser:
     bag_sub = bag.add_subparsers(dest='bag_command', required=True)
     info = bag_sub.add_parser('info', help='what ros2 bag info shows')
     info.add_argument('bag', type=Path)
-    export = bag_sub.add_parser('export', help='the section 7 quantities as CSV')
+    export = bag_sub.add_parser('export', help='the outputs of docs/model.md section 7 as CSV')
     export.add_argument('bag', type=Path)
     export.add_argument('--csv', type=Path, required=True, help='CSV file to write')
     export.add_argument('--params', nargs='+', type=Path,

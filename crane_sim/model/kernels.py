@@ -81,7 +81,7 @@ def actuators_at(t, seg_t0, q0, v0, acc, q, qd, qdd):
 
 @njit(cache=True)
 def crane_kinematics(p, q, qd, qdd, out):
-    """Boom tip from the actuators (crane_model.md section 2), analytically.
+    """Boom tip from the actuators (docs/model.md section 2), analytically.
 
     out[0:3] tip position, out[3:6] velocity, out[6:9] acceleration (world, m, m/s, m/s^2);
     out[9:12] boom angle alpha and its first two derivatives (rad, rad/s, rad/s^2).
@@ -628,7 +628,7 @@ OUTPUT_COLUMNS = (
     'tension', 'stretch', 'stretch_rate', 'sway_radial', 'sway_tangential', 'rope_angle',
     'xi', 'eta', 'zeta', 'energy', 'angular_momentum_z', 'constraint_drift',
 )
-"""Columns of the output table (crane_model.md section 7), SI units and radians. Actuator
+"""Columns of the output table (docs/model.md section 7), SI units and radians. Actuator
 accelerations are right limits at a breakpoint (the value in force for the step that starts
 there), except at the last output time, where they are left limits."""
 _COL = {name: i for i, name in enumerate(OUTPUT_COLUMNS)}

@@ -79,7 +79,7 @@ def _vec3(values: tuple[float, ...]) -> tuple[float, float, float]:
 
 @dataclass(frozen=True)
 class CraneGeometry:
-    """Boom heel, luffing cylinder pins, as in crane_model.md section 2 (m, rad)."""
+    """Boom heel, luffing cylinder pins, as in docs/model.md section 2 (m, rad)."""
 
     heel_pivot_m: tuple[float, float, float]
     cylinder_base_distance_m: float
@@ -144,7 +144,7 @@ class LoadParams:
 
 @dataclass(frozen=True)
 class InitialLoad:
-    """Initial placement and motion of the load (crane_model.md section 6)."""
+    """Initial placement and motion of the load (docs/model.md section 6)."""
 
     eta_m: float
     xi_m: float

@@ -1,4 +1,4 @@
-"""The load models against physics (crane_model.md section 8): invariants, exact small-swing
+"""The load models against physics (docs/model.md section 8): invariants, exact small-swing
 frequencies, two formulations that must agree, and failures that are reported."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Boom tip kinematics (crane_model.md section 2) against the position formula itself."""
+"""Boom tip kinematics (docs/model.md section 2) against the position formula itself."""
 from __future__ import annotations
 
 import math

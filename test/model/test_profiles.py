@@ -1,4 +1,4 @@
-"""Trapezoid pulses (crane_model.md section 3): exact integrals and the segment table."""
+"""Trapezoid pulses (docs/model.md section 3): exact integrals and the segment table."""
 from __future__ import annotations
 
 import numpy as np
