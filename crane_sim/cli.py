@@ -5,6 +5,7 @@
     crane-sim run PARAMS.yaml --output DIR
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG
     crane-sim plot BAG --output DIR
+    crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
 """
 from __future__ import annotations
 
@@ -147,6 +148,20 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_metrics(args: argparse.Namespace) -> int:
+    """Sway metrics of each motion and of the time after the cycle (crane_sim.report.metrics)."""
+    from crane_sim.report import metrics
+    reports = []
+    for bag in metrics.find_bags(args.bag):
+        signals = metrics.signals_from_bag(bag, _bag_params(args.params))
+        reports.append(metrics.sway_metrics(signals, threshold_deg=args.threshold_deg,
+                                            source=str(bag)))
+        print(metrics.format_report(reports[-1]))
+    if args.json:
+        print(f'json: {metrics.write_json(reports, args.json)}')
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='crane-sim', description=__doc__.split('\n')[0])
@@ -196,6 +211,16 @@ def parser() -> argparse.ArgumentParser:
     plot.add_argument('--output', '-o', type=Path, required=True)
     plot.add_argument('--params', nargs='+', type=Path)
     plot.set_defaults(func=cmd_plot)
+
+    met = sub.add_parser('metrics', help='sway metrics of each motion of a bag or run')
+    met.add_argument('bag', type=Path, metavar='BAG_OR_RUN',
+                     help='a bag, a run output folder (holding bag/), or a folder of bags')
+    met.add_argument('--json', type=Path, help='also write the metrics as JSON')
+    met.add_argument('--threshold-deg', type=float, default=1.0,
+                     help='settle threshold on the rope angle, deg (default 1)')
+    met.add_argument('--params', nargs='+', type=Path,
+                     help='params files of the run (default: those stored in the bag)')
+    met.set_defaults(func=cmd_metrics)
     return top
 
 
