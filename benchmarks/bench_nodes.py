@@ -1,4 +1,4 @@
-"""Benchmark of the ROS nodes (issue 3 item 7): prints figures, asserts nothing.
+"""Benchmark of the ROS nodes: prints figures, asserts nothing.
 
     python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced]
 
