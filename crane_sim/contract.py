@@ -14,14 +14,23 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from crane_sim.description.kinematics import (
+    ForwardKinematics,
+    crane_joint_positions,
+    cylinder_tilt_rate,
+)
+from crane_sim.description.urdf import crane_description
 from crane_sim.model import kernels as kn
 from crane_sim.model.params import DynamicsParams
 
 Vec = npt.NDArray[np.float64]
 Fields = dict[str, Any]
 
-JOINT_NAMES = ('slew', 'luff_cylinder', 'boom_angle', 'telescope', 'winch')
-"""joint_states names: phi, s, alpha, L and the rope length l."""
+JOINT_NAMES = ('slew', 'luff_cylinder', 'boom_angle', 'telescope', 'winch',
+               'luff_cylinder_tilt')
+"""joint_states names: phi, s, alpha, L, the rope length l, and the luffing cylinder's angle
+above the horizontal (which follows from alpha). Every joint of the robot description is here;
+winch is the rope, which no rigid link follows (robot_state_publisher skips names it lacks)."""
 
 COMMAND_JOINTS = ('slew', 'luff_cylinder', 'telescope', 'winch')
 """Names crane/command may hold, in the order of q."""
@@ -51,6 +60,8 @@ CLOCK = Topic('clock', 'rosgraph_msgs/msg/Clock')
 DIAGNOSTICS = Topic('diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
 TF = Topic('/tf', 'tf2_msgs/msg/TFMessage')
 COMMAND = Topic('crane/command', 'sensor_msgs/msg/JointState')
+ROBOT_DESCRIPTION = Topic('robot_description', 'std_msgs/msg/String')
+"""The URDF (crane_sim.description), published once, transient local, reliable, depth 1."""
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR = 0, 1, 2
 
@@ -94,6 +105,8 @@ class ContractMessages:
         self.tip_frame = prefix + 'boom_tip'
         self._params = params
         self._size = params.load.size_m
+        self.description = crane_description(params)
+        self._kinematics = ForwardKinematics(self.description)
 
     def header(self, t_ns: int) -> Fields:
         """std_msgs/Header in the world frame."""
@@ -109,14 +122,18 @@ class ContractMessages:
         rope = row[_C['hook_x']:_C['hook_x'] + 3] - row[_C['tip_x']:_C['tip_x'] + 3]
         force = -tension * rope / max(float(np.linalg.norm(rope)), 1e-12)
         i = _C['slew']
+        alpha = float(row[_C['boom_angle']])
+        tilt = self._joint_positions(row)[JOINT_NAMES[5]]
+        tilt_rate = cylinder_tilt_rate(self._params.crane, alpha,
+                                       float(row[_C['boom_angle_rate']]))
         return {
             'joint_states': {
                 'header': header, 'name': list(JOINT_NAMES),
-                'position': [float(row[i]), float(row[i + 1]), float(row[_C['boom_angle']]),
-                             float(row[i + 2]), float(row[i + 3])],
+                'position': [float(row[i]), float(row[i + 1]), alpha,
+                             float(row[i + 2]), float(row[i + 3]), tilt],
                 'velocity': [float(row[i + 4]), float(row[i + 5]),
                              float(row[_C['boom_angle_rate']]), float(row[i + 6]),
-                             float(row[i + 7])],
+                             float(row[i + 7]), tilt_rate],
                 'effort': [],
             },
             'load/pose': {'header': header, 'pose': pose},
@@ -178,16 +195,28 @@ class ContractMessages:
         """rosgraph_msgs/Clock."""
         return {'clock': stamp(t_ns)}
 
+    def _joint_positions(self, row: Vec) -> dict[str, float]:
+        i = _C['slew']
+        return crane_joint_positions(self._params.crane, float(row[i]), float(row[i + 1]),
+                                     float(row[_C['boom_angle']]), float(row[i + 2]))
+
+    def robot_description(self) -> Fields:
+        """std_msgs/String: the crane's URDF."""
+        return {'data': self.description.to_urdf()}
+
     def transforms(self, t_ns: int, row: Vec) -> Fields:
-        """tf2_msgs/TFMessage: world to boom tip and world to load (centre of mass)."""
-        header = self.header(t_ns)
-        none = {'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}
-        return {'transforms': [
-            {'header': header, 'child_frame_id': self.tip_frame,
-             'transform': {'translation': _xyz(row, 'tip_x'), 'rotation': none}},
-            {'header': header, 'child_frame_id': self.load_frame,
-             'transform': {'translation': _xyz(row, 'com_x'), 'rotation': _quat(row)}},
-        ]}
+        """tf2_msgs/TFMessage: every joint of the robot description, parent to child, as
+        robot_state_publisher would give them from joint_states (fixed joints too), and world
+        to load (centre of mass)."""
+        stamp_fields = stamp(t_ns)
+        out = [{'header': {'stamp': stamp_fields, 'frame_id': tf.parent},
+                'child_frame_id': tf.child,
+                'transform': {'translation': dict(zip('xyz', tf.translation)),
+                              'rotation': dict(zip('xyzw', tf.rotation))}}
+               for tf in self._kinematics.joint_transforms(self._joint_positions(row))]
+        out.append({'header': self.header(t_ns), 'child_frame_id': self.load_frame,
+                    'transform': {'translation': _xyz(row, 'com_x'), 'rotation': _quat(row)}})
+        return {'transforms': out}
 
     def diagnostics(self, t_ns: int, level: int, message: str,
                     values: dict[str, float | str]) -> Fields:

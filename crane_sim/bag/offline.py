@@ -22,6 +22,7 @@ from crane_sim.contract import (
     DIAGNOSTIC_ERROR,
     DIAGNOSTIC_OK,
     DIAGNOSTICS,
+    ROBOT_DESCRIPTION,
     STATE_TOPICS,
     TF,
     ContractMessages,
@@ -95,8 +96,8 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     """Write a trajectory as the contract's topics into a new MCAP bag (rosbag2 layout).
 
     Every output row becomes one message on each state topic and the clock; diagnostics
-    follow diagnostics_rate_hz; /tf is written when publish_tf is set. Log times are the
-    simulation times.
+    follow diagnostics_rate_hz; /tf is written when publish_tf is set; robot_description once,
+    at the start. Log times are the simulation times.
 
     Args:
         path: the bag folder to create (refused if it exists).
@@ -121,6 +122,12 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
         tf_id = (bag.add_topic(TF.name, TF.msgtype, offered_qos_profiles=qos)
                  if params.publish_tf else None)
         types = dict(topics)
+        # robot_description once, at the start, offered transient local as the node does.
+        desc_id = bag.add_topic(prefix + ROBOT_DESCRIPTION.name, ROBOT_DESCRIPTION.msgtype,
+                                offered_qos_profiles=[default_qos_profile(
+                                    durability='transient_local', depth=1)])
+        bag.write(desc_id, int(trajectory.t_ns[0]), serialize(
+            ROBOT_DESCRIPTION.msgtype, contract.robot_description()))
         next_diag = 0
         last = len(trajectory.t_ns) - 1
         for k, (t_ns, row) in enumerate(zip(trajectory.t_ns, trajectory.table)):

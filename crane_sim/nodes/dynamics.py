@@ -63,6 +63,10 @@ while the node is paused (or failed) and takes effect at the next ~/reset."""
 TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 """QoS of /tf, as tf2_ros' broadcaster offers it."""
+DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""QoS of robot_description, as robot_state_publisher offers it (late joiners get it)."""
 
 RECLOCK_PERIOD_S = 0.1
 """While waiting for a lockstep command, `clock` is published again this often (wall s), so a
@@ -113,6 +117,10 @@ class CraneDynamics(Node):
         self._counts: dict[str, int] = dict.fromkeys(
             names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name], 0)
         self._set_tf(self.params.publish_tf)
+        # robot_description: the URDF, published again by _build_model whenever it changes.
+        self._description_pub = self.create_publisher(
+            conversions.msg_class(contract.ROBOT_DESCRIPTION.msgtype),
+            contract.ROBOT_DESCRIPTION.name, DESCRIPTION_QOS)
 
         self.create_subscription(JointState, contract.COMMAND.name, self._on_command,
                                  _ros.TOPIC_QOS)
@@ -147,6 +155,8 @@ class CraneDynamics(Node):
         self.params = params
         self.sim = CraneSimulator(params)
         self._contract = contract.ContractMessages(params)
+        self._description_pub.publish(conversions.build(
+            self._description_pub.msg_type, self._contract.robot_description()))
         self._step_ns = params.step_ns
         self._hold = np.zeros(4)          # the command in force (rates at t_k)
         self._latest = np.zeros(4)        # the latest good command (without lockstep)

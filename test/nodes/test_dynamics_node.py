@@ -14,6 +14,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from crane_sim import contract
+from crane_sim.description.urdf import crane_description
+from crane_sim.model.scenario import load_scenario
 from crane_sim.nodes import conversions
 
 try:
@@ -77,8 +79,10 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
             frames = {mk.header.frame_id for m in msgs for mk in m.markers}
         elif name == '/tf':
             stamps = [stamp_ns(m.transforms[0]) for m in msgs]
-            frames = {tr.header.frame_id for m in msgs for tr in m.transforms}
-            assert {tr.child_frame_id for tr in msgs[0].transforms} == {'boom_tip', 'load'}
+            frames = {tr.header.frame_id for m in msgs for tr in m.transforms
+                      if tr.child_frame_id == 'load'}
+            links = {j.child for j in crane_description(load_scenario([PAPER]).dynamics).joints}
+            assert {tr.child_frame_id for tr in msgs[0].transforms} == links | {'load'}
         else:
             stamps = [stamp_ns(m) for m in msgs]
             frames = {m.header.frame_id for m in msgs}
@@ -91,7 +95,7 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
     assert 40.0 < rate < 60.0, rate
     joints = observer.last('joint_states')
     assert list(joints.name) == list(contract.JOINT_NAMES)
-    assert len(joints.position) == len(joints.velocity) == 5
+    assert len(joints.position) == len(joints.velocity) == len(contract.JOINT_NAMES)
     assert observer.last('load/odom').child_frame_id == 'load'
     assert len(observer.last('markers').markers) == 4
     values = diag_values(observer.last('diagnostics'))

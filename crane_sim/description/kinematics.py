@@ -1,0 +1,151 @@
+"""Forward kinematics of a robot description, and the crane's joint positions.
+
+The joint transforms follow URDF (and robot_state_publisher): a joint's child frame is its
+origin (xyz, then rpy as fixed-axis roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll)) in the
+parent frame, then the motion: a rotation by the position about the axis (revolute,
+continuous) or a translation by the position along it (prismatic). Quaternions are (x, y, z,
+w), as in geometry_msgs. Pure Python and numpy: no rclpy.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from crane_sim.description.urdf import (
+    BOOM_ANGLE,
+    CYLINDER,
+    CYLINDER_TILT,
+    SLEW,
+    TELESCOPE,
+    CraneDescription,
+    Joint,
+)
+from crane_sim.model.params import CraneGeometry
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+def cylinder_tilt(crane: CraneGeometry, boom_angle_rad: float) -> float:
+    """Angle of the luffing cylinder above the horizontal (rad), lower pin to upper pin,
+    for the boom angle alpha (rad), in the boom plane."""
+    a, beta, d = (crane.cylinder_base_distance_m, crane.cylinder_base_angle_rad,
+                  crane.cylinder_boom_distance_m)
+    return math.atan2(d * math.sin(boom_angle_rad) + a * math.sin(beta),
+                      d * math.cos(boom_angle_rad) - a * math.cos(beta))
+
+
+def cylinder_tilt_rate(crane: CraneGeometry, boom_angle_rad: float,
+                       boom_angle_rate: float) -> float:
+    """Time derivative of cylinder_tilt (rad/s) for alpha (rad) and alpha' (rad/s)."""
+    a, beta, d = (crane.cylinder_base_distance_m, crane.cylinder_base_angle_rad,
+                  crane.cylinder_boom_distance_m)
+    dx = d * math.cos(boom_angle_rad) - a * math.cos(beta)
+    dz = d * math.sin(boom_angle_rad) + a * math.sin(beta)
+    # d/dt atan2(dz, dx) with dx' = -d sin(alpha) alpha', dz' = d cos(alpha) alpha'
+    return d * boom_angle_rate * (dx * math.cos(boom_angle_rad)
+                                  + dz * math.sin(boom_angle_rad)) / (dx * dx + dz * dz)
+
+
+def crane_joint_positions(crane: CraneGeometry, slew_rad: float, cylinder_m: float,
+                          boom_angle_rad: float, telescope_m: float) -> dict[str, float]:
+    """The description's joint positions (rad or m) of the crane at phi, s, alpha, L."""
+    return {SLEW: slew_rad, BOOM_ANGLE: boom_angle_rad, TELESCOPE: telescope_m,
+            CYLINDER_TILT: cylinder_tilt(crane, boom_angle_rad), CYLINDER: cylinder_m}
+
+
+def quat_multiply(q: Quat, r: Quat) -> Quat:
+    """Hamilton product q r of (x, y, z, w) quaternions."""
+    x1, y1, z1, w1 = q
+    x2, y2, z2, w2 = r
+    return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
+
+
+def quat_rotate(q: Quat, v: Vec3) -> Vec3:
+    """v (3,) rotated by the unit quaternion q (x, y, z, w)."""
+    x, y, z, w = q
+    # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    cx, cy, cz = y * v[2] - z * v[1], z * v[0] - x * v[2], x * v[1] - y * v[0]
+    return (v[0] + 2.0 * (w * cx + y * cz - z * cy),
+            v[1] + 2.0 * (w * cy + z * cx - x * cz),
+            v[2] + 2.0 * (w * cz + x * cy - y * cx))
+
+
+def quat_from_axis_angle(axis: Vec3, angle: float) -> Quat:
+    """Rotation by angle (rad) about the unit axis, as (x, y, z, w)."""
+    s = math.sin(0.5 * angle)
+    return axis[0] * s, axis[1] * s, axis[2] * s, math.cos(0.5 * angle)
+
+
+def quat_from_rpy(rpy: Vec3) -> Quat:
+    """URDF rpy (fixed-axis roll x, pitch y, yaw z, rad) as (x, y, z, w)."""
+    qx = quat_from_axis_angle((1.0, 0.0, 0.0), rpy[0])
+    qy = quat_from_axis_angle((0.0, 1.0, 0.0), rpy[1])
+    qz = quat_from_axis_angle((0.0, 0.0, 1.0), rpy[2])
+    return quat_multiply(qz, quat_multiply(qy, qx))
+
+
+def matrix(translation: Vec3, rotation: Quat) -> npt.NDArray[np.float64]:
+    """4x4 homogeneous transform of a translation (m) and an (x, y, z, w) quaternion."""
+    x, y, z, w = rotation
+    out = np.eye(4)
+    out[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                   [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                   [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    out[:3, 3] = translation
+    return out
+
+
+@dataclass(frozen=True)
+class JointTransform:
+    """The transform of one joint: child frame in the parent frame (m, (x, y, z, w))."""
+
+    parent: str
+    child: str
+    translation: Vec3
+    rotation: Quat
+
+
+class ForwardKinematics:
+    """Joint transforms and link poses of a description at given joint positions.
+
+    Args:
+        description: the robot; its joints in tree order.
+    """
+
+    def __init__(self, description: CraneDescription) -> None:
+        self.description = description
+        self._joints: list[tuple[Joint, Quat, Vec3]] = []
+        for joint in description.joints:
+            norm = math.sqrt(sum(c * c for c in joint.axis))
+            axis = (joint.axis[0] / norm, joint.axis[1] / norm, joint.axis[2] / norm)
+            self._joints.append((joint, quat_from_rpy(joint.rpy), axis))
+
+    def joint_transforms(self, positions: Mapping[str, float]) -> list[JointTransform]:
+        """Every joint's transform, in tree order; a moving joint missing from positions is at
+        0 (as robot_state_publisher leaves it unpublished, tf lookups would fail instead)."""
+        out = []
+        for joint, origin, axis in self._joints:
+            q = float(positions.get(joint.name, 0.0))
+            translation, rotation = joint.xyz, origin
+            if joint.kind in ('revolute', 'continuous'):
+                rotation = quat_multiply(origin, quat_from_axis_angle(axis, q))
+            elif joint.kind == 'prismatic':
+                dx, dy, dz = quat_rotate(origin, (axis[0] * q, axis[1] * q, axis[2] * q))
+                translation = (joint.xyz[0] + dx, joint.xyz[1] + dy, joint.xyz[2] + dz)
+            out.append(JointTransform(joint.parent, joint.child, translation, rotation))
+        return out
+
+    def link_poses(self, positions: Mapping[str, float]) -> dict[str, npt.NDArray[np.float64]]:
+        """4x4 pose of every link in the root link's frame."""
+        poses = {self.description.root: np.eye(4)}
+        for tf in self.joint_transforms(positions):
+            poses[tf.child] = poses[tf.parent] @ matrix(tf.translation, tf.rotation)
+        return poses
