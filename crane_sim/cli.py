@@ -5,6 +5,8 @@
     crane-sim run PARAMS.yaml --output DIR
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG
     crane-sim plot BAG --output DIR
+    crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
+    crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
 """
 from __future__ import annotations
 
@@ -147,6 +149,25 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_urdf(args: argparse.Namespace) -> int:
+    """Print the crane's URDF (what crane_dynamics publishes on robot_description)."""
+    from crane_sim.description.urdf import crane_urdf
+    from crane_sim.model.scenario import load_scenario
+    print(crane_urdf(load_scenario(args.params, overrides=_overrides(args.param)).dynamics),
+          end='')
+    return 0
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    """A video of a bag: the crane from its URDF, the rope, the load and the hook's trail."""
+    from crane_sim.report.animate import animate_bag
+    result = animate_bag(args.bag, args.output, speed=args.speed, fps=args.fps,
+                         namespace=args.namespace)
+    print(f'animation: {result.path} ({result.frames} frames, {result.duration_s:.1f} s, '
+          f'{result.wall_s:.1f} s to draw)')
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='crane-sim', description=__doc__.split('\n')[0])
@@ -196,6 +217,22 @@ def parser() -> argparse.ArgumentParser:
     plot.add_argument('--output', '-o', type=Path, required=True)
     plot.add_argument('--params', nargs='+', type=Path)
     plot.set_defaults(func=cmd_plot)
+
+    urdf = sub.add_parser('urdf', help='print the URDF of the crane of params files')
+    urdf.add_argument('params', nargs='+', type=Path, help='ROS 2 params files, in order')
+    urdf.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
+                      help='override a crane_dynamics parameter')
+    urdf.set_defaults(func=cmd_urdf)
+
+    animate = sub.add_parser('animate', help='a video of a bag (MP4 or GIF)')
+    animate.add_argument('bag', type=Path)
+    animate.add_argument('--output', '-o', type=Path, required=True,
+                         help='FILE.mp4 (ffmpeg) or FILE.gif')
+    animate.add_argument('--speed', type=float, default=1.0,
+                         help='simulated seconds per video second (default 1)')
+    animate.add_argument('--fps', type=int, default=10, help='frames per second (default 10)')
+    animate.add_argument('--namespace', help="the crane's namespace (default: the first)")
+    animate.set_defaults(func=cmd_animate)
     return top
 
 

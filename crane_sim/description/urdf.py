@@ -226,19 +226,19 @@ def _read_joint(el: ET.Element) -> Joint:
 
 
 def _tree_order(joints: tuple[Joint, ...]) -> tuple[Joint, ...]:
-    """Joints sorted so that each parent link is reached before its children."""
+    """Joints in an order that reaches each parent link before its children (the written
+    order, where it does)."""
     children = {j.child for j in joints}
     reached = {j.parent for j in joints} - children
     ordered: list[Joint] = []
     pending = list(joints)
     while pending:
-        ready = [j for j in pending if j.parent in reached]
-        if not ready:
+        ready = next((j for j in pending if j.parent in reached), None)
+        if ready is None:
             raise DescriptionError('robot description: joints do not form a tree')
-        for j in ready:
-            ordered.append(j)
-            reached.add(j.child)
-            pending.remove(j)
+        ordered.append(ready)
+        reached.add(ready.child)
+        pending.remove(ready)
     return tuple(ordered)
 
 

@@ -1,0 +1,133 @@
+"""The crane's URDF (crane_sim.description) read by yourdfpy, an independent URDF library:
+its forward kinematics equals what crane_sim publishes, offline and in-process."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from urdf_check import compare_bag, load_urdf  # noqa: E402
+
+from crane_sim.bag.offline import write_trajectory_bag  # noqa: E402
+from crane_sim.cli import main  # noqa: E402
+from crane_sim.contract import JOINT_NAMES, ContractMessages  # noqa: E402
+from crane_sim.description.kinematics import (  # noqa: E402
+    ForwardKinematics,
+    crane_joint_positions,
+    cylinder_tilt,
+    cylinder_tilt_rate,
+)
+from crane_sim.description.urdf import (  # noqa: E402
+    MIN_SIZE_M,
+    MOVING_JOINTS,
+    CraneDescription,
+    DescriptionError,
+    crane_description,
+)
+from crane_sim.model.scenario import load_scenario  # noqa: E402
+from crane_sim.model.system import simulate  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+PAPER = REPO / 'config' / 'paper_cycle.yaml'
+FK_TOLERANCE_M = 1e-9
+"""The issue's bound; float64 rounding of a few rotations about 3 m gives about 1e-15 m."""
+
+
+@pytest.fixture(scope='module')
+def params():  # type: ignore[no-untyped-def]
+    return load_scenario([PAPER]).dynamics
+
+
+def test_offline_bag_tf_and_tip_equal_yourdfpy_fk(tmp_path, params):  # type: ignore[no-untyped-def]
+    """A 25 s offline run (slew, luffing cylinder and telescope move): every /tf joint
+    transform, boom/tip and the cylinder's upper pin equal yourdfpy's FK to 1e-9 m."""
+    sc = load_scenario([PAPER])
+    run = simulate(sc.dynamics, sc.cycle, duration_s=25.0, method='fixed_step')
+    bag = write_trajectory_bag(tmp_path / 'bag', sc.dynamics, run)
+    result = compare_bag(bag, params.crane.cylinder_boom_distance_m)
+    assert result.steps == len(run.t_ns)
+    assert result.children == result.urdf_links   # /tf has every crane link
+    assert result.translation_m < FK_TOLERANCE_M, result
+    assert result.rotation < FK_TOLERANCE_M, result
+    assert result.tip_m < FK_TOLERANCE_M, result
+    assert result.cylinder_pins_m < FK_TOLERANCE_M, result
+    # The run moved every joint (else agreement at one pose would prove little).
+    for column in ('slew', 'luff_cylinder', 'telescope'):
+        assert np.ptp(run[column]) > 0.1, column
+
+
+def test_urdf_joints_are_the_contract_names(params):  # type: ignore[no-untyped-def]
+    urdf = load_urdf(crane_description(params).to_urdf())
+    assert set(urdf.actuated_joint_names) == set(MOVING_JOINTS)
+    assert set(MOVING_JOINTS) <= set(JOINT_NAMES)
+    assert set(JOINT_NAMES) - set(MOVING_JOINTS) == {'winch'}   # the rope: no rigid link
+    assert urdf.base_link == 'world'
+    assert 'base_link' in urdf.link_map   # REP 105
+
+
+def test_frame_prefix_names_every_link(params):  # type: ignore[no-untyped-def]
+    import dataclasses
+    prefixed = dataclasses.replace(params, frame_prefix='crane1/')
+    desc = crane_description(prefixed)
+    assert all(link.name.startswith('crane1/') for link in desc.links)
+    assert [j.name for j in desc.joints] == [j.name for j in crane_description(params).joints]
+    urdf = load_urdf(desc.to_urdf())
+    assert urdf.base_link == 'crane1/world'
+    contract = ContractMessages(prefixed)
+    row = simulate(prefixed, load_scenario([PAPER]).cycle, duration_s=0.1).table[-1]
+    frames = {tr['child_frame_id'] for tr in contract.transforms(0, row)['transforms']}
+    assert frames == {link.name for link in desc.links} - {'crane1/world'} | {'crane1/load'}
+
+
+def test_cylinder_joints_follow_the_pin_triangle(params):  # type: ignore[no-untyped-def]
+    """At any boom angle the rod's end (s along the barrel from the base pin A) lands on the
+    boom's pin at d; the tilt's rate is the derivative of the tilt (central difference)."""
+    crane = params.crane
+    fk = ForwardKinematics(crane_description(params))
+    for alpha_deg in (-10.0, 20.0, 52.0, 75.0):
+        alpha = math.radians(alpha_deg)
+        poses = fk.link_poses(crane_joint_positions(crane, 0.3, crane.cylinder_length(alpha),
+                                                    alpha, 2.4))
+        pin = poses['boom'] @ np.array([crane.cylinder_boom_distance_m, 0, 0, 1.0])
+        assert np.abs(poses['luff_cylinder_rod'][:3, 3] - pin[:3]).max() < 1e-12
+        h = 1e-6
+        numeric = (cylinder_tilt(crane, alpha + h) - cylinder_tilt(crane, alpha - h)) / (2 * h)
+        assert cylinder_tilt_rate(crane, alpha, 1.0) == pytest.approx(numeric, rel=1e-8)
+
+
+def test_urdf_round_trips_and_sizes_are_valid(params):  # type: ignore[no-untyped-def]
+    desc = crane_description(params)
+    assert CraneDescription.from_urdf(desc.to_urdf()) == desc
+    sizes = [v for link in desc.links for vis in link.visuals for v in vis.size]
+    assert min(sizes) >= MIN_SIZE_M
+
+
+def test_a_heel_below_the_ground_still_gives_valid_geometry(params):  # type: ignore[no-untyped-def]
+    import dataclasses
+    crane = dataclasses.replace(params.crane, heel_pivot_m=(-0.2, 0.0, -0.5))
+    desc = crane_description(dataclasses.replace(params, crane=crane))
+    sizes = [v for link in desc.links for vis in link.visuals for v in vis.size]
+    assert min(sizes) >= MIN_SIZE_M
+    load_urdf(desc.to_urdf())   # yourdfpy accepts it
+
+
+@pytest.mark.parametrize('text, words', [
+    ('not xml <', 'not XML'),
+    ('<launch/>', 'not <robot>'),
+    ('<robot name="r"><link name="a"/></robot>', 'no joints'),
+    ('<robot><joint name="j" type="fixed"><parent link="a"/></joint></robot>', 'unreadable'),
+])
+def test_a_bad_description_is_a_one_line_error(text, words):  # type: ignore[no-untyped-def]
+    with pytest.raises(DescriptionError, match=words) as err:
+        CraneDescription.from_urdf(text)
+    assert '\n' not in str(err.value)
+
+
+def test_cli_urdf_prints_the_description(capsys, params):  # type: ignore[no-untyped-def]
+    assert main(['urdf', str(PAPER), '-p', 'frame_prefix:=c2/']) == 0
+    text = capsys.readouterr().out
+    assert load_urdf(text).base_link == 'c2/world'

@@ -1,0 +1,84 @@
+"""Through real processes: the bag `crane-sim run` records holds robot_description, and
+yourdfpy's FK of it at the recorded joint_states equals the recorded /tf and boom/tip; replay
+offers the description transient local, so a late subscriber (RViz, Foxglove) gets it."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[1] / 'nodes'))
+from ros_helpers import CONFIG, PAPER, Children, Observer, node_argv  # noqa: E402
+from urdf_check import compare_bag, load_urdf  # noqa: E402
+
+from crane_sim.bag.reader import BagReader  # noqa: E402
+from crane_sim.description.urdf import crane_urdf  # noqa: E402
+from crane_sim.launcher import run_graph  # noqa: E402
+from crane_sim.model.scenario import load_scenario  # noqa: E402
+
+SHORT = """/**/control_profiles:
+  ros__parameters:
+    cycle_duration_s: 4.0
+    slew: {start_s: [0.0], stop_s: [2.0], peak_velocity: [0.2]}
+    luff_cylinder: {start_s: [1.0], stop_s: [3.0], peak_velocity: [0.04]}
+    telescope: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
+    winch: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
+"""
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@pytest.fixture
+def in_domain(ros_env, monkeypatch):  # type: ignore[no-untyped-def]
+    monkeypatch.setenv('ROS_DOMAIN_ID', ros_env['ROS_DOMAIN_ID'])
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return ros_env
+
+
+def test_recorded_run_matches_yourdfpy_and_replays_latched(in_domain, tmp_path):  # type: ignore[no-untyped-def]  # noqa: E501
+    extra = tmp_path / 'short.yaml'
+    extra.write_text(SHORT)
+    files = [PAPER, extra]
+    lines: list[str] = []
+    out = tmp_path / 'run'
+    assert run_graph(files, out, log=lines.append) == 0, '\n'.join(lines)
+    bag = out / 'bag'
+    with BagReader(bag) as reader:
+        topics = {t.name: t for t in reader.topics}
+    description = topics['/robot_description']
+    assert description.message_count == 1
+    assert all(o['durability'] == 'transient_local' for o in description.offered_qos_profiles)
+    params = load_scenario(files).dynamics
+    result = compare_bag(bag, params.crane.cylinder_boom_distance_m)
+    assert result.description == crane_urdf(params)
+    assert result.steps == 201
+    assert result.children == result.urdf_links
+    assert result.translation_m < 1e-9, result
+    assert result.rotation < 1e-9, result
+    assert result.tip_m < 1e-9, result
+    assert result.cylinder_pins_m < 1e-9, result
+
+    # Replay the bag: a subscriber that joins after robot_description went out still gets it.
+    with Children(in_domain, tmp_path) as kids:
+        observer = Observer(in_domain)
+        try:
+            first: list[String] = []
+            observer.node.create_subscription(String, 'robot_description', first.append,
+                                              LATCHED)
+            replay = kids.start('replay', node_argv(
+                'replay', '--params-file', str(CONFIG / 'replay.yaml'), '-p', f'bag:={bag}',
+                '-p', 'exit_when_done:=false'))
+            observer.spin_until(lambda: first, what='robot_description', children=[replay])
+            late: list[String] = []
+            observer.node.create_subscription(String, 'robot_description', late.append,
+                                              LATCHED)
+            observer.spin_until(lambda: late, what='robot_description, late',
+                                children=[replay])
+        finally:
+            observer.close()
+    assert late[0].data == first[0].data == result.description
+    assert load_urdf(late[0].data).base_link == 'world'
