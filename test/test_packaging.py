@@ -16,6 +16,8 @@ ROSDEP_KEYS = {
     'matplotlib': 'python3-matplotlib', 'mpl_toolkits': 'python3-matplotlib',
     'numba': 'python3-numba', 'mcap': 'python3-mcap-pip', 'rosbags': 'python3-rosbags-pip',
     'zstandard': 'python3-zstandard',
+    # animate: Pillow, tqdm; imageio_ffmpeg is optional there (Debian's ffmpeg serves too).
+    'PIL': 'python3-pil', 'tqdm': 'python3-tqdm', 'imageio_ffmpeg': 'ffmpeg',
 }
 
 

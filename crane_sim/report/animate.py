@@ -208,9 +208,11 @@ def _check_output(output: Path) -> None:
                              'allowed: .mp4 or .gif')
     if output.is_dir():
         raise AnimationError(f'--output {output}: is a folder; give a file name')
-    folder = output.parent if str(output.parent) else Path('.')
-    if not folder.is_dir():
+    folder = output.parent
+    if not folder.exists():
         raise AnimationError(f'--output {output}: the folder {folder} does not exist')
+    if not folder.is_dir():
+        raise AnimationError(f'--output {output}: {folder} is not a folder')
     try:
         with tempfile.NamedTemporaryFile(dir=folder, prefix='.crane_sim_', suffix='.probe'):
             pass
