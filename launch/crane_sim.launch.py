@@ -1,9 +1,11 @@
 """ros2 launch crane_sim crane_sim.launch.py [params_file:=F] [namespace:=NS] [record:=true]
+    [rviz:=true]
 
 The graph of `crane-sim run` (crane_sim/launcher.py) for installs that have `launch`:
 crane_dynamics (lockstep, paused at the end of the cycle), control_profiles and, with
-record:=true, the recorder into bag_output. Every node but the crane runs on simulation time
-(the recorder's log times are then simulation times).
+record:=true, the recorder into bag_output; with rviz:=true, rviz2 with
+config/rviz/crane_sim.rviz (the crane from robot_description, /tf, the markers). Every node but
+the crane runs on simulation time (the recorder's log times are then simulation times).
 Unlike `crane-sim run`, launch keeps the graph up after the cycle (the crane pauses at
 stop_at_s); Ctrl-C ends it and the recorder finishes its bag.
 """
@@ -37,6 +39,13 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('record', default_value='false', description='run the recorder'),
         DeclareLaunchArgument('bag_output', default_value='crane_sim_bag',
                               description='bag folder the recorder creates'),
+        DeclareLaunchArgument('rviz', default_value='false',
+                              description='start rviz2 with config/rviz/crane_sim.rviz'),
+        Node(package='rviz2', executable='rviz2', name='rviz2', namespace=namespace,
+             output='screen', remappings=clock_remap,
+             arguments=['-d', os.path.join(config, 'rviz', 'crane_sim.rviz')],
+             condition=IfCondition(LaunchConfiguration('rviz')),
+             parameters=[{'use_sim_time': True}]),
         Node(package='crane_sim', executable='recorder', name='recorder',
              namespace=namespace, output='screen', remappings=clock_remap,
              condition=IfCondition(LaunchConfiguration('record')),

@@ -13,4 +13,5 @@ bash "$root/scripts/bootstrap.sh"
 crane-sim paper --output "$out/paper"
 rm -rf "$out/ros_run"
 crane-sim run "$root/config/paper_cycle.yaml" --output "$out/ros_run"
+crane-sim animate "$out/ros_run/bag" --output "$out/ros_run/animation.mp4" --fps 10
 echo "main: done; see $out/paper/report.md and $out/ros_run/"

@@ -326,6 +326,7 @@ def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, 
     from matplotlib.animation import FFMpegWriter
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
     from tqdm import tqdm
 
@@ -358,14 +359,16 @@ def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, 
 
     fig = Figure(figsize=figure_in, dpi=dpi)
     FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 0.93), projection='3d')
+    ax = fig.add_axes((0.05, 0.0, 0.93, 0.93), projection='3d')
     ax.set_box_aspect((2 * half, 2 * half, z_high - z_low), zoom=1.15)
     ax.computed_zorder = False
     ax.zaxis.set_pane_color((0.80, 0.85, 0.78, 1.0))   # the floor: the ground, or below it
-    ax.set_xlabel('x, m', labelpad=-6)
-    ax.set_ylabel('y, m', labelpad=-6)
-    ax.set_zlabel('z, m', labelpad=-6)
-    ax.tick_params(labelsize=7, pad=-2)
+    ax.set_xlabel('x, m', labelpad=0)
+    ax.set_ylabel('y, m', labelpad=0)
+    ax.set_zlabel('z, m', labelpad=0)
+    ax.tick_params(labelsize=7, pad=0)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):   # few ticks: axis text is most of a frame
+        axis.set_major_locator(MaxNLocator(4))
     trail = Line3DCollection([], linewidths=1.5, zorder=1)
     bodies = Poly3DCollection([], edgecolor=(0.15, 0.15, 0.15, 0.35), linewidths=0.3,
                               zorder=2)

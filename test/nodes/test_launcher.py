@@ -124,4 +124,5 @@ def test_launch_file_describes_the_graph():  # pragma: no cover - needs a ROS in
     path = REPO / 'launch' / 'crane_sim.launch.py'
     description = get_launch_description_from_python_launch_file(str(path))
     nodes = [e for e in description.entities if type(e).__name__ == 'Node']
-    assert {n.node_executable for n in nodes} == {'dynamics', 'control_profiles', 'recorder'}
+    assert {n.node_executable for n in nodes} == {'dynamics', 'control_profiles', 'recorder',
+                                                   'rviz2'}
