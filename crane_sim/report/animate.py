@@ -345,22 +345,27 @@ def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, 
         return np.concatenate([face @ poses[name][:3, :3].T + poses[name][:3, 3]
                                for name, link_faces in links for face, _ in link_faces])
 
-    # The view follows the load in x and y, the ground at its floor, on one scale in x, y, z,
-    # large enough to hold the crane and the load at every (sampled) step.
+    def centre(points: Vec) -> Vec:
+        return 0.5 * (points[:, :2].min(axis=0) + points[:, :2].max(axis=0))
+
+    # The view follows the load and the crane in x and y (centred on the box around both), the
+    # ground at its floor, on one scale in x, y, z, large enough to hold them at every
+    # (sampled) step.
     sample = np.unique(rows)[::5]
     z_low = min(0.0, float(run.com[:, 2].min()) - max(run.box_m))
     half, z_high = 0.0, 0.0
     for k in sample:
-        points = np.vstack([crane_points(int(k)), run.com[k] + max(run.box_m)])
-        half = max(half, float(np.abs(points[:, :2] - run.com[k, :2]).max()))
+        points = np.vstack([crane_points(int(k)), run.com[k] - max(run.box_m),
+                            run.com[k] + max(run.box_m)])
+        half = max(half, float(np.abs(points[:, :2] - centre(points)).max()))
         z_high = max(z_high, float(points[:, 2].max()))
-    half *= 1.02
+    half *= 1.05
     z_high += 0.05 * (z_high - z_low)
 
     fig = Figure(figsize=figure_in, dpi=dpi)
     FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.05, 0.0, 0.93, 0.93), projection='3d')
-    ax.set_box_aspect((2 * half, 2 * half, z_high - z_low), zoom=1.15)
+    ax = fig.add_axes((0.04, 0.03, 0.94, 0.90), projection='3d')
+    ax.set_box_aspect((2 * half, 2 * half, z_high - z_low), zoom=1.0)
     ax.computed_zorder = False
     ax.zaxis.set_pane_color((0.80, 0.85, 0.78, 1.0))   # the floor: the ground, or below it
     ax.set_xlabel('x, m', labelpad=0)
@@ -417,7 +422,7 @@ def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, 
         alpha = np.linspace(0.05, 0.9, len(segments)) if len(segments) else np.zeros(0)
         trail.set_segments(list(segments))
         trail.set_color([(0.85, 0.15, 0.1, a) for a in alpha])
-        cx, cy = com[0], com[1]
+        cx, cy = centre(np.vstack(faces))
         ax.set_xlim(cx - half, cx + half)
         ax.set_ylim(cy - half, cy + half)
         ax.set_zlim(z_low, z_high)
