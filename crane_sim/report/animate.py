@@ -364,7 +364,7 @@ def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, 
 
     fig = Figure(figsize=figure_in, dpi=dpi)
     FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.04, 0.03, 0.94, 0.90), projection='3d')
+    ax: Any = fig.add_axes((0.04, 0.03, 0.94, 0.90), projection='3d')   # an Axes3D
     ax.set_box_aspect((2 * half, 2 * half, z_high - z_low), zoom=1.0)
     ax.computed_zorder = False
     ax.zaxis.set_pane_color((0.80, 0.85, 0.78, 1.0))   # the floor: the ground, or below it
@@ -379,6 +379,7 @@ def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, 
                               zorder=2)
     ax.add_collection3d(trail, autolim=False)
     ax.add_collection3d(bodies, autolim=False)
+    rope: Any
     (rope,) = ax.plot([], [], [], color='black', linewidth=1.0, zorder=3)
     slings = Line3DCollection([], colors='black', linewidths=0.7, zorder=3)
     ax.add_collection3d(slings, autolim=False)
