@@ -115,7 +115,7 @@ DYNAMICS: tuple[ParamSpec, ...] = (
     ParamSpec('lockstep', 'bool', False, '', 'integrate step k only once the command for step k'
               ' has arrived'),
     ParamSpec('publish_tf', 'bool', True, '', 'broadcast /tf where tf2_msgs imports'),
-    ParamSpec('frame_prefix', 'str', '', '', 'prefix of every frame id (world, boom_tip, load),'
+    ParamSpec('frame_prefix', 'str', '', '', 'prefix of every frame id (world, crane links, load),'
               ' to tell two cranes apart on one /tf'),
     _f('gravity_m_per_s2', 9.81, 'm/s^2', 'gravitational acceleration along -z', 0.0, 100.0),
     _v('crane.heel_pivot_m', [0.30, 0.0, 1.50], 'm', 'boom heel pivot in the platform frame',
