@@ -30,7 +30,12 @@ import numpy.typing as npt
 
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.reader import BagReader
-from crane_sim.description.kinematics import ForwardKinematics, crane_joint_positions
+from crane_sim.description.kinematics import (
+    ForwardKinematics,
+    crane_joint_positions,
+    matrix,
+    quat_from_rpy,
+)
 from crane_sim.description.urdf import (
     CraneDescription,
     DescriptionError,
@@ -85,10 +90,7 @@ def _stamp(msg: Any) -> int:
 
 
 def _quat_matrix(q: Any) -> Vec:
-    x, y, z, w = q.x, q.y, q.z, q.w
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return matrix((0.0, 0.0, 0.0), (q.x, q.y, q.z, q.w))[:3, :3]
 
 
 def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
@@ -165,7 +167,6 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
 
 def _visual_faces(vis: Visual) -> list[Vec]:
     """Polygons (each (k, 3)) of a visual in its link frame."""
-    from crane_sim.description.kinematics import matrix, quat_from_rpy
     if vis.shape == 'box':
         hx, hy, hz = (0.5 * v for v in vis.size)
         corners = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1)

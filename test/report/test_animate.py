@@ -113,3 +113,18 @@ def test_bad_input_is_one_line_and_keeps_the_old_file(bag, tmp_path, capsys, cas
     assert err.startswith('crane-sim: error:') and '\n' not in err, err
     assert words in err, err
     assert old.read_bytes() == b'old animation'
+
+
+def test_a_bag_without_robot_description_is_drawn_from_its_parameters(bag, tmp_path):  # type: ignore[no-untyped-def]  # noqa: E501
+    """Bags written before robot_description existed: the URDF of the stored parameters."""
+    from crane_sim.bag.reader import BagReader
+    old = tmp_path / 'old_bag'
+    with BagReader(bag) as reader, BagWriter(old, custom_data=reader.metadata.custom_data) as out:
+        ids = {t.name: out.add_topic(t.name, t.msgtype) for t in reader.topics
+               if t.name != '/robot_description'}
+        for msg in reader.messages(topics=list(ids)):
+            out.write(ids[msg.topic], msg.log_time_ns, msg.cdr)
+    run = animate.read_run(old)
+    assert [link.name for link in run.description.links][:2] == ['world', 'base_link']
+    result = animate_bag(old, tmp_path / 'old.gif', speed=3.0, fps=2, progress=False)
+    assert result.frames == _frames(3.0, 2)
