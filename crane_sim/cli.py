@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import sys
@@ -16,8 +17,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
-
-import yaml
 
 from crane_sim.errors import CraneSimError, ParameterError
 
@@ -34,14 +33,51 @@ def config_dir() -> Path:
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
-    """`-p name:=value` pairs to a mapping, values parsed as YAML (as ros2 does)."""
+    """`-p name:=value` pairs to a mapping, values typed as ROS 2 types them."""
+    from crane_sim.model.params import parse_value
     out: dict[str, Any] = {}
     for item in items:
         name, sep, value = item.partition(':=')
         if not sep or not name:
             raise ParameterError(f'-p {item!r}: expected name:=value')
-        out[name] = yaml.safe_load(value)
+        out[name] = parse_value(value, name)
     return out
+
+
+MAX_DURATION_S = 1e6
+"""Longest --duration (s); the number of output steps is checked against memory as well."""
+
+
+def _duration(text: str) -> float:
+    """--duration: a finite time in (0, MAX_DURATION_S] s."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0.0 < value <= MAX_DURATION_S):
+        raise argparse.ArgumentTypeError(
+            f'--duration = {text!r} s: allowed: a number of seconds in (0, {MAX_DURATION_S:g}]')
+    return value
+
+
+def _real_time_factor(text: str) -> float:
+    """--real-time-factor: checked as the crane_dynamics parameter real_time_factor."""
+    from crane_sim.model.params import parse_value
+    from crane_sim.model.schema import DYNAMICS
+    spec = next(s for s in DYNAMICS if s.name == 'real_time_factor')
+    try:
+        value = parse_value(text, spec.name)
+        return float(spec.check(float(value) if isinstance(value, int) else value))
+    except ParameterError as err:
+        raise argparse.ArgumentTypeError(str(err)) from err
+
+
+def _output_dir(path: Path) -> Path:
+    """Refuse an --output that exists and is not a folder."""
+    if path.exists() and not path.is_dir():
+        raise ParameterError(f'--output = {str(path)!r}: exists and is not a folder; allowed: '
+                             'a folder, or a path that does not exist yet')
+    return path
 
 
 def _progress(label: str) -> Callable[[float, float], None]:
@@ -63,10 +99,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
 
+    output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param))
     run = simulate(scenario.dynamics, scenario.cycle, duration_s=args.duration,
                    method=args.method, progress=_progress('simulate'))
-    output: Path = args.output
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
@@ -95,7 +131,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from crane_sim.report.paper import run_paper
     config = config_dir()
     params = args.params or [config / 'paper_cycle.yaml']
-    report = run_paper(args.output, params_files=params, config=config)
+    report = run_paper(_output_dir(args.output), params_files=params, config=config)
     print(f'report: {report}')
     return 0
 
@@ -103,8 +139,9 @@ def cmd_paper(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """The duty cycle through the ROS graph: dynamics, control_profiles and the recorder."""
     from crane_sim.launcher import run_graph
-    return run_graph(args.params, args.output, real_time_factor=args.real_time_factor,
-                     record=not args.no_record, plot=not args.no_record)
+    return run_graph(args.params, _output_dir(args.output),
+                     real_time_factor=args.real_time_factor, record=not args.no_record,
+                     plot=not args.no_record)
 
 
 def cmd_bag(args: argparse.Namespace) -> int:
@@ -159,7 +196,8 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument('--plot', action='store_true', help='also write the figures')
     sim.add_argument('--method', choices=('adaptive', 'fixed_step'),
                      help='integrator (default: integrator.method)')
-    sim.add_argument('--duration', type=float, help='simulated time, s (default: the cycle)')
+    sim.add_argument('--duration', type=_duration,
+                     help='simulated time, s (default: the cycle)')
     sim.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
                      help='override a crane_dynamics parameter')
     sim.set_defaults(func=cmd_simulate)
@@ -173,7 +211,7 @@ def parser() -> argparse.ArgumentParser:
     run = sub.add_parser('run', help='run the duty cycle through the ROS graph and record it')
     run.add_argument('params', nargs='+', type=Path)
     run.add_argument('--output', '-o', type=Path, required=True)
-    run.add_argument('--real-time-factor', type=float,
+    run.add_argument('--real-time-factor', type=_real_time_factor,
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
     run.set_defaults(func=cmd_run)
@@ -209,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print('crane-sim: interrupted', file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':

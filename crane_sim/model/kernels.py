@@ -493,14 +493,15 @@ def run_fixed(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, substeps, states, auxes)
 
 @njit(cache=True)
 def run_adaptive(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps,
-                 tab_a, tab_b, tab_c, tab_e3, tab_e5, states, auxes, counters):
+                 tab_a, tab_b, tab_c, tab_e3, tab_e5, states, auxes, counters, step):
     """DOP853 (Hairer's 8(5,3) pair, scipy's coefficients) landing on every output time and
     every segment boundary; no dense output is used.
 
     Args:
         as run_fixed, plus rtol, atol (scaled error atol + rtol |y|), max_steps, the DOP853
-        tableau (tab_*) and counters (3,) that receive accepted steps, rejected steps and
-        right-hand-side evaluations.
+        tableau (tab_*), counters (3,) that receive accepted steps, rejected steps and
+        right-hand-side evaluations, and step (1,): the first step size to try (s; <= 0: the
+        default), replaced by the next one, so that runs split into pieces step as one.
     Returns:
         (status, number of output rows filled).
     """
@@ -523,7 +524,7 @@ def run_adaptive(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps
     status = step_status(y, p, aux)
     if status != OK:
         return status, 1
-    h_prop = min(1e-3, t_out[-1] - t_out[0])
+    h_prop = step[0] if step[0] > 0.0 else min(1e-3, t_out[-1] - t_out[0])
     n_acc = 0
     n_rej = 0
     for k in range(t_out.shape[0] - 1):
@@ -580,6 +581,7 @@ def run_adaptive(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps
                 h_prop = h * factor
                 if h_prop < 1e-12:
                     counters[0], counters[1], counters[2] = n_acc, n_rej, nfev
+                    step[0] = h_prop
                     return FAIL_STEP_SIZE, k + 1
             n_acc += 1
             t = t_new
@@ -607,11 +609,13 @@ def run_adaptive(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps
                 states[k + 1] = y
                 auxes[k + 1] = aux
                 counters[0], counters[1], counters[2] = n_acc, n_rej, nfev
+                step[0] = h_prop
                 return status, k + 2
         aux[AUX_DRIFT] = drift
         states[k + 1] = y
         auxes[k + 1] = aux
     counters[0], counters[1], counters[2] = n_acc, n_rej, nfev
+    step[0] = h_prop
     return OK, t_out.shape[0]
 
 

@@ -11,9 +11,11 @@ from crane_sim.model.params import (
     DutyCycle,
     DynamicsParams,
     node_parameters,
-    read_params_files,
+    read_params_file,
+    require_section,
 )
 from crane_sim.model.profiles import check_cycle_limits
+from crane_sim.model.schema import CONTROL_PROFILES, DYNAMICS, DYNAMICS_NODE_ONLY, check_ros_types
 
 
 @dataclass(frozen=True)
@@ -34,11 +36,22 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
         paths: ROS 2 params files, later ones overriding earlier ones.
         overrides: crane_dynamics parameters (dotted names) applied last, like ``-p name:=v``.
     Raises:
-        ParameterError: as DynamicsParams, DutyCycle, or an actuator driven past its limit.
+        ParameterError: a file without a section for crane_dynamics or control_profiles, none
+            for crane_dynamics at all, a value ROS 2 would type otherwise (an integer for a
+            double), as DynamicsParams, DutyCycle, or an actuator driven past its limit.
     """
-    sections = read_params_files(paths)
+    sections: dict[str, dict[str, Any]] = {}
+    for path in paths:
+        own = read_params_file(path)
+        require_section(own, (DYNAMICS_NODE, CONTROL_NODE), f'params file {path}')
+        for key, values in own.items():
+            sections.setdefault(key, {}).update(values)
+    require_section(sections, (DYNAMICS_NODE,), 'params files ' + ', '.join(map(str, paths)))
     given = node_parameters(sections, DYNAMICS_NODE) | (overrides or {})
+    control = node_parameters(sections, CONTROL_NODE)
+    check_ros_types(DYNAMICS + DYNAMICS_NODE_ONLY, given, DYNAMICS_NODE)
+    check_ros_types(CONTROL_PROFILES, control, CONTROL_NODE)
     dynamics = DynamicsParams.from_parameters(given)
-    cycle = DutyCycle.from_parameters(node_parameters(sections, CONTROL_NODE))
+    cycle = DutyCycle.from_parameters(control)
     check_cycle_limits(dynamics, cycle)
     return Scenario(dynamics, cycle, given)

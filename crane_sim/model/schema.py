@@ -105,12 +105,15 @@ def _s(name: str, default: str, description: str, choices: tuple[str, ...]) -> P
     return ParamSpec(name, 'str', default, '', description, choices=choices)
 
 
+MIN_RATE_HZ = 1e-3
+"""Slowest rate of any node (Hz): one step per 1000 s; a step is stored in integer ns."""
+
 DYNAMICS: tuple[ParamSpec, ...] = (
     _f('rate_hz', 50.0, 'Hz', 'output and command rate of the fixed-rate integration',
-       0.0, 10000.0, low_open=True),
+       MIN_RATE_HZ, 10000.0),
     ParamSpec('substeps', 'int', 20, '', 'RK4 substeps per output step', 1, 10000),
     _f('diagnostics_rate_hz', 1.0, 'Hz', 'diagnostics publishing rate, simulation time',
-       0.0, 10000.0, low_open=True),
+       MIN_RATE_HZ, 10000.0),
     _f('real_time_factor', 1.0, '', 'simulated seconds per wall second; 0 runs free', 0.0, 1e6),
     ParamSpec('lockstep', 'bool', False, '', 'integrate step k only once the command for step k'
               ' has arrived'),
@@ -154,7 +157,7 @@ DYNAMICS: tuple[ParamSpec, ...] = (
        ('quaternion', 'bryant')),
     _f('load.mass_kg', 50.0, 'kg', 'load mass m', 0.0, 1e6, low_open=True),
     _v('load.size_m', [0.5, 0.5, 0.5], 'm', 'cuboid edges a, b, c along body x, y, z',
-       0.0, 100.0, 3),
+       1e-3, 100.0, 3),
     _f('load.min_cos_theta', 1e-2, '', 'smallest |cos(Theta)| the Bryant-angle integration'
        ' accepts before it reports the singularity', 0.0, 1.0, low_open=True),
     _f('initial_load.eta_m', 0.5, 'm', "eta: hook offset along +x from below the tip"
@@ -205,13 +208,32 @@ def _pulse_specs(actuator: str) -> tuple[ParamSpec, ...]:
 
 
 CONTROL_PROFILES: tuple[ParamSpec, ...] = (
-    _f('rate_hz', 50.0, 'Hz', 'command publishing rate', 0.0, 10000.0, low_open=True),
+    _f('rate_hz', 50.0, 'Hz', 'command publishing rate', MIN_RATE_HZ, 10000.0),
     _f('ramp_time_s', 0.5, 's', 'tr: start-up and braking time of every pulse', 0.0, 1e3,
        low_open=True),
     _f('cycle_duration_s', 50.0, 's', 'duty cycle length; zero velocity after the pulses',
        0.0, 1e7, low_open=True),
     ParamSpec('repeat', 'bool', False, '', 'start the cycle again when it ends'),
 ) + tuple(spec for a in ACTUATORS for spec in _pulse_specs(a))
+
+
+def check_ros_types(specs: tuple[ParamSpec, ...], given: dict[str, Any], section: str) -> None:
+    """Refuse what a ROS 2 node refuses on declaring its parameters: an integer (or a list of
+    integers) for a double parameter.
+
+    Raises:
+        ParameterError: naming the parameter, the value, the unit and what is allowed.
+    """
+    for spec in specs:
+        value = given.get(spec.name)
+        values: list[Any] = value if isinstance(value, list) else [value]
+        if spec.kind.startswith('float') and values and all(
+                isinstance(v, int) and not isinstance(v, bool) for v in values):
+            unit = f' {spec.unit}' if spec.unit else ''
+            raise ParameterError(
+                f'{section}: parameter {spec.name} = {value!r}{unit}: an integer where ROS 2 '
+                f'expects a double (write it with a decimal point, e.g. {float(values[0])!r}); '
+                f'allowed: {spec.allowed()}')
 
 
 def flatten(mapping: dict[str, Any], prefix: str = '') -> dict[str, Any]:

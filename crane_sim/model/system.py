@@ -16,7 +16,7 @@ from scipy.integrate._ivp import dop853_coefficients as dop853
 
 from crane_sim.errors import ModelError
 from crane_sim.model import kernels as kn
-from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.params import DutyCycle, DynamicsParams, check_output_steps
 from crane_sim.model.profiles import (
     NS,
     SegmentTable,
@@ -186,9 +186,13 @@ def output_table(t_ns: npt.NDArray[np.int64], states: Vec, auxes: Vec, segs: Seg
 
 
 def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int64],
-              segs: SegmentTable, method: str) -> tuple[int, int, Vec, Vec, dict[str, float]]:
+              segs: SegmentTable, method: str, *,
+              step: Vec | None = None) -> tuple[int, int, Vec, Vec, dict[str, float]]:
     """Run one of the two integrators over the output times t_ns (starting at y0).
 
+    Args:
+        step: (1,) the adaptive integrator's next step size (s; 0: its default), updated in
+            place, so that a run integrated piece by piece is the run integrated at once.
     Returns:
         (status, rows filled, states (n, ny), aux (n, N_AUX), counters).
     """
@@ -200,7 +204,8 @@ def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int6
         counters = np.zeros(3, dtype=np.int64)
         status, rows = kn.run_adaptive(y0, t_out, segs.t, segs.q, segs.v, segs.a, p,
                                        params.rtol, params.atol, 50_000_000, *_TABLEAU,
-                                       states, auxes, counters)
+                                       states, auxes, counters,
+                                       np.zeros(1) if step is None else step)
         stats = {'steps': float(counters[0]), 'rejected': float(counters[1]),
                  'rhs_evals': float(counters[2])}
     else:
@@ -213,7 +218,11 @@ def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int6
 
 
 CHUNK_S = 5.0
-"""Offline runs integrate in pieces of this much simulated time (s), to report progress."""
+"""Offline runs report their progress after every this much simulated time (s)."""
+
+CHUNK_WALL_S = 0.2
+"""Offline runs integrate in pieces of about this much wall time (s), so that Ctrl-C (seen
+between pieces) stops them within a second even inside the compiled integrator."""
 
 
 def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | None = None,
@@ -221,18 +230,25 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
              progress: Callable[[float, float], None] | None = None) -> Trajectory:
     """Integrate a duty cycle offline and return the section 7 quantities at rate_hz.
 
+    The run is integrated in pieces of about CHUNK_WALL_S wall time; the pieces join exactly
+    (the state, and the adaptive step size, carry over), so the result does not depend on them.
+
     Args:
         params: the crane and load.
         cycle: the duty cycle (its own limits already checked on params).
         duration_s: how long to run; default the cycle's duration.
         method: 'adaptive' or 'fixed_step'; default params.method.
-        progress: called with (simulated s, total s) after every CHUNK_S of simulated time.
+        progress: called with (simulated s, total s) after every CHUNK_S of simulated time
+            and at the end.
     Returns:
         The trajectory; on a model failure its status and message say why and it ends at the
         last good output step.
+    Raises:
+        ParameterError: the run would need more than MAX_OUTPUT_STEPS output steps.
     """
     end_ns = to_ns(cycle.duration_s if duration_s is None else duration_s)
     step_ns = params.step_ns
+    check_output_steps(end_ns, step_ns, duration_s)
     t_ns = np.arange(0, end_ns + 1, step_ns, dtype=np.int64)
     if t_ns[-1] != end_ns:
         t_ns = np.append(t_ns, end_ns)
@@ -242,14 +258,19 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
     states = np.zeros((len(t_ns), len(y)))
     auxes = np.zeros((len(t_ns), kn.N_AUX))
     stats: dict[str, float] = {}
-    chunk = max(1, int(round(CHUNK_S * 1e9 / step_ns)))
-    first, rows, status = 0, 0, kn.OK
+    step = np.array([min(1e-3, end_ns / NS)])
+    chunk, first, rows, status = 1, 0, 0, kn.OK
+    reported = 0.0
     while first < len(t_ns) - 1 or rows == 0:
         last = min(first + chunk, len(t_ns) - 1)
+        start = time.perf_counter()
         status, filled, part, part_aux, part_stats = integrate(
-            params, p, y, t_ns[first:last + 1], segs, method or params.method)
-        states[first:first + filled] = part[:filled]
-        auxes[first:first + filled] = part_aux[:filled]
+            params, p, y, t_ns[first:last + 1], segs, method or params.method, step=step)
+        wall = time.perf_counter() - start
+        # Row 0 of a piece repeats the last row of the one before, which holds the drift.
+        skip = 1 if rows else 0
+        states[first + skip:first + filled] = part[skip:filled]
+        auxes[first + skip:first + filled] = part_aux[skip:filled]
         for key, value in part_stats.items():
             stats[key] = stats.get(key, 0.0) + value
         rows = first + filled
@@ -257,8 +278,11 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
             break
         y = part[filled - 1]
         first = last
-        if progress is not None:
-            progress(t_ns[last] / NS, end_ns / NS)
+        chunk = max(1, min(2 * chunk, int(chunk * CHUNK_WALL_S / max(wall, 1e-6))))
+        done = t_ns[last] / NS
+        if progress is not None and (done >= reported + CHUNK_S or last == len(t_ns) - 1):
+            reported = done
+            progress(done, end_ns / NS)
     states, auxes = states[:rows], auxes[:rows]
     table = output_table(t_ns[:rows], states, auxes, segs, p,
                          unwrap=params.load.orientation == 'quaternion')

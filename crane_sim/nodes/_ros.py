@@ -23,6 +23,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model.params import read_params_file
 from crane_sim.model.schema import ParamSpec
 
 _TYPES = {
@@ -76,12 +77,65 @@ def declare(node: Node, specs: Iterable[ParamSpec]) -> None:
             raise ParameterError(
                 f'{node.get_name()}: parameter {spec.name} = {given!r}{unit}: wrong type{hint}; '
                 f'allowed: {spec.allowed()}') from err
-    known = {spec.name for spec in specs} | _ALWAYS_KNOWN
-    unknown = sorted(set(_overrides(node)) - known)
+    refuse_unknown(node, {spec.name for spec in specs})
+
+
+def refuse_unknown(node: Node, known: set[str]) -> None:
+    """Refuse parameter overrides no table knows, unreadable params files, and params files
+    none of which has a section for node (a file for other nodes only is ignored, as in ROS,
+    when another file configures node).
+
+    Raises:
+        ParameterError: naming the unknown parameter and its value, listing the known ones; or
+            naming the params file and the sections it holds.
+    """
+    fqn = node.get_fully_qualified_name()
+    files = params_files(_ARGV or sys.argv)
+    found = {path: read_params_file(path) for path in files}
+    if files and not any(section_applies(k, fqn) for sections in found.values() for k in sections):
+        listed = '; '.join(f'{path}: {", ".join(repr(k) for k in sections)}'
+                           for path, sections in found.items())
+        raise ParameterError(
+            f'{node.get_name()}: no params file has a section for {fqn} (sections found: '
+            f'{listed}); allowed: {node.get_name()}, /**/{node.get_name()}, {fqn} or /**')
+    unknown = sorted(set(_overrides(node)) - known - _ALWAYS_KNOWN)
     if unknown:
         raise ParameterError(
             f'{node.get_name()}: unknown parameter {unknown[0]} = '
-            f'{_override(node, unknown[0])!r}; known: ' + ', '.join(sorted(known - _ALWAYS_KNOWN)))
+            f'{_override(node, unknown[0])!r}; known: ' + ', '.join(sorted(known)))
+
+
+_ARGV: list[str] = []
+"""The command line run_main gave rclpy.init (empty: sys.argv)."""
+
+
+def params_files(argv: list[str]) -> list[str]:
+    """The --params-file arguments inside --ros-args ... [--] of a command line."""
+    files, inside = [], False
+    for i, arg in enumerate(argv):
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--':
+            inside = False
+        elif inside and arg == '--params-file' and i + 1 < len(argv):
+            files.append(argv[i + 1])
+    return files
+
+
+def section_applies(key: str, fqn: str) -> bool:
+    """Whether a params-file section key (``/**``, ``/**/name``, ``/ns/*/name``, ``name``)
+    applies to the node of fully qualified name fqn, as rcl matches it: ``**`` stands for any
+    number of namespace levels, ``*`` for one; a key without a leading slash is absolute."""
+    pattern = [t for t in key.strip('/').split('/') if t]
+    tokens = [t for t in fqn.strip('/').split('/') if t]
+
+    def match(i: int, j: int) -> bool:
+        if i == len(pattern):
+            return j == len(tokens)
+        if pattern[i] == '**':
+            return any(match(i + 1, k) for k in range(j, len(tokens) + 1))
+        return j < len(tokens) and pattern[i] in ('*', tokens[j]) and match(i + 1, j + 1)
+    return match(0, 0)
 
 
 def _overrides(node: Node) -> dict[str, Parameter]:
@@ -139,10 +193,12 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
     """
     # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    _ARGV[:] = list(sys.argv if args is None else args)
     try:
         rclpy.init(args=args)
     except RCLError as err:   # e.g. a -p rule rcl cannot parse
-        print(f'error: invalid ROS arguments: {err}', file=sys.stderr, flush=True)
+        reason = ' '.join(str(err).split())
+        print(f'{label}: invalid ROS arguments: {reason}', file=sys.stderr, flush=True)
         return 2
     node = None
     code = 0
@@ -176,7 +232,14 @@ def declare_options(node: Node, options: type[Any], arrays: tuple[str, ...] = ('
             except ParameterUninitializedException:
                 values[name] = ()
         else:
-            values[name] = node.declare_parameter(name, spec.default).value
+            try:
+                values[name] = node.declare_parameter(name, spec.default).value
+            except ParameterException as err:
+                given = _override(node, name)
+                raise ParameterError(
+                    f'{node.get_name()}: parameter {name} = {given!r}: wrong type; allowed: a '
+                    f'{type(spec.default).__name__} like {spec.default!r}') from err
+    refuse_unknown(node, set(options.__dataclass_fields__))
     return options(**values)
 
 

@@ -25,7 +25,7 @@ BAD_DYNAMICS = [
      [r'crane.heel_pivot_m', r'\[0.3, 0.0\]', '2 elements', 'list of 3 numbers']),
     ({'load.mass_kg': -5.0}, ['load.mass_kg', '-5.0', 'kg', 'out of range', r'\(0, 1e\+06\]']),
     ({'rope.damping_n_s_per_m': math.inf}, ['rope.damping_n_s_per_m', 'inf', 'not finite']),
-    ({'load.size_m': [0.5, -0.5, 0.5]}, ['load.size_m', r'-0.5', r'\[0, 100\]']),
+    ({'load.size_m': [0.5, -0.5, 0.5]}, ['load.size_m', r'-0.5', r'\[0.001, 100\]']),
     ({'load.model': 'fluid'}, ['load.model', "'fluid'", "'particle', 'rigid_body'"]),
     ({'rope.stifness_n_per_m': 1.0},
      ['unknown parameter rope.stifness_n_per_m', '= 1.0', 'known: .*rope.stiffness_n_per_m']),
