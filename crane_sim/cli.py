@@ -5,6 +5,10 @@
     crane-sim run PARAMS.yaml --output DIR
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG
     crane-sim plot BAG --output DIR
+
+A run that failed (a model failure: NaN, a rigid rope that would push...) leaves a bag and CSV
+ending at its last good step, the failure's time and reason in the bag's metadata; simulate,
+and bag export and plot of such a bag, say so on stderr and exit with status 1.
 """
 from __future__ import annotations
 
@@ -17,6 +21,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import yaml
 
 from crane_sim.errors import CraneSimError, ParameterError
 
@@ -109,15 +115,41 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         shutil.rmtree(bag)
     write_trajectory_bag(bag, scenario.dynamics, run, custom_data={
         PARAMETERS_KEY: parameters_yaml(scenario.parameters)})
-    print(f'bag: {bag} ({len(run.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
+    good = _good_steps(run)
+    print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
     if args.csv:
-        print(f'csv: {write_csv(run, output / "trajectory.csv")}')
-    if args.plot:
-        _plot(run, scenario.dynamics.load.size_m, output / 'figures', 'simulate')
+        print(f'csv: {write_csv(good, output / "trajectory.csv")}')
+    if args.plot and len(good.t_ns) > 1:
+        _plot(good, scenario.dynamics.load.size_m, output / 'figures', 'simulate')
     if run.status != 0:
         print(f'crane-sim: the run stopped early: {run.message}', file=sys.stderr)
         return 1
     return 0
+
+
+def _good_steps(run: Any) -> Any:
+    """A run without the step at which it failed (the whole run when it did not fail)."""
+    if run.status == 0:
+        return run
+    from crane_sim.model.system import Trajectory
+    return Trajectory(run.t_ns[:-1], run.table[:-1], run.status, run.message, run.stats)
+
+
+def _failed_run(bag: Path) -> int:
+    """Say on stderr that a bag holds a failed run (custom_data crane_sim.failure); 1 if so."""
+    from crane_sim.bag.offline import FAILURE_KEY
+    from crane_sim.bag.reader import BagReader
+    with BagReader(bag) as reader:
+        text = reader.metadata.custom_data.get(FAILURE_KEY)
+    if text is None:
+        return 0
+    try:
+        failure = yaml.safe_load(text)
+        said = f'failed at t = {float(failure["time_s"]):.6f} s: {failure["reason"]}'
+    except (yaml.YAMLError, TypeError, KeyError, ValueError):
+        said = f'failed ({" ".join(text.split())})'
+    print(f'crane-sim: {bag} holds a failed run: {said}', file=sys.stderr)
+    return 1
 
 
 def _plot(run: Any, size: tuple[float, float, float], folder: Path, title: str) -> None:
@@ -160,6 +192,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
         from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
         run, _ = trajectory_from_bag(args.bag, _bag_params(args.params))
         print(f'csv: {write_csv(run, args.csv)} ({len(run.t_ns)} steps)')
+        return _failed_run(args.bag)
     return 0
 
 
@@ -181,7 +214,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from crane_sim.bag.trajectory import trajectory_from_bag
     run, params = trajectory_from_bag(args.bag, _bag_params(args.params))
     _plot(run, params.load.size_m, args.output, Path(args.bag).name)
-    return 0
+    return _failed_run(args.bag)
 
 
 def parser() -> argparse.ArgumentParser:

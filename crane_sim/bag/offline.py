@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from rosbags.interfaces import Nodetype
 
 from crane_sim.bag.metadata import default_qos_profile
@@ -89,6 +90,10 @@ def serialize(msgtype: str, values: Fields) -> bytes:
     return bytes(store.serialize_cdr(_builder(msgtype)(values), msgtype))
 
 
+FAILURE_KEY = 'crane_sim.failure'
+"""metadata.yaml custom_data key of a run that failed: YAML ``{time_s: T, reason: R}``."""
+
+
 def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: Trajectory, *,
                          compression: str = 'zstd', namespace: str = '',
                          custom_data: dict[str, str] | None = None) -> Path:
@@ -96,7 +101,8 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
 
     Every output row becomes one message on each state topic and the clock; diagnostics
     follow diagnostics_rate_hz; /tf is written when publish_tf is set. Log times are the
-    simulation times.
+    simulation times. A failed run (status not 0) ends at its last good step, whose
+    diagnostics say ERROR, and custom_data[FAILURE_KEY] holds the failure's time and reason.
 
     Args:
         path: the bag folder to create (refused if it exists).
@@ -112,6 +118,10 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     prefix = namespace.rstrip('/') + '/'
     topics = [(t.name, t.msgtype) for t in STATE_TOPICS] + [(CLOCK.name, CLOCK.msgtype)]
     diag_period_ns = int(round(1e9 / params.diagnostics_rate_hz))
+    rows = len(trajectory.t_ns) - (1 if trajectory.status != 0 else 0)
+    if trajectory.status != 0:
+        failure = {'time_s': float(trajectory.t_ns[-1]) / 1e9, 'reason': trajectory.message}
+        custom_data = {**(custom_data or {}), FAILURE_KEY: yaml.safe_dump(failure)}
     with BagWriter(path, compression=compression, custom_data=custom_data) as bag:
         qos = [default_qos_profile()]
         ids = {name: bag.add_topic(prefix + name, msgtype, offered_qos_profiles=qos)
@@ -122,8 +132,8 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
                  if params.publish_tf else None)
         types = dict(topics)
         next_diag = 0
-        last = len(trajectory.t_ns) - 1
-        for k, (t_ns, row) in enumerate(zip(trajectory.t_ns, trajectory.table)):
+        last = rows - 1
+        for k, (t_ns, row) in enumerate(zip(trajectory.t_ns[:rows], trajectory.table[:rows])):
             t_ns = int(t_ns)
             bag.write(ids[CLOCK.name], t_ns, serialize(CLOCK.msgtype, contract.clock(t_ns)))
             for name, fields in contract.state(t_ns, row).items():
