@@ -509,12 +509,22 @@ class Pulse:
 
 @dataclass(frozen=True)
 class DutyCycle:
-    """The pulses of each actuator, in the order of ACTUATORS, and the cycle's timing."""
+    """The pulses of each actuator, in the order of ACTUATORS, and the cycle's timing.
+
+    duration_s includes the return leg (return_leg_s long, after cycle_duration_s) that
+    return_to_start adds.
+    """
 
     pulses: tuple[tuple[Pulse, ...], ...]
     duration_s: float
     rate_hz: float
     repeat: bool
+    return_leg_s: float = 0.0
+
+    def travel(self) -> tuple[float, ...]:
+        """Net travel of each actuator over one cycle (rad or m), in the order of ACTUATORS."""
+        return tuple(sum(p.peak_velocity * (p.stop_s - p.start_s - p.ramp_s) for p in own)
+                     for own in self.pulses)
 
     @classmethod
     def from_parameters(cls, given: dict[str, Any]) -> DutyCycle:
@@ -549,7 +559,26 @@ class DutyCycle:
                         f'cycle; allowed: <= cycle_duration_s = {duration:g} s')
                 own.append(Pulse(float(t0), float(t1), float(peak), ramp))
             pulses.append(tuple(own))
-        return cls(tuple(pulses), duration, v.num('rate_hz'), v.flag('repeat'))
+        cycle = cls(tuple(pulses), duration, v.num('rate_hz'), v.flag('repeat'))
+        return cycle.with_return_leg(ramp) if v.flag('return_to_start') else cycle
+
+    def with_return_leg(self, ramp_s: float) -> DutyCycle:
+        """This cycle followed by a return leg: from its end, each actuator that travelled
+        drives back by one trapezoid pulse (ramps ramp_s) at its largest peak velocity, so
+        that the cycle ends where it starts; the cycle lasts until the slowest is back."""
+        pulses, longest = [], 0.0
+        for own, travel in zip(self.pulses, self.travel()):
+            if travel == 0.0:
+                pulses.append(own)
+                continue
+            speed = max(abs(p.peak_velocity) for p in own)
+            length = max(abs(travel) / speed + ramp_s, 2.0 * ramp_s)
+            back = Pulse(self.duration_s, self.duration_s + length,
+                         -travel / (length - ramp_s), ramp_s)
+            pulses.append(own + (back,))
+            longest = max(longest, length)
+        return DutyCycle(tuple(pulses), self.duration_s + longest, self.rate_hz, self.repeat,
+                         longest)
 
 
 def rk4_gain(z: complex) -> float:

@@ -3,6 +3,7 @@ segments the integrators step through.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -146,19 +147,69 @@ def limit_violation(table: SegmentTable, q_low: tuple[float, ...],
     return None
 
 
-def check_cycle_limits(dynamics: DynamicsParams, cycle: DutyCycle) -> None:
-    """Refuse a duty cycle that drives an actuator past its limit at any time of the cycle.
+REPEAT_TOLERANCE = 1e-9
+"""Largest net travel per cycle (rad or m) a repeating cycle may have: rounding, not motion."""
 
+
+def position_range(table: SegmentTable) -> tuple[Vec, Vec]:
+    """Lowest and highest position (4,) of each actuator over the segments (rad or m)."""
+    low, high = table.q[0].copy(), table.q[0].copy()
+    for j in range(len(table.q)):
+        dt = table.t[j + 1] - table.t[j]
+        for i in range(4):
+            q0, v, a = table.q[j, i], table.v[j, i], table.a[j, i]
+            taus = [dt] + ([-v / a] if a != 0.0 and 0.0 < -v / a < dt else [])
+            for tau in taus:
+                x = q0 + v * tau + 0.5 * a * tau * tau
+                low[i], high[i] = min(low[i], x), max(high[i], x)
+    return low, high
+
+
+def check_cycle_limits(dynamics: DynamicsParams, cycle: DutyCycle,
+                       max_rates: tuple[tuple[str, float], ...] = ()) -> None:
+    """Refuse a duty cycle the crane cannot follow: an actuator driven past its position limit
+    at any time of the cycle (with repeat: of any repetition), or faster than its max_rates.
+
+    Args:
+        dynamics: the crane (initial positions and limits).
+        cycle: the duty cycle, its return leg included.
+        max_rates: (parameter name, largest rate) per actuator (schema.max_rates); () skips
+            the rate check.
     Raises:
-        ParameterError: naming the actuator's pulse parameters, the time and the limit.
+        ParameterError: naming the actuator's parameters, the time or repetition, and the
+            limit.
     """
     table = cycle_segments(cycle, dynamics.q0, to_ns(cycle.duration_s))
     hit = limit_violation(table, dynamics.q_low, dynamics.q_high)
+    units = ('rad', 'm', 'm', 'm')
     if hit is not None:
         i, t, x, limit = hit
-        name = ACTUATORS[i]
-        unit = 'rad' if i == 0 else 'm'
+        name, unit = ACTUATORS[i], units[i]
         raise ParameterError(
             f'parameters {name}.peak_velocity / {name}.stop_s: the duty cycle drives {name} past '
             f'its limit {limit:g} {unit} at t = {t:.3f} s (to {x:.6g} {unit}); allowed: within '
             f'crane.{name}_limits_m = [{dynamics.q_low[i]:g}, {dynamics.q_high[i]:g}] {unit}')
+    ends = np.abs(np.vstack([table.v, table.v + table.a * np.diff(table.t)[:, None]]))
+    for i, (param, fastest) in enumerate(max_rates):
+        if ends[:, i].max() > fastest * (1.0 + 1e-12):
+            j = int(np.argmax(ends[:, i])) % len(table.q)
+            raise ParameterError(
+                f'parameter {ACTUATORS[i]}.peak_velocity: the duty cycle drives {ACTUATORS[i]} '
+                f'at {ends[:, i].max():.6g} {units[i]}/s near t = {table.t[j]:.3f} s, faster '
+                f'than {param} = {fastest:g} {units[i]}/s; allowed: |rate| <= {fastest:g} '
+                f'{units[i]}/s (overlapping pulses add up)')
+    if not cycle.repeat:
+        return
+    low, high = position_range(table)
+    for i, travel in enumerate(cycle.travel()):
+        limit = dynamics.q_high[i] if travel > 0 else dynamics.q_low[i]
+        if abs(travel) <= REPEAT_TOLERANCE or not math.isfinite(limit):
+            continue
+        # Repetition n (from 0) spans q0 + n travel + [low - q0, high - q0].
+        n = math.floor(((limit - high[i]) if travel > 0 else (low[i] - limit)) / abs(travel)) + 1
+        name, unit = ACTUATORS[i], units[i]
+        raise ParameterError(
+            f'parameter repeat = True: the duty cycle moves {name} by {travel:+.6g} {unit} per '
+            f'cycle, so repetition {n + 1} drives it past its limit {limit:g} {unit} '
+            f'(crane.{name}_limits_m); allowed: a cycle that ends where it starts '
+            f'(return_to_start: true adds a return leg), or repeat: false')

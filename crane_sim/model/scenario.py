@@ -15,7 +15,13 @@ from crane_sim.model.params import (
     require_section,
 )
 from crane_sim.model.profiles import check_cycle_limits
-from crane_sim.model.schema import CONTROL_PROFILES, DYNAMICS, DYNAMICS_NODE_ONLY, check_ros_types
+from crane_sim.model.schema import (
+    CONTROL_PROFILES,
+    DYNAMICS,
+    DYNAMICS_NODE_ONLY,
+    check_ros_types,
+    max_rates,
+)
 
 
 @dataclass(frozen=True)
@@ -38,7 +44,8 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
     Raises:
         ParameterError: a file without a section for crane_dynamics or control_profiles, none
             for crane_dynamics at all, a value ROS 2 would type otherwise (an integer for a
-            double), as DynamicsParams, DutyCycle, or an actuator driven past its limit.
+            double), as DynamicsParams, DutyCycle, or an actuator driven past its position
+            or rate limit (with repeat: in any repetition).
     """
     sections: dict[str, dict[str, Any]] = {}
     for path in paths:
@@ -53,5 +60,5 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
     check_ros_types(CONTROL_PROFILES, control, CONTROL_NODE)
     dynamics = DynamicsParams.from_parameters(given)
     cycle = DutyCycle.from_parameters(control)
-    check_cycle_limits(dynamics, cycle)
+    check_cycle_limits(dynamics, cycle, max_rates(given))
     return Scenario(dynamics, cycle, given)

@@ -186,6 +186,19 @@ DYNAMICS: tuple[ParamSpec, ...] = (
 DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
     ParamSpec('stop_at_s', 'float', 0.0, 's', 'pause once simulation time reaches this'
               ' (the end of a run started by crane-sim run); 0: never', 0.0, 1e7),
+    # The largest rate of each actuator; a faster command is rejected like a NaN one. Defaults:
+    # round values of this class of machine, 2.5 to 10 times the paper cycle's peaks (0.2 rad/s,
+    # 0.04, 0.1 and 0.1 m/s), so the cycle and moderately faster ones pass.
+    _f('max_rate.slew_rad_per_s', 0.5, 'rad/s', 'largest |slew rate| a command may hold',
+       0.0, 1e3, low_open=True),
+    _f('max_rate.luff_cylinder_m_per_s', 0.2, 'm/s', 'largest |luffing cylinder rate| a'
+       ' command may hold', 0.0, 1e3, low_open=True),
+    _f('max_rate.telescope_m_per_s', 0.5, 'm/s', 'largest |telescope rate| a command may hold',
+       0.0, 1e3, low_open=True),
+    _f('max_rate.winch_m_per_s', 1.0, 'm/s', 'largest |winch rate| a command may hold',
+       0.0, 1e3, low_open=True),
+    _f('lockstep_warn_after_s', 5.0, 's', 'a lockstep crane that has waited this long (wall'
+       ' time) for a command says so with WARN on diagnostics', 0.0, 1e6, low_open=True),
 )
 """crane_dynamics parameters of how a run through ROS is driven, not of the model: offline
 runs accept and ignore them, so one params file serves both."""
@@ -195,6 +208,29 @@ ACTUATORS: tuple[str, ...] = ('slew', 'luff_cylinder', 'telescope', 'winch')
 
 ACTUATOR_UNITS: dict[str, str] = {
     'slew': 'rad/s', 'luff_cylinder': 'm/s', 'telescope': 'm/s', 'winch': 'm/s'}
+
+MAX_RATE_PREFIX = 'max_rate.'
+"""crane_dynamics parameters max_rate.<actuator>_<unit>: the largest rate of each actuator."""
+
+
+def max_rates(given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
+    """(parameter name, largest rate) of each actuator, in the order of ACTUATORS, from given
+    crane_dynamics parameters over the defaults; empty if the schema has no such parameters.
+
+    Raises:
+        ParameterError: a rate that is not a number in its range.
+    """
+    specs = {spec.name: spec for spec in DYNAMICS_NODE_ONLY
+             if spec.name.startswith(MAX_RATE_PREFIX)}
+    out = []
+    for actuator in ACTUATORS:
+        name = next((n for n in specs if n.startswith(f'{MAX_RATE_PREFIX}{actuator}_')), None)
+        if name is None:
+            return ()
+        value = specs[name].check(given.get(name, specs[name].default))
+        assert isinstance(value, float)
+        out.append((name, value))
+    return tuple(out)
 
 
 def _pulse_specs(actuator: str) -> tuple[ParamSpec, ...]:
@@ -213,7 +249,11 @@ CONTROL_PROFILES: tuple[ParamSpec, ...] = (
        low_open=True),
     _f('cycle_duration_s', 50.0, 's', 'duty cycle length; zero velocity after the pulses',
        0.0, 1e7, low_open=True),
-    ParamSpec('repeat', 'bool', False, '', 'start the cycle again when it ends'),
+    ParamSpec('repeat', 'bool', False, '', 'start the cycle again when it ends (every'
+              ' repetition must stay within the crane limits: end where it starts)'),
+    ParamSpec('return_to_start', 'bool', False, '', 'after cycle_duration_s, drive every'
+              ' actuator back to where the cycle started (a return leg of trapezoid pulses at'
+              " the actuator's largest peak velocity), so that the cycle can repeat"),
 ) + tuple(spec for a in ACTUATORS for spec in _pulse_specs(a))
 
 

@@ -90,7 +90,7 @@ def refuse_unknown(node: Node, known: set[str]) -> None:
             naming the params file and the sections it holds.
     """
     fqn = node.get_fully_qualified_name()
-    files = params_files(_ARGV or sys.argv)
+    files = params_files(argv())
     found = {path: read_params_file(path) for path in files}
     if files and not any(section_applies(k, fqn) for sections in found.values() for k in sections):
         listed = '; '.join(f'{path}: {", ".join(repr(k) for k in sections)}'
@@ -107,6 +107,11 @@ def refuse_unknown(node: Node, known: set[str]) -> None:
 
 _ARGV: list[str] = []
 """The command line run_main gave rclpy.init (empty: sys.argv)."""
+
+
+def argv() -> list[str]:
+    """The node's command line: what run_main gave rclpy.init, else sys.argv."""
+    return _ARGV or sys.argv
 
 
 def params_files(argv: list[str]) -> list[str]:

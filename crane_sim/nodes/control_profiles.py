@@ -6,9 +6,13 @@ message it receives, at t_0, and on the tick t_k = t_0 + k / rate_hz it publishe
 stamped t_k + 1 / rate_hz that holds the actuator rates v(t_k + 1 / rate_hz) of the cycle
 (crane_sim.model.profiles.actuator_state): a command holds the rates AT its stamp, and the
 dynamics node ramps to it across the step that ends there (docs/ros.md). After the cycle it
-commands zero; with repeat it starts the cycle again. When the clock jumps back (the crane was
-reset) the cycle starts again from that time. A clock message repeated with the same time (a
-lockstep crane waiting for its command) is answered again with the same command.
+commands zero; with repeat it starts the cycle again (with return_to_start the cycle ends with
+a return leg to where it started, so that it can repeat). At start the whole motion is checked
+against the crane's position and rate limits, read from the crane_dynamics section of the same
+params files: an infeasible cycle (with repeat: in any repetition) is refused. When the clock
+jumps back (the crane was reset) the cycle starts again from that time. A clock message
+repeated with the same time (a lockstep crane waiting for its command) is answered again with
+the same command.
 
 Run: python -m crane_sim.nodes.control_profiles --ros-args --params-file config/paper_cycle.yaml
 """
@@ -25,11 +29,40 @@ from sensor_msgs.msg import JointState
 from crane_sim import contract
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
-from crane_sim.model.params import CONTROL_NODE, DutyCycle
-from crane_sim.model.profiles import actuator_state
+from crane_sim.model.params import (
+    CONTROL_NODE,
+    DYNAMICS_NODE,
+    DutyCycle,
+    DynamicsParams,
+    node_parameters,
+    read_params_files,
+    section_matches,
+)
+from crane_sim.model.profiles import actuator_state, check_cycle_limits
 from crane_sim.nodes import _ros, conversions
 
 NS = 1_000_000_000
+
+
+def crane_parameters(files: list[str]) -> dict[str, Any] | None:
+    """The crane_dynamics parameters of the params files (None: no section for it)."""
+    sections = read_params_files(files)
+    if not any(section_matches(key, DYNAMICS_NODE) for key in sections):
+        return None
+    return node_parameters(sections, DYNAMICS_NODE)
+
+
+def checked_cycle(flat: dict[str, Any], crane: dict[str, Any] | None) -> DutyCycle:
+    """The duty cycle of control_profiles parameters, checked against the crane's position and
+    rate limits (with repeat: in every repetition) when its parameters are known.
+
+    Raises:
+        ParameterError: as DutyCycle.from_parameters and profiles.check_cycle_limits.
+    """
+    cycle = DutyCycle.from_parameters(flat)
+    if crane is not None:
+        check_cycle_limits(DynamicsParams.from_parameters(crane), cycle, schema.max_rates(crane))
+    return cycle
 
 
 class ControlProfiles(Node):
@@ -37,7 +70,9 @@ class ControlProfiles(Node):
 
     Raises:
         ParameterError: a parameter is of the wrong type, unknown, or out of range, or the
-            pulses do not fit (unequal lists, a pulse shorter than its ramps, past the cycle).
+            pulses do not fit (unequal lists, a pulse shorter than its ramps, past the cycle),
+            or the cycle drives the crane (its crane_dynamics section in the same params
+            files) past a position or rate limit, with repeat in any repetition.
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -47,7 +82,8 @@ class ControlProfiles(Node):
             # The contract: every node but the crane runs on simulation time.
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
         self._flat = _ros.read(self, schema.CONTROL_PROFILES)
-        self.cycle = DutyCycle.from_parameters(self._flat)
+        self._crane = crane_parameters(_ros.params_files(_ros.argv()))
+        self.cycle = checked_cycle(self._flat, self._crane)
         self._origin_ns: int | None = None
         self._last_tick = -1
         self._last_clock_ns = -1
@@ -57,9 +93,13 @@ class ControlProfiles(Node):
         self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         pulses = sum(len(p) for p in self.cycle.pulses)
+        checked = ('checked against the crane limits' if self._crane is not None else
+                   'not checked against the crane limits (no crane_dynamics section in the '
+                   'params files)')
         self.get_logger().info(
-            f'duty cycle of {self.cycle.duration_s:g} s, {pulses} pulses, '
-            f'{self.cycle.rate_hz:g} Hz, repeat {self.cycle.repeat}; waiting for the clock')
+            f'duty cycle of {self.cycle.duration_s:g} s (return leg {self.cycle.return_leg_s:g}'
+            f' s), {pulses} pulses, {self.cycle.rate_hz:g} Hz, repeat {self.cycle.repeat}, '
+            f'{checked}; waiting for the clock')
 
     @property
     def period_ns(self) -> int:
@@ -97,7 +137,7 @@ class ControlProfiles(Node):
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         flat = _ros.candidate(self._flat, [p for p in params if p.name != 'use_sim_time'])
         try:
-            cycle = DutyCycle.from_parameters(flat)
+            cycle = checked_cycle(flat, self._crane)
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
         self._flat, self.cycle = flat, cycle
