@@ -3,12 +3,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from model_helpers import dynamics
+from model_helpers import PAPER, dynamics
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from crane_sim.errors import ParameterError
-from crane_sim.model.params import DutyCycle, Pulse
+from crane_sim.model.params import (
+    CONTROL_NODE,
+    DutyCycle,
+    Pulse,
+    node_parameters,
+    read_params_files,
+)
 from crane_sim.model.profiles import (
     actuator_state,
     check_cycle_limits,
@@ -16,6 +22,7 @@ from crane_sim.model.profiles import (
     pulse_state,
     to_ns,
 )
+from crane_sim.model.schema import max_rates
 
 PULSES = [Pulse(0.0, 10.0, 0.2, 0.5), Pulse(10.0, 20.0, 0.04, 0.5),
           Pulse(3.25, 4.5, -0.7, 0.5), Pulse(1.0, 2.0, 0.1, 0.5),  # shortest: two ramps only
@@ -187,3 +194,61 @@ def test_cycle_limits_are_checked_through_the_whole_motion() -> None:
     with pytest.raises(ParameterError,
                        match=rf'past its limit 3 m at t = {crossing:.3f} s \(to 3\.004 m'):
         check_cycle_limits(params, overshoot)
+
+
+def paper_cycle(**extra: object) -> DutyCycle:
+    return DutyCycle.from_parameters({**node_parameters(read_params_files([PAPER]),
+                                                        CONTROL_NODE), **extra})
+
+
+def test_repeat_checks_every_repetition() -> None:
+    """The paper's cycle moves the luffing cylinder by +0.38 m (0.04 m/s for 9.5 s) from
+    s0 = 1.5145 m: the second cycle would pass the 2.0 m stroke limit, so repeat is refused;
+    a cycle whose net travel passes the limit only after 12 more cycles is refused naming
+    repetition 13 (telescope: 2.0 m + n * 0.095 m + 0.095 m > 3.2 m first for n = 12)."""
+    params = dynamics()
+    check_cycle_limits(params, paper_cycle())
+    with pytest.raises(ParameterError, match=r'repeat = True.*luff_cylinder by \+0\.38 m per '
+                                             r'cycle, so repetition 2 .* 2 m.*return_to_start'):
+        check_cycle_limits(params, paper_cycle(repeat=True))
+    slow = paper_cycle(**{'repeat': True, 'telescope.peak_velocity': [0.01],
+                          'luff_cylinder.peak_velocity': [0.0], 'winch.peak_velocity': [0.0]})
+    assert slow.travel()[2] == pytest.approx(0.095)
+    with pytest.raises(ParameterError, match='telescope by \\+0.095 m per cycle, so '
+                                             'repetition 13 '):
+        check_cycle_limits(params, slow)
+
+
+def test_return_to_start_makes_the_paper_cycle_repeatable() -> None:
+    """The return leg starts at 50 s; each actuator drives back at its own peak velocity, the
+    slowest (slew: 1.9 rad at 0.2 rad/s, plus one ramp) taking 10 s. After the leg every
+    actuator is back at q0 (to rounding) and at rest; the rates stay within the pulses' peaks."""
+    params = dynamics()
+    cycle = paper_cycle(repeat=True, return_to_start=True)
+    assert cycle.duration_s == pytest.approx(60.0) and cycle.return_leg_s == pytest.approx(10.0)
+    assert np.allclose(cycle.travel(), 0.0, atol=1e-15)
+    q, qd, _ = actuator_state(cycle, params.q0, cycle.duration_s)
+    np.testing.assert_allclose(q, params.q0, atol=1e-12)
+    np.testing.assert_array_equal(qd, np.zeros(4))
+    check_cycle_limits(params, cycle, max_rates({}))
+    rates = np.array([actuator_state(cycle, params.q0, t)[1]
+                      for t in np.linspace(50.0, 60.0, 1001)])
+    assert np.all(np.abs(rates) <= np.array([0.2, 0.04, 0.1, 0.1]) * (1 + 1e-12))
+    assert np.all(rates[1:-1, 0] < 0.0)   # slew comes back all the way through the leg
+
+
+def test_rate_limits_are_checked_where_pulses_overlap() -> None:
+    """Two overlapping winch pulses of 0.6 m/s (ramps 0.1 s) sum to 1.2 m/s on [0.6, 0.9] s,
+    above the default max_rate.winch_m_per_s of 1.0 m/s; either alone is allowed (the rope
+    stays within its limits: 1.5 m + 2 * 0.54 m)."""
+    params = dynamics()
+    alone = DutyCycle.from_parameters({'ramp_time_s': 0.1, 'winch.start_s': [0.0],
+                                       'winch.stop_s': [1.0], 'winch.peak_velocity': [0.6]})
+    check_cycle_limits(params, alone, max_rates({}))
+    both = DutyCycle.from_parameters({'ramp_time_s': 0.1, 'winch.start_s': [0.0, 0.5],
+                                      'winch.stop_s': [1.0, 1.5],
+                                      'winch.peak_velocity': [0.6, 0.6]})
+    with pytest.raises(ParameterError, match=r'winch at 1\.2 m/s .*max_rate\.winch_m_per_s = '
+                                             r'1 m/s'):
+        check_cycle_limits(params, both, max_rates({}))
+    check_cycle_limits(params, both, max_rates({'max_rate.winch_m_per_s': 1.5}))
