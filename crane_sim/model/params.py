@@ -29,6 +29,9 @@ MAX_FILE_BYTES = 1 << 20
 MAX_YAML_NODES = 100_000
 """Most YAML nodes (scalars, lists, mappings) a params file may hold."""
 
+MAX_YAML_DEPTH = 50
+"""Deepest nesting of lists and mappings a params file may have."""
+
 _PLAIN = 'tag:crane_sim,2025:ros_scalar'
 _NO_VALUE = object()
 """What an empty plain scalar (``key:`` with nothing after it) reads as; refused later."""
@@ -95,6 +98,7 @@ class _ParamsLoader(yaml.SafeLoader):
     def __init__(self, stream: str) -> None:
         super().__init__(stream)
         self._nodes = 0
+        self._depth = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
@@ -102,10 +106,13 @@ class _ParamsLoader(yaml.SafeLoader):
             raise _Refused(None, None, f'alias *{event.anchor}: ROS 2 params files do not '
                            'support anchors and aliases', event.start_mark)
         self._nodes += 1
-        if self._nodes > MAX_YAML_NODES:
-            raise _Refused(None, None, f'more than {MAX_YAML_NODES} YAML nodes',
-                           self.peek_event().start_mark)
-        return super().compose_node(parent, index)
+        self._depth += 1
+        if self._nodes > MAX_YAML_NODES or self._depth > MAX_YAML_DEPTH:
+            raise _Refused(None, None, f'more than {MAX_YAML_NODES} YAML nodes or nested more '
+                           f'than {MAX_YAML_DEPTH} deep', self.peek_event().start_mark)
+        node = super().compose_node(parent, index)
+        self._depth -= 1
+        return node
 
     def compose_scalar_node(self, anchor: Any) -> Any:
         event = self.get_event()
@@ -203,8 +210,6 @@ def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
         doc = yaml.load(text, Loader=_ParamsLoader)  # noqa: S506 (a SafeLoader)
     except yaml.YAMLError as err:
         raise ParameterError(f'{where}: not a ROS 2 params file: {_one_line(err)}') from err
-    except RecursionError as err:
-        raise ParameterError(f'{where}: nested too deeply') from err
     example = '(e.g. /**/crane_dynamics: ros__parameters: {rate_hz: 50.0})'
     if doc is None or doc is _NO_VALUE:
         raise ParameterError(f'{where}: empty; allowed: node sections {example}')
@@ -236,11 +241,13 @@ def _sections(doc: dict[Any, Any], prefix: str, out: dict[str, dict[str, Any]],
                     f'{where}: section {name!r}: parameter {param} = {value!r}: a mapping is '
                     'not a value; allowed: a bool, number, string or list of one of them')
             out.setdefault(name, {}).update(flat)
-        elif isinstance(body, dict) and body:
-            _sections(body, f'{name}/', out, where)
+        elif isinstance(body, dict) and body and all(isinstance(b, dict) for b in body.values()):
+            _sections(body, f'{name}/', out, where)   # a namespace holding node sections
         else:
+            found = (f'keys {sorted(map(str, body))!r}' if isinstance(body, dict)
+                     else repr(None if body is _NO_VALUE else body))
             raise ParameterError(f'{where}: section {name!r} has no ros__parameters mapping; '
-                                 f'found {body if body is not _NO_VALUE else None!r}')
+                                 f'found {found}; allowed: {name}: ros__parameters: ...')
 
 
 def _empty_mappings(params: dict[Any, Any], prefix: str = '') -> list[tuple[str, Any]]:

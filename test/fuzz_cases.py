@@ -1,0 +1,104 @@
+"""Bad inputs of every class (issue 8), shared by test/test_fuzz_*.py and
+benchmarks/fuzz_inputs.py: values outside each schema parameter's allowed set, damaged params
+files, and what a one-line error must say."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from crane_sim.model import schema
+from crane_sim.model.schema import ParamSpec
+
+SPECS_BY_NODE: dict[str, tuple[ParamSpec, ...]] = {
+    'crane_dynamics': schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY,
+    'control_profiles': schema.CONTROL_PROFILES,
+}
+
+
+def bad_values(spec: ParamSpec) -> list[tuple[str, Any]]:
+    """(label, value) pairs spec.check must refuse: wrong types, non-finite and out-of-range
+    numbers, wrong array lengths, unknown choices, empty mappings."""
+    out: list[tuple[str, Any]] = [('mapping', {'a': 1.0})]
+    if spec.kind == 'bool':
+        return out + [('int', 1), ('string', 'true'), ('list', [True])]
+    if spec.kind == 'str':
+        out += [('number', 1.5), ('list', ['a'])]
+        return out + ([('unknown choice', spec.choices[0] + '_x')] if spec.choices else [])
+    if spec.kind == 'str_array':
+        return out + [('string', 'a'), ('numbers', [1.0])]
+    scalar = spec.kind in ('int', 'float')
+    numbers: list[tuple[str, Any]] = [('nan', math.nan), ('inf', math.inf), ('-inf', -math.inf)]
+    if math.isfinite(spec.low):
+        numbers.append(('below range', spec.low - max(1.0, abs(spec.low))))
+        if spec.low_open:
+            numbers.append(('at open bound', spec.low))
+    if math.isfinite(spec.high):
+        numbers.append(('above range', spec.high + max(1.0, abs(spec.high))))
+    numbers.append(('huge', 1e308 if spec.high < 1e308 else -1e308))
+    if spec.kind.startswith('int'):
+        numbers.append(('fraction', 2.5))
+    if scalar:
+        out += numbers + [('string', 'x'), ('bool', True), ('list', [1.0])]
+    else:
+        length = spec.length or 1
+        out += [(f'element {label}', [value] * length) for label, value in numbers]
+        out += [('string', 'x'), ('scalar', 1.0), ('strings', ['x'] * length),
+                ('nested', [[1.0]] * length)]
+        if spec.length:
+            out += [('too short', [1.0] * (spec.length - 1)),
+                    ('too long', [1.0] * (spec.length + 1))]
+    return out
+
+
+def params_file(node: str, body: str) -> str:
+    """A params file with one section for node holding the YAML body (indented for it)."""
+    lines = ''.join(f'    {line}\n' for line in body.splitlines())
+    return f'/**/{node}:\n  ros__parameters:\n{lines}'
+
+
+BOMB = ('a: &a ["x", "x", "x", "x", "x", "x", "x", "x", "x"]\n'
+        + ''.join(f'{chr(98 + i)}: &{chr(98 + i)} [*{chr(97 + i)}, *{chr(97 + i)}, '
+                  f'*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}, '
+                  f'*{chr(97 + i)}, *{chr(97 + i)}, *{chr(97 + i)}]\n' for i in range(8)))
+"""The billion laughs in YAML: 9^9 strings if the aliases were expanded."""
+
+BAD_FILES: list[tuple[str, bytes, str]] = [
+    ('empty file', b'', 'empty'),
+    ('comments only', b'# nothing\n', 'empty'),
+    ('misspelt section', params_file('crane_dynamic', 'rate_hz: 50.0').encode(),
+     "'/**/crane_dynamic'"),
+    ('another node only', params_file('recorder', 'output: x').encode(), "'/**/recorder'"),
+    ('no ros__parameters', b'/**/crane_dynamics:\n  rate_hz: 50.0\n', 'ros__parameters'),
+    ('flat mapping', b'rate_hz: 50.0\n', 'rate_hz'),
+    ('a list', b'- 1\n- 2\n', 'not a mapping'),
+    ('a scalar', b'hello\n', 'not a mapping'),
+    ('empty value', params_file('crane_dynamics', 'rate_hz:').encode(), 'rate_hz'),
+    ('empty mapping value', params_file('crane_dynamics', 'rope: {}').encode(), 'rope'),
+    ('null word', params_file('crane_dynamics', 'rate_hz: null').encode(), 'rate_hz'),
+    ('duplicate key', params_file('crane_dynamics', 'rate_hz: 50.0\nrate_hz: 60.0').encode(),
+     'duplicate key'),
+    ('mixed list', params_file('crane_dynamics',
+                               'crane: {heel_pivot_m: [0, 0.0, 1.5]}').encode(), 'heel_pivot_m'),
+    ('integer for a double', params_file('crane_dynamics', 'rate_hz: 50').encode(), 'rate_hz'),
+    ('alias bomb', BOMB.encode(), 'alias'),
+    ('one alias', params_file('crane_dynamics', 'gravity_m_per_s2: &g 9.81\n'
+                              'rate_hz: *g').encode(), 'alias'),
+    ('not UTF-8', params_file('crane_dynamics', 'frame_prefix: caf\xe9').encode('latin-1'),
+     'UTF-8'),
+    ('binary', bytes(range(256)) * 4, 'binary'),
+    ('not YAML', b'/**/crane_dynamics: [\n', 'not a ROS 2 params file'),
+    ('tab indentation', b'/**/crane_dynamics:\n\tros__parameters:\n\t\trate_hz: 1.0\n',
+     'not a ROS 2 params file'),
+    ('unknown parameter', params_file('crane_dynamics', 'rope: {stifness_n_per_m: 1.0e5}')
+     .encode(), 'rope.stifness_n_per_m'),
+    ('deep nesting', params_file('crane_dynamics', 'a: ' + '[' * 5000 + ']' * 5000).encode(),
+     'nested more than'),
+    ('huge file', b'# ' + b'x' * (2 << 20) + b'\n', 'larger than'),
+]
+"""(class, file bytes, what the one-line error must contain) of params files crane-sim
+simulate must refuse when given as its only file."""
+
+
+def is_one_line(message: str) -> bool:
+    """A message of exactly one non-empty line."""
+    return len([line for line in message.splitlines() if line.strip()]) == 1
