@@ -54,28 +54,41 @@ MAX_DURATION_S = 1e6
 """Longest --duration (s); the number of output steps is checked against memory as well."""
 
 
-def _duration(text: str) -> float:
-    """--duration: a finite time in (0, MAX_DURATION_S] s."""
+def _duration(text: str | None) -> float | None:
+    """--duration: a finite time in (0, MAX_DURATION_S] s (None: not given).
+
+    Raises:
+        ParameterError: naming the option, the value, the unit and what is allowed.
+    """
+    if text is None:
+        return None
     try:
         value = float(text)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and 0.0 < value <= MAX_DURATION_S):
-        raise argparse.ArgumentTypeError(
+        raise ParameterError(
             f'--duration = {text!r} s: allowed: a number of seconds in (0, {MAX_DURATION_S:g}]')
     return value
 
 
-def _real_time_factor(text: str) -> float:
-    """--real-time-factor: checked as the crane_dynamics parameter real_time_factor."""
+def _real_time_factor(text: str | None) -> float | None:
+    """--real-time-factor: checked as the crane_dynamics parameter real_time_factor.
+
+    Raises:
+        ParameterError: naming the option, the value and what is allowed.
+    """
+    if text is None:
+        return None
     from crane_sim.model.params import parse_value
     from crane_sim.model.schema import DYNAMICS
     spec = next(s for s in DYNAMICS if s.name == 'real_time_factor')
+    value = parse_value(text, '--real-time-factor')
     try:
-        value = parse_value(text, spec.name)
         return float(spec.check(float(value) if isinstance(value, int) else value))
     except ParameterError as err:
-        raise argparse.ArgumentTypeError(str(err)) from err
+        raise ParameterError(f'--real-time-factor = {text!r}: allowed: {spec.allowed()}') \
+            from err
 
 
 def _output_dir(path: Path) -> Path:
@@ -107,7 +120,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param))
-    run = simulate(scenario.dynamics, scenario.cycle, duration_s=args.duration,
+    run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
                    method=args.method, progress=_progress('simulate'))
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
@@ -172,7 +185,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     """The duty cycle through the ROS graph: dynamics, control_profiles and the recorder."""
     from crane_sim.launcher import run_graph
     return run_graph(args.params, _output_dir(args.output),
-                     real_time_factor=args.real_time_factor, record=not args.no_record,
+                     real_time_factor=_real_time_factor(args.real_time_factor),
+                     record=not args.no_record,
                      plot=not args.no_record)
 
 
@@ -229,7 +243,7 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument('--plot', action='store_true', help='also write the figures')
     sim.add_argument('--method', choices=('adaptive', 'fixed_step'),
                      help='integrator (default: integrator.method)')
-    sim.add_argument('--duration', type=_duration,
+    sim.add_argument('--duration',
                      help='simulated time, s (default: the cycle)')
     sim.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
                      help='override a crane_dynamics parameter')
@@ -244,7 +258,7 @@ def parser() -> argparse.ArgumentParser:
     run = sub.add_parser('run', help='run the duty cycle through the ROS graph and record it')
     run.add_argument('params', nargs='+', type=Path)
     run.add_argument('--output', '-o', type=Path, required=True)
-    run.add_argument('--real-time-factor', type=_real_time_factor,
+    run.add_argument('--real-time-factor',
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
     run.set_defaults(func=cmd_run)
@@ -271,7 +285,12 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the crane-sim console script."""
+    """Entry point of the crane-sim console script (argv None: sys.argv).
+
+    Returns:
+        0; 1 for a run that failed (a model failure) or a bag of a failed run; 2 for bad
+        input (one line on stderr); 130 after Ctrl-C.
+    """
     args = parser().parse_args(argv)
     # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -281,7 +300,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print('crane-sim: interrupted', file=sys.stderr)
+        print('crane-sim: interrupted', file=sys.stderr, flush=True)
+        if argv is None:
+            # The program itself (not a caller in Python): every file is closed by now; skip
+            # the interpreter's teardown (numba's compiled code: 0.3 to 1 s) so that Ctrl-C
+            # ends the program within a second.
+            sys.stdout.flush()
+            os._exit(130)
         return 130
 
 

@@ -1,0 +1,148 @@
+"""A sample of bad inputs through the real executables (issue 8): crane-sim simulate and the
+four nodes, each in a process of its own (run in parallel, with deadlines, every child
+stopped). Each must exit with status 2 and one error line that names what is wrong, without a
+traceback; Ctrl-C stops a long offline run within a second."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import CONFIG
+from fuzz_cases import BOMB, params_file
+
+from crane_sim.launcher import stop_process
+
+PAPER = CONFIG / 'paper_cycle.yaml'
+DEADLINE_S = 60.0
+
+
+def node(name: str, *args: str) -> list[str]:
+    return [sys.executable, '-m', f'crane_sim.nodes.{name}', '--ros-args', *args]
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, '-m', 'crane_sim.cli', *args]
+
+
+def cases(folder: Path) -> list[tuple[str, list[str], str]]:
+    """(label, command line, what the one error line must contain)."""
+    (folder / 'file').write_text('not a folder')
+    (folder / 'misspelt.yaml').write_text(params_file('crane_dynamic', 'rate_hz: 50.0'))
+    (folder / 'bomb.yaml').write_text(BOMB)
+    out = str(folder / 'out')
+    return [
+        ('simulate --duration nan', cli('simulate', str(PAPER), '-o', out, '--duration', 'nan'),
+         "--duration = 'nan' s"),
+        ('simulate --duration -1', cli('simulate', str(PAPER), '-o', out, '--duration', '-1'),
+         "--duration = '-1' s"),
+        ('simulate --duration 1e300',
+         cli('simulate', str(PAPER), '-o', out, '--duration', '1e300'), "--duration = '1e300'"),
+        ('simulate --output file', cli('simulate', str(PAPER), '-o', str(folder / 'file')),
+         'exists and is not a folder'),
+        ('simulate -p stiffness 1.0e12',
+         cli('simulate', str(PAPER), '-o', out, '-p', 'rope.stiffness_n_per_m:=1.0e12'),
+         'rope.stiffness_n_per_m = 1000000000000.0 N/m'),
+        ('simulate -p rate_hz:=50', cli('simulate', str(PAPER), '-o', out, '-p', 'rate_hz:=50'),
+         'parameter rate_hz = 50 Hz: an integer'),
+        ('simulate misspelt section', cli('simulate', str(folder / 'misspelt.yaml'), '-o', out),
+         "sections found: '/**/crane_dynamic'"),
+        ('simulate alias bomb', cli('simulate', str(folder / 'bomb.yaml'), '-o', out),
+         'aliases'),
+        ('dynamics misspelt section', node('dynamics', '--params-file',
+                                           str(folder / 'misspelt.yaml')),
+         "'/**/crane_dynamic'"),
+        ('dynamics -p stiffness 1.0e12', node('dynamics', '--params-file', str(PAPER), '-p',
+                                              'rope.stiffness_n_per_m:=1.0e12'),
+         'rope.stiffness_n_per_m = 1000000000000.0 N/m'),
+        ('control_profiles repeat', node('control_profiles', '--params-file', str(PAPER),
+                                         '-p', 'repeat:=true'), 'repetition 2'),
+        ('recorder unknown parameter', node('recorder', '--params-file',
+                                            str(CONFIG / 'recorder.yaml'), '-p', 'outptu:=x'),
+         'unknown parameter outptu'),
+        ('replay unknown parameter', node('replay', '--params-file',
+                                          str(CONFIG / 'replay.yaml'), '-p', 'bagg:=x'),
+         'unknown parameter bagg'),
+        ('recorder given the crane file', node('recorder', '--params-file', str(PAPER), '-p',
+                                               f'output:={out}'),
+         'no params file has a section for /recorder'),
+    ]
+
+
+def error_lines(stderr: str) -> list[str]:
+    """stderr without rcl's log lines ([INFO] [...], [ERROR] [rcl]: ...)."""
+    return [line for line in stderr.splitlines() if line.strip() and not line.startswith('[')]
+
+
+def test_bad_inputs_through_the_executables(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    runs = []
+    for label, argv, expected in cases(tmp_path):
+        err = (tmp_path / f'{len(runs)}.err').open('w+')
+        proc = subprocess.Popen(argv, env=ros_env, stdout=subprocess.DEVNULL, stderr=err,
+                                text=True)
+        runs.append((label, proc, err, expected))
+    failures = []
+    deadline = time.monotonic() + DEADLINE_S
+    for label, proc, err, expected in runs:
+        try:
+            code = proc.wait(max(1.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            stop_process(proc)
+            failures.append(f'{label}: hung')
+            continue
+        err.seek(0)
+        stderr = err.read()
+        lines = error_lines(stderr)
+        if code != 2 or 'Traceback' in stderr or len(lines) != 1 or expected not in lines[0]:
+            failures.append(f'{label}: exit {code}, stderr {stderr!r}')
+    assert not failures, '\n'.join(failures)
+
+
+def test_ctrl_c_stops_a_long_offline_run_within_a_second(tmp_path: Path,
+                                                         ros_env: dict[str, str]) -> None:
+    """20,000 s of the paper's crane (a million output steps, about 10 s of integration):
+    SIGINT once it reports progress; it must be gone within 1 s, with one line and status
+    130, and leave no bag."""
+    proc = subprocess.Popen(cli('simulate', str(PAPER), '-o', str(tmp_path / 'out'),
+                                '--duration', '20000'),
+                            env=ros_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stderr is not None
+        line = proc.stderr.readline()   # the first progress report, after 1 s of running
+        assert line.startswith('simulate:'), line
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(DEADLINE_S)
+        took = time.monotonic() - sent
+        rest = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            stop_process(proc)
+    assert proc.returncode == 130 and rest.strip() == 'crane-sim: interrupted', rest
+    assert took < 1.0, f'{took:.2f} s'
+    assert not (tmp_path / 'out' / 'bag').exists()
+
+
+@pytest.mark.parametrize('extra', [['-p', 'repeat:=true', '-p', 'return_to_start:=true']])
+def test_the_paper_cycle_repeats_with_its_return_leg(extra: list[str], tmp_path: Path,
+                                                     ros_env: dict[str, str]) -> None:
+    """control_profiles accepts the paper cycle with repeat and return_to_start and waits for
+    the clock (the log says the cycle was checked against the crane)."""
+    log = (tmp_path / 'control.err').open('w+')
+    proc = subprocess.Popen(node('control_profiles', '--params-file', str(PAPER), *extra),
+                            env=ros_env, stdout=log, stderr=log, text=True)
+    try:
+        deadline = time.monotonic() + DEADLINE_S
+        text = ''
+        while 'waiting for the clock' not in text and time.monotonic() < deadline:
+            assert proc.poll() is None, text
+            time.sleep(0.1)
+            log.seek(0)
+            text = log.read()
+    finally:
+        stop_process(proc)
+    assert 'return leg 10 s' in text and 'checked against the crane limits' in text, text
