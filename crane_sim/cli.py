@@ -20,7 +20,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import yaml
 
@@ -231,9 +231,18 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return _failed_run(args.bag)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (and a pointer to -h), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        hint = ('; a value that starts with - goes as --option=VALUE'
+                if 'expected one argument' in message else '')
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} -h{hint})\n')
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
-    top = argparse.ArgumentParser(prog='crane-sim', description=__doc__.split('\n')[0])
+    top = _Parser(prog='crane-sim', description=__doc__.split('\n')[0])
     sub = top.add_subparsers(dest='command', required=True)
 
     sim = sub.add_parser('simulate', help='run one scenario offline into a bag')

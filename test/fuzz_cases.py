@@ -43,7 +43,7 @@ def bad_values(spec: ParamSpec) -> list[tuple[str, Any]]:
         length = spec.length or 1
         out += [(f'element {label}', [value] * length) for label, value in numbers]
         out += [('string', 'x'), ('scalar', 1.0), ('strings', ['x'] * length),
-                ('nested', [[1.0]] * length)]
+                ('nested', [[1.0] for _ in range(length)])]
         if spec.length:
             out += [('too short', [1.0] * (spec.length - 1)),
                     ('too long', [1.0] * (spec.length + 1))]

@@ -1,0 +1,218 @@
+"""Bad inputs of every class through crane_sim's parameter boundary: prints, per input class,
+how many were tried and how many ended in a clear one-line error, a traceback (any other
+exception, or 'Traceback' on stderr), a hang (over 1 s in-process, 60 s for a process) or a
+silent acceptance.
+
+    python benchmarks/fuzz_inputs.py [--processes N]   (N: parallel children, default 4)
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / 'test'))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', '87')
+
+from fuzz_cases import BAD_FILES, SPECS_BY_NODE, bad_values, is_one_line  # noqa: E402
+from test_fuzz_executables import cases, cli, error_lines, node  # noqa: E402
+from test_fuzz_params import SCALARS, _examples, _ours, _rcl_values, _same  # noqa: E402
+
+from crane_sim.errors import ParameterError  # noqa: E402
+from crane_sim.launcher import stop_process  # noqa: E402
+from crane_sim.model.params import DutyCycle, DynamicsParams, read_params_file  # noqa: E402
+from crane_sim.model.scenario import load_scenario  # noqa: E402
+
+PAPER = REPO / 'config' / 'paper_cycle.yaml'
+BUILD = {'crane_dynamics': DynamicsParams.from_parameters,
+         'control_profiles': DutyCycle.from_parameters}
+OUTCOMES = ('clear error', 'traceback', 'hang', 'silent acceptance')
+
+
+def in_process(call: Callable[[], Any], must_name: str) -> str:
+    """The outcome of call, which must raise a one-line ParameterError containing must_name."""
+    start = time.perf_counter()
+    try:
+        call()
+        outcome = 'silent acceptance'
+    except ParameterError as err:
+        outcome = ('clear error' if is_one_line(str(err)) and must_name in str(err)
+                   else 'traceback')   # an unclear message counts with the failures
+    except Exception:  # noqa: BLE001 (what the table counts)
+        outcome = 'traceback'
+    return 'hang' if time.perf_counter() - start > 1.0 else outcome
+
+
+def with_value(node_name: str, name: str, value: Any, folder: Path) -> Path:
+    """The paper's params file with one parameter set to value."""
+    doc = yaml.safe_load(PAPER.read_text())
+    section = doc[f'/**/{node_name}']['ros__parameters']
+    *path, leaf = name.split('.')
+    for key in path:
+        section = section.setdefault(key, {})
+    section[leaf] = value
+    out = folder / f'{abs(hash((name, repr(value))))}.yaml'
+    out.write_text(yaml.safe_dump(doc))
+    return out
+
+
+def process_outcomes(runs: list[tuple[list[str], str]], parallel: int,
+                     folder: Path) -> Counter[str]:
+    """Run command lines (parallel at a time); each must exit 2 with one error line holding
+    its expected text."""
+    counts: Counter[str] = Counter()
+    pending = list(runs)
+    active: list[tuple[subprocess.Popen[str], Any, str, float]] = []
+    while pending or active:
+        while pending and len(active) < parallel:
+            argv, expected = pending.pop()
+            err = tempfile.TemporaryFile('w+', dir=folder)
+            proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, text=True,
+                                    cwd=REPO)
+            active.append((proc, err, expected, time.monotonic()))
+        for item in list(active):
+            proc, err, expected, started = item
+            if proc.poll() is None and time.monotonic() - started < 60.0:
+                continue
+            active.remove(item)
+            if proc.poll() is None:
+                stop_process(proc)
+                counts['hang'] += 1
+                continue
+            err.seek(0)
+            stderr = err.read()
+            lines = error_lines(stderr)
+            if 'Traceback' in stderr:
+                counts['traceback'] += 1
+            elif proc.returncode == 0:
+                counts['silent acceptance'] += 1
+            elif len(lines) == 1 and expected in lines[0]:
+                counts['clear error'] += 1
+            else:
+                counts['traceback'] += 1   # not one clear line: counted as a failure
+                print(f'  unclear: {argv[2:]} -> {stderr!r}', file=sys.stderr)
+        time.sleep(0.05)
+    return counts
+
+
+def main() -> None:
+    cli_args = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    cli_args.add_argument('--processes', type=int, default=4)
+    options = cli_args.parse_args()
+    folder = Path(tempfile.mkdtemp(prefix='fuzz_inputs_'))
+    table: dict[str, Counter[str]] = {}
+
+    counts: Counter[str] = Counter()
+    for node_name, specs in SPECS_BY_NODE.items():
+        for spec in specs:
+            for _, value in bad_values(spec):
+                counts[in_process(lambda n=node_name, s=spec, v=value: BUILD[n]({s.name: v}),
+                                  spec.name)] += 1
+    table['bad value of a schema parameter (in-process)'] = counts
+
+    counts = Counter()
+    for node_name, specs in SPECS_BY_NODE.items():
+        for spec in specs:
+            for _, value in bad_values(spec):
+                path = with_value(node_name, spec.name, value, folder)
+                leaf = spec.name if value != {} else spec.name.split('.')[-1]
+                counts[in_process(lambda p=path: load_scenario([p]), leaf)] += 1
+    table['bad value in a params file (offline reader)'] = counts
+
+    counts = Counter()
+    for _, data, expected in BAD_FILES:
+        path = folder / 'damaged.yaml'
+        path.write_bytes(data)
+        counts[in_process(lambda p=path: load_scenario([p]), expected)] += 1
+    for path, expected in ((folder, 'Is a directory'), (folder / 'none.yaml', 'No such')):
+        counts[in_process(lambda p=path: load_scenario([p]), expected)] += 1
+    table['damaged params file (offline reader)'] = counts
+
+    counts = Counter()
+    rng = random.Random(8)
+    text = PAPER.read_text()
+    junk = list(':-[]{}&*!|>\'"#% \n\t,.0e1') + ['\x00', '\xe9', '\ufeff']
+    valid = 0
+    for _ in range(500):
+        mutated = text
+        for _ in range(rng.randint(1, 4)):
+            at, length = rng.randrange(len(mutated) + 1), rng.randint(0, 20)
+            piece = ''.join(rng.choice(junk) for _ in range(rng.randint(0, 6)))
+            mutated = mutated[:at] + piece + mutated[at + length:]
+        path = folder / 'mutated.yaml'
+        path.write_text(mutated, encoding='utf-8', errors='surrogatepass')
+        outcome = in_process(lambda p=path: read_params_file(p), '')
+        if outcome == 'silent acceptance':
+            # Still a params file: the whole scenario must be valid or refused clearly.
+            outcome = in_process(lambda p=path: load_scenario([p]), '')
+            if outcome == 'silent acceptance':
+                outcome, valid = 'clear error', valid + 1   # a valid scenario: correct
+        counts[outcome] += 1
+    table[f'mutated params file ({valid} still valid)'] = counts
+
+    counts = Counter()
+    scalars = [t for t in _examples(SCALARS, 400) if not t.startswith('-') or t[1:2].isdigit()]
+    lists = [f'[{a}, {b}]' for a, b in zip(scalars[::4], scalars[1::4])]
+    accepted = [t for t in lists if _rcl_values([t]) is not None]
+    rcl = dict(zip(scalars, _rcl_values(scalars) or []))
+    rcl.update(zip(accepted, _rcl_values(accepted) or []))
+    for text in scalars + lists:
+        same = _same(_ours(text), rcl.get(text, 'refused'))
+        counts['clear error' if same else 'silent acceptance'] += 1
+    table['-p value typed as rcl types it (agree / differ)'] = counts
+
+    runs = [(argv, expected) for label, argv, expected in cases(folder)
+            if label.startswith('simulate')]
+    out = str(folder / 'out')
+    for duration in ('0', 'inf', '-inf', '1e7', 'abc', '', '-0'):
+        runs.append((cli('simulate', str(PAPER), '-o', out, '--duration', duration),
+                     '--duration'))
+    for spec in SPECS_BY_NODE['crane_dynamics']:
+        value = bad_values(spec)[-1][1]
+        shown = yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...')
+        runs.append((cli('simulate', str(PAPER), '-o', out, '-p',
+                         f'{spec.name}:={shown.strip()}'), spec.name))
+    table['crane-sim simulate command line (process)'] = process_outcomes(
+        runs, options.processes, folder)
+
+    runs = [(argv, expected) for label, argv, expected in cases(folder)
+            if not label.startswith('simulate')]
+    for name, file in (('dynamics', PAPER), ('control_profiles', PAPER)):
+        specs = SPECS_BY_NODE['crane_dynamics' if name == 'dynamics' else 'control_profiles']
+        for spec in specs[::4]:
+            value = bad_values(spec)[-2][1]
+            shown = yaml.safe_dump(value, default_flow_style=True).strip().removesuffix('...')
+            runs.append((node(name, '--params-file', str(file), '-p',
+                              f'{spec.name}:={shown.strip()}'), spec.name))
+    for name in ('recorder', 'replay'):
+        runs.append((node(name, '--params-file', str(REPO / 'config' / f'{name}.yaml'), '-p',
+                          'unknown_option:=1'), 'unknown parameter unknown_option'))
+        runs.append((node(name, '--params-file', str(folder / 'misspelt.yaml')),
+                     'no params file has a section'))
+    table['node command line (process)'] = process_outcomes(runs, options.processes, folder)
+
+    width = max(len(k) for k in table)
+    print(f'{"input class":{width}}  {"tried":>6}  ' + '  '.join(f'{o:>17}' for o in OUTCOMES))
+    total: Counter[str] = Counter()
+    for label, counts in table.items():
+        total.update(counts)
+        print(f'{label:{width}}  {sum(counts.values()):6d}  '
+              + '  '.join(f'{counts[o]:17d}' for o in OUTCOMES))
+    print(f'{"total":{width}}  {sum(total.values()):6d}  '
+          + '  '.join(f'{total[o]:17d}' for o in OUTCOMES))
+
+
+if __name__ == '__main__':
+    main()
