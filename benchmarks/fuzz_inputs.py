@@ -201,6 +201,11 @@ def main() -> None:
                           'unknown_option:=1'), 'unknown parameter unknown_option'))
         runs.append((node(name, '--params-file', str(folder / 'misspelt.yaml')),
                      'no params file has a section'))
+    recorder = str(REPO / 'config' / 'recorder.yaml')
+    for option, value in (('flush_period_s', '.nan'), ('max_bag_duration_s', '.inf'),
+                          ('qos_depth', '1.5'), ('compression', 'zip')):
+        runs.append((node('recorder', '--params-file', recorder, '-p', f'output:={folder}/r',
+                          '-p', f'{option}:={value}'), option))
     table['node command line (process)'] = process_outcomes(runs, options.processes, folder)
 
     width = max(len(k) for k in table)

@@ -7,6 +7,7 @@ params file gives but no table knows (rclpy would otherwise ignore a misspelt na
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import sys
@@ -226,7 +227,11 @@ def declare_options(node: Node, options: type[Any], arrays: tuple[str, ...] = ('
     """Declare one parameter per field of a frozen options dataclass and build it from them.
 
     Fields named in arrays are string arrays that may be left unset (an empty tuple); every
-    other field takes its type and default from the dataclass.
+    other field takes its type and default from the dataclass; floats must be finite.
+
+    Raises:
+        ParameterError: a value of the wrong type or not finite, an unknown parameter, or a
+            params file none of which has a section for the node.
     """
     values: dict[str, Any] = {}
     for name, spec in options.__dataclass_fields__.items():
@@ -244,6 +249,10 @@ def declare_options(node: Node, options: type[Any], arrays: tuple[str, ...] = ('
                 raise ParameterError(
                     f'{node.get_name()}: parameter {name} = {given!r}: wrong type; allowed: a '
                     f'{type(spec.default).__name__} like {spec.default!r}') from err
+            if isinstance(values[name], float) and not math.isfinite(values[name]):
+                raise ParameterError(
+                    f'{node.get_name()}: parameter {name} = {values[name]!r}: not finite; '
+                    f'allowed: a finite number like {spec.default!r}')
     refuse_unknown(node, set(options.__dataclass_fields__))
     return options(**values)
 
