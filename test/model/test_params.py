@@ -165,3 +165,35 @@ def test_paper_literal_initial_condition() -> None:
     # ... in several episodes: the load is thrown up, falls back and is caught again.
     episodes = np.count_nonzero(np.diff((tr['tension'] == 0.0).astype(int)) == 1)
     assert episodes >= 2, episodes
+
+
+def test_stability_bound_is_the_integrators() -> None:
+    """The refused stiffness is where RK4 at the node's step really goes unstable: the axial
+    mode of a 50 kg particle at h = 1 ms is stable up to k = m (2 sqrt 2 / h)^2 = 4.0e8 N/m.
+    Just below it a small axial oscillation (3.5e-8 m, well inside the static stretch of
+    1.2e-6 m) stays that small; just above it (the check bypassed) it grows by
+    |R(h lambda)| ~ 1.4 per substep until the tension-only rope goes slack: the run does not
+    fail, it chatters at the size of the static stretch, 10 times the true motion and more."""
+    import dataclasses
+
+    from crane_sim.model import kernels as kn
+    from crane_sim.model.params import DutyCycle, check_integrable
+
+    k_crit = MASS * (2.0 * math.sqrt(2.0) / 1e-3) ** 2
+    with pytest.raises(ParameterError, match=r'rope.stiffness_n_per_m <= 4\.0\de\+08 N/m'):
+        DynamicsParams.from_parameters({'rope.stiffness_n_per_m': 1.01 * k_crit})
+    base = {'load.model': 'particle', 'rope.damping_n_s_per_m': 0.0, 'initial_load.eta_m': 0.0,
+            'initial_load.hook_depth': 'static',
+            'initial_load.hook_velocity_m_per_s': [0.0, 0.0, 1e-4]}
+    stable = DynamicsParams.from_parameters({**base, 'rope.stiffness_n_per_m': 0.97 * k_crit})
+    run = simulate(stable, DutyCycle.from_parameters({}), duration_s=1.0, method='fixed_step')
+    assert run.status == kn.OK
+    amplitude = 1e-4 / math.sqrt(0.97 * k_crit / MASS)   # v0 / omega
+    assert np.abs(run['stretch'] - run['stretch'][0]).max() < 2.0 * amplitude
+    unstable = dataclasses.replace(stable, rope=dataclasses.replace(
+        stable.rope, stiffness_n_per_m=1.05 * k_crit))
+    with pytest.raises(ParameterError):
+        check_integrable(unstable)
+    run = simulate(unstable, DutyCycle.from_parameters({}), duration_s=1.0,
+                   method='fixed_step')
+    assert np.abs(run['stretch'] - run['stretch'][0]).max() > 10.0 * amplitude
