@@ -8,17 +8,22 @@
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
+
+A run that failed (a model failure: NaN, a rigid rope that would push...) leaves a bag and CSV
+ending at its last good step, the failure's time and reason in the bag's metadata; simulate,
+and bag export and plot of such a bag, say so on stderr and exit with status 1.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import shutil
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import yaml
 
@@ -37,14 +42,64 @@ def config_dir() -> Path:
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
-    """`-p name:=value` pairs to a mapping, values parsed as YAML (as ros2 does)."""
+    """`-p name:=value` pairs to a mapping, values typed as ROS 2 types them."""
+    from crane_sim.model.params import parse_value
     out: dict[str, Any] = {}
     for item in items:
         name, sep, value = item.partition(':=')
         if not sep or not name:
             raise ParameterError(f'-p {item!r}: expected name:=value')
-        out[name] = yaml.safe_load(value)
+        out[name] = parse_value(value, name)
     return out
+
+
+MAX_DURATION_S = 1e6
+"""Longest --duration (s); the number of output steps is checked against memory as well."""
+
+
+def _duration(text: str | None) -> float | None:
+    """--duration: a finite time in (0, MAX_DURATION_S] s (None: not given).
+
+    Raises:
+        ParameterError: naming the option, the value, the unit and what is allowed.
+    """
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 0.0 < value <= MAX_DURATION_S):
+        raise ParameterError(
+            f'--duration = {text!r} s: allowed: a number of seconds in (0, {MAX_DURATION_S:g}]')
+    return value
+
+
+def _real_time_factor(text: str | None) -> float | None:
+    """--real-time-factor: checked as the crane_dynamics parameter real_time_factor.
+
+    Raises:
+        ParameterError: naming the option, the value and what is allowed.
+    """
+    if text is None:
+        return None
+    from crane_sim.model.params import parse_value
+    from crane_sim.model.schema import DYNAMICS
+    spec = next(s for s in DYNAMICS if s.name == 'real_time_factor')
+    value = parse_value(text, '--real-time-factor')
+    try:
+        return float(spec.check(float(value) if isinstance(value, int) else value))
+    except ParameterError as err:
+        raise ParameterError(f'--real-time-factor = {text!r}: allowed: {spec.allowed()}') \
+            from err
+
+
+def _output_dir(path: Path) -> Path:
+    """Refuse an --output that exists and is not a folder."""
+    if path.exists() and not path.is_dir():
+        raise ParameterError(f'--output = {str(path)!r}: exists and is not a folder; allowed: '
+                             'a folder, or a path that does not exist yet')
+    return path
 
 
 def _progress(label: str) -> Callable[[float, float], None]:
@@ -66,25 +121,51 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
 
+    output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param))
-    run = simulate(scenario.dynamics, scenario.cycle, duration_s=args.duration,
+    run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
                    method=args.method, progress=_progress('simulate'))
-    output: Path = args.output
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
         shutil.rmtree(bag)
     write_trajectory_bag(bag, scenario.dynamics, run, custom_data={
         PARAMETERS_KEY: parameters_yaml(scenario.parameters)})
-    print(f'bag: {bag} ({len(run.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
+    good = _good_steps(run)
+    print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
     if args.csv:
-        print(f'csv: {write_csv(run, output / "trajectory.csv")}')
-    if args.plot:
-        _plot(run, scenario.dynamics.load.size_m, output / 'figures', 'simulate')
+        print(f'csv: {write_csv(good, output / "trajectory.csv")}')
+    if args.plot and len(good.t_ns) > 1:
+        _plot(good, scenario.dynamics.load.size_m, output / 'figures', 'simulate')
     if run.status != 0:
         print(f'crane-sim: the run stopped early: {run.message}', file=sys.stderr)
         return 1
     return 0
+
+
+def _good_steps(run: Any) -> Any:
+    """A run without the step at which it failed (the whole run when it did not fail)."""
+    if run.status == 0:
+        return run
+    from crane_sim.model.system import Trajectory
+    return Trajectory(run.t_ns[:-1], run.table[:-1], run.status, run.message, run.stats)
+
+
+def _failed_run(bag: Path) -> int:
+    """Say on stderr that a bag holds a failed run (custom_data crane_sim.failure); 1 if so."""
+    from crane_sim.bag.offline import FAILURE_KEY
+    from crane_sim.bag.reader import BagReader
+    with BagReader(bag) as reader:
+        text = reader.metadata.custom_data.get(FAILURE_KEY)
+    if text is None:
+        return 0
+    try:
+        failure = yaml.safe_load(text)
+        said = f'failed at t = {float(failure["time_s"]):.6f} s: {failure["reason"]}'
+    except (yaml.YAMLError, TypeError, KeyError, ValueError):
+        said = f'failed ({" ".join(text.split())})'
+    print(f'crane-sim: {bag} holds a failed run: {said}', file=sys.stderr)
+    return 1
 
 
 def _plot(run: Any, size: tuple[float, float, float], folder: Path, title: str) -> None:
@@ -98,7 +179,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from crane_sim.report.paper import run_paper
     config = config_dir()
     params = args.params or [config / 'paper_cycle.yaml']
-    report = run_paper(args.output, params_files=params, config=config)
+    report = run_paper(_output_dir(args.output), params_files=params, config=config)
     print(f'report: {report}')
     return 0
 
@@ -106,8 +187,10 @@ def cmd_paper(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """The duty cycle through the ROS graph: dynamics, control_profiles and the recorder."""
     from crane_sim.launcher import run_graph
-    return run_graph(args.params, args.output, real_time_factor=args.real_time_factor,
-                     record=not args.no_record, plot=not args.no_record)
+    return run_graph(args.params, _output_dir(args.output),
+                     real_time_factor=_real_time_factor(args.real_time_factor),
+                     record=not args.no_record,
+                     plot=not args.no_record)
 
 
 def cmd_bag(args: argparse.Namespace) -> int:
@@ -126,6 +209,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
         from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
         run, _ = trajectory_from_bag(args.bag, _bag_params(args.params))
         print(f'csv: {write_csv(run, args.csv)} ({len(run.t_ns)} steps)')
+        return _failed_run(args.bag)
     return 0
 
 
@@ -147,7 +231,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from crane_sim.bag.trajectory import trajectory_from_bag
     run, params = trajectory_from_bag(args.bag, _bag_params(args.params))
     _plot(run, params.load.size_m, args.output, Path(args.bag).name)
-    return 0
+    return _failed_run(args.bag)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (and a pointer to -h), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        hint = ('; a value that starts with - goes as --option=VALUE'
+                if 'expected one argument' in message else '')
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} -h{hint})\n')
 
 
 def cmd_metrics(args: argparse.Namespace) -> int:
@@ -182,7 +275,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 def parser() -> argparse.ArgumentParser:
     """The command line."""
-    top = argparse.ArgumentParser(prog='crane-sim', description=__doc__.split('\n')[0])
+    top = _Parser(prog='crane-sim', description=__doc__.split('\n')[0])
     sub = top.add_subparsers(dest='command', required=True)
 
     sim = sub.add_parser('simulate', help='run one scenario offline into a bag')
@@ -192,7 +285,8 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument('--plot', action='store_true', help='also write the figures')
     sim.add_argument('--method', choices=('adaptive', 'fixed_step'),
                      help='integrator (default: integrator.method)')
-    sim.add_argument('--duration', type=float, help='simulated time, s (default: the cycle)')
+    sim.add_argument('--duration',
+                     help='simulated time, s (default: the cycle)')
     sim.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
                      help='override a crane_dynamics parameter')
     sim.set_defaults(func=cmd_simulate)
@@ -206,7 +300,7 @@ def parser() -> argparse.ArgumentParser:
     run = sub.add_parser('run', help='run the duty cycle through the ROS graph and record it')
     run.add_argument('params', nargs='+', type=Path)
     run.add_argument('--output', '-o', type=Path, required=True)
-    run.add_argument('--real-time-factor', type=float,
+    run.add_argument('--real-time-factor',
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
     run.set_defaults(func=cmd_run)
@@ -258,7 +352,12 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the crane-sim console script."""
+    """Entry point of the crane-sim console script (argv None: sys.argv).
+
+    Returns:
+        0; 1 for a run that failed (a model failure) or a bag of a failed run; 2 for bad
+        input (one line on stderr); 130 after Ctrl-C.
+    """
     args = parser().parse_args(argv)
     # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -267,6 +366,15 @@ def main(argv: list[str] | None = None) -> int:
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print('crane-sim: interrupted', file=sys.stderr, flush=True)
+        if argv is None:
+            # The program itself (not a caller in Python): every file is closed by now; skip
+            # the interpreter's teardown (numba's compiled code: 0.3 to 1 s) so that Ctrl-C
+            # ends the program within a second.
+            sys.stdout.flush()
+            os._exit(130)
+        return 130
 
 
 if __name__ == '__main__':

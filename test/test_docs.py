@@ -147,7 +147,7 @@ def test_param_docs_rewrites_a_stale_page(tmp_path: Path) -> None:
     assert param_docs.main(['--doc', str(page)]) == 0
     assert param_docs.main(['--doc', str(page), '--check']) == 0
     text = page.read_text()
-    assert 'old' not in text and text.endswith('tail\n') and '| `rate_hz` |' in text
+    assert '\nold\n' not in text and text.endswith('tail\n') and '| `rate_hz` |' in text
     page.write_text('no markers')
     assert param_docs.main(['--doc', str(page)]) == 2
 
