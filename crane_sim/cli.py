@@ -1,8 +1,8 @@
 """crane-sim: offline runs, the paper's experiment, the ROS graph, and bag tools.
 
-    crane-sim simulate PARAMS.yaml [PARAMS.yaml ...] --output DIR [--csv] [--plot]
+    crane-sim simulate PARAMS.yaml [PARAMS.yaml ...] --output DIR [--csv] [--plot] [--shaper S]
     crane-sim paper --output DIR
-    crane-sim run PARAMS.yaml --output DIR
+    crane-sim run PARAMS.yaml --output DIR [--shaper S]
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG
     crane-sim plot BAG --output DIR
 
@@ -106,7 +106,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from crane_sim.model.system import simulate
 
     output = _output_dir(args.output)
-    scenario = load_scenario(args.params, overrides=_overrides(args.param))
+    scenario = load_scenario(args.params, overrides=_overrides(args.param),
+                             control_overrides=_shaper(args))
     run = simulate(scenario.dynamics, scenario.cycle, duration_s=args.duration,
                    method=args.method, progress=_progress('simulate'))
     output.mkdir(parents=True, exist_ok=True)
@@ -173,7 +174,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     from crane_sim.launcher import run_graph
     return run_graph(args.params, _output_dir(args.output),
                      real_time_factor=args.real_time_factor, record=not args.no_record,
-                     plot=not args.no_record)
+                     plot=not args.no_record, control_overrides=_shaper(args))
+
+
+def _shaper(args: argparse.Namespace) -> dict[str, Any]:
+    """--shaper as a control_profiles override ({} without it)."""
+    return {} if args.shaper is None else {'shaper': args.shaper}
+
+
+def _add_shaper(sub: argparse.ArgumentParser) -> None:
+    from crane_sim.model.schema import SHAPERS
+    sub.add_argument('--shaper', choices=SHAPERS,
+                     help='input shaper (default: the control_profiles parameter shaper)')
 
 
 def cmd_bag(args: argparse.Namespace) -> int:
@@ -233,6 +245,7 @@ def parser() -> argparse.ArgumentParser:
                      help='simulated time, s (default: the cycle)')
     sim.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
                      help='override a crane_dynamics parameter')
+    _add_shaper(sim)
     sim.set_defaults(func=cmd_simulate)
 
     paper = sub.add_parser('paper', help="the paper's experiment: bags, figures, report")
@@ -247,6 +260,7 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument('--real-time-factor', type=_real_time_factor,
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
+    _add_shaper(run)
     run.set_defaults(func=cmd_run)
 
     bag = sub.add_parser('bag', help='bag tools')

@@ -139,7 +139,8 @@ def _config_file(name: str) -> Path:
 def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float | None = None,
               record: bool = True, namespace: str = '', plot: bool = False,
               recorder_params: Path | None = None, timeout_s: float | None = None,
-              log: Callable[[str], None] | None = None) -> int:
+              log: Callable[[str], None] | None = None,
+              control_overrides: dict[str, Any] | None = None) -> int:
     """Run the duty cycle of params_files through the ROS graph, one process per node.
 
     Args:
@@ -157,6 +158,7 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
         timeout_s: wall-clock limit of the run, s (default: 120 s plus ten times the cycle's
             wall duration at the real-time factor, or 10 s per simulated second when free).
         log: where progress lines go (default stderr).
+        control_overrides: control_profiles parameters over the params files (--shaper).
     Returns:
         0 when the cycle ran to its end (and the bag is complete); 1 when the model failed, a
         node died, the run timed out or the bag lost messages; 2 for bad parameters.
@@ -164,13 +166,15 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
     say = log or (lambda line: print(f'crane-sim run: {line}', file=sys.stderr, flush=True))
     from crane_sim.model.scenario import load_scenario
     try:
-        scenario = load_scenario(params_files)
+        scenario = load_scenario(params_files, control_overrides=control_overrides)
     except CraneSimError as err:
         say(f'error: {err}')
         return 2
     files = [Path(p).resolve() for p in params_files]
     options = dict(record=record, namespace=namespace, recorder_params=recorder_params,
-                   timeout_s=timeout_s, say=say)
+                   timeout_s=timeout_s, say=say, control_args=[
+                       arg for k, v in (control_overrides or {}).items()
+                       for arg in ('-p', f'{k}:={v}')])
     try:
         try:
             result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
@@ -196,7 +200,7 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
 def _run(scenario: Any, params_files: list[Path], output: Path, *,
          real_time_factor: float, record: bool, namespace: str,
          recorder_params: Path | None, timeout_s: float | None,
-         say: Callable[[str], None]) -> RunResult:
+         say: Callable[[str], None], control_args: list[str]) -> RunResult:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
@@ -290,7 +294,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             call_pause(pause, True)
             spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
         start('control_profiles', node_command('control_profiles', params_files,
-                                               namespace=ns))
+                                               *control_args, namespace=ns))
         if record:
             spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
                        'the recorder to subscribe to the commands', 60.0)

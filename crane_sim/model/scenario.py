@@ -22,6 +22,7 @@ from crane_sim.model.schema import (
     check_ros_types,
     max_rates,
 )
+from crane_sim.model.shaping import commanded_cycle
 
 
 @dataclass(frozen=True)
@@ -35,17 +36,21 @@ class Scenario:
 
 
 def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
-                  overrides: dict[str, Any] | None = None) -> Scenario:
-    """Read params files and build the checked scenario (the duty cycle checked on the crane).
+                  overrides: dict[str, Any] | None = None,
+                  control_overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read params files and build the checked scenario: the duty cycle as control_profiles
+    commands it (shaped by its shaper), checked on the crane.
 
     Args:
         paths: ROS 2 params files, later ones overriding earlier ones.
         overrides: crane_dynamics parameters (dotted names) applied last, like ``-p name:=v``.
+        control_overrides: control_profiles parameters applied last (``--shaper``).
     Raises:
         ParameterError: a file without a section for crane_dynamics or control_profiles, none
             for crane_dynamics at all, a value ROS 2 would type otherwise (an integer for a
             double), as DynamicsParams, DutyCycle, or an actuator driven past its position
-            or rate limit (with repeat: in any repetition).
+            or rate limit (with repeat: in any repetition), or a shaper the load cannot take
+            (shaping.shape_cycle).
     """
     sections: dict[str, dict[str, Any]] = {}
     for path in paths:
@@ -55,10 +60,10 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
             sections.setdefault(key, {}).update(values)
     require_section(sections, (DYNAMICS_NODE,), 'params files ' + ', '.join(map(str, paths)))
     given = node_parameters(sections, DYNAMICS_NODE) | (overrides or {})
-    control = node_parameters(sections, CONTROL_NODE)
+    control = node_parameters(sections, CONTROL_NODE) | (control_overrides or {})
     check_ros_types(DYNAMICS + DYNAMICS_NODE_ONLY, given, DYNAMICS_NODE)
     check_ros_types(CONTROL_PROFILES, control, CONTROL_NODE)
     dynamics = DynamicsParams.from_parameters(given)
-    cycle = DutyCycle.from_parameters(control)
+    cycle = commanded_cycle(control, dynamics)
     check_cycle_limits(dynamics, cycle, max_rates(given))
     return Scenario(dynamics, cycle, given)

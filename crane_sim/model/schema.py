@@ -243,6 +243,9 @@ def _pulse_specs(actuator: str) -> tuple[ParamSpec, ...]:
     )
 
 
+SHAPERS: tuple[str, ...] = ('none', 'zv', 'zvd', 'ei', 'zvd2')
+"""Input shapers of control_profiles (crane_sim.model.shaping; zvd2: ZVD on two modes)."""
+
 CONTROL_PROFILES: tuple[ParamSpec, ...] = (
     _f('rate_hz', 50.0, 'Hz', 'command publishing rate', MIN_RATE_HZ, 10000.0),
     _f('ramp_time_s', 0.5, 's', 'tr: start-up and braking time of every pulse', 0.0, 1e3,
@@ -254,6 +257,11 @@ CONTROL_PROFILES: tuple[ParamSpec, ...] = (
     ParamSpec('return_to_start', 'bool', False, '', 'after cycle_duration_s, drive every'
               ' actuator back to where the cycle started (a return leg of trapezoid pulses at'
               " the actuator's largest peak velocity), so that the cycle can repeat"),
+    _s('shaper', 'none', 'input shaper convolved with every pulse, tuned to the sway at the'
+       ' start of its move: none, zv, zvd, ei (the slowest mode) or zvd2 (ZVD on the rigid'
+       " body's two modes)", SHAPERS),
+    _f('shaper_ei_tolerance', 0.05, '', "the ei shaper's residual vibration at its design"
+       ' frequency (a fraction of the raw sway)', 0.0, 0.5, low_open=True),
 ) + tuple(spec for a in ACTUATORS for spec in _pulse_specs(a))
 
 

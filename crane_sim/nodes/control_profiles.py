@@ -7,9 +7,12 @@ stamped t_k + 1 / rate_hz that holds the actuator rates v(t_k + 1 / rate_hz) of 
 (crane_sim.model.profiles.actuator_state): a command holds the rates AT its stamp, and the
 dynamics node ramps to it across the step that ends there (docs/ros.md). After the cycle it
 commands zero; with repeat it starts the cycle again (with return_to_start the cycle ends with
-a return leg to where it started, so that it can repeat). At start the whole motion is checked
-against the crane's position and rate limits, read from the crane_dynamics section of the same
-params files: an infeasible cycle (with repeat: in any repetition) is refused. When the clock
+a return leg to where it started, so that it can repeat). With the parameter shaper (zv, zvd,
+ei, zvd2) every pulse is convolved with an input shaper tuned to the load's sway at the start
+of its move (crane_sim.model.shaping: the cycle offline runs integrate). At start the whole
+(shaped) motion is checked against the crane's position and rate limits, read from the
+crane_dynamics section of the same params files: an infeasible cycle (with repeat: in any
+repetition) is refused. When the clock
 jumps back (the crane was reset) the cycle starts again from that time. A clock message
 repeated with the same time (a lockstep crane waiting for its command) is answered again with
 the same command.
@@ -39,6 +42,7 @@ from crane_sim.model.params import (
     section_matches,
 )
 from crane_sim.model.profiles import actuator_state, check_cycle_limits
+from crane_sim.model.shaping import commanded_cycle
 from crane_sim.nodes import _ros, conversions
 
 NS = 1_000_000_000
@@ -53,15 +57,17 @@ def crane_parameters(files: list[str]) -> dict[str, Any] | None:
 
 
 def checked_cycle(flat: dict[str, Any], crane: dict[str, Any] | None) -> DutyCycle:
-    """The duty cycle of control_profiles parameters, checked against the crane's position and
-    rate limits (with repeat: in every repetition) when its parameters are known.
+    """The duty cycle of control_profiles parameters, shaped by its shaper (the one
+    implementation offline runs use, shaping.commanded_cycle), checked against the crane's
+    position and rate limits (with repeat: in every repetition) when its parameters are known.
 
     Raises:
-        ParameterError: as DutyCycle.from_parameters and profiles.check_cycle_limits.
+        ParameterError: as shaping.commanded_cycle and profiles.check_cycle_limits.
     """
-    cycle = DutyCycle.from_parameters(flat)
-    if crane is not None:
-        check_cycle_limits(DynamicsParams.from_parameters(crane), cycle, schema.max_rates(crane))
+    dynamics = DynamicsParams.from_parameters(crane) if crane is not None else None
+    cycle = commanded_cycle(flat, dynamics)
+    if dynamics is not None:
+        check_cycle_limits(dynamics, cycle, schema.max_rates(crane))
     return cycle
 
 
@@ -98,7 +104,8 @@ class ControlProfiles(Node):
                    'params files)')
         self.get_logger().info(
             f'duty cycle of {self.cycle.duration_s:g} s (return leg {self.cycle.return_leg_s:g}'
-            f' s), {pulses} pulses, {self.cycle.rate_hz:g} Hz, repeat {self.cycle.repeat}, '
+            f' s), {pulses} pulses, shaper {self._flat["shaper"]}, {self.cycle.rate_hz:g} Hz, '
+            f'repeat {self.cycle.repeat}, '
             f'{checked}; waiting for the clock')
 
     @property
