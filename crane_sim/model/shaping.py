@@ -17,7 +17,8 @@ compound pendulum (the rope, and the body about its hook-up point) in the plane 
 changes l while it moves: its shaper is tuned to the length at the middle of its move, which
 for ZVD gives the least worst-case residual vibration over the frequencies the move spans
 (docs/antisway.md gives the figures). Impulse times are rounded to the command period, so the
-node's sampled commands hold the shaped profile exactly and offline and ROS runs agree.
+node's sampled commands hold the shaped profile exactly and offline and ROS runs agree: each
+mode's half period is rounded, which detunes the shaper by under 1 % at 50 Hz.
 """
 from __future__ import annotations
 
@@ -67,46 +68,51 @@ class Shaper:
         times = sorted(merged)
         return Shaper(tuple(merged[t] for t in times), tuple(times))
 
-    def on_grid(self, period_s: float) -> Shaper:
-        """The impulse times rounded to multiples of period_s (s), impulses merged."""
-        return Shaper((1.0,), (0.0,)).convolve(Shaper(
-            self.amplitudes, tuple(round(t / period_s) * period_s for t in self.times_s)))
 
-
-def zv(omega_rad_per_s: float) -> Shaper:
-    """Zero vibration: 1/2, 1/2 half a period apart; V(w) = |cos(pi w / (2 w_d))|."""
+def half_period(omega_rad_per_s: float, grid_s: float = 0.0) -> float:
+    """Half the period of a mode (s), rounded to a multiple of grid_s (s; 0: exact)."""
     half = math.pi / omega_rad_per_s
+    return max(1, round(half / grid_s)) * grid_s if grid_s > 0.0 else half
+
+
+def zv(omega_rad_per_s: float, grid_s: float = 0.0) -> Shaper:
+    """Zero vibration: 1/2, 1/2 half a period apart; V(w) = |cos(pi w / (2 w_d))|."""
+    half = half_period(omega_rad_per_s, grid_s)
     return Shaper((0.5, 0.5), (0.0, half))
 
 
-def zvd(omega_rad_per_s: float) -> Shaper:
+def zvd(omega_rad_per_s: float, grid_s: float = 0.0) -> Shaper:
     """Zero vibration and derivative: 1/4, 1/2, 1/4 half a period apart;
     V(w) = cos^2(pi w / (2 w_d))."""
-    half = math.pi / omega_rad_per_s
+    half = half_period(omega_rad_per_s, grid_s)
     return Shaper((0.25, 0.5, 0.25), (0.0, half, 2.0 * half))
 
 
-def ei(omega_rad_per_s: float, tolerance: float) -> Shaper:
+def ei(omega_rad_per_s: float, tolerance: float, grid_s: float = 0.0) -> Shaper:
     """Extra insensitive: V(w_d) = tolerance, zero on both sides of w_d, over one period."""
-    half = math.pi / omega_rad_per_s
+    half = half_period(omega_rad_per_s, grid_s)
     return Shaper(((1.0 + tolerance) / 4.0, (1.0 - tolerance) / 2.0, (1.0 + tolerance) / 4.0),
                   (0.0, half, 2.0 * half))
 
 
-def design(name: str, omegas_rad_per_s: tuple[float, ...], ei_tolerance: float) -> Shaper:
+def design(name: str, omegas_rad_per_s: tuple[float, ...], ei_tolerance: float,
+           grid_s: float = 0.0) -> Shaper:
     """The shaper called name for sway modes omegas (rad/s, slowest first).
 
     zv, zvd and ei are tuned to the slowest mode; zvd2 is ZVD on the two slowest, convolved.
+    With grid_s (s) each mode's half period is rounded to a multiple of it, so every impulse
+    falls on the command grid and the shaper is only detuned, by under grid_s / (2 half).
     """
+    w = omegas_rad_per_s
     if name == 'none':
         return Shaper((1.0,), (0.0,))
     if name == 'zv':
-        return zv(omegas_rad_per_s[0])
+        return zv(w[0], grid_s)
     if name == 'zvd':
-        return zvd(omegas_rad_per_s[0])
+        return zvd(w[0], grid_s)
     if name == 'ei':
-        return ei(omegas_rad_per_s[0], ei_tolerance)
-    return zvd(omegas_rad_per_s[0]).convolve(zvd(omegas_rad_per_s[1]))
+        return ei(w[0], ei_tolerance, grid_s)
+    return zvd(w[0], grid_s).convolve(zvd(w[1], grid_s))
 
 
 def static_stretch_m(params: DynamicsParams) -> float:
@@ -221,8 +227,8 @@ def shape_cycle(cycle: DutyCycle, params: DynamicsParams | None, shaper: str,
     for i, own in enumerate(cycle.pulses):
         shaped = []
         for pulse in own:
-            impulses = design(shaper, move_modes(params, cycle, i, pulse),
-                              ei_tolerance).on_grid(period)
+            impulses = design(shaper, move_modes(params, cycle, i, pulse), ei_tolerance,
+                              period)
             for a, t in zip(impulses.amplitudes, impulses.times_s):
                 shaped.append(Pulse(pulse.start_s + t, pulse.stop_s + t,
                                     a * pulse.peak_velocity, pulse.ramp_s))
