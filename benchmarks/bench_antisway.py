@@ -40,8 +40,6 @@ LOADS: tuple[tuple[str, list[Path], dict[str, Any]], ...] = (
     ('body 2', [DEMO, ROOT / 'config' / 'loads' / 'paper_body_2.yaml'], {}),
     ('body 3', [DEMO, ROOT / 'config' / 'loads' / 'paper_body_3.yaml'], {}),
 )
-RATE_HZ = 50.0
-"""The demo's command rate (Hz): shaper impulse times are multiples of its period."""
 GOAL = {'particle': 0.90, 'body': 0.80}
 """Smallest cut of the residual sway after the slew ZVD must reach."""
 
@@ -153,9 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     for row in table:
         if row['shaper'] == 'zvd' and row['motion'] == 'slew':
             goal = GOAL['particle' if row['load'] == 'particle' else 'body']
-            # Impulse times are rounded to the 20 ms command grid: up to 10 ms more than T.
             met = (row['cut'] is not None and row['cut'] >= goal
-                   and row['penalty_s'] <= row['period_s'] + 0.5 / RATE_HZ + 1e-9)
+                   and row['penalty_s'] <= row['period_s'] + 1e-9)
             print(f'  {row["load"]:9s} cut {fmt(100 * row["cut"], ".1f")} % (goal '
                   f'{100 * goal:.0f} %), penalty {row["penalty_periods"]:.2f} periods: '
                   f'{"met" if met else "NOT met"}')

@@ -18,7 +18,8 @@ changes l while it moves: its shaper is tuned to the length at the middle of its
 for ZVD gives the least worst-case residual vibration over the frequencies the move spans
 (docs/antisway.md gives the figures). Impulse times are rounded to the command period, so the
 node's sampled commands hold the shaped profile exactly and offline and ROS runs agree: each
-mode's half period is rounded, which detunes the shaper by under 1 % at 50 Hz.
+mode's half period is rounded down, which detunes the shaper by under 2 % at 50 Hz (ZVD then
+leaves under 0.1 % of the raw sway) and never lengthens the move.
 """
 from __future__ import annotations
 
@@ -70,9 +71,10 @@ class Shaper:
 
 
 def half_period(omega_rad_per_s: float, grid_s: float = 0.0) -> float:
-    """Half the period of a mode (s), rounded to a multiple of grid_s (s; 0: exact)."""
+    """Half the period of a mode (s), rounded down to a multiple of grid_s (s; 0: exact): a
+    shaper on the grid never lasts longer than the exact one."""
     half = math.pi / omega_rad_per_s
-    return max(1, round(half / grid_s)) * grid_s if grid_s > 0.0 else half
+    return max(1, math.floor(half / grid_s + 1e-9)) * grid_s if grid_s > 0.0 else half
 
 
 def zv(omega_rad_per_s: float, grid_s: float = 0.0) -> Shaper:
@@ -100,8 +102,8 @@ def design(name: str, omegas_rad_per_s: tuple[float, ...], ei_tolerance: float,
     """The shaper called name for sway modes omegas (rad/s, slowest first).
 
     zv, zvd and ei are tuned to the slowest mode; zvd2 is ZVD on the two slowest, convolved.
-    With grid_s (s) each mode's half period is rounded to a multiple of it, so every impulse
-    falls on the command grid and the shaper is only detuned, by under grid_s / (2 half).
+    With grid_s (s) each mode's half period is rounded down to a multiple of it, so every
+    impulse falls on the command grid and the shaper is only detuned, by under grid_s / half.
     """
     w = omegas_rad_per_s
     if name == 'none':

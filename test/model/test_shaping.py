@@ -109,10 +109,10 @@ def test_shaped_pulse_leaves_an_oscillator_with_v_times_the_raw_residual(ratio):
     impulses = design('zvd', (omega_d,), 0.05, 1.0 / raw.rate_hz)
     ratio_seen = amplitude(shaped) / amplitude(raw)
     assert ratio_seen == pytest.approx(impulses.residual_vibration(w), abs=1e-6)
-    # The half period is rounded to the 20 ms grid: ZVD of the frequency it stands for, under
-    # 1 % from w_d, and the closed form cos^2(pi w / (2 w_eff)).
+    # The half period is rounded down to the 20 ms grid: ZVD of the frequency it stands for,
+    # under 2 % above w_d, and the closed form cos^2(pi w / (2 w_eff)).
     omega_eff = math.pi / impulses.times_s[1]
-    assert omega_eff == pytest.approx(omega_d, rel=0.01)
+    assert omega_d <= omega_eff <= 1.02 * omega_d
     assert ratio_seen == pytest.approx(math.cos(math.pi * w / (2 * omega_eff)) ** 2, abs=1e-6)
 
 
