@@ -125,3 +125,27 @@ def test_launch_file_describes_the_graph():  # pragma: no cover - needs a ROS in
     description = get_launch_description_from_python_launch_file(str(path))
     nodes = [e for e in description.entities if type(e).__name__ == 'Node']
     assert {n.node_executable for n in nodes} == {'dynamics', 'control_profiles', 'recorder'}
+
+
+def test_shaped_run_through_ros_is_the_offline_shaped_run(in_domain, tmp_path):
+    """control_profiles shapes the cycle with the implementation offline runs use: with
+    --shaper zvd the lockstep ROS run equals the offline fixed-step run to rounding and the
+    adaptive one within 1 mm at the hook (the shaper's impulses fall on the command grid)."""
+    lines: list[str] = []
+    out = tmp_path / 'run'
+    files = short_cycle(tmp_path)
+    shaper = {'shaper': 'zvd'}
+    assert run_graph(files, out, log=lines.append, control_overrides=shaper) == 0, \
+        '\n'.join(lines)
+    assert 'shaper zvd' in (out / 'logs' / 'control_profiles.log').read_text()
+    run, _ = trajectory_from_bag(out / 'bag')
+    scenario = load_scenario(files, control_overrides=shaper)
+    assert scenario.cycle.duration_s > 6.0   # the shaped pulses end later than the 4 s cycle
+    np.testing.assert_array_equal(run.t_ns, simulate(scenario.dynamics, scenario.cycle).t_ns)
+    fixed = simulate(scenario.dynamics, scenario.cycle, method='fixed_step')
+    np.testing.assert_allclose(run.vector('hook'), fixed.vector('hook'), rtol=0, atol=1e-9)
+    adaptive = simulate(scenario.dynamics, scenario.cycle, method='adaptive')
+    assert np.abs(run.vector('hook') - adaptive.vector('hook')).max() < 1e-3
+    unshaped = load_scenario(files)
+    raw = simulate(unshaped.dynamics, unshaped.cycle, duration_s=scenario.cycle.duration_s)
+    assert np.abs(raw.vector('hook') - adaptive.vector('hook')).max() > 1e-2   # shaped indeed
