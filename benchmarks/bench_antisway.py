@@ -113,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--figure', type=Path, default=ROOT / 'docs' / 'antisway_rope_angle.png')
     parser.add_argument('--json', type=Path, help='also write the table as JSON')
+    parser.add_argument('--markdown', type=Path, help='also write the table as Markdown')
     args = parser.parse_args(argv)
     table: list[dict[str, Any]] = []
     traces: dict[str, dict[str, Trajectory]] = {}
@@ -164,7 +165,31 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.write_text(json.dumps(table, indent=1))
         print(f'json: {args.json}')
+    if args.markdown:
+        args.markdown.write_text(markdown(table))
+        print(f'markdown: {args.markdown}')
     return 0
+
+
+def markdown(table: list[dict[str, Any]]) -> str:
+    """The table as Markdown: per load and shaper, residual sway after each motion (deg, cut
+    against raw) and the move-time penalty (s, sway periods)."""
+    head = ('| load | shaper | ' + ' | '.join(f'{a} deg (cut)' for a in ACTUATORS)
+            + ' | penalty s (periods) |')
+    lines = [head, '|' + ' --- |' * (3 + len(ACTUATORS))]
+    keys = sorted({(r['load'], r['shaper']) for r in table},
+                  key=lambda k: ([n for n, _, _ in LOADS].index(k[0]), SHAPERS.index(k[1])))
+    for load, shaper in keys:
+        rows = {r['motion']: r for r in table if (r['load'], r['shaper']) == (load, shaper)}
+        cells = []
+        for actuator in ACTUATORS:
+            row = rows[actuator]
+            cut = '' if shaper == 'none' else f' ({fmt(100 * row["cut"], ".1f")} %)'
+            cells.append(f'{fmt(row["residual_deg"], ".2f")}{cut}')
+        slew = rows['slew']
+        penalty = f'{slew["penalty_s"]:.2f} ({slew["penalty_periods"]:.2f})'
+        lines.append(f'| {load} | {shaper} | ' + ' | '.join(cells) + f' | {penalty} |')
+    return '\n'.join(lines) + '\n'
 
 
 def draw(traces: dict[str, dict[str, Trajectory]], path: Path) -> None:
@@ -188,7 +213,7 @@ def draw(traces: dict[str, dict[str, Trajectory]], path: Path) -> None:
     fig.suptitle('Anti-sway demo: rope angle from the vertical, raw and shaped')
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
 
 
