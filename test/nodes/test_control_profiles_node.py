@@ -120,6 +120,28 @@ def test_bad_cycle_file_stops_the_node_with_a_clear_error(ros_env, tmp_path):
     assert 'slew.start_s' in node.stderr and '2, 1, 1 elements' in node.stderr
 
 
+@pytest.mark.parametrize('case, reason', [
+    ('particle', "load.model = 'particle' sways in one mode"),
+    ('no crane', 'no crane_dynamics section'),
+])
+def test_a_shaper_the_load_cannot_take_stops_the_node_with_the_reason(ros_env, tmp_path,
+                                                                       case, reason):
+    """zvd2 needs the rigid body's two modes; any shaper needs the crane's parameters."""
+    if case == 'particle':
+        extra = tmp_path / 'particle.yaml'
+        extra.write_text('/**/crane_dynamics:\n  ros__parameters:\n    load: {model: particle}\n')
+        argv = ['--params-file', str(PAPER), '--params-file', str(extra), '-p', 'shaper:=zvd2']
+    else:
+        extra = tmp_path / 'cycle.yaml'
+        extra.write_text('/**/control_profiles:\n  ros__parameters:\n    shaper: zvd\n')
+        argv = ['--params-file', str(extra)]
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('control', node_argv('control_profiles', *argv))
+        assert node.wait() == 2
+    assert 'Traceback' not in node.stderr
+    assert 'parameter shaper = ' in node.stderr and reason in node.stderr
+
+
 def test_lockstep_through_ros_equals_the_offline_run(ros_env, tmp_path, observer):
     """The paper's cycle through the real graph, as fast as it goes, against simulate()."""
     hook = observer.subscribe('load/hook', PointStamped, depth=5000)
