@@ -267,6 +267,9 @@ def cmd_metrics(args: argparse.Namespace) -> int:
         print(metrics.format_report(reports[-1]))
     if args.json:
         print(f'json: {metrics.write_json(reports, args.json)}')
+    return 0
+
+
 def cmd_urdf(args: argparse.Namespace) -> int:
     """Print the crane's URDF (what crane_dynamics publishes on robot_description)."""
     from crane_sim.description.urdf import crane_urdf
