@@ -3,7 +3,7 @@
     crane-sim simulate PARAMS.yaml [PARAMS.yaml ...] --output DIR [--csv] [--plot]
     crane-sim paper --output DIR
     crane-sim run PARAMS.yaml --output DIR
-    crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG
+    crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG | bag repair BAG
     crane-sim plot BAG --output DIR
 """
 from __future__ import annotations
@@ -108,17 +108,30 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_bag(args: argparse.Namespace) -> int:
-    """Bag tools: info, export, recover."""
+    """Bag tools: info, export, recover, repair."""
     if args.bag_command == 'info':
         from crane_sim.bag.info import bag_info, format_bag_info
         print(format_bag_info(bag_info(args.bag)))
     elif args.bag_command == 'recover':
         from crane_sim.bag.recover import recover_bag
-        report = recover_bag(args.bag)
-        state = 'complete already' if report.already_complete else (
-            f'rebuilt {", ".join(report.rebuilt_files) or "metadata.yaml"}, '
-            f'{report.dropped_bytes} damaged bytes dropped')
-        print(f'{report.path}: {state}; {report.message_count} messages')
+        report = recover_bag(args.bag, args.output)
+        if report.already_complete:
+            print(f'{report.path}: complete already; {report.message_count} messages; '
+                  'nothing written')
+        else:
+            print(f'{report.path}: recovered {report.message_count} messages from '
+                  f'{report.source} (unchanged); rebuilt '
+                  f'{", ".join(report.rebuilt_files) or "metadata.yaml"}; dropped '
+                  f'{report.dropped_bytes} damaged bytes, {report.dropped_messages} messages '
+                  'known lost')
+            for line in report.dropped:
+                print(f'  dropped {line}')
+    elif args.bag_command == 'repair':
+        from crane_sim.bag.repair import repair_bag
+        done = repair_bag(args.bag)
+        print(f'{done.path}: rewrote the rosbag2 record of '
+              f'{", ".join(done.rewritten) or "no file"}; '
+              f'{len(done.unchanged)} file(s) were right already; no message was changed')
     else:
         from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
         run, _ = trajectory_from_bag(args.bag, _bag_params(args.params))
@@ -187,8 +200,16 @@ def parser() -> argparse.ArgumentParser:
     export.add_argument('--csv', type=Path, required=True, help='CSV file to write')
     export.add_argument('--params', nargs='+', type=Path,
                         help='params files of the run (default: those stored in the bag)')
-    recover = bag_sub.add_parser('recover', help='complete a bag whose recorder was killed')
+    recover = bag_sub.add_parser(
+        'recover', help='a complete bag of every readable message of a damaged or unfinished '
+        'bag, written beside it (the original is not changed)')
     recover.add_argument('bag', type=Path)
+    recover.add_argument('--output', '-o', type=Path,
+                         help='the recovered bag folder (default: BAG_recovered); must not exist')
+    repair = bag_sub.add_parser(
+        'repair', help="give a bag's .mcap files the rosbag2 record rosbag2 reads (in place; "
+        'for bags written before crane_sim fixed it)')
+    repair.add_argument('bag', type=Path)
     bag.set_defaults(func=cmd_bag)
 
     plot = sub.add_parser('plot', help='the figures of a bag')

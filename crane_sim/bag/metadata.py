@@ -9,11 +9,16 @@ Offered QoS profiles are plain mappings in rosbag2's version-9 form::
 
 In metadata.yaml they are a YAML sequence; in an MCAP channel's `offered_qos_profiles` metadata
 entry the same sequence is dumped to a YAML string.
+
+metadata.yaml wraps the bag's metadata mapping under `rosbag2_bagfile_information:`; the
+`serialized_metadata` of each .mcap file's `rosbag2` metadata record holds the same mapping at
+the root, as rosbag2_storage_mcap writes and decodes it (YAML::convert<BagMetadata>). Neither
+ever holds a YAML anchor or alias.
 """
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +27,10 @@ import yaml
 from crane_sim.bag.errors import BagReaderError
 
 METADATA_FILE = 'metadata.yaml'
+METADATA_ROOT = 'rosbag2_bagfile_information'
+RECORD_NAME = 'rosbag2'
+"""Name of the MCAP metadata record rosbag2's MCAP plugin reads; its one key follows."""
+RECORD_KEY = 'serialized_metadata'
 METADATA_VERSION = 9
 STORAGE_ID = 'mcap'
 ROS_DISTRO = 'jazzy'
@@ -45,11 +54,22 @@ def default_qos_profile(*, reliability: str = 'reliable', durability: str = 'vol
     }
 
 
+class _Dumper(yaml.SafeDumper):
+    """A safe dumper that never writes anchors or aliases (rosbag2 never does)."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def dump_yaml(data: Any) -> str:
+    """Block-style YAML, keys in the given order, no anchors or aliases."""
+    return yaml.dump(data, Dumper=_Dumper, sort_keys=False, default_flow_style=False,
+                     allow_unicode=True)
+
+
 def dump_qos_profiles(profiles: list[dict[str, Any]]) -> str:
-    """The YAML string of an MCAP channel's `offered_qos_profiles` entry ('' if none)."""
-    if not profiles:
-        return ''
-    return yaml.safe_dump(profiles, sort_keys=False, default_flow_style=False)
+    """The YAML string of an MCAP channel's `offered_qos_profiles` entry ('[]' if none)."""
+    return dump_yaml(list(profiles))
 
 
 def parse_qos_profiles(value: str | list[dict[str, Any]] | None) -> list[dict[str, Any]]:
@@ -131,49 +151,82 @@ def combine_files(files: list[FileInfo]) -> tuple[int, int, int]:
     return start, end - start, sum(f.message_count for f in used)
 
 
-def to_yaml_mapping(meta: BagMetadata) -> dict[str, Any]:
-    """metadata.yaml's content, keys in the order rosbag2 (Jazzy) writes them."""
+def to_record_mapping(meta: BagMetadata) -> dict[str, Any]:
+    """The bag's metadata mapping, keys in the order rosbag2 (Jazzy) writes them."""
     return {
-        'rosbag2_bagfile_information': {
-            'version': meta.version,
-            'storage_identifier': meta.storage_identifier,
-            'duration': {'nanoseconds': meta.duration_ns},
-            'starting_time': {'nanoseconds_since_epoch': meta.starting_time_ns},
-            'message_count': meta.message_count,
-            'topics_with_message_count': [
-                {
-                    'topic_metadata': {
-                        'name': t.name,
-                        'type': t.msgtype,
-                        'serialization_format': t.serialization_format,
-                        'offered_qos_profiles': list(t.offered_qos_profiles),
-                        'type_description_hash': t.type_description_hash,
-                    },
-                    'message_count': t.message_count,
-                }
-                for t in meta.topics
-            ],
-            'compression_format': meta.compression_format,
-            'compression_mode': meta.compression_mode,
-            'relative_file_paths': [f.path for f in meta.files],
-            'files': [
-                {
-                    'path': f.path,
-                    'starting_time': {'nanoseconds_since_epoch': f.starting_time_ns},
-                    'duration': {'nanoseconds': f.duration_ns},
-                    'message_count': f.message_count,
-                }
-                for f in meta.files
-            ],
-            'custom_data': dict(meta.custom_data) or None,
-            'ros_distro': meta.ros_distro,
-        },
+        'version': meta.version,
+        'storage_identifier': meta.storage_identifier,
+        'duration': {'nanoseconds': meta.duration_ns},
+        'starting_time': {'nanoseconds_since_epoch': meta.starting_time_ns},
+        'message_count': meta.message_count,
+        'topics_with_message_count': [
+            {
+                'topic_metadata': {
+                    'name': t.name,
+                    'type': t.msgtype,
+                    'serialization_format': t.serialization_format,
+                    'offered_qos_profiles': list(t.offered_qos_profiles),
+                    'type_description_hash': t.type_description_hash,
+                },
+                'message_count': t.message_count,
+            }
+            for t in meta.topics
+        ],
+        'compression_format': meta.compression_format,
+        'compression_mode': meta.compression_mode,
+        'relative_file_paths': [f.path for f in meta.files],
+        'files': [
+            {
+                'path': f.path,
+                'starting_time': {'nanoseconds_since_epoch': f.starting_time_ns},
+                'duration': {'nanoseconds': f.duration_ns},
+                'message_count': f.message_count,
+            }
+            for f in meta.files
+        ],
+        'custom_data': dict(meta.custom_data) or None,
+        'ros_distro': meta.ros_distro,
     }
+
+
+def to_yaml_mapping(meta: BagMetadata) -> dict[str, Any]:
+    """metadata.yaml's content: the mapping under `rosbag2_bagfile_information`."""
+    return {METADATA_ROOT: to_record_mapping(meta)}
 
 
 def dump_metadata(meta: BagMetadata) -> str:
     """metadata.yaml's text."""
-    return yaml.safe_dump(to_yaml_mapping(meta), sort_keys=False, default_flow_style=False)
+    return dump_yaml(to_yaml_mapping(meta))
+
+
+def dump_record(meta: BagMetadata) -> str:
+    """The `serialized_metadata` of an .mcap file's `rosbag2` record: the mapping at the root."""
+    return dump_yaml(to_record_mapping(meta))
+
+
+def file_record(meta: BagMetadata, index: int,
+                topic_counts: list[dict[str, int]]) -> BagMetadata:
+    """The metadata the `rosbag2` record of file `index` holds: the bag up to that file.
+
+    Args:
+        meta: the whole bag's metadata (metadata.yaml).
+        index: position of the file in meta.files.
+        topic_counts: per file of meta.files (at least up to index), messages per topic of
+            every channel the file holds (0 for a channel without messages).
+    Returns:
+        meta for the last file; for an earlier one, its files up to `index`, the topics seen
+        so far with their counts so far, and the start, duration and count of those files.
+    """
+    files = list(meta.files[:index + 1])
+    counts: dict[str, int] = {}
+    for per_file in topic_counts[:index + 1]:
+        for name, count in per_file.items():
+            counts[name] = counts.get(name, 0) + count
+    topics = tuple(replace(t, message_count=counts[t.name]) for t in meta.topics
+                   if t.name in counts)
+    start, duration, count = combine_files(files)
+    return replace(meta, files=tuple(files), topics=topics, starting_time_ns=start,
+                   duration_ns=duration, message_count=count)
 
 
 def write_metadata(folder: Path, meta: BagMetadata) -> Path:
@@ -188,47 +241,103 @@ def write_metadata(folder: Path, meta: BagMetadata) -> Path:
     return target
 
 
-def _get(mapping: Any, *keys: str) -> Any:
+def _get(mapping: Any, *keys: str, where: str = METADATA_FILE) -> Any:
     value = mapping
     for key in keys:
         if not isinstance(value, dict) or key not in value:
-            msg = f'metadata.yaml lacks {".".join(keys)}'
+            msg = f'{where} lacks {".".join(keys)}'
             raise BagReaderError(msg)
         value = value[key]
     return value
+
+
+# metadata.yaml of a long recording is a few kB; anything this large is not a bag's.
+MAX_METADATA_BYTES = 16 * 1024 * 1024
+
+
+def load_yaml(text: str, where: str) -> Any:
+    """Parse YAML text that must hold no anchors or aliases (rosbag2 never writes them).
+
+    Raises:
+        BagReaderError: not YAML, or an alias (which could also expand without bound).
+    """
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                msg = f'{where} holds a YAML alias (*{event.anchor}): rosbag2 never writes one'
+                raise BagReaderError(msg)
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        msg = f'{where} is not valid YAML: {str(err).splitlines()[0]}'
+        raise BagReaderError(msg) from err
+
+
+def check_file_path(name: str, where: str) -> str:
+    """A storage file's relative path, refused unless it stays inside the bag folder.
+
+    Raises:
+        BagReaderError: an absolute path, a '..' component, or not a string.
+    """
+    if not isinstance(name, str) or not name:
+        msg = f'{where}: file path {name!r} is not a file name'
+        raise BagReaderError(msg)
+    parts = Path(name).parts
+    if Path(name).is_absolute() or '..' in parts or '\\' in name:
+        msg = (f'{where}: file path {name!r} leaves the bag folder: only files inside it are '
+               'read')
+        raise BagReaderError(msg)
+    return name
 
 
 def read_metadata(folder: Path) -> BagMetadata:
     """Parse `folder/metadata.yaml` (versions 4 to 9; QoS of older versions stay as parsed).
 
     Raises:
-        BagReaderError: missing, not YAML, or lacking a field.
+        BagReaderError: missing, not YAML, lacking a field, or naming a file outside folder.
     """
     path = folder / METADATA_FILE
     try:
+        if path.stat().st_size > MAX_METADATA_BYTES:
+            msg = f"{path} is larger than {MAX_METADATA_BYTES} bytes: not a bag's metadata"
+            raise BagReaderError(msg)
         text = path.read_text(encoding='utf-8')
     except FileNotFoundError:
         msg = (f'{folder} has no {METADATA_FILE}: not a bag, or its recording was killed '
                f'(run: crane-sim bag recover {folder})')
         raise BagReaderError(msg) from None
+    except UnicodeDecodeError as err:
+        msg = f'{path} is not UTF-8 text: {err.reason} at byte {err.start}'
+        raise BagReaderError(msg) from err
     except OSError as err:
         msg = f'cannot read {path}: {err.strerror}'
         raise BagReaderError(msg) from err
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        msg = f'{path} is not valid YAML: {str(err).splitlines()[0]}'
-        raise BagReaderError(msg) from err
-    info = _get(doc, 'rosbag2_bagfile_information')
+    doc = load_yaml(text, str(path))
+    return parse_metadata(_get(doc, METADATA_ROOT, where=str(path)), str(path))
+
+
+def parse_record(text: str, where: str) -> BagMetadata:
+    """Parse the `serialized_metadata` of a `rosbag2` record (the mapping at the root)."""
+    return parse_metadata(load_yaml(text, where), where)
+
+
+def parse_metadata(info: Any, where: str) -> BagMetadata:
+    """The bag metadata mapping (metadata.yaml's `rosbag2_bagfile_information`, or a record).
+
+    Raises:
+        BagReaderError: lacking a field, a field of the wrong type, or a file outside the bag.
+    """
+    def get(mapping: Any, *keys: str) -> Any:
+        return _get(mapping, *keys, where=where)
+
     try:
         topics = tuple(
             TopicInfo(
-                name=_get(t, 'topic_metadata', 'name'),
-                msgtype=_get(t, 'topic_metadata', 'type'),
+                name=str(get(t, 'topic_metadata', 'name')),
+                msgtype=str(get(t, 'topic_metadata', 'type')),
                 serialization_format=t['topic_metadata'].get('serialization_format', 'cdr'),
                 offered_qos_profiles=tuple(parse_qos_profiles(
                     t['topic_metadata'].get('offered_qos_profiles'))),
-                type_description_hash=t['topic_metadata'].get('type_description_hash', ''),
+                type_description_hash=t['topic_metadata'].get('type_description_hash') or '',
                 message_count=int(t.get('message_count', 0)),
             )
             for t in info.get('topics_with_message_count') or []
@@ -237,24 +346,26 @@ def read_metadata(folder: Path) -> BagMetadata:
             {'path': p, 'starting_time': info['starting_time'], 'duration': info['duration'],
              'message_count': 0} for p in info.get('relative_file_paths') or []]
         files = tuple(
-            FileInfo(path=_get(f, 'path'),
-                     starting_time_ns=int(_get(f, 'starting_time', 'nanoseconds_since_epoch')),
-                     duration_ns=int(_get(f, 'duration', 'nanoseconds')),
+            FileInfo(path=check_file_path(get(f, 'path'), where),
+                     starting_time_ns=int(get(f, 'starting_time', 'nanoseconds_since_epoch')),
+                     duration_ns=int(get(f, 'duration', 'nanoseconds')),
                      message_count=int(f.get('message_count', 0)))
             for f in files_raw
         )
+        for name in info.get('relative_file_paths') or []:
+            check_file_path(name, where)
         return BagMetadata(
             files=files, topics=topics,
-            starting_time_ns=int(_get(info, 'starting_time', 'nanoseconds_since_epoch')),
-            duration_ns=int(_get(info, 'duration', 'nanoseconds')),
-            message_count=int(_get(info, 'message_count')),
-            storage_identifier=str(_get(info, 'storage_identifier')),
-            version=int(_get(info, 'version')),
+            starting_time_ns=int(get(info, 'starting_time', 'nanoseconds_since_epoch')),
+            duration_ns=int(get(info, 'duration', 'nanoseconds')),
+            message_count=int(get(info, 'message_count')),
+            storage_identifier=str(get(info, 'storage_identifier')),
+            version=int(get(info, 'version')),
             compression_format=info.get('compression_format') or '',
             compression_mode=info.get('compression_mode') or '',
             ros_distro=info.get('ros_distro') or '',
-            custom_data=dict(info.get('custom_data') or {}),
+            custom_data={str(k): str(v) for k, v in (info.get('custom_data') or {}).items()},
         )
     except (TypeError, ValueError, AttributeError, KeyError) as err:
-        msg = f'{path} is malformed: {type(err).__name__}: {err}'
+        msg = f'{where} is malformed: {type(err).__name__}: {err}'
         raise BagReaderError(msg) from err

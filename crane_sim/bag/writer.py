@@ -25,12 +25,14 @@ from mcap.writer import Writer as McapWriter
 
 from crane_sim.bag.errors import BagError, BagWriterError
 from crane_sim.bag.metadata import (
+    RECORD_KEY,
+    RECORD_NAME,
     BagMetadata,
     FileInfo,
     TopicInfo,
     combine_files,
-    dump_metadata,
     dump_qos_profiles,
+    dump_record,
     write_metadata,
 )
 from crane_sim.bag.typestore import msgdef_and_hash
@@ -363,7 +365,7 @@ class BagWriter:
         self._file = None
         self._files.append(file.info())
         meta = self.metadata()
-        file.mcap.add_metadata('rosbag2', {'serialized_metadata': dump_metadata(meta)})
+        file.mcap.add_metadata(RECORD_NAME, {RECORD_KEY: dump_record(meta)})
         file.mcap.finish()
         file.stream.flush()
         os.fsync(file.stream.fileno())

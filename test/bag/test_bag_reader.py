@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from crane_sim.bag.errors import BagReaderError
+from crane_sim.bag.errors import BagReaderError, BagWriterError
 from crane_sim.bag.info import bag_info, format_bag_info
 from crane_sim.bag.reader import BagReader
 from crane_sim.bag.recover import recover_bag
@@ -162,16 +162,21 @@ def test_recover_after_kill(tmp_path: Path) -> None:
     shutil.copytree(tmp_path / 'killed', snapshot)
     with pytest.raises(BagReaderError, match='no metadata.yaml'):
         BagReader(snapshot).open()
+    original = {p.name: p.read_bytes() for p in snapshot.iterdir()}
     report = recover_bag(snapshot)
     assert report.rebuilt_files == ('killed_0.mcap',)
     assert report.message_count == 600 and not report.already_complete
-    with BagReader(snapshot) as reader:
+    assert report.path == tmp_path / 'snapshot_recovered'
+    assert {p.name: p.read_bytes() for p in snapshot.iterdir()} == original
+    with BagReader(report.path) as reader:
         assert reader.message_count == 600
         values = [reader.deserialize(m.cdr, m.msgtype).position[0] for m in reader.messages()]
     assert values == [float(k) for k in range(600)]
-    assert recover_bag(snapshot).already_complete
-    with AnyReader([snapshot]) as other:
+    assert recover_bag(report.path).already_complete
+    with AnyReader([report.path]) as other:
         assert other.message_count == 600
+    with pytest.raises(BagWriterError, match='exists already: not overwriting'):
+        recover_bag(snapshot)
 
 
 def test_recover_split_bag_with_a_torn_last_file(tmp_path: Path) -> None:
@@ -179,9 +184,9 @@ def test_recover_split_bag_with_a_torn_last_file(tmp_path: Path) -> None:
     (bag / 'metadata.yaml').unlink()
     last = bag / 'b_3.mcap'
     last.write_bytes(last.read_bytes()[:-100])
-    report = recover_bag(bag)
+    report = recover_bag(bag, tmp_path / 'out')
     assert report.rebuilt_files == ('b_3.mcap',)
-    with BagReader(bag) as reader:
+    with BagReader(tmp_path / 'out') as reader:
         assert [f.name for f in reader.files] == [f'b_{i}.mcap' for i in range(4)]
         assert reader.message_count == 600
     with pytest.raises(BagReaderError, match='does not exist'):

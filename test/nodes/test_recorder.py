@@ -165,6 +165,7 @@ def test_sigkill_leaves_a_recoverable_bag(tmp_path: Path, ros_env: dict[str, str
     def all_flushed() -> bool:
         shutil.rmtree(probe, ignore_errors=True)
         shutil.copytree(bag, probe)
+        shutil.rmtree(tmp_path / 'probe_recovered', ignore_errors=True)
         return recover_bag(probe).message_count == COUNT + 1
 
     wait_for(all_flushed, 'the recorder to flush every message')
@@ -176,7 +177,7 @@ def test_sigkill_leaves_a_recoverable_bag(tmp_path: Path, ros_env: dict[str, str
     report = recover_bag(bag)
     assert report.rebuilt_files == ('bag_0.mcap',)
     assert report.message_count == COUNT + 1
-    assert joint_positions_rosbags(bag) == [float(k) for k in range(COUNT)]
+    assert joint_positions_rosbags(report.path) == [float(k) for k in range(COUNT)]
 
 
 def test_bad_parameters_give_one_line(tmp_path: Path, ros_env: dict[str, str],
