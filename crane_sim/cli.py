@@ -111,7 +111,12 @@ def cmd_bag(args: argparse.Namespace) -> int:
     """Bag tools: info, export, recover, repair."""
     if args.bag_command == 'info':
         from crane_sim.bag.info import bag_info, format_bag_info
-        print(format_bag_info(bag_info(args.bag)))
+        info = bag_info(args.bag)
+        print(format_bag_info(info))
+        if info.problems:
+            print(f'crane-sim: error: {info.path}: metadata.yaml disagrees with the .mcap '
+                  f'files in {len(info.problems)} place(s) (listed above)', file=sys.stderr)
+            return 1
     elif args.bag_command == 'recover':
         from crane_sim.bag.recover import recover_bag
         report = recover_bag(args.bag, args.output)

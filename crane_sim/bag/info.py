@@ -1,12 +1,13 @@
-"""What `ros2 bag info` shows about a bag: files, size, storage, duration, start, end, topics."""
+"""What `ros2 bag info` shows about a bag: files, size, storage, duration, start, end, topics;
+and whether metadata.yaml agrees with the .mcap files (counts, times, types, files, records)."""
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from crane_sim.bag.metadata import TopicInfo
-from crane_sim.bag.reader import BagReader
+from crane_sim.bag.metadata import METADATA_FILE, RECORD_KEY, RECORD_NAME, BagMetadata, TopicInfo
+from crane_sim.bag.reader import CORRUPTION_ERRORS, BagReader, McapFile
 
 
 @dataclass(frozen=True)
@@ -23,23 +24,101 @@ class BagInfo:
     duration_ns: int
     message_count: int
     topics: tuple[TopicInfo, ...]
+    problems: tuple[str, ...] = ()
 
 
 def bag_info(path: str | Path) -> BagInfo:
-    """Read the summary of a bag folder or .mcap file.
+    """Read the summary of a bag folder or .mcap file, and check metadata.yaml against it.
 
     Raises:
         BagError: missing, truncated or corrupted bag (one-line message).
     """
     with BagReader(path) as reader:
         meta = reader.metadata
+        files = reader.open_files()
+        problems = metadata_problems(reader.path, meta, files) if reader.path.is_dir() else []
         return BagInfo(
             path=reader.path, files=tuple(p.name for p in reader.files),
             size_bytes=sum(p.stat().st_size for p in reader.files),
             storage_identifier=meta.storage_identifier, ros_distro=meta.ros_distro,
             start_ns=reader.start_time_ns, end_ns=reader.end_time_ns,
             duration_ns=reader.duration_ns, message_count=reader.message_count,
-            topics=reader.topics)
+            topics=reader.topics, problems=tuple(problems))
+
+
+def _record_problem(file: McapFile) -> str | None:
+    from crane_sim.bag.repair import record_problem
+    where = f'{file.path.name}: rosbag2 record'
+    try:
+        records = [m for m in file.reader.iter_metadata() if m.name == RECORD_NAME]
+    except CORRUPTION_ERRORS as err:
+        return f'{where} does not read ({type(err).__name__})'
+    if not records:
+        return f'{file.path.name} has no rosbag2 record (rosbag2 then reads no metadata)'
+    problem = record_problem(records[-1].metadata.get(RECORD_KEY, ''), where)
+    return None if problem is None else f'{problem} (run: crane-sim bag repair)'
+
+
+def metadata_problems(folder: Path, meta: BagMetadata, files: list[McapFile]) -> list[str]:
+    """Where metadata.yaml disagrees with the .mcap files' summaries, one line each.
+
+    Checked: each file's message count, start and duration; each topic's count and type;
+    topics in one but not the other; the totals; .mcap files metadata.yaml does not name;
+    each file's `rosbag2` record.
+    """
+    out = []
+    where = METADATA_FILE
+    topic_counts: dict[str, int] = {}
+    topic_types: dict[str, str] = {}
+    for info, file in zip(meta.files, files, strict=True):
+        stats = file.summary.statistics
+        if stats is None:
+            out.append(f'{info.path} has no statistics record')
+            continue
+        found = (stats.message_count, stats.message_start_time if stats.message_count else 0,
+                 stats.message_end_time - stats.message_start_time if stats.message_count
+                 else 0)
+        given = (info.message_count, info.starting_time_ns, info.duration_ns)
+        for label, a, b in zip(('message_count', 'starting_time', 'duration'), given, found,
+                               strict=True):
+            if a != b and not (label != 'message_count' and info.message_count == 0):
+                out.append(f'{where}: {info.path} {label} {a}, but the file holds {b}')
+        for cid, channel in file.summary.channels.items():
+            count = stats.channel_message_counts.get(cid, 0)
+            topic_counts[channel.topic] = topic_counts.get(channel.topic, 0) + count
+            schema = file.summary.schemas.get(channel.schema_id)
+            topic_types.setdefault(channel.topic, schema.name if schema else '')
+        problem = _record_problem(file)
+        if problem:
+            out.append(problem)
+    for topic in meta.topics:
+        if topic.name not in topic_counts:
+            out.append(f'{where}: topic {topic.name} is in no .mcap file')
+            continue
+        if topic.message_count != topic_counts[topic.name]:
+            out.append(f'{where}: {topic.name} message_count {topic.message_count}, but the '
+                       f'files hold {topic_counts[topic.name]}')
+        if topic.msgtype != topic_types[topic.name]:
+            out.append(f'{where}: {topic.name} type {topic.msgtype}, but the files hold '
+                       f'{topic_types[topic.name] or "no schema"}')
+    named = {t.name for t in meta.topics}
+    out += [f'{where}: topic {t} of the files is not listed' for t in topic_counts
+            if t not in named]
+    total = sum(f.message_count for f in meta.files)
+    if meta.message_count != total or meta.message_count != sum(topic_counts.values()):
+        out.append(f'{where}: message_count {meta.message_count}, but the files hold '
+                   f'{sum(topic_counts.values())}')
+    used = [f for f in meta.files if f.message_count]
+    if used:
+        start = min(f.starting_time_ns for f in used)
+        end = max(f.starting_time_ns + f.duration_ns for f in used)
+        if (meta.starting_time_ns, meta.duration_ns) != (start, end - start):
+            out.append(f'{where}: starting_time {meta.starting_time_ns} and duration '
+                       f'{meta.duration_ns} disagree with its files ({start}, {end - start})')
+    listed = {folder / f.path for f in meta.files}
+    out += [f'{p.name} is in the bag folder but not in {where}' for p in
+            sorted(folder.glob('*.mcap')) if p not in listed]
+    return out
 
 
 def format_size(size_bytes: int) -> str:
@@ -80,4 +159,7 @@ def format_bag_info(info: BagInfo) -> str:
     lines.append('Topic information: ' + (('\n' + pad).join(topics)))
     lines.append('Services:          0')
     lines.append('Service information: ')
+    if info.problems:
+        lines.append(f'Disagreements:     {len(info.problems)} (metadata.yaml against the files)')
+        lines += [pad + p for p in info.problems]
     return '\n'.join(lines)

@@ -54,7 +54,12 @@ def default_qos_profile(*, reliability: str = 'reliable', durability: str = 'vol
     }
 
 
-class _Dumper(yaml.SafeDumper):
+# libyaml's parser and emitter where PyYAML was built with them (much faster), else PyYAML's.
+_Loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+_BaseDumper = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
+class _Dumper(_BaseDumper):  # type: ignore[misc, valid-type]
     """A safe dumper that never writes anchors or aliases (rosbag2 never does)."""
 
     def ignore_aliases(self, data: Any) -> bool:
@@ -80,11 +85,7 @@ def parse_qos_profiles(value: str | list[dict[str, Any]] | None) -> list[dict[st
     if not value:
         return []
     if isinstance(value, str):
-        try:
-            loaded = yaml.safe_load(value)
-        except yaml.YAMLError as err:
-            msg = f'offered_qos_profiles is not YAML: {str(err).splitlines()[0]}'
-            raise BagReaderError(msg) from err
+        loaded = load_yaml(value, 'offered_qos_profiles')
     else:
         loaded = value
     if not isinstance(loaded, list) or not all(isinstance(x, dict) for x in loaded):
@@ -262,11 +263,11 @@ def load_yaml(text: str, where: str) -> Any:
         BagReaderError: not YAML, or an alias (which could also expand without bound).
     """
     try:
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        for event in yaml.parse(text, Loader=_Loader):
             if isinstance(event, yaml.AliasEvent):
                 msg = f'{where} holds a YAML alias (*{event.anchor}): rosbag2 never writes one'
                 raise BagReaderError(msg)
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 (a safe loader)
     except yaml.YAMLError as err:
         msg = f'{where} is not valid YAML: {str(err).splitlines()[0]}'
         raise BagReaderError(msg) from err

@@ -236,6 +236,10 @@ class BagReader:
         """The .mcap files."""
         return [f.path for f in self._files]
 
+    def open_files(self) -> list[McapFile]:
+        """The open .mcap files with their summaries, in metadata.yaml's order."""
+        return list(self._files)
+
     # -- messages ---------------------------------------------------------------------------
     def messages(self, *, topics: Collection[str] | None = None, start_ns: int | None = None,
                  end_ns: int | None = None) -> Iterator[BagMessage]:

@@ -73,7 +73,8 @@ def _mcap_files(folder: Path) -> list[Path]:
     """The bag's .mcap files: those metadata.yaml names (in its order), then any others."""
     named: list[Path] = []
     try:
-        named = [folder / f.path for f in read_metadata(folder).files]
+        named = [folder / f.path for f in read_metadata(folder).files
+                 if f.path.endswith('.mcap')]
     except BagReaderError:
         pass
     others = [p for p in folder.iterdir() if p.suffix == '.mcap' and p.is_file()
@@ -176,6 +177,11 @@ def recover_bag(path: str | Path, output: str | Path | None = None) -> RecoveryR
             m.channel_id == cid for m in scan.messages)}, **scan.channels}
         if scan.messages or scan.channels:
             kept.append((target / scan.path.name, scan))
+    if not any(s.messages for _, s in kept):
+        first = dropped[0] if dropped else 'no messages'
+        msg = (f'{folder}: not one readable message in its .mcap files ({first}): nothing to '
+               'recover')
+        raise BagReaderError(msg)
     counts = [topic_counts(s) for _, s in kept]
     infos = [_file_info(p.name, s, set(s.channels)) for p, s in kept]
     start, duration, count = combine_files(infos)

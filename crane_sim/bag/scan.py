@@ -159,7 +159,12 @@ def _parse(opcode: int, content: bytes) -> object:
     if opcode == Opcode.MESSAGE:
         return Message.read(stream, len(content))
     reader = readers.get(opcode)
-    return None if reader is None else reader(stream)
+    if reader is None:
+        return None
+    record = reader(stream)
+    if stream.count != len(content):
+        raise _Short   # a length that does not fit the fields: the framing is off
+    return record
 
 
 def _plausible_chunk(data: bytes, pos: int) -> bool:
@@ -186,6 +191,7 @@ class _Scanner:
         self.scan = Scan(path=path, size_bytes=len(data))
         self._lost_chunk = False
         self._lost_index: int | None = None
+        self._trusted = len(MCAP_MAGIC)   # end of the last chunk that checked out
 
     def run(self) -> Scan:
         data = self.data
@@ -246,6 +252,7 @@ class _Scanner:
             self._lost_index = len(scan.damage) - 1
             return
         scan.chunks += 1
+        self._trusted = pos + length
         if not scan.compression:
             scan.compression = chunk.compression or 'none'
         for _op, record in records:
@@ -278,10 +285,14 @@ class _Scanner:
             scan.statistics = record
 
     def _resync(self, pos: int, reason: str) -> int:
-        """Find the next valid chunk after pos; record the bytes skipped as damage."""
+        """Find the next valid chunk after the last good one; record what is skipped.
+
+        The search starts at the end of the last chunk that checked out, not at pos: a
+        damaged length before pos may have sent the scan past a good chunk.
+        """
         data = self.data
         self._lost_chunk = False
-        probe = pos + 1
+        probe = self._trusted
         while True:
             probe = data.find(bytes([Opcode.CHUNK]), probe)
             if probe < 0:
@@ -296,7 +307,10 @@ class _Scanner:
                         zstandard.ZstdError, RuntimeError):
                     pass
                 else:
-                    self._damage(pos, probe - pos, reason)
+                    if probe >= pos:
+                        self._damage(pos, probe - pos, reason)
+                    else:
+                        self._damage(probe, 0, reason)
                     return probe
             probe += 1
         summary = self._summary_start()
@@ -304,7 +318,8 @@ class _Scanner:
         self._damage(pos, end - pos, reason)
         return -1
 
-    def _summary_start(self) -> int | None:
+    def _footer(self) -> tuple[int, Footer] | None:
+        """(offset, record) of a footer that parses before the closing magic, else None."""
         data = self.data
         if len(data) < len(MCAP_MAGIC) * 2 + _FOOTER_BYTES or data[-8:] != MCAP_MAGIC:
             return None
@@ -316,6 +331,13 @@ class _Scanner:
         except (_Short, struct.error):
             return None
         assert isinstance(footer, Footer)
+        return at, footer
+
+    def _summary_start(self) -> int | None:
+        found = self._footer()
+        if found is None:
+            return None
+        at, footer = found
         start = footer.summary_start
         return start if len(MCAP_MAGIC) <= start <= at else (at if start == 0 else None)
 
@@ -328,6 +350,12 @@ class _Scanner:
                 self._damage(len(data), 0, 'no footer: the file was not closed')
             return
         end = len(data) - len(MCAP_MAGIC) - _FOOTER_BYTES
+        footer = self._footer()
+        assert footer is not None
+        crc = footer[1].summary_crc
+        if crc and zlib.crc32(data[start:end + 1 + 8 + 8 + 8]) != crc:
+            self._damage(start, len(data) - start, 'summary CRC mismatch')
+            return
         try:
             records = _records(data, start, end)
             parsed = [_parse(op, content) for op, _, content in records]

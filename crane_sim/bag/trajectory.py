@@ -13,7 +13,7 @@ import yaml
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.metadata import read_metadata, write_metadata
 from crane_sim.bag.reader import BagReader
-from crane_sim.contract import COMMAND_JOINTS
+from crane_sim.contract import COMMAND_JOINTS, STATE_TOPICS
 from crane_sim.model import kernels as kn
 from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams, node_parameters
 from crane_sim.model.profiles import NS, SegmentTable
@@ -42,10 +42,32 @@ def store_parameters(bag: str | Path, given: dict[str, object]) -> None:
     repair_bag(folder, only_last=True)
 
 
-def _params_from(text: str) -> DynamicsParams:
-    doc = yaml.safe_load(text)
-    sections = {k: v['ros__parameters'] for k, v in doc.items()}
+def _params_from(text: str, path: str | Path) -> DynamicsParams:
+    try:
+        doc = yaml.safe_load(text)
+        sections = {k: v['ros__parameters'] for k, v in doc.items()}
+    except (yaml.YAMLError, AttributeError, TypeError, KeyError) as err:
+        msg = (f'{path}: custom_data {PARAMETERS_KEY} is not a params file '
+               f'({type(err).__name__}); give the params files the run used (--params)')
+        raise BagError(msg) from err
     return DynamicsParams.from_parameters(node_parameters(sections, DYNAMICS_NODE))
+
+
+def _check_joints(path: str | Path, topic: str, msg: object) -> None:
+    """Refuse joint_states that lack the crane's joints (a bag of another robot)."""
+    names = list(getattr(msg, 'name', []))
+    missing = [n for n in COMMAND_JOINTS if n not in names]
+    sizes = (len(getattr(msg, 'position', [])), len(getattr(msg, 'velocity', [])))
+    if missing:
+        shown = ', '.join(names[:6]) + (', ...' if len(names) > 6 else '')
+        msg_ = (f"{path}: {topic} holds joints [{shown}], not the crane's "
+                f'{", ".join(COMMAND_JOINTS)} (missing {", ".join(missing)}): not a crane_sim '
+                "bag, or another robot's")
+        raise BagError(msg_)
+    if min(sizes) < len(names):
+        msg_ = (f'{path}: {topic} has {len(names)} joint names but {sizes[0]} positions and '
+                f'{sizes[1]} velocities')
+        raise BagError(msg_)
 
 
 def _stamp_ns(msg: object) -> int:
@@ -75,7 +97,7 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
             if text is None:
                 raise BagError(f'{path}: the bag holds no {PARAMETERS_KEY}; give the params '
                                'files the run used (--params)')
-            params = _params_from(text)
+            params = _params_from(text, path)
         names = {t.name for t in reader.topics}
         prefixes = sorted({n[:-len('joint_states')] for n in names if n.endswith('joint_states')})
         if namespace is not None:
@@ -83,9 +105,17 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
         prefix = next((p for p in prefixes if all(p + t in names for t in _NEEDED)), None)
         if prefix is None:
             raise BagError(f'{path}: no namespace holds all of ' + ', '.join(_NEEDED))
+        types = {t.name: t.msgtype for t in reader.topics}
+        expected = {t.name: t.msgtype for t in STATE_TOPICS}
+        for needed in _NEEDED:
+            if types[prefix + needed] != expected[needed]:
+                raise BagError(f'{path}: {prefix + needed} is {types[prefix + needed]}, not '
+                               f'{expected[needed]}: not a crane_sim bag')
         data: dict[str, dict[int, object]] = {t: {} for t in _NEEDED}
         for msg in reader.messages(topics=[prefix + t for t in _NEEDED]):
             decoded = reader.deserialize(msg.cdr, msg.msgtype)
+            if msg.topic.endswith('joint_states'):
+                _check_joints(path, msg.topic, decoded)
             data[msg.topic[len(prefix):]][_stamp_ns(decoded)] = decoded
     stamps = sorted(set.intersection(*(set(d) for d in data.values())))
     if len(stamps) < 2:

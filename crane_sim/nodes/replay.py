@@ -7,11 +7,16 @@ Each publisher takes the QoS the recorded publishers offered (reliability, durab
 remapped with the usual ROS arguments: `--ros-args -r /joint_states:=/replayed/joint_states`.
 Services: ~/pause and ~/resume (std_srvs/Trigger).
 
+A bag that cannot be read to its end (a corrupt chunk) stops the replay: the messages before
+the damage are played, then one error line names the file and the damage, and the node exits
+with status 1 (run `crane-sim bag recover BAG` and play the recovered bag).
+
 Run: python -m crane_sim.nodes.replay --ros-args --params-file config/replay.yaml -p bag:=B
 """
 from __future__ import annotations
 
 import re
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -24,6 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from crane_sim.bag.errors import BagError
 from crane_sim.bag.metadata import TopicInfo
 from crane_sim.bag.reader import BagMessage, BagReader
 from crane_sim.errors import ParameterError
@@ -138,11 +144,20 @@ class Replay(Node):
         self.create_service(Trigger, '~/pause', self._on_pause)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self.published = 0
+        self.failure = ''
         self._thread = threading.Thread(target=self._play, name='replay', daemon=True)
         self._thread.start()
 
     # -- playing ------------------------------------------------------------------------------
     def _play(self) -> None:
+        try:
+            self._play_all()
+        except BagError as err:
+            self.failure = f'{err} (after {self.published} messages); stopping'
+            self.get_logger().error(self.failure)
+            self.context.try_shutdown()
+
+    def _play_all(self) -> None:
         opts = self.options
         self._wait_for_subscribers()
         start = self._reader.start_time_ns + round(opts.start_offset_s * NS_PER_S)
@@ -232,8 +247,21 @@ class Replay(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the replay node until the bag is played, SIGINT, SIGTERM or shutdown."""
-    return _ros.run_main(Replay, args, label='replay')
+    """Run the replay node until the bag is played, SIGINT, SIGTERM or shutdown.
+
+    Returns 0, 2 for a bad parameter or an unreadable bag, 1 if the bag failed mid-play.
+    """
+    made: list[Replay] = []
+
+    def make() -> Replay:
+        made.append(Replay())
+        return made[-1]
+
+    code = _ros.run_main(make, args, label='replay')
+    if code == 0 and made and made[0].failure:
+        print(f'replay: {made[0].failure}', file=sys.stderr, flush=True)
+        return 1
+    return code
 
 
 if __name__ == '__main__':
