@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from crane_sim.bag.errors import BagReaderError
+from crane_sim.bag.errors import BagReaderError, BagWriterError
 
 METADATA_FILE = 'metadata.yaml'
 METADATA_ROOT = 'rosbag2_bagfile_information'
@@ -231,14 +231,23 @@ def file_record(meta: BagMetadata, index: int,
 
 
 def write_metadata(folder: Path, meta: BagMetadata) -> Path:
-    """Write `folder/metadata.yaml` atomically (a temporary file, then a rename)."""
+    """Write `folder/metadata.yaml` atomically (a temporary file, then a rename).
+
+    Raises:
+        BagWriterError: it cannot be written (a full disk, ...); the old file is kept.
+    """
     target = folder / METADATA_FILE
     tmp = target.with_name(METADATA_FILE + '.tmp')
-    with tmp.open('w', encoding='utf-8') as stream:
-        stream.write(dump_metadata(meta))
-        stream.flush()
-        os.fsync(stream.fileno())
-    tmp.replace(target)
+    try:
+        with tmp.open('w', encoding='utf-8') as stream:
+            stream.write(dump_metadata(meta))
+            stream.flush()
+            os.fsync(stream.fileno())
+        tmp.replace(target)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        msg = f'cannot write {target}: {err.strerror}'
+        raise BagWriterError(msg) from err
     return target
 
 

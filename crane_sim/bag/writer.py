@@ -155,6 +155,7 @@ class BagWriter:
         self._file: _File | None = None
         self._split_pending = False
         self._closed = False
+        self._failure: str | None = None
 
     # -- life cycle -----------------------------------------------------------------------
     def open(self) -> None:
@@ -177,13 +178,60 @@ class BagWriter:
         self._open_file()
 
     def close(self) -> None:
-        """Finish the current .mcap file and write metadata.yaml; a second call does nothing."""
+        """Finish the current .mcap file and write metadata.yaml; a second call does nothing.
+
+        Raises:
+            BagWriterError: the file system refused a write (a full disk, an I/O error): the
+                bag is then left as after a kill (`crane-sim bag recover` rebuilds it from
+                the chunks that reached the file).
+        """
         if self._file is None:
             self._closed = True
             return
-        self._finish_file()
-        self._closed = True
+        if self._failure is not None:
+            self.abort()
+            return
+        try:
+            self._guard(self._finish_file)
+        except BagWriterError:
+            self.abort()
+            raise
+        finally:
+            self._closed = True
         write_metadata(self.path, self.metadata())
+
+    def abort(self) -> None:
+        """Close the open .mcap file without finishing it (after a failed write); no
+        metadata.yaml. What was flushed before stays in the file, for `bag recover`."""
+        file, self._file = self._file, None
+        self._closed = True
+        if file is not None:
+            try:
+                file.stream.close()
+            except OSError:
+                pass   # the buffered bytes are lost; the flushed chunks are on disk
+
+    @property
+    def failure(self) -> str | None:
+        """Why the bag cannot be written any more (None: it can)."""
+        return self._failure
+
+    def _guard(self, action: Any, *args: Any) -> Any:
+        """Run a write on the open file; an OSError becomes one BagWriterError, and the bag
+        refuses further writes."""
+        if self._failure is not None:
+            raise BagWriterError(self._failure)
+        try:
+            return action(*args)
+        except OSError as err:
+            where = self._file.path if self._file is not None else self.path
+            self._failure = (f'cannot write {where}: {err.strerror or err} (errno {err.errno})'
+                             f'; the chunks written before are kept: run crane-sim bag '
+                             f'recover {self.path}')
+            raise BagWriterError(self._failure) from err
+        except BagWriterError as err:
+            self._failure = str(err)
+            raise
 
     def __enter__(self) -> Self:
         self.open()
@@ -235,9 +283,9 @@ class BagWriter:
         topic = _Topic(name=name, msgtype=msgtype, msgdef=msgdef, rihs01=rihs01,
                        offered_qos_profiles=list(offered_qos_profiles or []),
                        serialization_format=serialization_format)
+        self._guard(self._register, self._file, topic)
         self._topics.append(topic)
         self._topic_ids[name] = len(self._topics)
-        self._register(self._file, topic)
         return len(self._topics)
 
     def write(self, topic_id: int, log_time_ns: int, cdr: bytes, *,
@@ -263,9 +311,9 @@ class BagWriter:
         max_duration = self.options.max_bag_duration_ns
         if file.message_count and (self._split_pending or (
                 max_duration and log_time_ns - file.start_ns >= max_duration)):
-            file = self._next_file()
-        file.mcap.add_message(topic_id, log_time_ns, cdr,
-                              log_time_ns if publish_time_ns is None else publish_time_ns)
+            file = self._guard(self._next_file)
+        self._guard(file.mcap.add_message, topic_id, log_time_ns, cdr,
+                    log_time_ns if publish_time_ns is None else publish_time_ns)
         if file.message_count == 0:
             file.start_ns = file.end_ns = log_time_ns
         elif log_time_ns < file.start_ns:
@@ -281,15 +329,19 @@ class BagWriter:
     def split(self) -> None:
         """Start a new .mcap file now (if the current one holds a message)."""
         if self._file is not None and self._file.message_count:
-            self._next_file()
+            self._guard(self._next_file)
 
     def flush(self) -> None:
         """Compress and write the open chunk and flush the file to the operating system.
 
         What is flushed survives a SIGKILL of the writing process (crane_sim.bag.recover).
+
+        Raises:
+            BagWriterError: the file system refused the write (see close()).
         """
         if self._file is not None:
-            self._file.mcap.flush()
+            file = self._file
+            self._guard(lambda: (file.mcap.flush(), file.stream.flush()))
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Set a string pair of metadata.yaml's `custom_data`."""
@@ -362,14 +414,14 @@ class BagWriter:
     def _finish_file(self) -> None:
         file = self._file
         assert file is not None
-        self._file = None
-        self._files.append(file.info())
-        meta = self.metadata()
+        meta = self.metadata()   # the bag up to and with this file
         file.mcap.add_metadata(RECORD_NAME, {RECORD_KEY: dump_record(meta)})
         file.mcap.finish()
         file.stream.flush()
         os.fsync(file.stream.fileno())
         file.stream.close()
+        self._file = None
+        self._files.append(file.info())
 
     def _next_file(self) -> _File:
         self._finish_file()

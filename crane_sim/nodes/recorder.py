@@ -10,6 +10,11 @@ Parameters (config/recorder.yaml): see RecorderOptions. Services: ~/pause, ~/res
 (std_srvs/Trigger). SIGINT, SIGTERM and shutdown finish the bag and write metadata.yaml; after
 SIGKILL, `crane-sim bag recover BAG` rebuilds it up to the last flushed chunk.
 
+A write the file system refuses (a full disk, an I/O error) stops the recorder: one ERROR log
+line says what failed, an ERROR status `recorder` goes out on `diagnostics`, the bag file is
+closed without its summary (the chunks flushed before stay in it: `crane-sim bag recover`), and
+the process exits with status 1. At start it publishes an OK status on `diagnostics`.
+
 Run: python -m crane_sim.nodes.recorder --ros-args --params-file config/recorder.yaml
 """
 from __future__ import annotations
@@ -22,7 +27,9 @@ from types import FrameType
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import (
@@ -34,7 +41,7 @@ from rclpy.qos import (
 from rclpy.subscription import Subscription
 from std_srvs.srv import Trigger
 
-from crane_sim.bag.errors import BagError
+from crane_sim.bag.errors import BagError, BagWriterError
 from crane_sim.bag.typestore import msgdef_and_hash
 from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
 from crane_sim.errors import ParameterError
@@ -178,12 +185,15 @@ class Recorder(Node):
             max_bag_duration_ns=round(opts.max_bag_duration_s * NS_PER_S),
             chunk_size_bytes=opts.chunk_size_bytes)
         self._bag.open()
+        self._bag_path = self._bag.path
         self._recordings: dict[str, _TopicRecording] = {}
         self._ignored: set[str] = set()
         self._paused = opts.start_paused
         self._skipped_while_paused = 0
         self._lost_logged = 0
         self._sim_time = self.get_parameter('use_sim_time').value
+        self.failure = ''
+        self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_service(Trigger, '~/pause', self._on_pause)
         self.create_service(Trigger, '~/resume', self._on_resume)
@@ -193,7 +203,32 @@ class Recorder(Node):
         self.create_timer(opts.flush_period_s, self._flush, clock=steady)
         self.get_logger().info(f'recording into {self._bag.path}'
                                + (' (paused)' if self._paused else ''))
+        self._publish_status(DiagnosticStatus.OK, f'recording into {self._bag.path}')
         self._discover()
+
+    # -- failure --------------------------------------------------------------------------------
+    def _publish_status(self, level: bytes | int, message: str) -> None:
+        status = DiagnosticStatus(name='recorder', message=message, hardware_id='')
+        status.level = level if isinstance(level, bytes) else bytes([level])
+        status.values = [KeyValue(key='bag', value=str(self._bag_path)),
+                         KeyValue(key='messages', value=str(
+                             self._bag.message_count if self._bag is not None else 0))]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(array)
+
+    def _fail(self, err: BagError) -> None:
+        """The bag cannot be written: say so once, keep what reached the disk, and stop."""
+        if self.failure:
+            return
+        self.failure = str(err)
+        self.get_logger().error(f'recording stopped: {self.failure}')
+        self._publish_status(DiagnosticStatus.ERROR, f'recording stopped: {self.failure}')
+        self._diag_pub.wait_for_all_acked(Duration(seconds=2))
+        if self._bag is not None:
+            self._bag.abort()
+            self._bag = None
+        self._stop_guard.trigger()
 
     # -- discovery ----------------------------------------------------------------------------
     def _wanted(self, topic: str) -> bool:
@@ -232,11 +267,17 @@ class Recorder(Node):
         except BagError as err:
             self.get_logger().warning(f'{topic}: {err}; its bag schema stays empty')
             msgdef, known_hash = '', ''
+        if self._bag is None:
+            return
         offered_hash = str(publishers[0].topic_type_hash)
         rihs01 = offered_hash if offered_hash.startswith('RIHS01_') else known_hash
         offers = [p.qos_profile for p in publishers]
-        topic_id = self._bag.add_topic(topic, msgtype, msgdef=msgdef, rihs01=rihs01,
-                                       offered_qos_profiles=[qos_to_bag(q) for q in offers])
+        try:
+            topic_id = self._bag.add_topic(topic, msgtype, msgdef=msgdef, rihs01=rihs01,
+                                           offered_qos_profiles=[qos_to_bag(q) for q in offers])
+        except BagWriterError as err:
+            self._fail(err)
+            return
         recording = _TopicRecording(name=topic, topic_id=topic_id, msg_class=msg_class,
                                     single_publisher=len(publishers) == 1)
         qos = adapted_qos(offers, self.options.qos_depth)
@@ -261,16 +302,27 @@ class Recorder(Node):
         if self._paused:
             self._skipped_while_paused += 1
             return
+        if self._bag is None:
+            return
         log_time = self.get_clock().now().nanoseconds if self._sim_time \
             else info['received_timestamp']
-        self._bag.write(recording.topic_id, log_time, cdr,
-                        publish_time_ns=info['source_timestamp'])
+        try:
+            self._bag.write(recording.topic_id, log_time, cdr,
+                            publish_time_ns=info['source_timestamp'])
+        except BagWriterError as err:
+            self._fail(err)
 
     def _on_lost(self, recording: _TopicRecording, info: QoSMessageLostInfo) -> None:
         recording.lost_reported_by_dds += info.total_count_change
 
     def _flush(self) -> None:
-        self._bag.flush()
+        if self._bag is None:
+            return
+        try:
+            self._bag.flush()
+        except BagWriterError as err:
+            self._fail(err)
+            return
         lost = sum(r.lost for r in self._recordings.values())
         if lost > self._lost_logged:
             self._lost_logged = lost
@@ -296,7 +348,15 @@ class Recorder(Node):
 
     def _on_split(self, _request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
-        self._bag.split()
+        if self._bag is None:
+            response.success, response.message = False, f'not recording: {self.failure}'
+            return response
+        try:
+            self._bag.split()
+        except BagWriterError as err:
+            self._fail(err)
+            response.success, response.message = False, str(err)
+            return response
         response.success, response.message = True, str(self._bag.files[-1])
         return response
 
@@ -317,7 +377,12 @@ class Recorder(Node):
         lost = sum(r.lost for r in self._recordings.values())
         bag.set_custom_data('lost_messages', str(lost))
         bag.set_custom_data('skipped_while_paused', str(self._skipped_while_paused))
-        bag.close()
+        try:
+            bag.close()
+        except BagWriterError as err:
+            self.failure = self.failure or str(err)
+            self.get_logger().error(f'the bag could not be finished: {err}')
+            return
         self.get_logger().info(
             f'bag {bag.path} closed: {bag.message_count} messages, lost {lost} '
             f'({self._lost_summary()})')
@@ -343,7 +408,7 @@ class _Intake:
         with handle:
             for _ in range(recorder.options.max_take_per_wakeup - 1):
                 taken = handle.take_message(recording.msg_class, True)
-                if taken is None:
+                if taken is None or recorder.failure:
                     return
                 recorder.store(recording, taken[0], taken[1])
 
@@ -357,8 +422,19 @@ def _spin(node: Recorder) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the recorder node until SIGINT, SIGTERM or shutdown; the bag is always finished."""
-    return _ros.run_main(Recorder, args, spin=_spin, label='recorder')  # type: ignore[arg-type]
+    """Run the recorder node until SIGINT, SIGTERM or shutdown; the bag is always finished.
+
+    Returns 0; 2 for a bad parameter or a bag that cannot be created; 1 if writing the bag
+    failed (the ERROR log line says why).
+    """
+    made: list[Recorder] = []
+
+    def make() -> Recorder:
+        made.append(Recorder())
+        return made[-1]
+
+    code = _ros.run_main(make, args, spin=_spin, label='recorder')  # type: ignore[arg-type]
+    return 1 if code == 0 and made and made[0].failure else code
 
 
 if __name__ == '__main__':
