@@ -16,6 +16,7 @@ from rosbag2_conformance import NotConformant, check_bag, read_file, strict_deco
 from rosbags.highlevel import AnyReader
 from test_bag_writer import JOINT_STATE, SEC, joint_state_cdr
 
+from crane_sim.bag.info import bag_info
 from crane_sim.bag.metadata import dump_metadata, read_metadata
 from crane_sim.bag.recover import recover_bag
 from crane_sim.bag.repair import expected_records
@@ -44,6 +45,13 @@ def two_topic_bag(path: Path, count: int = 300, **options: object) -> Path:
     return path
 
 
+def conforms(bag: Path) -> int:
+    """check_bag, and crane_sim's own bag info finds nothing to report."""
+    files = check_bag(bag)
+    assert bag_info(bag).problems == ()
+    return files
+
+
 def messages(bag: Path) -> list[tuple[str, int, bytes]]:
     """(topic, log time, raw bytes) in order, read by rosbags (independent of crane_sim)."""
     with AnyReader([bag]) as reader:
@@ -69,9 +77,9 @@ def test_strict_decoder_refuses_the_old_wrapped_form(tmp_path: Path) -> None:
 def test_written_and_split_bags_conform(tmp_path: Path, compression: str) -> None:
     bag = two_topic_bag(tmp_path / 'b', 400, compression=compression,
                         max_bag_duration_ns=100 * MS)
-    assert check_bag(bag) == 4
+    assert conforms(bag) == 4
     whole = two_topic_bag(tmp_path / 'w', 100, compression=compression)
-    assert check_bag(whole) == 1
+    assert conforms(whole) == 1
     (name,) = [p.name for p in whole.glob('*.mcap')]
     assert read_file(whole / name)['record']['compression_format'] == ''
     assert 'rosbag2_bagfile_information' not in read_file(whole / name)['record']
@@ -79,14 +87,14 @@ def test_written_and_split_bags_conform(tmp_path: Path, compression: str) -> Non
 
 def test_size_split_bag_conforms(tmp_path: Path) -> None:
     bag = two_topic_bag(tmp_path / 'b', 2000, max_bag_size_bytes=20_000, chunk_size_bytes=4096)
-    assert check_bag(bag) >= 3
+    assert conforms(bag) >= 3
 
 
 def test_offline_bag_conforms(tmp_path: Path) -> None:
     files = [CONFIG / 'paper_cycle.yaml', CONFIG / 'loads' / 'paper_body_3.yaml']
     assert main(['simulate', *map(str, files), '--output', str(tmp_path), '--duration',
                  '1.0']) == 0
-    assert check_bag(tmp_path / 'bag') == 1
+    assert conforms(tmp_path / 'bag') == 1
     record = read_file(next((tmp_path / 'bag').glob('*.mcap')))['record']
     assert 'crane_sim.parameters' in record['custom_data']
 
@@ -101,12 +109,12 @@ def test_recovered_bag_conforms(tmp_path: Path) -> None:
             writer.flush()
     report = recover_bag(tmp_path / 'killed')
     assert report.message_count == 500 and report.path == tmp_path / 'killed_recovered'
-    assert check_bag(report.path) == 1
+    assert conforms(report.path) == 1
     split = two_topic_bag(tmp_path / 's', 400, max_bag_duration_ns=100 * MS)
     (split / 'metadata.yaml').unlink()
     last = split / 's_3.mcap'
     last.write_bytes(last.read_bytes()[:-200])
-    assert check_bag(recover_bag(split).path) == 4
+    assert conforms(recover_bag(split).path) == 4
 
 
 def make_old_style(bag: Path) -> None:
@@ -139,7 +147,7 @@ def test_repair_rewrites_old_records_in_place_keeping_every_message(tmp_path: Pa
     assert main(['bag', 'repair', str(bag)]) == 0
     assert 'rewrote the rosbag2 record of old_0.mcap, old_1.mcap, old_2.mcap' in \
         capsys.readouterr().out
-    assert check_bag(bag) == 3
+    assert conforms(bag) == 3
     assert messages(bag) == before and len(before) == 660
     # atomic: each file was replaced by a new one (new inode), no temporary file is left
     assert all(p.stat().st_ino != inodes[p.name] for p in bag.glob('*.mcap'))
@@ -212,7 +220,7 @@ def test_recorded_bag_conforms(tmp_path: Path, ros_env: dict[str, str], processe
         time.sleep(0.1)
     recorder.send_signal(2)
     assert recorder.wait(60) == 0
-    assert check_bag(bag) >= 2
+    assert conforms(bag) >= 2
     meta = read_metadata(bag)
     assert meta.message_count == 301 and meta.custom_data['lost_messages'] == '0'
     shutil.rmtree(bag)
