@@ -66,9 +66,9 @@ class _Dumper(_BaseDumper):  # type: ignore[misc, valid-type]
         return True
 
 
-def dump_yaml(data: Any) -> str:
-    """Block-style YAML, keys in the given order, no anchors or aliases."""
-    return yaml.dump(data, Dumper=_Dumper, sort_keys=False, default_flow_style=False,
+def dump_yaml(data: Any, *, sort_keys: bool = False) -> str:
+    """Block-style YAML, keys in the given order (or sorted), no anchors or aliases."""
+    return yaml.dump(data, Dumper=_Dumper, sort_keys=sort_keys, default_flow_style=False,
                      allow_unicode=True)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import yaml
 
 from crane_sim.bag.errors import BagError
-from crane_sim.bag.metadata import read_metadata, write_metadata
+from crane_sim.bag.metadata import dump_yaml, read_metadata, write_metadata
 from crane_sim.bag.reader import BagReader
 from crane_sim.contract import COMMAND_JOINTS, STATE_TOPICS
 from crane_sim.model import kernels as kn
@@ -27,8 +27,8 @@ _NEEDED = ('joint_states', 'load/odom', 'load/hook')
 
 def parameters_yaml(given: dict[str, object]) -> str:
     """A params file holding crane_dynamics parameters (dotted names), for custom_data."""
-    return yaml.safe_dump({f'/**/{DYNAMICS_NODE}': {'ros__parameters': dict(given)}},
-                          sort_keys=True)
+    return dump_yaml({f'/**/{DYNAMICS_NODE}': {'ros__parameters': dict(given)}},
+                     sort_keys=True)
 
 
 def store_parameters(bag: str | Path, given: dict[str, object]) -> None:
