@@ -141,6 +141,11 @@ def test_repair_rewrites_old_records_in_place_keeping_every_message(tmp_path: Pa
     make_old_style(bag)
     with pytest.raises(NotConformant):
         check_bag(bag)
+    assert main(['bag', 'info', str(bag)]) == 1
+    out = capsys.readouterr().out
+    flagged = [line for line in out.splitlines()
+               if 'rosbag2 record' in line and 'run: crane-sim bag repair' in line]
+    assert len(flagged) == 3
     before = messages(bag)
     inodes = {p.name: p.stat().st_ino for p in bag.glob('*.mcap')}
     metadata_text = (bag / 'metadata.yaml').read_text()
