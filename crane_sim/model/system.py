@@ -5,7 +5,6 @@ command at a time, as the dynamics node does.
 """
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -25,6 +24,13 @@ from crane_sim.model.profiles import (
     limit_violation,
     to_ns,
 )
+from crane_sim.model.registry import (  # noqa: F401 (the system's public names)
+    initial_state,
+    parameter_vector,
+    state_size,
+    tip_state,
+)
+from crane_sim.model.rotations import bryant_matrix, bryant_quaternion  # noqa: F401
 from crane_sim.model.schema import ACTUATORS
 
 Vec = npt.NDArray[np.float64]
@@ -32,118 +38,6 @@ Vec = npt.NDArray[np.float64]
 _TABLEAU = (np.ascontiguousarray(dop853.A[:12, :12]), np.ascontiguousarray(dop853.B),
             np.ascontiguousarray(dop853.C[:12]), np.ascontiguousarray(dop853.E3),
             np.ascontiguousarray(dop853.E5))
-
-
-def parameter_vector(params: DynamicsParams) -> Vec:
-    """The flat parameter vector p of crane_sim.model.kernels."""
-    p = np.zeros(kn.N_P)
-    p[kn.P_G] = params.gravity_m_per_s2
-    p[kn.P_HEEL:kn.P_HEEL + 3] = params.crane.heel_pivot_m
-    p[kn.P_CYL_A] = params.crane.cylinder_base_distance_m
-    p[kn.P_CYL_BETA] = params.crane.cylinder_base_angle_rad
-    p[kn.P_CYL_D] = params.crane.cylinder_boom_distance_m
-    p[kn.P_K] = params.rope.stiffness_n_per_m
-    p[kn.P_C] = params.rope.damping_n_s_per_m
-    p[kn.P_MASS] = params.load.mass_kg
-    p[kn.P_RH:kn.P_RH + 3] = params.load.hook_offset()
-    p[kn.P_ROPE] = kn.ROPE_RIGID if params.rope.model == 'rigid' else kn.ROPE_ELASTIC
-    p[kn.P_LOAD] = load_code(params)
-    p[kn.P_ORIENT] = (kn.ORIENT_BRYANT if params.load.orientation == 'bryant'
-                      else kn.ORIENT_QUATERNION)
-    p[kn.P_BAUM] = params.rope.constraint_stabilisation_rad_per_s
-    p[kn.P_MIN_COS] = params.load.min_cos_theta
-    j_c, j_h = params.load.inertia_centre(), params.load.inertia_hook()
-    p[kn.P_JC:kn.P_JC + 9] = j_c.ravel()
-    p[kn.P_JC_INV:kn.P_JC_INV + 9] = np.linalg.inv(j_c).ravel()
-    p[kn.P_JH:kn.P_JH + 9] = j_h.ravel()
-    p[kn.P_JH_INV:kn.P_JH_INV + 9] = np.linalg.inv(j_h).ravel()
-    return p
-
-
-def load_code(params: DynamicsParams) -> int:
-    """LOAD_* code of the load model and coupling."""
-    if params.load.model == 'particle':
-        return kn.LOAD_PARTICLE
-    return kn.LOAD_FULL if params.load.coupling == 'full' else kn.LOAD_ONE_WAY
-
-
-def state_size(params: DynamicsParams) -> int:
-    """Length of the state vector: 6 for the particle, 12 with Bryant angles, 13 with a
-    quaternion."""
-    if params.load.model == 'particle':
-        return 6
-    return 12 if params.load.orientation == 'bryant' else 13
-
-
-def bryant_matrix(psi: float, theta: float, phi: float) -> Vec:
-    """R = Rx(Psi) Ry(Theta) Rz(Phi) (3, 3), body to world."""
-    rot = np.zeros((3, 3))
-    kn.bryant_to_matrix(psi, theta, phi, rot)
-    return rot
-
-
-def bryant_quaternion(psi: float, theta: float, phi: float) -> Vec:
-    """Unit quaternion (w, x, y, z) of Rx(Psi) Ry(Theta) Rz(Phi)."""
-    def mul(a: Vec, b: Vec) -> Vec:
-        w1, x1, y1, z1 = a
-        w2, x2, y2, z2 = b
-        return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                         w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-    qx = np.array([math.cos(psi / 2), math.sin(psi / 2), 0.0, 0.0])
-    qy = np.array([math.cos(theta / 2), 0.0, math.sin(theta / 2), 0.0])
-    qz = np.array([math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2)])
-    return mul(mul(qx, qy), qz)
-
-
-def tip_state(p: Vec, q: Vec, qd: Vec, qdd: Vec) -> Vec:
-    """Boom tip kinematics (12,): position, velocity, acceleration, alpha and its rates."""
-    out = np.empty(12)
-    kn.crane_kinematics(p, np.asarray(q, float), np.asarray(qd, float),
-                        np.asarray(qdd, float), out)
-    return out
-
-
-def initial_state(params: DynamicsParams) -> Vec:
-    """State vector at t = 0 from the crane's q0 and the initial_load parameters."""
-    p = parameter_vector(params)
-    tip = tip_state(p, np.array(params.q0), np.zeros(4), np.zeros(4))[:3]
-    init = params.initial
-    l0 = params.q0[3]
-    offset2 = init.eta_m ** 2 + init.xi_m ** 2
-    if init.hook_depth == 'given':
-        depth = init.zeta_m
-    else:
-        length = l0
-        if init.hook_depth == 'static' and params.rope.model == 'elastic':
-            length += params.load.mass_kg * params.gravity_m_per_s2 / params.rope.stiffness_n_per_m
-        depth = math.sqrt(length * length - offset2)
-    hook = tip + np.array([init.eta_m, -init.xi_m, -depth])
-    hook_vel = np.array(init.hook_velocity_m_per_s, dtype=float)
-    y = np.zeros(state_size(params))
-    if params.load.model == 'particle':
-        y[:3], y[3:6] = hook, hook_vel
-        return y
-    psi, theta, phi = init.bryant_angles_rad
-    rot = bryant_matrix(psi, theta, phi)
-    w = np.array(init.angular_velocity_rad_per_s, dtype=float)
-    r_h = params.load.hook_offset()
-    if params.load.coupling == 'full':
-        y[:3] = hook - rot @ r_h
-        y[3:6] = hook_vel - rot @ np.cross(w, r_h)
-    else:
-        y[:3], y[3:6] = hook, hook_vel
-    if params.load.orientation == 'quaternion':
-        y[6:10] = bryant_quaternion(psi, theta, phi)
-        y[10:13] = w
-    else:
-        ct, st = math.cos(theta), math.sin(theta)
-        cf, sf = math.cos(phi), math.sin(phi)
-        dpsi = (cf * w[0] - sf * w[1]) / ct
-        y[6:9] = (psi, theta, phi)
-        y[9:12] = (dpsi, sf * w[0] + cf * w[1], w[2] - st * dpsi)
-    return y
 
 
 @dataclass

@@ -1,0 +1,100 @@
+"""The model's right-hand side f(t, y) and its step hooks, dispatching on the load model.
+
+This is the one compiled switch over the registered load modules (crane_sim.model.registry
+lists the same modules for the Python side): a new load model adds one branch to each
+function here.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from crane_sim.model._jit import njit
+from crane_sim.model.enums import LoadModel, Orientation, RopeModel, Status
+from crane_sim.model.kinematics import TIP, actuators_at, crane_kinematics
+from crane_sim.model.loads import full, one_way, particle
+from crane_sim.model.rope import project_rigid
+from crane_sim.model.rotations import bryant_singular, normalise_quaternion, orientation
+from crane_sim.model.vectors import AUX_TENSION, P_LOAD, P_ORIENT, P_ROPE
+
+OK = int(Status.OK)
+FAIL_NAN = int(Status.FAIL_NAN)
+FAIL_ROPE_PUSH = int(Status.FAIL_ROPE_PUSH)
+FAIL_BRYANT = int(Status.FAIL_BRYANT)
+
+
+@njit
+def rotating(p):
+    """True for load models with an orientation in their state."""
+    return int(p[P_LOAD]) != LoadModel.PARTICLE
+
+
+@njit
+def projects(p):
+    """True when finish_step may change the state (quaternion or rigid-rope projection)."""
+    return int(p[P_ROPE]) == RopeModel.RIGID or (
+        rotating(p) and int(p[P_ORIENT]) == Orientation.QUATERNION)
+
+
+@njit
+def rhs(t, y, seg_t0, q0, v0, acc, p, dy, aux):
+    """dy = f(t, y) of the selected load model on the actuator segment (seg_t0, q0, v0, acc);
+    aux gets the rope's tension, elongation and its rate (vectors.AUX)."""
+    q, qd, qdd = np.empty(4), np.empty(4), np.empty(4)
+    actuators_at(t, seg_t0, q0, v0, acc, q, qd, qdd)
+    kin = np.empty(TIP)
+    crane_kinematics(p, q, qd, qdd, kin)
+    load = int(p[P_LOAD])
+    if load == LoadModel.PARTICLE:
+        particle.rhs(y, kin, q, qd, qdd, p, dy, aux)
+    elif load == LoadModel.FULL:
+        full.rhs(y, kin, q, qd, qdd, p, dy, aux)
+    else:
+        one_way.rhs(y, kin, q, qd, qdd, p, dy, aux)
+
+
+@njit
+def rope_end(p, y, end, end_vel):
+    """The rope's end (world position m, velocity m/s) in state y."""
+    load = int(p[P_LOAD])
+    rot = np.zeros((3, 3))
+    w = np.zeros(3)
+    if load == LoadModel.FULL:
+        orientation(p, y, rot, w)
+        full.rope_end(p, y, rot, w, end, end_vel)
+    else:
+        particle.rope_end(p, y, rot, w, end, end_vel)
+
+
+@njit
+def finish_step(t, y, seg_t0, q0, v0, acc, p, aux):
+    """After an accepted step: normalise the quaternion and project the rigid rope constraint.
+
+    Returns the distance (m) the projection moved the hook, 0 for the elastic rope.
+    """
+    if rotating(p):
+        normalise_quaternion(p, y)
+    if int(p[P_ROPE]) != RopeModel.RIGID:
+        return 0.0
+    q, qd, qdd = np.empty(4), np.empty(4), np.empty(4)
+    actuators_at(t, seg_t0, q0, v0, acc, q, qd, qdd)
+    kin = np.empty(TIP)
+    crane_kinematics(p, q, qd, qdd, kin)
+    end = np.empty(3)
+    end_vel = np.empty(3)
+    rope_end(p, y, end, end_vel)
+    return project_rigid(y, end, end_vel, kin[0:3], kin[3:6], q[3], qd[3])
+
+
+@njit
+def step_status(y, p, aux):
+    """OK, or the failure code of an accepted state."""
+    for i in range(y.shape[0]):
+        if not math.isfinite(y[i]):
+            return FAIL_NAN
+    if int(p[P_ROPE]) == RopeModel.RIGID and aux[AUX_TENSION] < 0.0:
+        return FAIL_ROPE_PUSH
+    if rotating(p) and bryant_singular(p, y):
+        return FAIL_BRYANT
+    return OK

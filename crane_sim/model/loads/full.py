@@ -1,0 +1,157 @@
+"""`rigid_body` with coupling `full` (section 5): Newton-Euler for the body on its rope,
+m x_C'' = F + m g;  J_C w' + w x (J_C w) = r_h x (R^T F).
+
+State: [centre of mass x_C (3), its velocity (3), orientation (rotations.ORIENT_AT on)].
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from crane_sim.model._jit import njit
+from crane_sim.model.enums import LoadModel, Orientation, RopeModel
+from crane_sim.model.forces import load_force, point_mass_rates
+from crane_sim.model.layout import Layout
+from crane_sim.model.loads.one_way import orientation_layout
+from crane_sim.model.rope import elastic_tension, rigid_tension, rope_state
+from crane_sim.model.rotations import (
+    cross,
+    euler_rates,
+    mat_vec,
+    orientation,
+    orientation_rates,
+    to_body,
+    to_world,
+)
+from crane_sim.model.vectors import (
+    AUX_STRETCH,
+    AUX_STRETCH_RATE,
+    AUX_TENSION,
+    P_BAUM,
+    P_C,
+    P_G,
+    P_JC,
+    P_JC_INV,
+    P_K,
+    P_MASS,
+    P_RH,
+    P_ROPE,
+)
+
+KIND = LoadModel.FULL
+CENTRE = Layout(('com', 3, 'x_C, m'), ('com_vel', 3, "x_C', m/s"))
+
+
+def state_layout(orientation: Orientation) -> Layout:
+    """The state's layout: the centre of mass, then the orientation."""
+    return CENTRE + orientation_layout(orientation)
+
+
+def initial_state(params: object, hook: np.ndarray, hook_vel: np.ndarray, rot: np.ndarray,
+                  w: np.ndarray) -> np.ndarray:
+    """State at t = 0: the centre of mass placed so that the hook-up point is at hook."""
+    r_h = params.load.hook_offset()  # type: ignore[attr-defined]
+    return np.concatenate([hook - rot @ r_h, hook_vel - rot @ np.cross(w, r_h)])
+
+
+@njit
+def rope_end(p, y, rot, w, end, end_vel):
+    """The hook-up point H = x_C + R r_h and its velocity (world)."""
+    rh = p[P_RH:P_RH + 3]
+    w_x_rh = np.empty(3)
+    cross(w, rh, w_x_rh)
+    rh_world = np.empty(3)
+    v_rot = np.empty(3)
+    to_world(rot, rh, rh_world)
+    to_world(rot, w_x_rh, v_rot)
+    for i in range(3):
+        end[i] = y[i] + rh_world[i]
+        end_vel[i] = y[3 + i] + v_rot[i]
+
+
+@njit
+def rigid_response(p, rot, w, u, a0, bvec):
+    """Hook-up point acceleration with the rope slack (a0) and per newton of tension (bvec)."""
+    m = p[P_MASS]
+    a0[0], a0[1], a0[2] = 0.0, 0.0, -p[P_G]
+    b0 = -u / m
+    for i in range(3):
+        bvec[i] = b0[i]
+    rh = p[P_RH:P_RH + 3]
+    jw = np.empty(3)
+    gyro = np.empty(3)
+    mat_vec(p, P_JC, w, jw)
+    cross(w, jw, gyro)
+    wd0 = np.empty(3)
+    mat_vec(p, P_JC_INV, -gyro, wd0)
+    u_body = np.empty(3)
+    to_body(rot, u, u_body)
+    rh_x_u = np.empty(3)
+    cross(rh, u_body, rh_x_u)
+    wd1 = np.empty(3)
+    mat_vec(p, P_JC_INV, -rh_x_u, wd1)
+    c0 = np.empty(3)
+    c1 = np.empty(3)
+    cross(wd0, rh, c0)
+    cross(wd1, rh, c1)
+    w_x_rh = np.empty(3)
+    cross(w, rh, w_x_rh)
+    cent_body = np.empty(3)
+    cross(w, w_x_rh, cent_body)
+    for i in range(3):
+        c0[i] += cent_body[i]
+    for i in range(3):
+        a0[i] += rot[i, 0] * c0[0] + rot[i, 1] * c0[1] + rot[i, 2] * c0[2]
+        bvec[i] += rot[i, 0] * c1[0] + rot[i, 1] * c1[1] + rot[i, 2] * c1[2]
+
+
+@njit
+def rhs(y, kin, q, qd, qdd, p, dy, aux):
+    """dy of the body on its rope (Newton-Euler); aux gets the rope's tension and elongation."""
+    m = p[P_MASS]
+    g = p[P_G]
+    rot = np.zeros((3, 3))
+    w = np.zeros(3)
+    orientation(p, y, rot, w)
+    hook = np.empty(3)
+    hook_vel = np.empty(3)
+    rope_end(p, y, rot, w, hook, hook_vel)
+    u = np.empty(3)
+    rel_vel = np.empty(3)
+    dist, u_dot_vrel, stretch, stretch_rate = rope_state(kin[0:3], kin[3:6], hook, hook_vel,
+                                                         q[3], qd[3], u, rel_vel)
+    if int(p[P_ROPE]) == RopeModel.ELASTIC:
+        tension = elastic_tension(p[P_K], p[P_C], stretch, stretch_rate)
+    else:
+        a0 = np.empty(3)
+        bvec = np.empty(3)
+        rigid_response(p, rot, w, u, a0, bvec)
+        tension = rigid_tension(u, rel_vel, dist, u_dot_vrel, stretch, stretch_rate, qdd[3],
+                                p[P_BAUM], a0, bvec, kin[6:9])
+    aux[AUX_TENSION] = tension
+    aux[AUX_STRETCH] = stretch
+    aux[AUX_STRETCH_RATE] = stretch_rate
+    force = np.empty(3)
+    load_force(p, tension, u, force)
+    point_mass_rates(y, 0, force, m, g, dy)
+    f_body = np.empty(3)
+    to_body(rot, force, f_body)
+    torque = np.empty(3)
+    wd = np.empty(3)
+    cross(p[P_RH:P_RH + 3], f_body, torque)
+    euler_rates(p, P_JC, P_JC_INV, w, torque, wd)
+    orientation_rates(p, y, w, wd, dy)
+
+
+@njit
+def outputs(p, y, rot, w, com, com_vel, hook, hook_vel):
+    """Centre of mass from the state, hook-up point at R r_h from it (world)."""
+    rh = p[P_RH:P_RH + 3]
+    w_x_rh = np.empty(3)
+    cross(w, rh, w_x_rh)
+    rh_world = rot @ rh
+    v_rot = rot @ w_x_rh
+    for i in range(3):
+        com[i] = y[i]
+        com_vel[i] = y[3 + i]
+        hook[i] = y[i] + rh_world[i]
+        hook_vel[i] = y[3 + i] + v_rot[i]

@@ -1,0 +1,84 @@
+"""`rigid_body` with coupling `one_way` (the paper's formulation, section 5): the hook moves as
+the particle does; the body hangs from it as a pendulum whose pivot accelerates with it:
+J_H w' + w x (J_H w) = (-r_h) x (R^T m (g - a_H)).
+
+State: [hook H (3), its velocity (3), orientation (rotations.ORIENT_AT on)].
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from crane_sim.model._jit import njit
+from crane_sim.model.enums import LoadModel, Orientation
+from crane_sim.model.layout import Layout
+from crane_sim.model.loads import particle
+from crane_sim.model.rotations import (
+    cross,
+    euler_rates,
+    orientation,
+    orientation_rates,
+    to_body,
+)
+from crane_sim.model.vectors import P_G, P_JH, P_JH_INV, P_MASS, P_RH
+
+KIND = LoadModel.ONE_WAY
+
+
+def orientation_layout(orientation: Orientation) -> Layout:
+    """The orientation part of a body's state."""
+    if orientation is Orientation.QUATERNION:
+        return Layout(('quat', 4, 'unit quaternion (w, x, y, z)'),
+                      ('omega', 3, 'body angular velocity, rad/s'))
+    return Layout(('bryant', 3, 'Psi, Theta, Phi, rad'), ('bryant_rate', 3, 'their rates, rad/s'))
+
+
+def state_layout(orientation: Orientation) -> Layout:
+    """The state's layout: the hook as the particle's, then the orientation."""
+    return particle.STATE + orientation_layout(orientation)
+
+
+def initial_state(params: object, hook: np.ndarray, hook_vel: np.ndarray, rot: np.ndarray,
+                  w: np.ndarray) -> np.ndarray:
+    """State at t = 0 from the hook's motion (the orientation part is added by the registry)."""
+    return np.concatenate([hook, hook_vel])
+
+
+rope_end = particle.rope_end
+
+
+@njit
+def rhs(y, kin, q, qd, qdd, p, dy, aux):
+    """dy: the hook as a particle, then the body's pendulum about the hook."""
+    m = p[P_MASS]
+    g = p[P_G]
+    rot = np.zeros((3, 3))
+    w = np.zeros(3)
+    orientation(p, y, rot, w)
+    particle.rhs(y, kin, q, qd, qdd, p, dy, aux)
+    # Pendulum about the hook, whose acceleration is dy[3:6]: force m (g - a_H) at -r_h.
+    inertial = np.empty(3)
+    inertial[0] = -m * dy[3]
+    inertial[1] = -m * dy[4]
+    inertial[2] = m * (-g - dy[5])
+    f_body = np.empty(3)
+    to_body(rot, inertial, f_body)
+    torque = np.empty(3)
+    wd = np.empty(3)
+    cross(-p[P_RH:P_RH + 3], f_body, torque)
+    euler_rates(p, P_JH, P_JH_INV, w, torque, wd)
+    orientation_rates(p, y, w, wd, dy)
+
+
+@njit
+def outputs(p, y, rot, w, com, com_vel, hook, hook_vel):
+    """Hook from the state, centre of mass at -r_h from it (world)."""
+    rh = p[P_RH:P_RH + 3]
+    w_x_rh = np.empty(3)
+    cross(w, rh, w_x_rh)
+    rh_world = rot @ rh
+    v_rot = rot @ w_x_rh
+    for i in range(3):
+        hook[i] = y[i]
+        hook_vel[i] = y[3 + i]
+        com[i] = y[i] - rh_world[i]
+        com_vel[i] = y[3 + i] - v_rot[i]

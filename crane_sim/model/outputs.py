@@ -1,0 +1,155 @@
+"""What a run reports (crane_model.md section 7): the output columns and the compiled function
+that fills a row per state.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from crane_sim.model._jit import njit
+from crane_sim.model.enums import LoadModel, Orientation, RopeModel
+from crane_sim.model.equations import rotating
+from crane_sim.model.kinematics import TIP, actuators_at, crane_kinematics, segment_index
+from crane_sim.model.loads import full, one_way, particle
+from crane_sim.model.rotations import ORIENT_AT, mat_vec, matrix_to_quaternion, orientation
+from crane_sim.model.vectors import (
+    AUX_DRIFT,
+    AUX_STRETCH,
+    AUX_STRETCH_RATE,
+    AUX_TENSION,
+    P_G,
+    P_JC,
+    P_K,
+    P_LOAD,
+    P_MASS,
+    P_ORIENT,
+    P_ROPE,
+)
+
+OUTPUT_COLUMNS = (
+    'slew', 'luff_cylinder', 'telescope', 'winch',
+    'slew_rate', 'luff_cylinder_rate', 'telescope_rate', 'winch_rate',
+    'slew_accel', 'luff_cylinder_accel', 'telescope_accel', 'winch_accel',
+    'boom_angle', 'boom_angle_rate', 'boom_angle_accel',
+    'tip_x', 'tip_y', 'tip_z', 'tip_vx', 'tip_vy', 'tip_vz', 'tip_ax', 'tip_ay', 'tip_az',
+    'hook_x', 'hook_y', 'hook_z', 'hook_vx', 'hook_vy', 'hook_vz',
+    'com_x', 'com_y', 'com_z', 'com_vx', 'com_vy', 'com_vz',
+    'quat_w', 'quat_x', 'quat_y', 'quat_z', 'psi', 'theta', 'phi',
+    'omega_x', 'omega_y', 'omega_z', 'omega_world_x', 'omega_world_y', 'omega_world_z',
+    'tension', 'stretch', 'stretch_rate', 'sway_radial', 'sway_tangential', 'rope_angle',
+    'xi', 'eta', 'zeta', 'energy', 'angular_momentum_z', 'constraint_drift',
+)
+"""Columns of the output table (crane_model.md section 7), SI units and radians. Actuator
+accelerations are right limits at a breakpoint (the value in force for the step that starts
+there), except at the last output time, where they are left limits."""
+_COL = {name: i for i, name in enumerate(OUTPUT_COLUMNS)}
+C_Q = _COL['slew']
+C_TIP = _COL['tip_x']
+C_HOOK = _COL['hook_x']
+C_COM = _COL['com_x']
+C_QUAT = _COL['quat_w']
+C_OMEGA = _COL['omega_x']
+C_TENSION = _COL['tension']
+N_OUT = len(OUTPUT_COLUMNS)
+
+
+@njit
+def load_points(p, y, rot, w, com, com_vel, hook, hook_vel):
+    """Centre of mass and hook (world, m and m/s) of state y, by the load module."""
+    load = int(p[P_LOAD])
+    if load == LoadModel.PARTICLE:
+        particle.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
+    elif load == LoadModel.FULL:
+        full.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
+    else:
+        one_way.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
+
+
+@njit
+def fill_outputs(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
+    """Fill table (n, N_OUT) with the section 7 quantities of each state row."""
+    q, qd, qdd = np.empty(4), np.empty(4), np.empty(4)
+    kin = np.empty(TIP)
+    rot = np.zeros((3, 3))
+    w = np.zeros(3)
+    com, com_vel = np.empty(3), np.empty(3)
+    hook, hook_vel = np.empty(3), np.empty(3)
+    j = 0
+    m = p[P_MASS]
+    for k in range(t_out.shape[0]):
+        t = t_out[k]
+        y = states[k]
+        row = table[k]
+        j = segment_index(seg_t, t, j)
+        actuators_at(t, seg_t[j], seg_q[j], seg_v[j], seg_a[j], q, qd, qdd)
+        crane_kinematics(p, q, qd, qdd, kin)
+        for i in range(4):
+            row[C_Q + i] = q[i]
+            row[C_Q + 4 + i] = qd[i]
+            row[C_Q + 8 + i] = qdd[i]
+        row[C_Q + 12] = kin[9]
+        row[C_Q + 13] = kin[10]
+        row[C_Q + 14] = kin[11]
+        for i in range(9):
+            row[C_TIP + i] = kin[i]
+        if not rotating(p):
+            for i in range(3):
+                for r in range(3):
+                    rot[i, r] = 1.0 if i == r else 0.0
+                w[i] = 0.0
+            qw, qx, qy, qz = 1.0, 0.0, 0.0, 0.0
+        else:
+            orientation(p, y, rot, w)
+            qw, qx, qy, qz = matrix_to_quaternion(rot)
+        load_points(p, y, rot, w, com, com_vel, hook, hook_vel)
+        for i in range(3):
+            row[C_COM + i] = com[i]
+            row[C_COM + 3 + i] = com_vel[i]
+            row[C_HOOK + i] = hook[i]
+            row[C_HOOK + 3 + i] = hook_vel[i]
+        row[C_QUAT], row[C_QUAT + 1], row[C_QUAT + 2], row[C_QUAT + 3] = qw, qx, qy, qz
+        if rotating(p) and int(p[P_ORIENT]) == Orientation.BRYANT:
+            row[C_QUAT + 4], row[C_QUAT + 5], row[C_QUAT + 6] = (
+                y[ORIENT_AT], y[ORIENT_AT + 1], y[ORIENT_AT + 2])
+        else:
+            row[C_QUAT + 5] = math.asin(min(1.0, max(-1.0, rot[0, 2])))
+            row[C_QUAT + 4] = math.atan2(-rot[1, 2], rot[2, 2])
+            row[C_QUAT + 6] = math.atan2(-rot[0, 1], rot[0, 0])
+        w_world = rot @ w
+        for i in range(3):
+            row[C_OMEGA + i] = w[i]
+            row[C_OMEGA + 3 + i] = w_world[i]
+        aux = auxes[k]
+        row[C_TENSION] = aux[AUX_TENSION]
+        row[C_TENSION + 1] = aux[AUX_STRETCH]
+        row[C_TENSION + 2] = aux[AUX_STRETCH_RATE]
+        dx = row[C_HOOK] - kin[0]
+        dy_ = row[C_HOOK + 1] - kin[1]
+        dz = row[C_HOOK + 2] - kin[2]
+        cp, sp = math.cos(q[0]), math.sin(q[0])
+        row[C_TENSION + 3] = math.atan2(dx * cp + dy_ * sp, -dz)
+        row[C_TENSION + 4] = math.atan2(-dx * sp + dy_ * cp, -dz)
+        row[C_TENSION + 5] = math.atan2(math.sqrt(dx * dx + dy_ * dy_), -dz)
+        row[C_TENSION + 6] = -dy_
+        row[C_TENSION + 7] = dx
+        row[C_TENSION + 8] = -dz
+        vc2 = 0.0
+        for i in range(3):
+            vc2 += row[C_COM + 3 + i] ** 2
+        jw = np.zeros(3)
+        if rotating(p):
+            mat_vec(p, P_JC, w, jw)
+        energy = 0.5 * m * vc2 + 0.5 * (w[0] * jw[0] + w[1] * jw[1] + w[2] * jw[2])
+        energy += m * p[P_G] * row[C_COM + 2]
+        stretch = aux[AUX_STRETCH]
+        if int(p[P_ROPE]) == RopeModel.ELASTIC and stretch > 0.0:
+            energy += 0.5 * p[P_K] * stretch * stretch
+        row[C_TENSION + 9] = energy
+        # Angular momentum about the vertical line through the tip: z of (x_C - tip) x m v_C
+        # plus the spin part R J_C w.
+        cx = row[C_COM] - kin[0]
+        cy = row[C_COM + 1] - kin[1]
+        spin = rot @ jw
+        row[C_TENSION + 10] = m * (cx * row[C_COM + 4] - cy * row[C_COM + 3]) + spin[2]
+        row[C_TENSION + 11] = aux[AUX_DRIFT]
