@@ -47,14 +47,39 @@ STATE_TOPICS = (
     Topic('markers', 'visualization_msgs/msg/MarkerArray'),
 )
 """Published every step, stamped with simulation time."""
+SLING_TOPICS = tuple(Topic(f'load/sling_{i}/wrench', 'geometry_msgs/msg/WrenchStamped')
+                     for i in range(1, 5))
+"""load.suspension = four_slings: sling i's force on the load at its corner (world, N), as
+rope/wrench gives the rope's; corners in the order (+,+), (-,+), (-,-), (+,-) of body x, y."""
+HOOK_BLOCK = Topic('load/hook_block', 'nav_msgs/msg/Odometry')
+"""load.suspension = four_slings: the hook block's position and velocity (world; its pose is
+also on load/hook)."""
+DRAG = Topic('load/drag', 'geometry_msgs/msg/WrenchStamped')
+"""wind.drag: the air drag on the load at its centre of mass (world, N)."""
+MODEL_TOPICS = SLING_TOPICS + (HOOK_BLOCK, DRAG)
+"""Published every step by the models that have them (model_topics)."""
+DRAG_ARROW_M_PER_N = 0.05
+"""Length of the drag marker's arrow per newton of drag, m/N."""
 CLOCK = Topic('clock', 'rosgraph_msgs/msg/Clock')
 DIAGNOSTICS = Topic('diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
 TF = Topic('/tf', 'tf2_msgs/msg/TFMessage')
 COMMAND = Topic('crane/command', 'sensor_msgs/msg/JointState')
+WIND = Topic('wind', 'geometry_msgs/msg/Vector3Stamped')
+"""Live wind velocity (world, m/s), subscribed: overrides the configured wind while fresh."""
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR = 0, 1, 2
 
 _C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
+
+
+def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:
+    """The MODEL_TOPICS this parameter set publishes."""
+    extra: tuple[Topic, ...] = ()
+    if params.suspension.suspension == 'four_slings':
+        extra += SLING_TOPICS + (HOOK_BLOCK,)
+    if params.wind.drag:
+        extra += (DRAG,)
+    return extra
 
 
 def stamp(t_ns: int) -> Fields:
@@ -71,6 +96,13 @@ def _quat(row: Vec) -> Fields:
     i = _C['quat_w']
     return {'x': float(row[i + 1]), 'y': float(row[i + 2]), 'z': float(row[i + 3]),
             'w': float(row[i])}
+
+
+def _wrench(header: Fields, force: Vec) -> Fields:
+    """geometry_msgs/WrenchStamped of a force (N) with no moment."""
+    return {'header': header, 'wrench': {
+        'force': {'x': float(force[0]), 'y': float(force[1]), 'z': float(force[2])},
+        'torque': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}
 
 
 def _rotation(row: Vec) -> Vec:
@@ -94,13 +126,17 @@ class ContractMessages:
         self.tip_frame = prefix + 'boom_tip'
         self._params = params
         self._size = params.load.size_m
+        self.topics = STATE_TOPICS + model_topics(params)
+        """The state topics of this parameter set, STATE_TOPICS first."""
+        self._slung = params.suspension.suspension == 'four_slings'
+        self._corners = params.suspension.corners(params.load.size_m)
 
     def header(self, t_ns: int) -> Fields:
         """std_msgs/Header in the world frame."""
         return {'stamp': stamp(t_ns), 'frame_id': self.world}
 
     def state(self, t_ns: int, row: Vec) -> dict[str, Fields]:
-        """The STATE_TOPICS' messages of one output row, by topic name."""
+        """The messages of self.topics of one output row, by topic name."""
         header = self.header(t_ns)
         pose = {'position': _xyz(row, 'com_x'), 'orientation': _quat(row)}
         rot = _rotation(row)
@@ -109,7 +145,7 @@ class ContractMessages:
         rope = row[_C['hook_x']:_C['hook_x'] + 3] - row[_C['tip_x']:_C['tip_x'] + 3]
         force = -tension * rope / max(float(np.linalg.norm(rope)), 1e-12)
         i = _C['slew']
-        return {
+        messages: dict[str, Fields] = {
             'joint_states': {
                 'header': header, 'name': list(JOINT_NAMES),
                 'position': [float(row[i]), float(row[i + 1]), float(row[_C['boom_angle']]),
@@ -132,12 +168,37 @@ class ContractMessages:
             'load/hook': {'header': header, 'point': _xyz(row, 'hook_x')},
             'load/bryant_angles': {'header': header, 'vector': _xyz(row, 'psi')},
             'load/sway': {'header': header, 'vector': _xyz(row, 'sway_radial')},
-            'rope/wrench': {'header': header, 'wrench': {
-                'force': {'x': float(force[0]), 'y': float(force[1]), 'z': float(force[2])},
-                'torque': {'x': 0.0, 'y': 0.0, 'z': 0.0}}},
+            'rope/wrench': _wrench(header, force),
             'boom/tip': {'header': header, 'point': _xyz(row, 'tip_x')},
             'markers': {'markers': self._markers(header, row, pose)},
         }
+        if self._slung:
+            for topic, sling in zip(SLING_TOPICS, self._sling_forces(row)):
+                messages[topic.name] = _wrench(header, sling)
+            messages[HOOK_BLOCK.name] = {
+                'header': header, 'child_frame_id': self.load_frame + '/hook_block',
+                'pose': {'pose': {'position': _xyz(row, 'block_x'), 'orientation': {
+                    'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}}},
+                'twist': {'twist': {'linear': _xyz(row, 'block_vx'),
+                                    'angular': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}}
+        if self._params.wind.drag:
+            messages[DRAG.name] = _wrench(header, row[_C['drag_x']:_C['drag_x'] + 3])
+        return messages
+
+    def _corner_points(self, row: Vec) -> Vec:
+        """The four top corners (4, 3) in the world frame, m."""
+        com = row[_C['com_x']:_C['com_x'] + 3]
+        return com + self._corners @ _rotation(row).T
+
+    def _sling_forces(self, row: Vec) -> list[Vec]:
+        """Each sling's force on the load (world, N): -T_i along the block -> corner line."""
+        block = row[_C['block_x']:_C['block_x'] + 3]
+        out = []
+        for i, corner in enumerate(self._corner_points(row)):
+            d = corner - block
+            tension = float(row[_C['sling_tension_1'] + i])
+            out.append(-tension * d / max(float(np.linalg.norm(d)), 1e-12))
+        return out
 
     def _markers(self, header: Fields, row: Vec, pose: Fields) -> list[Fields]:
         crane = self._params.crane
@@ -167,12 +228,34 @@ class ContractMessages:
         box['ns'] = 'load'
         box['pose'] = pose
         box['scale'] = dict(zip('xyz', (float(e) for e in self._size)))
-        return [
+        markers = [
             marker(0, line_strip, [world((hx, hy, hz)), tip], 0.06, (0.9, 0.6, 0.1, 1.0)),
             marker(1, line_list, [world(pin_low), world(pin_high)], 0.04, (0.5, 0.5, 0.5, 1.0)),
             marker(2, line_strip, [tip, hook], 0.01, (0.1, 0.1, 0.1, 1.0)),
             box,
         ]
+        sphere, arrow = 2, 0
+        if self._slung:
+            block = marker(4, sphere, [], self._params.wind.block_diameter_m,
+                           (0.8, 0.7, 0.1, 1.0))
+            block['ns'] = 'load'
+            block['pose'] = {'position': hook, 'orientation': identity['orientation']}
+            ends = []
+            for corner in self._corner_points(row):
+                ends += [hook, {'x': float(corner[0]), 'y': float(corner[1]),
+                                'z': float(corner[2])}]
+            slings = marker(5, line_list, ends, 0.006, (0.1, 0.1, 0.1, 1.0))
+            slings['ns'] = 'load'
+            markers += [block, slings]
+        if self._params.wind.drag:
+            com = row[_C['com_x']:_C['com_x'] + 3]
+            end = com + DRAG_ARROW_M_PER_N * row[_C['drag_x']:_C['drag_x'] + 3]
+            drag = marker(6, arrow, [_xyz(row, 'com_x'), dict(zip('xyz', map(float, end)))],
+                          0.02, (0.9, 0.1, 0.1, 1.0))
+            drag['ns'] = 'load'
+            drag['scale'] = {'x': 0.02, 'y': 0.04, 'z': 0.05}
+            markers.append(drag)
+        return markers
 
     def clock(self, t_ns: int) -> Fields:
         """rosgraph_msgs/Clock."""
@@ -228,3 +311,16 @@ def parse_command(names: list[str], velocities: list[float]) -> Vec:
         seen.add(name)
         rates[COMMAND_JOINTS.index(name)] = value
     return rates
+
+
+def parse_wind(frame_id: str, vector: tuple[float, float, float], world: str) -> Vec:
+    """The wind velocity (3,) m/s of a `wind` Vector3Stamped in the world frame.
+
+    Raises:
+        ValueError: a frame other than world (or empty), NaN or infinity.
+    """
+    if frame_id not in ('', world):
+        raise ValueError(f'wind in frame {frame_id!r}; allowed: {world!r} (or empty)')
+    if not all(math.isfinite(v) for v in vector):
+        raise ValueError(f'wind velocity {list(vector)!r} m/s; allowed: finite')
+    return np.array(vector, dtype=float)

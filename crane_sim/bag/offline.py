@@ -22,7 +22,6 @@ from crane_sim.contract import (
     DIAGNOSTIC_ERROR,
     DIAGNOSTIC_OK,
     DIAGNOSTICS,
-    STATE_TOPICS,
     TF,
     ContractMessages,
     Fields,
@@ -110,7 +109,7 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     """
     contract = ContractMessages(params)
     prefix = namespace.rstrip('/') + '/'
-    topics = [(t.name, t.msgtype) for t in STATE_TOPICS] + [(CLOCK.name, CLOCK.msgtype)]
+    topics = [(t.name, t.msgtype) for t in contract.topics] + [(CLOCK.name, CLOCK.msgtype)]
     diag_period_ns = int(round(1e9 / params.diagnostics_rate_hz))
     with BagWriter(path, compression=compression, custom_data=custom_data) as bag:
         qos = [default_qos_profile()]

@@ -13,7 +13,7 @@ import yaml
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.metadata import read_metadata, write_metadata
 from crane_sim.bag.reader import BagReader
-from crane_sim.contract import COMMAND_JOINTS
+from crane_sim.contract import COMMAND_JOINTS, HOOK_BLOCK
 from crane_sim.model import kernels as kn
 from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams, node_parameters
 from crane_sim.model.profiles import NS, SegmentTable
@@ -78,17 +78,23 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
         prefixes = sorted({n[:-len('joint_states')] for n in names if n.endswith('joint_states')})
         if namespace is not None:
             prefixes = [namespace.rstrip('/') + '/']
-        prefix = next((p for p in prefixes if all(p + t in names for t in _NEEDED)), None)
+        needed = _NEEDED + ((HOOK_BLOCK.name,) if params.suspension.suspension == 'four_slings'
+                            else ())
+        prefix = next((p for p in prefixes if all(p + t in names for t in needed)), None)
         if prefix is None:
-            raise BagError(f'{path}: no namespace holds all of ' + ', '.join(_NEEDED))
-        data: dict[str, dict[int, object]] = {t: {} for t in _NEEDED}
-        for msg in reader.messages(topics=[prefix + t for t in _NEEDED]):
+            raise BagError(f'{path}: no namespace holds all of ' + ', '.join(needed))
+        data: dict[str, dict[int, object]] = {t: {} for t in needed}
+        for msg in reader.messages(topics=[prefix + t for t in needed]):
             decoded = reader.deserialize(msg.cdr, msg.msgtype)
             data[msg.topic[len(prefix):]][_stamp_ns(decoded)] = decoded
     stamps = sorted(set.intersection(*(set(d) for d in data.values())))
     if len(stamps) < 2:
         raise BagError(f'{path}: fewer than two complete steps on {prefix}')
     return _rebuild(params, stamps, data), params
+
+
+def _point(v: object) -> tuple[float, float, float]:
+    return v.x, v.y, v.z  # type: ignore[attr-defined]
 
 
 def _rebuild(params: DynamicsParams, stamps: list[int],
@@ -121,6 +127,11 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
             y[:3], y[3:6] = com, v_com
         else:
             y[:3], y[3:6] = hook, v_com + rot @ np.cross(w, r_h)
+        if HOOK_BLOCK.name in data:
+            block = data[HOOK_BLOCK.name][stamp]
+            at = ny - 6
+            y[at:at + 3] = _point(block.pose.pose.position)  # type: ignore[attr-defined]
+            y[at + 3:at + 6] = _point(block.twist.twist.linear)  # type: ignore[attr-defined]
         if params.load.model == 'particle':
             continue
         if params.load.orientation == 'quaternion':

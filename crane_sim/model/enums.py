@@ -36,6 +36,7 @@ class LoadModel(_Choice):
     PARTICLE = 0
     FULL = 1
     ONE_WAY = 2
+    FOUR_SLINGS = 3
 
 
 class Orientation(_Choice):

@@ -13,7 +13,7 @@ import numpy as np
 from crane_sim.model._jit import njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel, Status
 from crane_sim.model.kinematics import TIP, actuators_at, crane_kinematics
-from crane_sim.model.loads import full, one_way, particle
+from crane_sim.model.loads import four_slings, full, one_way, particle
 from crane_sim.model.rope import project_rigid
 from crane_sim.model.rotations import bryant_singular, normalise_quaternion, orientation
 from crane_sim.model.vectors import AUX_TENSION, P_LOAD, P_ORIENT, P_ROPE
@@ -47,11 +47,13 @@ def rhs(t, y, seg_t0, q0, v0, acc, p, dy, aux):
     crane_kinematics(p, q, qd, qdd, kin)
     load = int(p[P_LOAD])
     if load == LoadModel.PARTICLE:
-        particle.rhs(y, kin, q, qd, qdd, p, dy, aux)
+        particle.rhs(t, y, kin, q, qd, qdd, p, dy, aux)
     elif load == LoadModel.FULL:
-        full.rhs(y, kin, q, qd, qdd, p, dy, aux)
+        full.rhs(t, y, kin, q, qd, qdd, p, dy, aux)
+    elif load == LoadModel.FOUR_SLINGS:
+        four_slings.rhs(t, y, kin, q, qd, qdd, p, dy, aux)
     else:
-        one_way.rhs(y, kin, q, qd, qdd, p, dy, aux)
+        one_way.rhs(t, y, kin, q, qd, qdd, p, dy, aux)
 
 
 @njit

@@ -1,12 +1,17 @@
 """External forces: the one place where every force on the load and the hook enters.
 
-A load module asks here for the resultant force on each of its bodies (the rope's pull, later
-drag and the slings), then turns it into accelerations with ``point_mass_rates``; gravity
-enters there, as the acceleration g along -z.
+A load module asks here for the resultant force on each of its bodies: the rope's (or the
+slings') pull plus air drag (wind.py) when it is switched on; it then turns the force into
+accelerations with ``point_mass_rates``, where gravity enters as the acceleration g along -z.
+The drag and the wind in effect are written into aux (vectors.AUX), for the outputs.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from crane_sim.model._jit import njit
+from crane_sim.model.vectors import AUX_BLOCK_DRAG, AUX_DRAG, AUX_WIND
+from crane_sim.model.wind import box_drag, drag_on, sphere_drag, wind_velocity
 
 
 @njit
@@ -17,9 +22,38 @@ def rope_pull(tension, u, out):
 
 
 @njit
-def load_force(p, tension, u, out):
-    """Resultant force (N, world) on the load's rope end: the rope's pull."""
+def add_box_drag(p, t, rot, v_c, force, aux):
+    """force += the box's drag (world, N) at time t (s), with drag on; aux gets it."""
+    if drag_on(p):
+        wind = np.empty(3)
+        wind_velocity(p, t, wind)
+        drag = np.empty(3)
+        box_drag(p, wind, rot, v_c, drag)
+        for i in range(3):
+            force[i] += drag[i]
+            aux[AUX_DRAG + i] = drag[i]
+            aux[AUX_WIND + i] = wind[i]
+
+
+@njit
+def add_block_drag(p, t, v_k, force, aux):
+    """force += the hook block's drag (world, N) at time t (s), with drag on; aux gets it."""
+    if drag_on(p):
+        wind = np.empty(3)
+        wind_velocity(p, t, wind)
+        drag = np.empty(3)
+        sphere_drag(p, wind, v_k, drag)
+        for i in range(3):
+            force[i] += drag[i]
+            aux[AUX_BLOCK_DRAG + i] = drag[i]
+
+
+@njit
+def load_force(p, t, tension, u, rot, v_c, out, aux):
+    """Resultant force (N, world) on a load hanging from the rope's end at its hook-up point:
+    the rope's pull, plus the drag on the box (orientation rot, centre velocity v_c m/s)."""
     rope_pull(tension, u, out)
+    add_box_drag(p, t, rot, v_c, out, aux)
 
 
 @njit

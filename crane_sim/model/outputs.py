@@ -11,14 +11,17 @@ from crane_sim.model._jit import njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.equations import rotating
 from crane_sim.model.kinematics import TIP, actuators_at, crane_kinematics, segment_index
-from crane_sim.model.loads import full, one_way, particle
+from crane_sim.model.loads import four_slings, full, one_way, particle
 from crane_sim.model.rotations import ORIENT_AT, mat_vec, matrix_to_quaternion, orientation
 from crane_sim.model.vectors import (
+    AUX_DRAG,
     AUX_DRIFT,
+    AUX_SLING_T,
     AUX_STRETCH,
     AUX_STRETCH_RATE,
     AUX_TENSION,
     P_G,
+    P_HOOK_MASS,
     P_JC,
     P_K,
     P_LOAD,
@@ -39,10 +42,18 @@ OUTPUT_COLUMNS = (
     'omega_x', 'omega_y', 'omega_z', 'omega_world_x', 'omega_world_y', 'omega_world_z',
     'tension', 'stretch', 'stretch_rate', 'sway_radial', 'sway_tangential', 'rope_angle',
     'xi', 'eta', 'zeta', 'energy', 'angular_momentum_z', 'constraint_drift',
+    'block_x', 'block_y', 'block_z', 'block_vx', 'block_vy', 'block_vz',
+    'sling_tension_1', 'sling_tension_2', 'sling_tension_3', 'sling_tension_4',
+    'sling_stretch_1', 'sling_stretch_2', 'sling_stretch_3', 'sling_stretch_4',
+    'drag_x', 'drag_y', 'drag_z', 'block_drag_x', 'block_drag_y', 'block_drag_z',
+    'wind_x', 'wind_y', 'wind_z',
 )
 """Columns of the output table (crane_model.md section 7), SI units and radians. Actuator
 accelerations are right limits at a breakpoint (the value in force for the step that starts
-there), except at the last output time, where they are left limits."""
+there), except at the last output time, where they are left limits. The block_* columns are
+the rope's end: the hook block with four slings, else the hook-up point (hook_*); the sling
+columns are zero with a single rope; drag_* (on the load), block_drag_* and wind_* (the wind in
+effect) are zero with air drag off. Energy and angular momentum include the hook block."""
 _COL = {name: i for i, name in enumerate(OUTPUT_COLUMNS)}
 C_Q = _COL['slew']
 C_TIP = _COL['tip_x']
@@ -51,6 +62,9 @@ C_COM = _COL['com_x']
 C_QUAT = _COL['quat_w']
 C_OMEGA = _COL['omega_x']
 C_TENSION = _COL['tension']
+C_BLOCK = _COL['block_x']
+C_SLING = _COL['sling_tension_1']
+C_DRAG = _COL['drag_x']
 N_OUT = len(OUTPUT_COLUMNS)
 
 
@@ -62,6 +76,8 @@ def load_points(p, y, rot, w, com, com_vel, hook, hook_vel):
         particle.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
     elif load == LoadModel.FULL:
         full.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
+    elif load == LoadModel.FOUR_SLINGS:
+        four_slings.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
     else:
         one_way.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
 
@@ -145,6 +161,9 @@ def fill_outputs(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         stretch = aux[AUX_STRETCH]
         if int(p[P_ROPE]) == RopeModel.ELASTIC and stretch > 0.0:
             energy += 0.5 * p[P_K] * stretch * stretch
+        slung = int(p[P_LOAD]) == LoadModel.FOUR_SLINGS
+        if slung:
+            energy += four_slings.energy(p, y, aux)
         row[C_TENSION + 9] = energy
         # Angular momentum about the vertical line through the tip: z of (x_C - tip) x m v_C
         # plus the spin part R J_C w.
@@ -152,4 +171,14 @@ def fill_outputs(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         cy = row[C_COM + 1] - kin[1]
         spin = rot @ jw
         row[C_TENSION + 10] = m * (cx * row[C_COM + 4] - cy * row[C_COM + 3]) + spin[2]
+        if slung:
+            kx = row[C_HOOK] - kin[0]
+            ky = row[C_HOOK + 1] - kin[1]
+            row[C_TENSION + 10] += p[P_HOOK_MASS] * (kx * row[C_HOOK + 4] - ky * row[C_HOOK + 3])
         row[C_TENSION + 11] = aux[AUX_DRIFT]
+        for i in range(6):
+            row[C_BLOCK + i] = row[C_HOOK + i]
+        for i in range(8):
+            row[C_SLING + i] = aux[AUX_SLING_T + i]
+        for i in range(9):
+            row[C_DRAG + i] = aux[AUX_DRAG + i]

@@ -13,7 +13,9 @@ import yaml
 
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
+from crane_sim.model.loads import four_slings
 from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.wind import WindParams
 
 DYNAMICS_NODE = 'crane_dynamics'
 CONTROL_NODE = 'control_profiles'
@@ -177,6 +179,8 @@ class DynamicsParams:
     method: str
     rtol: float
     atol: float
+    suspension: four_slings.SlingParams = four_slings.SlingParams()
+    wind: WindParams = WindParams()
 
     @property
     def step_ns(self) -> int:
@@ -257,7 +261,9 @@ class DynamicsParams:
                 f'parameter initial_load.bryant_angles_rad = {list(initial.bryant_angles_rad)!r}'
                 f' rad: Theta at the Bryant-angle singularity; allowed: |cos(Theta)| >= '
                 f'load.min_cos_theta = {load.min_cos_theta:g}')
+        suspension, wind = _suspension_and_wind(v, load)
         return cls(
+            suspension=suspension, wind=wind,
             rate_hz=v.num('rate_hz'), substeps=v.integer('substeps'),
             diagnostics_rate_hz=v.num('diagnostics_rate_hz'),
             real_time_factor=v.num('real_time_factor'), lockstep=v.flag('lockstep'),
@@ -276,6 +282,27 @@ class DynamicsParams:
             load=load, initial=initial,
             method=v.text('integrator.method'), rtol=v.num('integrator.rtol'),
             atol=v.num('integrator.atol'))
+
+
+def _suspension_and_wind(v: schema.Values,
+                         load: LoadParams) -> tuple[four_slings.SlingParams, WindParams]:
+    """load.suspension, hook_block.*, slings.* and wind.*, checked (four_slings.check)."""
+    slings = four_slings.SlingParams(
+        suspension=v.text('load.suspension'), hook_mass_kg=v.num('hook_block.mass_kg'),
+        stiffness_n_per_m=v.num('slings.stiffness_n_per_m'),
+        damping_n_s_per_m=v.num('slings.damping_n_s_per_m'), length_m=v.num('slings.length_m'))
+    four_slings.check(slings, load.model, load.coupling, v.text('rope.model'), load.size_m)
+    wind = WindParams(
+        drag=v.flag('wind.drag'), mean_speed_m_per_s=v.num('wind.mean_speed_m_per_s'),
+        direction_rad=math.radians(v.num('wind.direction_deg')),
+        gust_speed_m_per_s=v.num('wind.gust_speed_m_per_s'),
+        gust_start_s=v.num('wind.gust_start_s'), gust_duration_s=v.num('wind.gust_duration_s'),
+        air_density_kg_per_m3=v.num('wind.air_density_kg_per_m3'),
+        drag_coefficient=v.num('wind.drag_coefficient'),
+        block_drag_coefficient=v.num('hook_block.drag_coefficient'),
+        block_diameter_m=v.num('hook_block.diameter_m'),
+        live_timeout_s=v.num('wind.live_timeout_s'))
+    return slings, wind
 
 
 @dataclass(frozen=True)

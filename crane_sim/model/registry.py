@@ -13,10 +13,11 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.model import vectors as v
+from crane_sim.model import wind
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.kinematics import crane_kinematics
 from crane_sim.model.layout import Layout
-from crane_sim.model.loads import full, one_way, particle
+from crane_sim.model.loads import four_slings, full, one_way, particle
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.rotations import ORIENT_AT, bryant_matrix, orientation_state
 
@@ -26,14 +27,17 @@ LOADS: dict[LoadModel, ModuleType] = {
     LoadModel.PARTICLE: particle,
     LoadModel.FULL: full,
     LoadModel.ONE_WAY: one_way,
+    LoadModel.FOUR_SLINGS: four_slings,
 }
 """Every load model's module, by its member."""
 
 
 def load_model(params: DynamicsParams) -> LoadModel:
-    """The LoadModel of load.model and load.coupling."""
+    """The LoadModel of load.model, load.coupling and load.suspension."""
     if params.load.model == 'particle':
         return LoadModel.PARTICLE
+    if params.suspension.suspension == 'four_slings':
+        return LoadModel.FOUR_SLINGS
     return LoadModel.FULL if params.load.coupling == 'full' else LoadModel.ONE_WAY
 
 
@@ -64,6 +68,8 @@ def parameter_vector(params: DynamicsParams) -> Vec:
     p[v.PARAMS.slice('inertia_c_inv')] = np.linalg.inv(j_c).ravel()
     p[v.PARAMS.slice('inertia_h')] = j_h.ravel()
     p[v.PARAMS.slice('inertia_h_inv')] = np.linalg.inv(j_h).ravel()
+    four_slings.pack(params.suspension, params.load.size_m, p)
+    wind.pack(params.wind, params.load.size_m, p)
     return p
 
 
@@ -96,7 +102,10 @@ def initial_hook(params: DynamicsParams, p: Vec) -> tuple[Vec, Vec]:
     else:
         length = l0
         if init.hook_depth == 'static' and params.rope.model == 'elastic':
-            length += params.load.mass_kg * params.gravity_m_per_s2 / params.rope.stiffness_n_per_m
+            mass = params.load.mass_kg
+            if load_model(params) == LoadModel.FOUR_SLINGS:
+                mass += params.suspension.hook_mass_kg
+            length += mass * params.gravity_m_per_s2 / params.rope.stiffness_n_per_m
         depth = math.sqrt(length * length - offset2)
     hook = tip + np.array([init.eta_m, -init.xi_m, -depth])
     return hook, np.array(init.hook_velocity_m_per_s, dtype=float)

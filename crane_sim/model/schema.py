@@ -178,6 +178,37 @@ DYNAMICS: tuple[ParamSpec, ...] = (
     _f('integrator.rtol', 1e-9, '', 'adaptive integrator relative tolerance', 1e-14, 1e-2),
     _f('integrator.atol', 1e-10, '', 'adaptive integrator absolute tolerance (SI units)',
        1e-16, 1e-2),
+) + (
+    # The hook block on four slings (docs/model.md, "Hook block and four slings").
+    _s('load.suspension', 'single', 'single: the rope ends at the centre of the top face (the'
+       " paper's); four_slings: a hook block on the rope, four slings to the top corners",
+       ('single', 'four_slings')),
+    _f('hook_block.mass_kg', 5.0, 'kg', 'm_K: hook block mass (four_slings)', 0.0, 1e6,
+       low_open=True),
+    _f('hook_block.diameter_m', 0.10, 'm', 'd_K: hook block diameter, a sphere for air drag',
+       0.0, 100.0, low_open=True),
+    _f('hook_block.drag_coefficient', 0.47, '', 'C_d of the hook block', 0.0, 10.0),
+    _f('slings.stiffness_n_per_m', 1.0e5, 'N/m', 'k_s: axial stiffness of each sling', 0.0,
+       1e12, low_open=True),
+    _f('slings.damping_n_s_per_m', 200.0, 'N s/m', 'c_s: axial damping of each sling', 0.0,
+       1e9),
+    _f('slings.length_m', 0.60, 'm', 'l_s: unstretched sling length, hook block to a top'
+       ' corner; longer than half the top face diagonal', 0.0, 100.0, low_open=True),
+    # Wind and air drag (docs/model.md, "Wind and air drag").
+    ParamSpec('wind.drag', 'bool', False, '', 'air drag on the load and the hook block (also'
+              ' in still air); off: the wind parameters are not used'),
+    _f('wind.mean_speed_m_per_s', 0.0, 'm/s', 'W_mean: mean wind speed', 0.0, 100.0),
+    _f('wind.direction_deg', 0.0, 'deg', 'psi_w: where the air moves towards, from +x'
+       ' counter-clockwise', -360.0, 360.0),
+    _f('wind.gust_speed_m_per_s', 0.0, 'm/s', 'W_gust: peak of the 1-cosine gust', 0.0, 100.0),
+    _f('wind.gust_start_s', 0.0, 's', 't_g: start of the gust', 0.0, 1e7),
+    _f('wind.gust_duration_s', 4.0, 's', 'T_g: duration of the gust', 0.0, 1e4,
+       low_open=True),
+    _f('wind.air_density_kg_per_m3', 1.225, 'kg/m^3', 'rho: air density', 0.0, 100.0),
+    _f('wind.drag_coefficient', 1.05, '', 'C_d of the box', 0.0, 10.0),
+    _f('wind.live_timeout_s', 2.0, 's', 'crane_dynamics: a message on `wind` overrides the'
+       ' configured wind for this long (simulation time) after it arrives', 0.0, 1e6,
+       low_open=True),
 )
 
 DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (

@@ -32,6 +32,7 @@ from crane_sim.model.registry import (  # noqa: F401 (the system's public names)
 )
 from crane_sim.model.rotations import bryant_matrix, bryant_quaternion  # noqa: F401
 from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.wind import LiveWind, apply_live
 
 Vec = npt.NDArray[np.float64]
 
@@ -174,7 +175,16 @@ class CraneSimulator:
     def __init__(self, params: DynamicsParams) -> None:
         self.params = params
         self._p = parameter_vector(params)
+        self.live_wind = LiveWind(params.wind.live_timeout_s)
         self.reset()
+
+    def receive_wind(self, velocity: Vec) -> bool:
+        """A live wind velocity (3,) m/s, world, arrived now: it overrides the configured wind
+        for wind.live_timeout_s of simulation time. Returns False (ignored) with drag off."""
+        if not self.params.wind.drag:
+            return False
+        self.live_wind.receive(self.t_ns, velocity)
+        return True
 
     def reset(self) -> None:
         """Back to the initial state at t = 0, crane at rest."""
@@ -208,6 +218,7 @@ class CraneSimulator:
                 f'{ACTUATORS[i]} commanded past its limit {limit:g} m at t = {t:.3f} s (to '
                 f'{x:.6g} m by the end of the step; crane.{ACTUATORS[i]}_limits_m)')
         t_ns = np.array([self.t_ns, self.t_ns + step_ns], dtype=np.int64)
+        apply_live(self._p, self.live_wind.current(self.t_ns))
         status, rows, states, auxes, _ = integrate(self.params, self._p, self.y, t_ns, segs,
                                                    'fixed_step')
         if status != kn.OK:

@@ -27,6 +27,23 @@ PARAMS = Layout(
     ('inertia_c_inv', 9, 'inverse of J_C, 1/(kg m^2)'),
     ('inertia_h', 9, 'J_H (about the hook-up point) row-major, kg m^2'),
     ('inertia_h_inv', 9, 'inverse of J_H'),
+    # four_slings (loads/four_slings.py)
+    ('hook_mass', 1, 'hook block mass m_K, kg'),
+    ('sling_k', 1, 'sling stiffness k_s, N/m'),
+    ('sling_c', 1, 'sling damping c_s, N s/m'),
+    ('sling_length', 1, 'unstretched sling length l_s, m'),
+    ('corners', 12, 'the four top corners r_i in the body frame, m, (+,+), (-,+), (-,-), (+,-)'),
+    # air drag and wind (wind.py)
+    ('drag_on', 1, '1 with air drag, 0 without'),
+    ('wind_mean', 1, 'W_mean, m/s'),
+    ('wind_dir', 2, '(cos, sin) of psi_w, the direction the air moves towards'),
+    ('gust_speed', 1, 'W_gust, m/s'),
+    ('gust_start', 1, 't_g, s'),
+    ('gust_duration', 1, 'T_g, s'),
+    ('box_drag', 3, '1/2 rho C_d times the face areas (b c, a c, a b), kg/m'),
+    ('block_drag', 1, '1/2 rho C_d,K pi d_K^2 / 4 of the hook block, kg/m'),
+    ('wind_live_on', 1, "1 while a live wind (the node's topic) overrides the configured one"),
+    ('wind_live', 3, 'the live wind velocity, world, m/s'),
 )
 """Layout of the parameter vector p."""
 
@@ -48,6 +65,21 @@ P_JC = PARAMS.offset('inertia_c')
 P_JC_INV = PARAMS.offset('inertia_c_inv')
 P_JH = PARAMS.offset('inertia_h')
 P_JH_INV = PARAMS.offset('inertia_h_inv')
+P_HOOK_MASS = PARAMS.offset('hook_mass')
+P_SLING_K = PARAMS.offset('sling_k')
+P_SLING_C = PARAMS.offset('sling_c')
+P_SLING_L = PARAMS.offset('sling_length')
+P_CORNERS = PARAMS.offset('corners')
+P_DRAG_ON = PARAMS.offset('drag_on')
+P_WIND_MEAN = PARAMS.offset('wind_mean')
+P_WIND_DIR = PARAMS.offset('wind_dir')
+P_GUST = PARAMS.offset('gust_speed')
+P_GUST_T0 = PARAMS.offset('gust_start')
+P_GUST_T = PARAMS.offset('gust_duration')
+P_BOX_DRAG = PARAMS.offset('box_drag')
+P_BLOCK_DRAG = PARAMS.offset('block_drag')
+P_WIND_LIVE_ON = PARAMS.offset('wind_live_on')
+P_WIND_LIVE = PARAMS.offset('wind_live')
 N_P = PARAMS.size
 
 AUX = Layout(
@@ -55,6 +87,11 @@ AUX = Layout(
     ('stretch', 1, 'rope elongation e, m (the constraint violation for the rigid rope)'),
     ('stretch_rate', 1, "e', m/s"),
     ('drift', 1, 'rigid rope: largest |dist - l| removed by projection since the last output'),
+    ('sling_tension', 4, 'four_slings: T_1..T_4, N'),
+    ('sling_stretch', 4, 'four_slings: e_1..e_4, m'),
+    ('drag', 3, 'air drag on the load (world), N'),
+    ('block_drag', 3, 'air drag on the hook block (world), N'),
+    ('wind', 3, 'wind velocity in effect (world), m/s'),
 )
 """Layout of the auxiliary outputs of the right-hand side (forces are not part of the state)."""
 
@@ -62,4 +99,9 @@ AUX_TENSION = AUX.offset('tension')
 AUX_STRETCH = AUX.offset('stretch')
 AUX_STRETCH_RATE = AUX.offset('stretch_rate')
 AUX_DRIFT = AUX.offset('drift')
+AUX_SLING_T = AUX.offset('sling_tension')
+AUX_SLING_E = AUX.offset('sling_stretch')
+AUX_DRAG = AUX.offset('drag')
+AUX_BLOCK_DRAG = AUX.offset('block_drag')
+AUX_WIND = AUX.offset('wind')
 N_AUX = AUX.size

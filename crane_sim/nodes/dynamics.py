@@ -99,10 +99,11 @@ class CraneDynamics(Node):
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
 
-        names = [t.name for t in contract.STATE_TOPICS]
+        topics = contract.STATE_TOPICS + contract.MODEL_TOPICS
+        names = [t.name for t in topics]
         self._state_pubs = {
             t.name: self.create_publisher(conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
-            for t in contract.STATE_TOPICS}
+            for t in topics}
         self._messages = {name: self._state_pubs[name].msg_type() for name in names}
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK.name, _ros.TOPIC_QOS)
         self._clock_msg = Clock()
@@ -116,6 +117,8 @@ class CraneDynamics(Node):
 
         self.create_subscription(JointState, contract.COMMAND.name, self._on_command,
                                  _ros.TOPIC_QOS)
+        self.create_subscription(conversions.msg_class(contract.WIND.msgtype),
+                                 contract.WIND.name, self._on_wind, _ros.TOPIC_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -192,6 +195,16 @@ class CraneDynamics(Node):
         self._latest = rates
         if self.params.lockstep:
             self._queue[_stamp_ns(msg.header.stamp)] = rates
+
+    def _on_wind(self, msg: Any) -> None:
+        try:
+            v = msg.vector
+            wind = contract.parse_wind(msg.header.frame_id, (v.x, v.y, v.z), self._contract.world)
+        except ValueError as err:
+            self.get_logger().warning(f'{contract.WIND.name} rejected: {err}', once=True)
+            return
+        if not self.sim.receive_wind(wind):
+            self.get_logger().warning(f'{contract.WIND.name} ignored: wind.drag is off', once=True)
 
     @staticmethod
     def _rates_text(rates: np.ndarray) -> str:

@@ -9,7 +9,7 @@ import numpy as np
 
 from crane_sim.model._jit import njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
-from crane_sim.model.forces import load_force, point_mass_rates
+from crane_sim.model.forces import add_box_drag, point_mass_rates, rope_pull
 from crane_sim.model.layout import Layout
 from crane_sim.model.loads.one_way import orientation_layout
 from crane_sim.model.rope import elastic_tension, rigid_tension, rope_state
@@ -69,10 +69,14 @@ def rope_end(p, y, rot, w, end, end_vel):
 
 
 @njit
-def rigid_response(p, rot, w, u, a0, bvec):
+def rigid_response(t, p, y, rot, w, u, a0, bvec, aux):
     """Hook-up point acceleration with the rope slack (a0) and per newton of tension (bvec)."""
     m = p[P_MASS]
-    a0[0], a0[1], a0[2] = 0.0, 0.0, -p[P_G]
+    a0[0], a0[1], a0[2] = 0.0, 0.0, 0.0
+    add_box_drag(p, t, rot, y[3:6], a0, aux)
+    for i in range(3):
+        a0[i] /= m
+    a0[2] = a0[2] - p[P_G]
     b0 = -u / m
     for i in range(3):
         bvec[i] = b0[i]
@@ -105,7 +109,7 @@ def rigid_response(p, rot, w, u, a0, bvec):
 
 
 @njit
-def rhs(y, kin, q, qd, qdd, p, dy, aux):
+def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     """dy of the body on its rope (Newton-Euler); aux gets the rope's tension and elongation."""
     m = p[P_MASS]
     g = p[P_G]
@@ -124,17 +128,20 @@ def rhs(y, kin, q, qd, qdd, p, dy, aux):
     else:
         a0 = np.empty(3)
         bvec = np.empty(3)
-        rigid_response(p, rot, w, u, a0, bvec)
+        rigid_response(t, p, y, rot, w, u, a0, bvec, aux)
         tension = rigid_tension(u, rel_vel, dist, u_dot_vrel, stretch, stretch_rate, qdd[3],
                                 p[P_BAUM], a0, bvec, kin[6:9])
     aux[AUX_TENSION] = tension
     aux[AUX_STRETCH] = stretch
     aux[AUX_STRETCH_RATE] = stretch_rate
-    force = np.empty(3)
-    load_force(p, tension, u, force)
+    pull = np.empty(3)
+    rope_pull(tension, u, pull)
+    force = pull.copy()
+    add_box_drag(p, t, rot, y[3:6], force, aux)
     point_mass_rates(y, 0, force, m, g, dy)
+    # Drag acts at the centre of mass: only the rope's pull has a moment about it.
     f_body = np.empty(3)
-    to_body(rot, force, f_body)
+    to_body(rot, pull, f_body)
     torque = np.empty(3)
     wd = np.empty(3)
     cross(p[P_RH:P_RH + 3], f_body, torque)

@@ -19,7 +19,8 @@ from crane_sim.model.rotations import (
     orientation_rates,
     to_body,
 )
-from crane_sim.model.vectors import P_G, P_JH, P_JH_INV, P_MASS, P_RH
+from crane_sim.model.vectors import AUX_DRAG, P_G, P_JH, P_JH_INV, P_MASS, P_RH
+from crane_sim.model.wind import drag_on
 
 KIND = LoadModel.ONE_WAY
 
@@ -47,19 +48,27 @@ rope_end = particle.rope_end
 
 
 @njit
-def rhs(y, kin, q, qd, qdd, p, dy, aux):
+def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     """dy: the hook as a particle, then the body's pendulum about the hook."""
     m = p[P_MASS]
     g = p[P_G]
     rot = np.zeros((3, 3))
     w = np.zeros(3)
     orientation(p, y, rot, w)
-    particle.rhs(y, kin, q, qd, qdd, p, dy, aux)
-    # Pendulum about the hook, whose acceleration is dy[3:6]: force m (g - a_H) at -r_h.
+    v_c = np.zeros(3)
+    if drag_on(p):
+        com = np.empty(3)
+        outputs(p, y, rot, w, com, v_c, np.empty(3), np.empty(3))
+    particle.rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c)
+    # Pendulum about the hook, whose acceleration is dy[3:6]: force m (g - a_H) at -r_h, and
+    # the drag at the centre of mass.
     inertial = np.empty(3)
     inertial[0] = -m * dy[3]
     inertial[1] = -m * dy[4]
     inertial[2] = m * (-g - dy[5])
+    if drag_on(p):
+        for i in range(3):
+            inertial[i] += aux[AUX_DRAG + i]
     f_body = np.empty(3)
     to_body(rot, inertial, f_body)
     torque = np.empty(3)

@@ -8,7 +8,7 @@ import numpy as np
 
 from crane_sim.model._jit import njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
-from crane_sim.model.forces import load_force, point_mass_rates
+from crane_sim.model.forces import add_box_drag, load_force, point_mass_rates
 from crane_sim.model.layout import Layout
 from crane_sim.model.rope import elastic_tension, rigid_tension, rope_state
 from crane_sim.model.vectors import (
@@ -47,8 +47,15 @@ def rope_end(p, y, rot, w, end, end_vel):
 
 
 @njit
-def rhs(y, kin, q, qd, qdd, p, dy, aux):
+def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     """dy of a point mass on the rope; aux gets the rope's tension and elongation."""
+    rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, np.eye(3), y[3:6])
+
+
+@njit
+def rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c):
+    """dy[0:6] of the rope's end y[0:6] moving as a point mass m under the rope, the drag on
+    the box (orientation rot, centre velocity v_c) and gravity."""
     m = p[P_MASS]
     g = p[P_G]
     u = np.empty(3)
@@ -59,7 +66,10 @@ def rhs(y, kin, q, qd, qdd, p, dy, aux):
         tension = elastic_tension(p[P_K], p[P_C], stretch, stretch_rate)
     else:
         a0 = np.zeros(3)
-        a0[2] = -g
+        add_box_drag(p, t, rot, v_c, a0, aux)
+        for i in range(3):
+            a0[i] /= m
+        a0[2] = a0[2] - g
         bvec = -u / m
         tension = rigid_tension(u, rel_vel, dist, u_dot_vrel, stretch, stretch_rate, qdd[3],
                                 p[P_BAUM], a0, bvec, kin[6:9])
@@ -67,7 +77,7 @@ def rhs(y, kin, q, qd, qdd, p, dy, aux):
     aux[AUX_STRETCH] = stretch
     aux[AUX_STRETCH_RATE] = stretch_rate
     force = np.empty(3)
-    load_force(p, tension, u, force)
+    load_force(p, t, tension, u, rot, v_c, force, aux)
     point_mass_rates(y, 0, force, m, g, dy)
 
 
