@@ -1,0 +1,98 @@
+"""The fixed-step RK4's stability bound for a parameter set: how many substeps the node needs.
+
+The stiff modes of the model are the axial ones of the elastic rope and slings (the hook block,
+light between rope and slings, is the stiffest: about 270 rad/s with the defaults). The bound
+linearises the model's own right-hand side (central differences) at the load hanging at rest
+below the tip with every rope and sling stretched by its static load, takes the eigenvalues
+lambda of that Jacobian, and finds the largest step h with |R(h lambda)| <= 1 for all of them,
+R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 (classic RK4). ``required_substeps`` then divides the
+output period 1/rate_hz by SAFETY times that step. Axial stiffness does not change with the
+crane's motion (the rope's geometric stiffness T/l adds little), so the bound at rest holds
+over a duty cycle.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from crane_sim.model.params import DynamicsParams
+from crane_sim.model.registry import initial_state, parameter_vector
+from crane_sim.model.vectors import N_AUX
+
+Vec = npt.NDArray[np.float64]
+
+SAFETY = 0.8
+"""Substeps are chosen for at most this fraction of the largest stable RK4 step."""
+
+
+def rk4_growth(z: complex) -> float:
+    """|R(z)| of classic RK4 for h lambda = z."""
+    return abs(1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+
+def hanging_at_rest(params: DynamicsParams) -> DynamicsParams:
+    """The parameter set with its load hanging at rest below the tip, ropes statically
+    stretched (the linearisation point)."""
+    initial = dataclasses.replace(
+        params.initial, eta_m=0.0, xi_m=0.0, hook_depth='static',
+        hook_velocity_m_per_s=(0.0, 0.0, 0.0), bryant_angles_rad=(0.0, 0.0, 0.0),
+        angular_velocity_rad_per_s=(0.0, 0.0, 0.0))
+    return dataclasses.replace(params, initial=initial)
+
+
+def jacobian(params: DynamicsParams) -> Vec:
+    """df/dy (n, n) of the right-hand side at hanging_at_rest(params), crane at rest."""
+    from crane_sim.model.equations import rhs
+    rest = hanging_at_rest(params)
+    p = parameter_vector(rest)
+    y0 = initial_state(rest)
+    q0, zero = np.array(rest.q0), np.zeros(4)
+    n = len(y0)
+    jac = np.zeros((n, n))
+    aux = np.zeros(N_AUX)
+    f_plus, f_minus = np.zeros(n), np.zeros(n)
+    for j in range(n):
+        h = 1e-7 * max(1.0, abs(y0[j]))
+        y = y0.copy()
+        y[j] += h
+        rhs(0.0, y, 0.0, q0, zero, zero, p, f_plus, aux)
+        y[j] -= 2 * h
+        rhs(0.0, y, 0.0, q0, zero, zero, p, f_minus, aux)
+        jac[:, j] = (f_plus - f_minus) / (2 * h)
+    return jac
+
+
+def rk4_max_step(params: DynamicsParams) -> float:
+    """The largest step (s) for which classic RK4 is stable on the model's linearisation at
+    rest (every eigenvalue lambda with |R(h lambda)| <= 1); inf when nothing is stiff."""
+    eigen = np.linalg.eigvals(jacobian(params))
+    h_max = math.inf
+    for lam in eigen:
+        if abs(lam) < 1e-9:
+            continue
+        # Along the ray h lambda, the region's boundary: bisection from a stable h.
+        low, high = 0.0, 4.0 / abs(lam)
+        if rk4_growth(high * lam) <= 1.0 + 1e-12:
+            if lam.real >= -1e-9 * abs(lam):
+                continue  # an undamped mode on the imaginary axis inside: no bound from it
+            h_max = min(h_max, high)
+            continue
+        for _ in range(60):
+            mid = 0.5 * (low + high)
+            if rk4_growth(mid * lam) <= 1.0 + 1e-12:
+                low = mid
+            else:
+                high = mid
+        h_max = min(h_max, low)
+    return h_max
+
+
+def required_substeps(params: DynamicsParams) -> int:
+    """Fewest RK4 substeps per output period 1/rate_hz within SAFETY of the stable step."""
+    h_max = rk4_max_step(params)
+    if math.isinf(h_max):
+        return 1
+    return max(1, math.ceil(params.step_ns / 1e9 / (SAFETY * h_max)))

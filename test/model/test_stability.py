@@ -1,0 +1,61 @@
+"""The RK4 stability bound (crane_sim.model.stability) against RK4 itself."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from model_helpers import K_ROPE, MASS, G, at_rest, dynamics
+
+from crane_sim.model import kernels as kn
+from crane_sim.model import stability
+from crane_sim.model.system import simulate
+
+
+def test_growth_factor_of_rk4() -> None:
+    # RK4's region meets the negative real axis at -2.785 and the imaginary axis at 2.828.
+    assert stability.rk4_growth(-2.78) < 1.0 < stability.rk4_growth(-2.79)
+    assert stability.rk4_growth(2.82j) <= 1.0 < stability.rk4_growth(2.84j)
+
+
+def test_single_rope_bound_is_the_rope_mode() -> None:
+    # The particle on the rope: the stiffest mode is axial, omega = sqrt(k/m), damping
+    # c/(2m); the bound follows from it alone.
+    params = dynamics(**{'load__model': 'particle'})
+    omega = math.sqrt(K_ROPE / MASS)
+    eigen = np.linalg.eigvals(stability.jacobian(params))
+    assert np.abs(eigen).max() == pytest.approx(omega, rel=1e-6)
+    lam = complex(-500.0 / (2 * MASS), math.sqrt(omega ** 2 - (500.0 / (2 * MASS)) ** 2))
+    h = stability.rk4_max_step(params)
+    # On the boundary of RK4's region (to the finite-difference Jacobian's ~1e-8).
+    assert stability.rk4_growth(h * lam) == pytest.approx(1.0, abs=1e-6)
+
+
+@pytest.mark.parametrize('factor', [0.95, 1.05])
+def test_four_slings_rk4_is_stable_just_below_the_bound(factor: float) -> None:
+    # Hanging at rest with a small swing, one RK4 step per output. Just inside the bound the
+    # rope and sling tensions follow the swing (about 1.5 %); just outside it the stiff block
+    # mode grows until the slings go slack and chatter (the tension-only law bounds it).
+    base = dynamics(**{'load__coupling': 'full', 'load__suspension': 'four_slings',
+                       'initial_load__hook_depth': 'static', 'initial_load__eta_m': 0.05})
+    h_max = stability.rk4_max_step(base)
+    assert 0.005 < h_max < 0.02
+    params = dataclasses.replace(base, rate_hz=1.0 / (factor * h_max), substeps=1)
+    run = simulate(params, at_rest(), duration_s=20.0, method='fixed_step')
+    assert run.status == kn.OK
+    slings = np.column_stack([run[f'sling_tension_{i}'] for i in range(1, 5)])
+    weight = (MASS + 5.0) * G
+    if factor < 1.0:
+        assert 0.95 * weight < run['tension'].min() <= run['tension'].max() < 1.05 * weight
+        assert slings.min() > 0.9 * MASS * G / 4
+    else:
+        assert slings.min() == 0.0
+
+
+def test_required_substeps_for_the_shipped_four_slings() -> None:
+    params = dynamics(**{'load__coupling': 'full', 'load__suspension': 'four_slings'})
+    need = stability.required_substeps(params)
+    # 50 Hz: 20 ms per output step over SAFETY x ~9.9 ms.
+    assert need == math.ceil(0.02 / (stability.SAFETY * stability.rk4_max_step(params)))
+    assert need == 3
