@@ -46,6 +46,16 @@ def box_faces(centre: Vec, quat_wxyz: Vec, size: tuple[float, float, float]) -> 
     return faces
 
 
+def top_corners(centre: Vec, quat_wxyz: Vec, size: tuple[float, float, float]) -> Vec:
+    """The four top corners (4, 3), world, of the cuboid: where four slings attach."""
+    return box_faces(centre, quat_wxyz, size)[5]  # the +z face of the body
+
+
+def slung(run: Trajectory) -> bool:
+    """True for a run on four slings (any sling tension not zero)."""
+    return bool(np.any(run['sling_tension_1']) or np.any(run['sling_tension_3']))
+
+
 def _index_at(run: Trajectory, t_s: float) -> int:
     return int(np.argmin(np.abs(run.t - t_s)))
 
@@ -69,6 +79,9 @@ def trajectory_3d(runs: dict[str, tuple[Trajectory, tuple[float, float, float]]]
                 box_faces(com[k], quat, size), facecolor=colour, edgecolor='k', lw=0.4,
                 alpha=0.55))
             ax.plot(*np.array([tip[k], hook[k]]).T, color='k', lw=0.8)
+            if slung(run):
+                for corner in top_corners(com[k], quat, size):
+                    ax.plot(*np.array([hook[k], corner]).T, color='k', lw=0.5)
             ax.text(*(com[k] + [0, 0, -0.45]), f'{run.t[k]:.0f} s', fontsize=8)
         pts = np.vstack([hook, com, tip])
         centre = (pts.max(0) + pts.min(0)) / 2
@@ -109,6 +122,27 @@ def time_plots(runs: dict[str, Trajectory], path: Path, title: str,
     return path
 
 
+def path_plot(paths: dict[str, Vec], path: Path, title: str) -> Path:
+    """Paths (n, 3) seen from above (x, y) and from the side (horizontal distance, z)."""
+    fig, (top, side) = plt.subplots(1, 2, figsize=(10, 4.2))
+    for label, xyz in paths.items():
+        top.plot(xyz[:, 0], xyz[:, 1], lw=0.8, label=label)
+        side.plot(np.hypot(xyz[:, 0], xyz[:, 1]), xyz[:, 2], lw=0.8, label=label)
+    top.set_xlabel('x, m')
+    top.set_ylabel('y, m')
+    top.set_aspect('equal', adjustable='datalim')
+    side.set_xlabel('distance from the slew axis, m')
+    side.set_ylabel('z, m')
+    for ax in (top, side):
+        ax.grid(alpha=0.3)
+    top.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def series_plot(series: dict[str, tuple[Vec, Vec]], path: Path, title: str, ylabel: str, *,
                 log: bool = False) -> Path:
     """Curves given as label to (time s, values), on one axis (log scale if asked)."""
@@ -133,6 +167,9 @@ BRYANT_PANELS = (('psi', 'Psi, deg', DEG), ('theta', 'Theta, deg', DEG), ('phi',
 SWAY_PANELS = (('sway_radial', 'radial sway, deg', DEG),
                ('sway_tangential', 'tangential sway, deg', DEG))
 TENSION_PANELS = (('tension', 'rope tension T, N', 1.0),)
+SLING_PANELS = tuple((f'sling_tension_{i}', f'sling {i} T, N', 1.0) for i in range(1, 5))
+DRAG_PANELS = (('drag_x', 'drag x, N', 1.0), ('drag_y', 'drag y, N', 1.0),
+               ('wind_y', 'wind y, m/s', 1.0))
 
 
 def run_figures(runs: dict[str, tuple[Trajectory, tuple[float, float, float]]], folder: Path,
@@ -147,4 +184,8 @@ def run_figures(runs: dict[str, tuple[Trajectory, tuple[float, float, float]]], 
         time_plots(plain, folder / f'{stem}_sway.png', f'{title}: rope sway', SWAY_PANELS),
         time_plots(plain, folder / f'{stem}_tension.png', f'{title}: rope tension',
                    TENSION_PANELS),
-    ]
+    ] + ([time_plots(plain, folder / f'{stem}_slings.png', f'{title}: sling tensions',
+                     SLING_PANELS)] if any(slung(r) for r in plain.values()) else []) + (
+        [time_plots(plain, folder / f'{stem}_drag.png', f'{title}: air drag on the load',
+                    DRAG_PANELS)] if any(np.any(r.vector('drag')) for r in plain.values())
+        else [])

@@ -18,7 +18,14 @@ from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
 from crane_sim.errors import ModelError
 from crane_sim.model.scenario import Scenario, load_scenario
 from crane_sim.model.system import Trajectory, simulate
-from crane_sim.report.figures import DEG, TENSION_PANELS, run_figures, series_plot, time_plots
+from crane_sim.report.figures import (
+    DEG,
+    TENSION_PANELS,
+    path_plot,
+    run_figures,
+    series_plot,
+    time_plots,
+)
 
 Vec = npt.NDArray[np.float64]
 BODIES = (1, 2, 3)
@@ -122,9 +129,136 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
                            figures / 'tension_all.png', 'rope tension, all runs',
                            TENSION_PANELS))
     comparisons = [compare(results[c], c) for c in COUPLINGS]
+    beyond = beyond_the_paper(results['full'], config, figures, output)
     report = output / 'report.md'
-    report.write_text(_report_text(comparisons, results, timing, made, output))
+    report.write_text(_report_text(comparisons, results, timing, made, output) + beyond)
     return report
+
+
+BEYOND_SCENARIOS = ('four_slings_body_1', 'four_slings_body_3', 'crosswind_gust',
+                    'four_slings_crosswind')
+"""The shipped scenarios (config/scenarios) the report's "Beyond the paper" runs."""
+GUST_WINDOW_S = (42.0, 50.0)
+"""The part of the cycle that holds the gust and its aftermath."""
+
+
+def _yaw_deg(run: Trajectory) -> Vec:
+    """Yaw about the world vertical (deg), unwrapped, from the start: the body x axis's
+    heading."""
+    q = run.vector('quat', ('w', 'x', 'y', 'z'))
+    w, x, y, z = q.T
+    heading = np.unwrap(np.arctan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z)))
+    return (heading - heading[0]) * DEG
+
+
+def _lean_deg(run: Trajectory) -> Vec:
+    """The rope's lean from the vertical towards +y, the crosswind's direction (deg)."""
+    d = run.vector('hook') - run.vector('tip')
+    return np.arctan2(d[:, 1], -d[:, 2]) * DEG
+
+
+def beyond_the_paper(full: dict[int, Trajectory], config: Path, figures: Path,
+                     output: Path) -> str:
+    """The report's section "Beyond the paper": four slings and the crosswind.
+
+    Args:
+        full: the paper's `full` runs by body (one hook-up point, no wind).
+        config: the config folder holding scenarios/.
+    Raises:
+        ModelError: a run failed.
+    """
+    runs: dict[str, Trajectory] = {}
+    for name in BEYOND_SCENARIOS:
+        sc = load_scenario([config / 'scenarios' / f'{name}.yaml'])
+        run = simulate(sc.dynamics, sc.cycle)
+        if run.status != 0:
+            raise ModelError(f'scenario {name}: {run.message}')
+        runs[name] = run
+    yaw = {'body 3, one hook-up point': full[3], 'body 3, four 1.00 m slings':
+           runs['four_slings_body_3']}
+    made = [series_plot({k: (r.t, _yaw_deg(r)) for k, r in yaw.items()},
+                        figures / 'beyond_yaw_body3.png',
+                        "body 3's yaw about the vertical over the cycle (full coupling)",
+                        'yaw, deg')]
+    made.append(path_plot({'body 1, four slings': runs['four_slings_body_1'].vector('hook'),
+                           'body 3, four slings': runs['four_slings_body_3'].vector('hook'),
+                           'body 1, one hook-up point': full[1].vector('hook')},
+                          figures / 'beyond_hook_paths.png',
+                          'hook paths: the hook block on four slings, and the single rope'))
+    calm = {'still air': full[1], 'crosswind and gust': runs['crosswind_gust'],
+            'four slings, still air': runs['four_slings_body_1'],
+            'four slings, crosswind and gust': runs['four_slings_crosswind']}
+    made.append(time_plots(calm, figures / 'beyond_crosswind.png',
+                           'body 1, full coupling: 10 m/s crosswind towards +y, gust 8 m/s at'
+                           ' 42 s', (('hook_y', 'hook y, m', 1.0),
+                                     ('drag_y', 'drag on the load, y, N', 1.0))))
+    made.append(series_plot({k: (r.t, _lean_deg(r)) for k, r in calm.items()},
+                            figures / 'beyond_crosswind_lean.png',
+                            'the rope leaning downwind (towards +y), body 1',
+                            'rope lean towards +y, deg'))
+    single_turns = float(np.abs(_yaw_deg(full[3])).max()) / 360.0
+    slung_yaw = float(np.abs(_yaw_deg(runs['four_slings_body_3'])).max())
+    cube_yaw = float(np.abs(_yaw_deg(runs['four_slings_body_1'])).max())
+    gap_slung = float(np.linalg.norm(runs['four_slings_body_1'].vector('hook')
+                                     - runs['four_slings_body_3'].vector('hook'), axis=1).max())
+    gap_single = float(np.linalg.norm(full[1].vector('hook') - full[3].vector('hook'),
+                                      axis=1).max())
+
+    def wind_effect(windy: Trajectory, still: Trajectory) -> dict[str, float]:
+        hook = np.linalg.norm(windy.vector('hook') - still.vector('hook'), axis=1)
+        com = np.linalg.norm(windy.vector('com') - still.vector('com'), axis=1)
+        gust = (windy.t >= GUST_WINDOW_S[0]) & (windy.t <= GUST_WINDOW_S[1])
+        before = (windy.t >= 35.0) & (windy.t < GUST_WINDOW_S[0])
+        lean = _lean_deg(windy) - _lean_deg(still)
+        return {'hook': float(hook.max()), 'com': float(com.max()),
+                'lean_mean': float(lean[before].mean()), 'lean_gust': float(lean[gust].max()),
+                'drag': float(np.abs(windy['drag_y']).max()),
+                'drag_mean': float(windy['drag_y'][before].mean())}
+
+    single = wind_effect(runs['crosswind_gust'], full[1])
+    slings = wind_effect(runs['four_slings_crosswind'], runs['four_slings_body_1'])
+    lines = ['', '## Beyond the paper', '',
+             'Two additions to the model (docs/model.md, "Hook block and four slings" and "Wind '
+             'and air drag"), run through the same 50 s cycle with `full` coupling from the '
+             'shipped scenarios (config/scenarios).', '',
+             '### Yaw on one hook-up point and on four slings', '',
+             f'- On one hook-up point body 3 turns about the vertical by up to '
+             f'{single_turns:.1f} turns over the cycle (the heading of its x axis; its Bryant '
+             f'angle Phi, above, counts {_turns(full[3]):.1f}): nothing holds its yaw. Hung '
+             'from a 5 kg '
+             f'hook block on four 1.00 m slings to its top corners, its yaw stays within '
+             f'{slung_yaw:.0f} deg (body 1 on 0.60 m slings: {cube_yaw:.0f} deg): yaw is '
+             'restrained (the corners must rise to turn the box under the block), not held (the '
+             'point-like block itself turns freely on the rope).',
+             f'- The hook (the block) paths of bodies 1 and 3 on four slings differ by up to '
+             f'{gap_slung * 1000:.0f} mm; on one hook-up point (`full`) the hooks differ by '
+             f'{gap_single * 1000:.0f} mm. The slings move the pull on the hook away from the '
+             "box's centre line, so the shape keeps reaching the hook.", '',
+             '### Crosswind and gust', '',
+             '10 m/s towards +y (across the boom at the start, along it after the 109 deg slew), '
+             'then a 1-cosine gust of 8 m/s from 42 s for 4 s; air drag on the box (C_d 1.05) '
+             'and the hook block (a 0.10 m sphere, C_d 0.47).', '',
+             'Against the same run in still air: how far the wind moves the hook and the '
+             'centre of mass, and how much further the rope leans towards +y (the wind) on '
+             'average from 35 to 42 s (the steady value in still-standing conditions is '
+             'atan(F_d / (m g)) = 1.9 deg) and at most in the gust (42 to 50 s).', '',
+             '| suspension | largest hook shift, mm | largest centre-of-mass shift, mm | '
+             'extra lean 35-42 s (mean), deg | in the gust (max), deg | drag, N (max) |',
+             '|---|---|---|---|---|---|']
+    for label, e in (('one hook-up point', single), ('four slings', slings)):
+        lines.append(f"| {label} | {e['hook'] * 1000:.0f} | {e['com'] * 1000:.0f} | "
+                     f"{e['lean_mean']:.2f} | {e['lean_gust']:.2f} | {e['drag']:.1f} |")
+    lines += ['', f"- The mean wind leans the rope by about {single['lean_mean']:.1f} deg more "
+              f"than in still air and shifts the hook by up to {single['hook'] * 1000:.0f} mm "
+              f"over the cycle; the gust (drag up to {single['drag']:.0f} N, "
+              f"{single['drag'] / (50 * 9.81) * 100:.0f} % of the load's weight) leans it by "
+              f"up to {single['lean_gust']:.1f} deg, and the swing it starts outlasts it: only "
+              'drag damps it. On four slings the figures are alike '
+              f"({slings['lean_mean']:.1f} and {slings['lean_gust']:.1f} deg): the hook block "
+              'adds little area.', '',
+              '### Figures', '']
+    lines += [f'![{f.stem}]({f.relative_to(output)})' for f in made]
+    return '\n'.join(lines) + '\n'
 
 
 def _turns(run: Trajectory) -> float:

@@ -43,3 +43,24 @@ def test_figures_and_bags_exist(paper):  # type: ignore[no-untyped-def]
     bags = sorted(p.name for p in (paper / 'bags').iterdir())
     assert bags == [f'{c}_body{b}' for c in ('full', 'one_way') for b in (1, 2, 3)]
     assert all((paper / 'bags' / b / 'metadata.yaml').is_file() for b in bags)
+
+
+def test_beyond_the_paper(paper):  # type: ignore[no-untyped-def]
+    text = (paper / 'report.md').read_text()
+    assert '## Beyond the paper' in text
+    turns = float(re.search(r'body 3 turns about the vertical by up to ([0-9.]+) turns',
+                            text).group(1))
+    slung = float(re.search(r'its yaw stays within ([0-9.]+) deg', text).group(1))
+    assert turns > 2.0 and slung < 90.0
+    rows = re.findall(r'^\| (one hook-up point|four slings) \| (\d+) \| (\d+) \| ([0-9.-]+) \| '
+                      r'([0-9.-]+) \| ([0-9.]+) \|$', text, re.M)
+    assert [r[0] for r in rows] == ['one hook-up point', 'four slings']
+    for _, hook, _, lean, gust, drag in rows:
+        # The wind moves the hook (by centimetres at least), leans the rope downwind, more in
+        # the gust, with a drag of tens of newtons.
+        assert int(hook) > 10 and 0.0 < float(lean) < float(gust) and 20.0 < float(drag) < 200.0
+    for name in ('beyond_yaw_body3', 'beyond_hook_paths', 'beyond_crosswind',
+                 'beyond_crosswind_lean'):
+        png = paper / 'figures' / f'{name}.png'
+        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+        assert f'({png.relative_to(paper)})' in text
