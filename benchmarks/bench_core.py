@@ -3,9 +3,12 @@
 Prints wall time (best of --repeat runs, one core), real-time factor, and the accuracy each
 buys (largest hook error against an adaptive run at rtol 1e-12), beside a naive baseline
 measured in the same run: scipy's solve_ivp (DOP853) over the whole cycle with a plain numpy
-right-hand side and no breakpoint handling (benchmarks/naive_model.py).
+right-hand side and no breakpoint handling (benchmarks/naive_model.py). ``--part beyond``
+times the four-sling and crosswind scenarios (config/scenarios) the same way, with CPU time
+beside wall time (on a shared machine wall time counts the waits for a core), the cost of one
+right-hand side, and RK4's stability bound (crane_sim.model.stability).
 
-    python benchmarks/bench_core.py [--repeat 5] [--body 3]
+    python benchmarks/bench_core.py [--repeat 5] [--body 3] [--part paper|beyond|all]
 """
 from __future__ import annotations
 
@@ -21,12 +24,14 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from naive_model import make_rhs  # noqa: E402
 
-from crane_sim.model import kernels  # noqa: E402
+from crane_sim.model import kernels, stability  # noqa: E402
 from crane_sim.model.scenario import load_scenario  # noqa: E402
-from crane_sim.model.system import initial_state, simulate  # noqa: E402
+from crane_sim.model.system import initial_state, parameter_vector, simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = (('particle', 'one_way'), ('rigid_body', 'one_way'), ('rigid_body', 'full'))
+SCENARIOS = ('four_slings_body_1', 'four_slings_body_3', 'four_slings_crosswind',
+             'crosswind_gust')
 
 
 def best_of(repeat: int, fun):  # type: ignore[no-untyped-def]
@@ -39,11 +44,85 @@ def best_of(repeat: int, fun):  # type: ignore[no-untyped-def]
     return best, result
 
 
+def best_cpu(repeat: int, fun):  # type: ignore[no-untyped-def]
+    """(best wall s, best CPU s of this process, last result) of repeat calls."""
+    wall, cpu, result = float('inf'), float('inf'), None
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        result = fun()
+        wall = min(wall, time.perf_counter() - w0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu, result
+
+
+def rhs_cost_us(params) -> float:  # type: ignore[no-untyped-def]
+    """CPU microseconds of one right-hand side (best of 5 x 20000 calls from Python's loop
+    overhead removed by a compiled loop)."""
+    from numba import njit
+
+    @njit
+    def loop(n, y, p, dy, aux, q0):  # type: ignore[no-untyped-def]
+        zero = np.zeros(4)
+        for i in range(n):
+            kernels.rhs(1e-3 * i, y, 0.0, q0, zero, zero, p, dy, aux)
+        return dy[0]
+
+    p, y = parameter_vector(params), initial_state(params)
+    dy, aux, q0 = np.zeros_like(y), np.zeros(kernels.N_AUX), np.array(params.q0)
+    loop(10, y, p, dy, aux, q0)
+    best = float('inf')
+    for _ in range(5):
+        c0 = time.process_time()
+        loop(20000, y, p, dy, aux, q0)
+        best = min(best, time.process_time() - c0)
+    return best / 20000 * 1e6
+
+
+def beyond(repeat: int) -> None:
+    """The four-sling and crosswind scenarios: adaptive and fixed-step figures."""
+    print(f'\n{"scenario":22s} {"integrator":22s} {"wall s":>8s} {"CPU s":>7s} {"RTF(CPU)":>9s} '
+          f'{"hook err m":>10s} {"steps":>7s}')
+    goal = []
+    for name in SCENARIOS:
+        sc = load_scenario([ROOT / 'config' / 'scenarios' / f'{name}.yaml'])
+        base = sc.dynamics
+        duration = sc.cycle.duration_s
+        reference = simulate(dataclasses.replace(base, rtol=1e-12, atol=1e-13), sc.cycle)
+        cases = [(f'adaptive rtol {r:.0e}', dataclasses.replace(base, rtol=r, atol=r / 10),
+                  'adaptive') for r in (1e-4, 1e-5, 1e-6, 1e-7)]
+        cases += [(f'fixed RK4 {base.rate_hz:g} Hz x {n}', dataclasses.replace(base, substeps=n),
+                   'fixed_step') for n in (3, 10, 20)]
+        for label, params, method in cases:
+            simulate(params, sc.cycle, method=method)
+            wall, cpu, run = best_cpu(repeat, lambda p=params, m=method, c=sc.cycle: simulate(
+                p, c, method=m))
+            err = float(np.linalg.norm(run.vector('hook') - reference.vector('hook'),
+                                       axis=1).max())
+            if name.startswith('four_slings') and err <= 1e-6:
+                goal.append((name, label, wall, cpu))
+            print(f'{name:22s} {label:22s} {wall:8.4f} {cpu:7.4f} {duration / cpu:9.0f} '
+                  f'{err:10.2e} {run.stats["steps"]:7.0f}', flush=True)
+        h_max = stability.rk4_max_step(base)
+        print(f'{name:22s} rhs {rhs_cost_us(base):.2f} us CPU; RK4 stable up to h = '
+              f'{h_max * 1e3:.2f} ms: {stability.required_substeps(base)} substeps at '
+              f'{base.rate_hz:g} Hz', flush=True)
+    for name in SCENARIOS[:3]:
+        mine = [g for g in goal if g[0] == name]
+        if mine:
+            fastest = min(mine, key=lambda g: g[3])
+            print(f'{name}: fastest at <= 1e-6 m hook error: {fastest[1]}, {fastest[3]:.3f} s '
+                  f'CPU ({fastest[2]:.3f} s wall) (goal: <= 0.25 s on one core)')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--body', type=int, default=3, choices=(1, 2, 3))
+    parser.add_argument('--part', choices=('paper', 'beyond', 'all'), default='all')
     args = parser.parse_args()
+    if args.part == 'beyond':
+        beyond(args.repeat)
+        return 0
     sc = load_scenario([ROOT / 'config/paper_cycle.yaml',
                         ROOT / f'config/loads/paper_body_{args.body}.yaml'])
     duration = sc.cycle.duration_s
@@ -97,6 +176,8 @@ def main() -> int:
             slow = min(naive, key=lambda r: r[2])
             print(f'naive baseline at <= 1e-6 m: {slow[1]}, {slow[2]:.2f} s: '
                   f'{slow[2] / fastest[2]:.0f} x slower')
+    if args.part == 'all':
+        beyond(args.repeat)
     return 0
 
 
