@@ -1,6 +1,9 @@
 """Benchmark of the ROS nodes (issue 3 item 7): prints figures, asserts nothing.
 
-    python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced]
+    python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced] [--params FILE]
+
+--params runs the graph on another complete params file, e.g.
+config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra topics included).
 
 1. Lockstep, free running (real_time_factor 0): crane_dynamics and control_profiles in two
    processes over the paper's 50 s cycle at the default 50 Hz with the full rigid-body model;
@@ -29,6 +32,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / 'config' / 'paper_cycle.yaml'
+PARAMS = [PAPER]
+"""The params file the graph runs (--params)."""
 NS = 1_000_000_000
 
 
@@ -69,7 +74,7 @@ class Graph:
         self._clock_sub = None
         self._clock_type = Clock
         self.procs: list[subprocess.Popen] = []
-        self._start('dynamics', ['--params-file', str(PAPER), *dyn_args])
+        self._start('dynamics', ['--params-file', str(PARAMS[0]), *dyn_args])
 
     def watch_clock(self) -> None:
         def keep(msg: object) -> None:
@@ -84,7 +89,7 @@ class Graph:
             env=self.env, stdout=log, stderr=subprocess.STDOUT))
 
     def start_controller(self) -> None:
-        self._start('control_profiles', ['--params-file', str(PAPER)])
+        self._start('control_profiles', ['--params-file', str(PARAMS[0])])
 
     def spin_until(self, condition, limit: float = 300.0) -> None:
         end = time.monotonic() + limit
@@ -140,8 +145,8 @@ def lockstep_free() -> None:
         v = max(costs, key=lambda values: float(values.get('step_cost_ms_mean', 0)))
         mean_cost = np.mean([float(c['step_cost_ms_mean']) for c in costs
                              if float(c.get('step_cost_ms_mean', 0)) > 0])
-        print('1. lockstep, free running, paper cycle, 50 Hz, rigid-body load, controller in '
-              'its own process')
+        print(f'1. lockstep, free running, {PARAMS[0].name}, 50 Hz, controller in its own '
+              'process')
         print(f'   real-time factor          {sim / wall:8.2f}   ({sim:.0f} s simulated in '
               f'{wall:.2f} s wall, goal >= 20)')
         print(f'   step cost (crane)         {mean_cost:8.3f} ms mean over the diagnostics '
@@ -211,10 +216,10 @@ def hot_path(n: int = 3000) -> None:
     from crane_sim.nodes import conversions
 
     params = DynamicsParams.from_parameters(
-        node_parameters(read_params_files([PAPER]), DYNAMICS_NODE))
+        node_parameters(read_params_files(PARAMS), DYNAMICS_NODE))
     sim = CraneSimulator(params)
     messages = contract.ContractMessages(params)
-    topics = list(contract.STATE_TOPICS) + [contract.CLOCK]
+    topics = list(messages.topics) + [contract.CLOCK]
     try:
         from tf2_msgs.msg import TFMessage  # noqa: F401
         topics.append(contract.TF)
@@ -263,7 +268,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--paced-s', type=float, default=60.0)
     parser.add_argument('--skip-paced', action='store_true')
+    parser.add_argument('--params', type=Path, default=PAPER)
     args = parser.parse_args()
+    PARAMS[0] = args.params.resolve()
     hot_path()
     lockstep_free()
     if not args.skip_paced:
