@@ -9,7 +9,8 @@
     # /tf is absolute, as tf2 has it; it is skipped with a warning where tf2_msgs is missing.
     topics: [joint_states, load/pose, load/odom, load/hook, load/bryant_angles, load/sway,
              rope/wrench, boom/tip, markers, clock, diagnostics, crane/command, /tf]
-    include_regex: ''
+    # The topics of the models that have them (four slings, air drag; docs/model.md).
+    include_regex: 'load/(sling_[1-4]/wrench|hook_block|drag)$'
     exclude_regex: ''
     all_topics: false
     include_hidden: false

@@ -142,6 +142,14 @@ def to_body(rot, v, out):
 
 
 @njit
+def offset_motion(rot, w, r):
+    """(R r, R (w x r)): a body-fixed offset r (m) and its velocity in the world frame."""
+    w_x_r = np.empty(3)
+    cross(w, r, w_x_r)
+    return rot @ r, rot @ w_x_r
+
+
+@njit
 def normalise_quaternion(p, y):
     """Scale the quaternion part of y back to unit length (quaternion orientation only)."""
     if int(p[P_ORIENT]) == Orientation.QUATERNION:

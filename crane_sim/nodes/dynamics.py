@@ -99,12 +99,10 @@ class CraneDynamics(Node):
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
 
-        topics = contract.STATE_TOPICS + contract.MODEL_TOPICS
-        names = [t.name for t in topics]
-        self._state_pubs = {
-            t.name: self.create_publisher(conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
-            for t in topics}
-        self._messages = {name: self._state_pubs[name].msg_type() for name in names}
+        names = [t.name for t in contract.STATE_TOPICS]
+        self._state_pubs: dict[str, Any] = {}
+        self._messages: dict[str, Any] = {}
+        self._add_publishers(contract.STATE_TOPICS)
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK.name, _ros.TOPIC_QOS)
         self._clock_msg = Clock()
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
@@ -150,6 +148,7 @@ class CraneDynamics(Node):
         self.params = params
         self.sim = CraneSimulator(params)
         self._contract = contract.ContractMessages(params)
+        self._add_publishers(self._contract.topics)  # a model's own (four slings, drag)
         self._step_ns = params.step_ns
         self._hold = np.zeros(4)          # the command in force (rates at t_k)
         self._latest = np.zeros(4)        # the latest good command (without lockstep)
@@ -164,6 +163,14 @@ class CraneDynamics(Node):
         self._last_reclock = -math.inf
         self._last_idle_diag = time.perf_counter()
         self._periods.clear()
+
+    def _add_publishers(self, topics: tuple[contract.Topic, ...]) -> None:
+        """Publishers (and re-used messages) of the topics not published yet."""
+        for t in topics:
+            if t.name not in self._state_pubs:
+                self._state_pubs[t.name] = self.create_publisher(
+                    conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
+                self._messages[t.name] = self._state_pubs[t.name].msg_type()
 
     def _set_tf(self, on: bool) -> None:
         if on and self._tf_pub is None:
@@ -434,7 +441,7 @@ class CraneDynamics(Node):
             msg = self._messages[name]
             conversions.fill(msg, fields)
             self._state_pubs[name].publish(msg)
-            self._counts[name] += 1
+            self._counts[name] = self._counts.get(name, 0) + 1
         if self._tf_pub is not None:
             conversions.fill(self._tf_msg, self._contract.transforms(t, row))
             self._tf_pub.publish(self._tf_msg)

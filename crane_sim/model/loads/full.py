@@ -17,6 +17,7 @@ from crane_sim.model.rotations import (
     cross,
     euler_rates,
     mat_vec,
+    offset_motion,
     orientation,
     orientation_rates,
     to_body,
@@ -152,11 +153,7 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
 @njit
 def outputs(p, y, rot, w, com, com_vel, hook, hook_vel):
     """Centre of mass from the state, hook-up point at R r_h from it (world)."""
-    rh = p[P_RH:P_RH + 3]
-    w_x_rh = np.empty(3)
-    cross(w, rh, w_x_rh)
-    rh_world = rot @ rh
-    v_rot = rot @ w_x_rh
+    rh_world, v_rot = offset_motion(rot, w, p[P_RH:P_RH + 3])
     for i in range(3):
         com[i] = y[i]
         com_vel[i] = y[3 + i]

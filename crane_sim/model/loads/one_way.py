@@ -15,6 +15,7 @@ from crane_sim.model.loads import particle
 from crane_sim.model.rotations import (
     cross,
     euler_rates,
+    offset_motion,
     orientation,
     orientation_rates,
     to_body,
@@ -81,11 +82,7 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
 @njit
 def outputs(p, y, rot, w, com, com_vel, hook, hook_vel):
     """Hook from the state, centre of mass at -r_h from it (world)."""
-    rh = p[P_RH:P_RH + 3]
-    w_x_rh = np.empty(3)
-    cross(w, rh, w_x_rh)
-    rh_world = rot @ rh
-    v_rot = rot @ w_x_rh
+    rh_world, v_rot = offset_motion(rot, w, p[P_RH:P_RH + 3])
     for i in range(3):
         hook[i] = y[i]
         hook_vel[i] = y[3 + i]
