@@ -8,7 +8,7 @@ lambda of that Jacobian, and finds the largest step h with |R(h lambda)| <= 1 fo
 R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 (classic RK4). ``required_substeps`` then divides the
 output period 1/rate_hz by SAFETY times that step. Axial stiffness does not change with the
 crane's motion (the rope's geometric stiffness T/l adds little), so the bound at rest holds
-over a duty cycle.
+over a duty cycle. ``check_substeps`` refuses a parameter set the node could not integrate.
 """
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from crane_sim.errors import ParameterError
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.registry import initial_state, parameter_vector
 from crane_sim.model.vectors import N_AUX
@@ -96,3 +97,20 @@ def required_substeps(params: DynamicsParams) -> int:
     if math.isinf(h_max):
         return 1
     return max(1, math.ceil(params.step_ns / 1e9 / (SAFETY * h_max)))
+
+
+def check_substeps(params: DynamicsParams) -> None:
+    """Refuse a parameter set whose RK4 substeps the node could not integrate stably.
+
+    Raises:
+        ParameterError: substeps below required_substeps(params), naming both parameters,
+            the stable step and the count needed.
+    """
+    need = required_substeps(params)
+    if params.substeps < need:
+        h_max = rk4_max_step(params)
+        raise ParameterError(
+            f'parameter substeps = {params.substeps} at rate_hz = {params.rate_hz:g} Hz: RK4 '
+            f'steps of {params.step_ns / 1e6 / params.substeps:.3g} ms, beyond its stable step '
+            f'of {h_max * 1e3:.3g} ms for this model (its stiffest mode); allowed: substeps >= '
+            f'{need}')

@@ -6,10 +6,12 @@ import math
 
 import numpy as np
 import pytest
-from model_helpers import K_ROPE, MASS, G, at_rest, dynamics
+from model_helpers import CONFIG, K_ROPE, MASS, G, at_rest, dynamics
 
+from crane_sim.errors import ParameterError
 from crane_sim.model import kernels as kn
 from crane_sim.model import stability
+from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
 
 
@@ -59,3 +61,25 @@ def test_required_substeps_for_the_shipped_four_slings() -> None:
     # 50 Hz: 20 ms per output step over SAFETY x ~9.9 ms.
     assert need == math.ceil(0.02 / (stability.SAFETY * stability.rk4_max_step(params)))
     assert need == 3
+
+
+def test_unstable_substeps_are_refused_with_the_reason() -> None:
+    params = dynamics(**{'load__coupling': 'full', 'load__suspension': 'four_slings',
+                         'substeps': 2})
+    with pytest.raises(ParameterError) as err:
+        stability.check_substeps(params)
+    message = str(err.value)
+    assert 'substeps = 2' in message and 'allowed: substeps >= 3' in message
+    stability.check_substeps(dataclasses.replace(params, substeps=3))
+
+
+def test_bryant_and_quaternion_agree_on_four_slings() -> None:
+    sc = load_scenario([CONFIG / 'scenarios' / 'four_slings_body_1.yaml'])
+    bryant = dataclasses.replace(sc.dynamics, load=dataclasses.replace(
+        sc.dynamics.load, orientation='bryant'))
+    a = simulate(sc.dynamics, sc.cycle, duration_s=20.0)
+    b = simulate(bryant, sc.cycle, duration_s=20.0)
+    assert a.status == b.status == kn.OK
+    # Two formulations of the same motion, rtol 1e-9 each: agree to integration error.
+    assert np.abs(a.vector('hook') - b.vector('hook')).max() < 1e-6
+    assert np.abs(a['sling_tension_1'] - b['sling_tension_1']).max() < 1e-3
