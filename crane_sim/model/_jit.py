@@ -7,8 +7,10 @@ hash of all of crane_sim/model's sources (``cache_dir()``): change any of them a
 compile afresh into a new directory; old directories are left for the user to delete.
 
 The base directory is $NUMBA_CACHE_DIR when the user sets it, else
-$XDG_CACHE_HOME/crane_sim/numba (default ~/.cache/crane_sim/numba). Without numba (or with
-NUMBA_DISABLE_JIT=1) the same source runs as plain Python.
+$XDG_CACHE_HOME/crane_sim/numba (default ~/.cache/crane_sim/numba). Where it cannot be
+written the kernels compile at every start instead of caching (numba would otherwise fall back
+to __pycache__ beside the sources, keyed per file: the stale case above). Without numba (or
+with NUMBA_DISABLE_JIT=1) the same source runs as plain Python.
 """
 from __future__ import annotations
 
@@ -51,21 +53,33 @@ except ImportError:  # pragma: no cover - exercised on installs without numba
     numba = None
 
 
-def _point_cache_at_sources() -> None:
+def _point_cache_at_sources() -> bool:
+    """Point numba's cache at cache_dir(); False when it cannot be written there."""
     # numba picks a function's cache locator when it is decorated, from config.CACHE_DIR:
     # set it before the first kernel module is imported (they all import njit from here).
-    if numba is not None and getattr(numba.config, 'CACHE_DIR', '') != str(cache_dir()):
-        numba.config.CACHE_DIR = str(cache_dir())
+    if numba is None:
+        return False
+    folder = cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    if not os.access(folder, os.W_OK):
+        return False
+    numba.config.CACHE_DIR = str(folder)
+    return True
 
 
-_point_cache_at_sources()
+CACHING = _point_cache_at_sources()
+"""True when the kernels are cached on disk (in cache_dir())."""
 
 
 def njit(*args: Any, **kwargs: Any) -> Any:
-    """numba.njit(cache=True) into cache_dir(), or the plain function without numba."""
+    """numba.njit, cached in cache_dir() where it can be, or the plain function without
+    numba."""
     if numba is None:
         if args and callable(args[0]):
             return args[0]
         return lambda fun: fun
-    kwargs.setdefault('cache', True)
+    kwargs.setdefault('cache', CACHING)
     return _numba_njit(*args, **kwargs)

@@ -28,7 +28,8 @@ y = initial_state(sc.dynamics) if len(sys.argv) < 3 else np.array(json.loads(sys
 dy, aux = np.zeros_like(y), np.zeros(kernels.N_AUX)
 zero = np.zeros(4)
 kernels.rhs(0.0, y, 0.0, np.array(sc.dynamics.q0), zero, zero, p, dy, aux)
-print(json.dumps({'dir': str(_jit.cache_dir()), 'stretch': aux[1], 'y': y.tolist(),
+print(json.dumps({'dir': str(_jit.cache_dir()), 'caching': _jit.CACHING,
+                  'stretch': aux[1], 'y': y.tolist(),
                   'hits': sum(kernels.rhs.stats.cache_hits.values())}))
 """
 
@@ -73,3 +74,12 @@ def test_a_change_in_another_module_recompiles(tmp_path: Path) -> None:
     assert changed['dir'] != first['dir']
     assert changed['hits'] == 0
     assert abs(changed['stretch'] - first['stretch']) > 0.01
+
+
+def test_an_unwritable_cache_compiles_instead(tmp_path: Path) -> None:
+    # No hashed directory can be made under /proc: the kernels compile at start and nothing
+    # is cached beside the sources (numba's per-file fallback, which could go stale).
+    root = _copy_package(tmp_path)
+    result = _run(root, Path('/proc/crane_sim_no_cache'))
+    assert result['caching'] is False and result['hits'] == 0
+    assert not any((root / 'crane_sim').rglob('*.nbi'))
