@@ -24,7 +24,6 @@ from crane_sim.contract import (
     DIAGNOSTIC_OK,
     DIAGNOSTICS,
     ROBOT_DESCRIPTION,
-    STATE_TOPICS,
     TF,
     ContractMessages,
     Fields,
@@ -118,7 +117,7 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     """
     contract = ContractMessages(params)
     prefix = namespace.rstrip('/') + '/'
-    topics = [(t.name, t.msgtype) for t in STATE_TOPICS] + [(CLOCK.name, CLOCK.msgtype)]
+    topics = [(t.name, t.msgtype) for t in contract.topics] + [(CLOCK.name, CLOCK.msgtype)]
     diag_period_ns = int(round(1e9 / params.diagnostics_rate_hz))
     rows = len(trajectory.t_ns) - (1 if trajectory.status != 0 else 0)
     if trajectory.status != 0:

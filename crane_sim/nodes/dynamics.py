@@ -104,10 +104,9 @@ class CraneDynamics(Node):
         self._executor.add_node(self)
 
         names = [t.name for t in contract.STATE_TOPICS]
-        self._state_pubs = {
-            t.name: self.create_publisher(conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
-            for t in contract.STATE_TOPICS}
-        self._messages = {name: self._state_pubs[name].msg_type() for name in names}
+        self._state_pubs: dict[str, Any] = {}
+        self._messages: dict[str, Any] = {}
+        self._add_publishers(contract.STATE_TOPICS)
         self._clock_pub = self.create_publisher(Clock, contract.CLOCK.name, _ros.TOPIC_QOS)
         self._clock_msg = Clock()
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
@@ -124,6 +123,8 @@ class CraneDynamics(Node):
 
         self.create_subscription(JointState, contract.COMMAND.name, self._on_command,
                                  _ros.TOPIC_QOS)
+        self.create_subscription(conversions.msg_class(contract.WIND.msgtype),
+                                 contract.WIND.name, self._on_wind, _ros.TOPIC_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -157,6 +158,7 @@ class CraneDynamics(Node):
         self._contract = contract.ContractMessages(params)
         self._description_pub.publish(conversions.build(
             self._description_pub.msg_type, self._contract.robot_description()))
+        self._add_publishers(self._contract.topics)  # a model's own (four slings, drag)
         self._step_ns = params.step_ns
         self._hold = np.zeros(4)          # the command in force (rates at t_k)
         self._latest = np.zeros(4)        # the latest good command (without lockstep)
@@ -171,6 +173,14 @@ class CraneDynamics(Node):
         self._last_reclock = -math.inf
         self._last_idle_diag = time.perf_counter()
         self._periods.clear()
+
+    def _add_publishers(self, topics: tuple[contract.Topic, ...]) -> None:
+        """Publishers (and re-used messages) of the topics not published yet."""
+        for t in topics:
+            if t.name not in self._state_pubs:
+                self._state_pubs[t.name] = self.create_publisher(
+                    conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
+                self._messages[t.name] = self._state_pubs[t.name].msg_type()
 
     def _set_tf(self, on: bool) -> None:
         if on and self._tf_pub is None:
@@ -202,6 +212,16 @@ class CraneDynamics(Node):
         self._latest = rates
         if self.params.lockstep:
             self._queue[_stamp_ns(msg.header.stamp)] = rates
+
+    def _on_wind(self, msg: Any) -> None:
+        try:
+            v = msg.vector
+            wind = contract.parse_wind(msg.header.frame_id, (v.x, v.y, v.z), self._contract.world)
+        except ValueError as err:
+            self.get_logger().warning(f'{contract.WIND.name} rejected: {err}', once=True)
+            return
+        if not self.sim.receive_wind(wind):
+            self.get_logger().warning(f'{contract.WIND.name} ignored: wind.drag is off', once=True)
 
     @staticmethod
     def _rates_text(rates: np.ndarray) -> str:
@@ -431,7 +451,7 @@ class CraneDynamics(Node):
             msg = self._messages[name]
             conversions.fill(msg, fields)
             self._state_pubs[name].publish(msg)
-            self._counts[name] += 1
+            self._counts[name] = self._counts.get(name, 0) + 1
         if self._tf_pub is not None:
             conversions.fill(self._tf_msg, self._contract.transforms(t, row))
             self._tf_pub.publish(self._tf_msg)

@@ -129,7 +129,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
                 data[topic][_stamp(decoded)] = decoded
         parameters = reader.metadata.custom_data.get(PARAMETERS_KEY)
         four_slings = prefix + 'load/sling_1/wrench' in names
-    params = _params_from(parameters) if parameters else None
+    params = _params_from(parameters, bag) if parameters else None
     if description_text is not None:
         description = CraneDescription.from_urdf(description_text)
     elif params is not None:
