@@ -6,6 +6,7 @@
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG
     crane-sim plot BAG --output DIR
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
+    crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N]
 """
 from __future__ import annotations
 
@@ -162,6 +163,20 @@ def cmd_metrics(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """A parameter study on Dask (crane_sim.study): every combination checked, then run."""
+    from crane_sim.study.spec import load_study
+    from crane_sim.study.sweep import run_study, summary
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f'--workers {args.workers}: allowed: an integer >= 1')
+    study = load_study(args.study)
+    print(f'study {study.name}: {len(study.runs)} runs', file=sys.stderr, flush=True)
+    result = run_study(study, args.output, scheduler=args.scheduler, workers=args.workers,
+                       progress=not args.no_progress)
+    print(summary(study, result))
+    return 130 if result.interrupted else 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='crane-sim', description=__doc__.split('\n')[0])
@@ -221,6 +236,16 @@ def parser() -> argparse.ArgumentParser:
     met.add_argument('--params', nargs='+', type=Path,
                      help='params files of the run (default: those stored in the bag)')
     met.set_defaults(func=cmd_metrics)
+
+    sweep = sub.add_parser('sweep', help='a parameter study on Dask (docs/studies.md)')
+    sweep.add_argument('study', type=Path, help='the study file')
+    sweep.add_argument('--output', '-o', type=Path, required=True,
+                       help='results folder (the same one resumes a study)')
+    sweep.add_argument('--scheduler', metavar='ADDRESS',
+                       help='a Dask scheduler, tcp://host:port (default: a local cluster)')
+    sweep.add_argument('--workers', type=int, help='local cluster size (default: the cores)')
+    sweep.add_argument('--no-progress', action='store_true', help='no progress bar')
+    sweep.set_defaults(func=cmd_sweep)
     return top
 
 

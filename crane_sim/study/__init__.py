@@ -1,0 +1,1 @@
+"""Parameter studies: a study file, its combinations run on Dask, a table of the results."""

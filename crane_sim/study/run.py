@@ -1,0 +1,141 @@
+"""One run of a study, as a Dask worker (or a plain loop) executes it, and the workers' warm-up.
+
+A run gets its parameters as mappings (not files), so a worker on another machine needs only
+crane_sim installed; it returns one row (a dict of plain values), never the trajectory.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from crane_sim.errors import CraneSimError
+from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.system import Trajectory, simulate
+from crane_sim.report import metrics as sway
+from crane_sim.study.spec import OUTPUT_STATS, RunSpec
+
+STATUS_OK = 'ok'
+STATUS_FAILED = 'failed'
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What every run of a study shares: metric names, threshold (deg), duration (s), bags."""
+
+    metrics: tuple[str, ...]
+    threshold_deg: float
+    duration_s: float | None
+    bag_dir: str | None
+
+
+def _number(value: Any) -> float | None:
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def window_name(label: str) -> str:
+    """'slew #1' -> 'slew_1', 'after cycle' -> 'after_cycle' (the metric names' window part)."""
+    return label.replace(' #', '_').replace(' ', '_')
+
+
+def compute_metrics(run: Trajectory, params: DynamicsParams,
+                    settings: Settings) -> dict[str, float | None]:
+    """The study's metrics of one trajectory; None where a metric does not exist for it."""
+    out: dict[str, float | None] = dict.fromkeys(settings.metrics)
+    wanted_windows = [m for m in settings.metrics
+                      if m.partition('.')[0] not in OUTPUT_STATS]
+    if wanted_windows:
+        report = sway.sway_metrics(sway.signals_from_trajectory(run, params),
+                                   threshold_deg=settings.threshold_deg)
+        windows = {window_name(w.label): w for w in report.windows}
+        for name in wanted_windows:
+            if name == 'sway_period_s':
+                out[name] = _number(report.sway_period_s)
+                continue
+            window, _, field = name.partition('.')
+            if window in windows:
+                out[name] = _number(getattr(windows[window], field))
+    for name in settings.metrics:
+        stat, _, column = name.partition('.')
+        if stat in OUTPUT_STATS and len(run.t_ns):
+            series = run[column]
+            out[name] = _number(series.max() if stat == 'max' else
+                                series.min() if stat == 'min' else series[-1])
+    return out
+
+
+def execute(spec: RunSpec, settings: Settings) -> dict[str, Any]:
+    """Run one combination: the row of the results table (parameters, metrics, status, time).
+
+    A model failure, or any error inside the run, is a row with status 'failed' and the
+    reason; it never raises, so one bad combination cannot end a study.
+    """
+    start = time.perf_counter()
+    row: dict[str, Any] = {'key': spec.key, 'run': spec.index, **spec.values}
+    row.update(dict.fromkeys(settings.metrics))
+    try:
+        params = DynamicsParams.from_parameters(spec.dynamics)
+        cycle = DutyCycle.from_parameters(spec.control)
+        run = simulate(params, cycle, duration_s=settings.duration_s)
+        if run.status != 0:
+            row.update(status=STATUS_FAILED, reason=run.message)
+        else:
+            row.update(compute_metrics(run, params, settings))
+            row.update(status=STATUS_OK, reason='')
+        if settings.bag_dir is not None:
+            _write_bag(Path(settings.bag_dir) / spec.key, params, run, spec)
+    except CraneSimError as err:
+        row.update(status=STATUS_FAILED, reason=str(err))
+    except Exception as err:  # noqa: BLE001 (a run's bug is its row, not the study's end)
+        row.update(status=STATUS_FAILED, reason=f'{type(err).__name__}: {err}')
+    row['wall_s'] = time.perf_counter() - start
+    return row
+
+
+def _write_bag(path: Path, params: DynamicsParams, run: Trajectory, spec: RunSpec) -> None:
+    import shutil
+
+    from crane_sim.bag.offline import write_trajectory_bag
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
+    if path.exists():
+        shutil.rmtree(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_trajectory_bag(path, params, run,
+                         custom_data={PARAMETERS_KEY: parameters_yaml(spec.dynamics)})
+
+
+def warm_up(spec: RunSpec, settings: Settings) -> float:
+    """Compile (or load from numba's on-disk cache) the core by running two output steps.
+
+    Returns:
+        The wall time it took, s.
+    """
+    start = time.perf_counter()
+    params = DynamicsParams.from_parameters(spec.dynamics)
+    short = Settings(settings.metrics, settings.threshold_deg, 2.0 / params.rate_hz, None)
+    execute(spec, short)
+    return time.perf_counter() - start
+
+
+class WarmUp(WorkerPlugin):
+    """Runs warm_up once in every worker process, also in workers that join later.
+
+    Registered by the study before its runs are submitted, so no run pays for compilation.
+    """
+
+    name = 'crane-sim-warm-up'
+
+    def __init__(self, spec: RunSpec, settings: Settings) -> None:
+        self.spec = spec
+        self.settings = settings
+
+    def setup(self, worker: Any) -> None:
+        """Warm the worker's process up before it takes a run."""
+        warm_up(self.spec, self.settings)
