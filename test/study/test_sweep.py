@@ -1,0 +1,250 @@
+"""crane-sim sweep against real Dask: the local default, a hand-started scheduler with two
+workers, a worker killed mid-study, a client killed and the study resumed, a failing run.
+
+Everything listens on 127.0.0.1 only, ports are picked by the scheduler (--port 0, its address
+read from --scheduler-file), no dashboard. Every process a test starts is stopped by it; waits
+are on conditions with deadlines. Studies are small and short (a 2 s slew, a few seconds to
+simulate), so the file stays well under two minutes on a loaded 2-core machine.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
+import pytest
+import yaml
+from conftest import CONFIG
+
+from crane_sim.cli import main
+from crane_sim.launcher import stop_process
+from crane_sim.study.run import execute
+from crane_sim.study.spec import load_study
+from crane_sim.study.store import PARTS
+from crane_sim.study.sweep import settings_of
+
+SHORT_CYCLE = {'/**/control_profiles': {'ros__parameters': {
+    'cycle_duration_s': 4.0,
+    'slew': {'start_s': [0.0], 'stop_s': [2.0], 'peak_velocity': [0.2]},
+    **{a: {'start_s': [], 'stop_s': [], 'peak_velocity': []}
+       for a in ('luff_cylinder', 'telescope', 'winch')}}}}
+# Bryant angles with a tight singularity guard: a rigid body fails within a second of swinging
+# (a model failure, status failed); a particle has no orientation and runs.
+FRAGILE = {'/**/crane_dynamics': {'ros__parameters': {
+    'initial_load': {'eta_m': 0.1},
+    'load': {'orientation': 'bryant', 'min_cos_theta': 0.999}}}}
+DEADLINE_S = 90.0
+
+
+def wait_for(condition: Callable[[], Any], what: str, deadline_s: float = DEADLINE_S) -> Any:
+    end = time.monotonic() + deadline_s
+    while time.monotonic() < end:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.01)
+    raise AssertionError(f'no {what} within {deadline_s} s')
+
+
+def write_study(folder: Path, name: str, vary: dict[str, Any], **extra: Any) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / 'short.yaml').write_text(yaml.safe_dump(SHORT_CYCLE))
+    (folder / 'fragile.yaml').write_text(yaml.safe_dump(FRAGILE))
+    doc = {'name': name, 'params': [str(CONFIG / 'paper_cycle.yaml'), 'short.yaml',
+                                    'fragile.yaml'],
+           'vary': vary, 'metrics': ['sway_period_s', 'slew_1.peak_rope_angle_deg',
+                                     'max.tension', 'final.rope_angle'], **extra}
+    path = folder / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def rows(output: Path) -> list[dict[str, Any]]:
+    """The table's rows without the wall time (the one column two runs need not share)."""
+    table = pq.read_table(output / 'results.parquet').to_pylist()
+    return [{k: v for k, v in r.items() if k != 'wall_s'} for r in table]
+
+
+def reference(study_path: Path, output: Path) -> list[dict[str, Any]]:
+    """The same runs as a plain loop in this process (crane_sim.study.run.execute)."""
+    study = load_study(study_path)
+    settings = settings_of(study, output)
+    out = []
+    for spec in study.runs:
+        row = execute(spec, settings)
+        del row['wall_s']
+        out.append(row)
+    return out
+
+
+def sweep_cli(study: Path, output: Path, *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, '-m', 'crane_sim.cli', 'sweep', str(study), '--output', str(output),
+         '--no-progress', *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env=os.environ | {'PYTHONUNBUFFERED': '1'})
+
+
+def parts(output: Path) -> int:
+    folder = output / PARTS
+    return len(list(folder.glob('*.json'))) if folder.is_dir() else 0
+
+
+@contextmanager
+def dask_cluster(folder: Path, n_workers: int) -> Iterator[tuple[str, list[subprocess.Popen]]]:
+    """`dask scheduler` and n `dask worker` processes on loopback; all stopped at the end."""
+    from distributed import Client
+    folder.mkdir(parents=True, exist_ok=True)
+    info = folder / 'scheduler.json'
+    log = open(folder / 'dask.log', 'w')
+    started: list[subprocess.Popen] = []
+    try:
+        started.append(subprocess.Popen(
+            [sys.executable, '-m', 'dask', 'scheduler', '--host', '127.0.0.1', '--port', '0',
+             '--no-dashboard', '--scheduler-file', str(info)], stdout=log, stderr=log))
+        address = wait_for(lambda: info.exists() and json.loads(info.read_text() or '{}')
+                           .get('address'), 'scheduler file')
+        workers = [subprocess.Popen(
+            [sys.executable, '-m', 'dask', 'worker', address, '--host', '127.0.0.1',
+             '--no-dashboard', '--no-nanny', '--nthreads', '1', '--name', f'worker-{i}'],
+            stdout=log, stderr=log) for i in range(n_workers)]
+        started.extend(workers)
+        with Client(address, timeout='30s') as client:
+            client.wait_for_workers(n_workers, timeout=DEADLINE_S)
+        yield address, workers
+    finally:
+        for proc in reversed(started):
+            stop_process(proc)
+        log.close()
+
+
+@pytest.fixture(scope='module')
+def grid_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two loads by two rope lengths: the particles run, the rigid bodies fail."""
+    return write_study(tmp_path_factory.mktemp('grid'), 'grid', {
+        'crane.initial_rope_length_m': [1.0, 1.6], 'load.model': ['particle', 'rigid_body']})
+
+
+@pytest.fixture(scope='module')
+def local_run(grid_study: Path) -> tuple[Path, str]:
+    output = grid_study.parent / 'local'
+    proc = sweep_cli(grid_study, output, '--workers', '2')
+    out, _ = proc.communicate(timeout=DEADLINE_S)
+    assert proc.returncode == 0, out
+    return output, out
+
+
+@pytest.fixture(scope='module')
+def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    with dask_cluster(tmp_path_factory.mktemp('cluster'), 2) as (address, _):
+        yield address
+
+
+def test_local_default_runs_the_grid_and_records_the_failures(
+        local_run: tuple[Path, str], grid_study: Path) -> None:
+    output, out = local_run
+    table = rows(output)
+    assert [(r['crane.initial_rope_length_m'], r['load.model']) for r in table] == [
+        (1.0, 'particle'), (1.0, 'rigid_body'), (1.6, 'particle'), (1.6, 'rigid_body')]
+    for row in table:
+        if row['load.model'] == 'rigid_body':
+            # The model failure is the run's row, with the reason, and no metrics.
+            assert row['status'] == 'failed'
+            assert 'Bryant angles reached their singularity' in row['reason']
+            assert row['sway_period_s'] is None
+            continue
+        assert row['status'] == 'ok' and row['reason'] == ''
+        # A particle on the rope stretched by m g / k swings with 2 pi sqrt((l + mg/k) / g);
+        # its amplitude here (< 12 deg) lengthens that by < 0.3 %, the period estimate from
+        # 50 Hz samples is good to far better: 1 % holds with room.
+        length = row['crane.initial_rope_length_m'] + 50.0 * 9.81 / 1e5
+        assert row['sway_period_s'] == pytest.approx(2 * math.pi * math.sqrt(length / 9.81),
+                                                     rel=0.01)
+        assert row['max.tension'] > 50.0 * 9.81
+    # The CSV beside the Parquet table holds the same rows.
+    csv = pa_csv.read_csv(output / 'results.csv').to_pylist()
+    assert [r['key'] for r in csv] == [r['key'] for r in table]
+    assert 'done: 4 of 4 runs stored (2 ok, 2 failed)' in out
+    assert (output / 'figures' / 'sway_period_s_heatmap.png').stat().st_size > 0
+    # The same command again: every run is stored, nothing runs twice, no cluster starts.
+    before = (output / 'results.parquet').stat().st_mtime_ns
+    proc = sweep_cli(grid_study, output)
+    again, _ = proc.communicate(timeout=DEADLINE_S)
+    assert proc.returncode == 0, again
+    assert '4 stored before, 0 submitted now' in again
+    assert rows(output) == table
+    assert (output / 'results.parquet').stat().st_mtime_ns >= before
+
+
+def test_hand_started_cluster_gives_the_local_table(
+        local_run: tuple[Path, str], grid_study: Path, cluster: str) -> None:
+    output = grid_study.parent / 'on_cluster'
+    assert main(['sweep', str(grid_study), '--output', str(output), '--scheduler', cluster,
+                 '--no-progress']) == 0
+    assert rows(output) == rows(local_run[0])
+
+
+@pytest.fixture(scope='module')
+def long_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """24 particle runs of 30 s each: long enough to kill something in the middle."""
+    return write_study(tmp_path_factory.mktemp('long'), 'long', {
+        'crane.initial_rope_length_m': {'range': [0.8, 2.0], 'count': 6},
+        'slew.peak_velocity[0]': [0.05, 0.1, 0.15, 0.2], 'load.model': ['particle']},
+        duration_s=30.0)
+
+
+@pytest.fixture(scope='module')
+def long_reference(long_study: Path) -> list[dict[str, Any]]:
+    return reference(long_study, long_study.parent / 'reference')
+
+
+def test_a_killed_worker_has_its_runs_retried_on_the_other(
+        long_study: Path, long_reference: list[dict[str, Any]],
+        tmp_path: Path) -> None:
+    output = tmp_path / 'out'
+    with dask_cluster(tmp_path / 'cluster', 2) as (address, workers):
+        proc = sweep_cli(long_study, output, '--scheduler', address)
+        try:
+            wait_for(lambda: parts(output) >= 1, 'first stored run')
+            workers[0].send_signal(signal.SIGKILL)
+            workers[0].wait(DEADLINE_S)
+            assert parts(output) < len(long_reference), 'the study ended before the kill'
+            out, _ = proc.communicate(timeout=DEADLINE_S)
+        finally:
+            stop_process(proc)
+    assert proc.returncode == 0, out
+    assert rows(output) == long_reference
+    assert parts(output) == len(long_reference)
+
+
+def test_a_killed_client_resumes_with_the_same_command(
+        long_study: Path, long_reference: list[dict[str, Any]], cluster: str,
+        tmp_path: Path) -> None:
+    output = tmp_path / 'out'
+    proc = sweep_cli(long_study, output, '--scheduler', cluster)
+    try:
+        wait_for(lambda: parts(output) >= 2, 'two stored runs')
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(DEADLINE_S)
+    finally:
+        stop_process(proc)
+    stored = parts(output)
+    assert 2 <= stored < len(long_reference), 'the study ended before the kill'
+    again = sweep_cli(long_study, output, '--scheduler', cluster)
+    out, _ = again.communicate(timeout=DEADLINE_S)
+    assert again.returncode == 0, out
+    found = re.search(r'(\d+) stored before, (\d+) submitted now', out)
+    assert found, out
+    before, submitted = int(found[1]), int(found[2])
+    assert before == stored and before + submitted == len(long_reference)
+    assert rows(output) == long_reference
