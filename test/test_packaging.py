@@ -16,6 +16,8 @@ ROSDEP_KEYS = {
     'matplotlib': 'python3-matplotlib', 'mpl_toolkits': 'python3-matplotlib',
     'numba': 'python3-numba', 'mcap': 'python3-mcap-pip', 'rosbags': 'python3-rosbags-pip',
     'zstandard': 'python3-zstandard',
+    'distributed': 'python3-distributed-pip', 'pyarrow': 'python3-pyarrow-pip',
+    'tqdm': 'python3-tqdm',
 }
 
 

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from crane_sim.study.run import STATUS_OK  # noqa: E402
-from crane_sim.study.spec import Study, is_full_grid  # noqa: E402
+from crane_sim.study.spec import Study, is_two_parameter_grid  # noqa: E402
 
 
 def _file_name(metric: str) -> str:
@@ -48,10 +48,12 @@ def study_figures(study: Study, rows: list[dict[str, Any]], folder: Path) -> lis
         for ax, name in zip(axes[0], params):
             x, labels = _axis([r[name] for r in found])
             others = [p for p in params if p != name]
-            colour = _axis([r[others[0]] for r in found])[0] if others else None
-            points = ax.scatter(x, y, c=colour, s=14, cmap='viridis')
             if others:
+                colour = _axis([r[others[0]] for r in found])[0]
+                points = ax.scatter(x, y, c=colour, s=14, cmap='viridis')
                 fig.colorbar(points, ax=ax, label=others[0])
+            else:
+                ax.scatter(x, y, s=14)
             if labels is not None:
                 ax.set_xticks(range(len(labels)), labels)
             ax.set_xlabel(name)
@@ -62,7 +64,7 @@ def study_figures(study: Study, rows: list[dict[str, Any]], folder: Path) -> lis
         written.append(folder / f'{_file_name(metric)}.png')
         fig.savefig(written[-1], dpi=110)
         plt.close(fig)
-        if is_full_grid(study):
+        if is_two_parameter_grid(study):
             written.append(_heat_map(study, found, metric, folder))
     return written
 

@@ -5,6 +5,7 @@ before anything runs; a bad name or value stops the study with one line naming i
 
     name: slew_ramp                     # optional, default the file's stem
     params: [../paper_cycle.yaml]       # base params files, relative to the study file
+    set: {initial_load.eta_m: 0.0, winch.start_s: []}   # fixed changes to every run
     vary:                               # a grid: the product of every entry
       crane.initial_rope_length_m: {range: [0.5, 2.5], count: 9}   # linspace (scale: log)
       control_profiles.ramp_time_s: [0.5, 1.0, 2.0]                 # a list of values
@@ -26,7 +27,6 @@ import difflib
 import hashlib
 import itertools
 import json
-import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -57,7 +57,7 @@ WINDOW_FIELDS = tuple(f.name for f in fields(WindowMetrics)
 OUTPUT_STATS = ('max', 'min', 'final')
 DEFAULT_METRICS = ('after_cycle.residual_rope_angle_deg', 'after_cycle.settle_time_s',
                    'max.rope_angle', 'max.tension')
-KEYS = ('name', 'description', 'params', 'vary', 'sample', 'constraints', 'metrics',
+KEYS = ('name', 'description', 'params', 'set', 'vary', 'sample', 'constraints', 'metrics',
         'threshold_deg', 'duration_s', 'keep_bags')
 
 
@@ -103,8 +103,11 @@ def _fail(path: Path, what: str) -> ParameterError:
     return ParameterError(f'study {path}: {what}')
 
 
-def find_parameter(name: str, path: Path) -> Parameter:
-    """The node and schema entry of a study's parameter name (``[i]`` picks an element)."""
+def find_parameter(name: str, path: Path, *, whole_arrays: bool = False) -> Parameter:
+    """The node and schema entry of a study's parameter name (``[i]`` picks an element).
+
+    An array parameter takes an index unless whole_arrays (the fixed changes of ``set``).
+    """
     base, sep, rest = name.partition('[')
     index = None
     if sep:
@@ -124,7 +127,8 @@ def find_parameter(name: str, path: Path) -> Parameter:
         raise _fail(path, f'parameter {name} is in both nodes: write '
                     f'{DYNAMICS_NODE}.{plain} or {CONTROL_NODE}.{plain}')
     node, spec = found[0]
-    if (index is not None) != spec.kind.endswith('_array'):
+    if (index is not None) != spec.kind.endswith('_array') and not (
+            whole_arrays and index is None):
         want = 'an array: vary one element, as name[0]' if index is None else 'not an array'
         raise _fail(path, f'parameter {name}: {spec.name} is {want}')
     return Parameter(name, node, spec, index)
@@ -262,6 +266,15 @@ def load_study(path: str | Path) -> Study:
     sections = read_params_files([path.parent / p for p in params])
     base_dyn = node_parameters(sections, DYNAMICS_NODE)
     base_ctl = node_parameters(sections, CONTROL_NODE)
+    fixed = doc.get('set') or {}
+    if not isinstance(fixed, dict):
+        raise _fail(path, f'set = {fixed!r}: allowed: a mapping of parameter to value')
+    for name, value in fixed.items():
+        param = find_parameter(str(name), path, whole_arrays=True)
+        try:
+            _apply(param, value, base_dyn if param.node == DYNAMICS_NODE else base_ctl)
+        except ParameterError as err:
+            raise _fail(path, f'set: {err}') from err
 
     vary = doc.get('vary') or {}
     if not isinstance(vary, dict):
@@ -326,7 +339,7 @@ def load_study(path: str | Path) -> Study:
                  tuple(runs), dropped)
 
 
-def is_full_grid(study: Study) -> bool:
-    """True when the study is a two-parameter grid without samples (a heat map shows it)."""
-    size = math.prod(len(v) for _, v in study.grid)
-    return len(study.grid) == 2 == len(study.parameters) and len(study.runs) == size
+def is_two_parameter_grid(study: Study) -> bool:
+    """True when the study is a grid of two parameters without samples (a heat map shows it;
+    combinations the constraints dropped are blank cells)."""
+    return len(study.grid) == 2 == len(study.parameters)
