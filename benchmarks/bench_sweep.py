@@ -45,7 +45,7 @@ def main() -> None:
                     'max.tension', 'final.rope_angle']}))
     study = load_study(path)
     n = len(study.runs)
-    print(f'{n} runs of the paper\'s 50 s cycle (rigid body, one_way, adaptive rtol 1e-9); '
+    print(f"{n} runs of the paper's 50 s cycle (rigid body, one_way, adaptive rtol 1e-9); "
           f'{os.cpu_count()} cores; load average (1/5/15 min) {load()} at the start')
 
     settings = settings_of(study, folder / 'loop')

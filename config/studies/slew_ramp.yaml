@@ -18,15 +18,13 @@ set:
   winch.stop_s: []
   winch.peak_velocity: []
 vary:
-  crane.initial_rope_length_m: {range: [0.5, 2.5], count: 11}
-  control_profiles.ramp_time_s: {range: [0.25, 5.5], count: 15}
+  crane.initial_rope_length_m: {range: [0.5, 2.5], count: 21}
+  control_profiles.ramp_time_s: {range: [0.25, 5.5], count: 22}
 constraints:
   # a pulse must hold its start-up and its braking ramp
   - '2 * control_profiles.ramp_time_s <= slew.stop_s[0] - slew.start_s[0]'
 metrics:
   - slew_1.residual_rope_angle_deg
   - slew_1.peak_rope_angle_deg
-  - slew_1.settle_time_s
   - sway_period_s
-  - max.tension
 keep_bags: false

@@ -59,9 +59,14 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         with client:
             yield client
         return
+    import dask
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
-                      dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+    # The sampling profiler feeds only the dashboard, which is off: it would take the GIL
+    # every 10 ms from each worker's runs.
+    quiet = {'distributed.worker.profile.enabled': False}
+    with dask.config.set(quiet), LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
+            dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         yield client
 
