@@ -12,7 +12,9 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -32,7 +34,8 @@ class StudyError(CraneSimError):
 
 @dataclass
 class StudyResult:
-    """What a study did: rows in run order, how many ran now, files written, wall time (s)."""
+    """What a study did: rows in run order, how many ran (stored) now and were stored before,
+    files written, wall time (s)."""
 
     rows: list[dict[str, Any]]
     ran: int
@@ -59,15 +62,22 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         with client:
             yield client
         return
-    import dask
     n = workers or os.cpu_count() or 1
     # The sampling profiler feeds only the dashboard, which is off: it would take the GIL
     # every 10 ms from each worker's runs.
     quiet = {'distributed.worker.profile.enabled': False}
-    with dask.config.set(quiet), LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, host='127.0.0.1',
-            dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
-            Client(cluster) as client:
+    # Worker processes inherit an ignored SIGINT: Ctrl-C reaches the client alone, which
+    # stores what finished and closes the cluster (instead of a traceback per worker).
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host='127.0.0.1', dashboard_address=None,
+                               silence_logs=logging.ERROR, config=quiet)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    with cluster, Client(cluster) as client:
         yield client
 
 
@@ -101,14 +111,14 @@ def run_study(study: Study, output: Path, *, scheduler: str | None = None,
     stored = store.read_parts(output)
     todo = [r for r in study.runs if not _complete(stored.get(r.key), study)]
     settings = settings_of(study, output)
-    interrupted, n_workers, clock = False, 0, [0.0, 0.0]
+    interrupted, n_workers, clock = False, 0, [0.0, 0.0, 0.0]
     if todo:
         try:
             n_workers = _submit_all(study, todo, settings, output, scheduler, workers,
                                     progress, clock)
         except KeyboardInterrupt:
             interrupted = True
-    result = finish(study, output, ran=len(todo), skipped=len(study.runs) - len(todo),
+    result = finish(study, output, ran=int(clock[2]), skipped=len(study.runs) - len(todo),
                     wall_s=time.perf_counter() - start, workers=n_workers,
                     interrupted=interrupted)
     result.runs_s = clock[1] - clock[0]
@@ -118,14 +128,15 @@ def run_study(study: Study, output: Path, *, scheduler: str | None = None,
 def _submit_all(study: Study, todo: list[Any], settings: Settings, output: Path,
                 scheduler: str | None, workers: int | None, progress: bool,
                 clock: list[float]) -> int:
-    """Submit the runs, store each row as it comes; clock gets [first submit, last row]."""
+    """Submit the runs, store each row as it comes; clock gets [first submit, last row,
+    rows stored]."""
     from distributed import as_completed
     from distributed.client import FutureCancelledError
     from tqdm import tqdm
     with dask_client(scheduler, workers) as client:
         client.register_plugin(WarmUp(todo[0], settings))
         n_workers = len(client.scheduler_info(n_workers=-1)['workers'])
-        clock[:] = [time.perf_counter()] * 2
+        clock[:2] = [time.perf_counter()] * 2
         futures = {client.submit(execute, spec, settings, key=f'crane-sim-run-{spec.key}',
                                  pure=False): spec for spec in todo}
         bar = tqdm(total=len(study.runs), initial=len(study.runs) - len(todo), unit='run',
@@ -145,6 +156,7 @@ def _submit_all(study: Study, todo: list[Any], settings: Settings, output: Path,
                            'reason': f'{type(err).__name__}: {err}', 'wall_s': None}
                 store.write_part(output, row)
                 clock[1] = time.perf_counter()
+                clock[2] += 1
                 bar.update(1)
     return n_workers
 
@@ -176,7 +188,7 @@ def summary(study: Study, result: StudyResult) -> str:
     state = 'interrupted' if result.interrupted else 'done'
     lines = [f'study {study.name}: {state}: {len(result.rows)} of {total} runs stored '
              f'({len(ok)} ok, {len(failed)} failed); {result.skipped} stored before, '
-             f'{result.ran} submitted now; {result.wall_s:.1f} s wall, of which '
+             f'{result.ran} run now; {result.wall_s:.1f} s wall, of which '
              f'{result.runs_s:.1f} s running ({rate:.1f} runs/s'
              + (f' on {result.workers} workers' if result.workers else '') + ')'
              + (f'; {study.dropped} combinations dropped by the constraints'

@@ -1,5 +1,6 @@
 """crane-sim sweep against real Dask: the local default, a hand-started scheduler with two
-workers, a worker killed mid-study, a client killed and the study resumed, a failing run.
+workers, a worker killed mid-study, a study interrupted (Ctrl-C, then SIGKILL) and resumed,
+failing runs.
 
 Everything listens on 127.0.0.1 only, ports are picked by the scheduler (--port 0, its address
 read from --scheduler-file), no dashboard. Every process a test starts is stopped by it; waits
@@ -89,10 +90,12 @@ def reference(study_path: Path, output: Path) -> list[dict[str, Any]]:
 
 
 def sweep_cli(study: Path, output: Path, *extra: str) -> subprocess.Popen[str]:
+    # SIGINT as a terminal's Ctrl-C delivers it, even where this test's own is ignored.
     return subprocess.Popen(
         [sys.executable, '-m', 'crane_sim.cli', 'sweep', str(study), '--output', str(output),
          '--no-progress', *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env=os.environ | {'PYTHONUNBUFFERED': '1'})
+        env=os.environ | {'PYTHONUNBUFFERED': '1'},
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def parts(output: Path) -> int:
@@ -181,7 +184,7 @@ def test_local_default_runs_the_grid_and_records_the_failures(
     proc = sweep_cli(grid_study, output)
     again, _ = proc.communicate(timeout=DEADLINE_S)
     assert proc.returncode == 0, again
-    assert '4 stored before, 0 submitted now' in again
+    assert '4 stored before, 0 run now' in again
     assert rows(output) == table
     assert (output / 'results.parquet').stat().st_mtime_ns >= before
 
@@ -196,10 +199,10 @@ def test_hand_started_cluster_gives_the_local_table(
 
 @pytest.fixture(scope='module')
 def long_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """24 particle runs of 30 s each: long enough to kill something in the middle."""
+    """36 particle runs of 30 s each: long enough to stop something in the middle."""
     return write_study(tmp_path_factory.mktemp('long'), 'long', {
         'crane.initial_rope_length_m': {'range': [0.8, 2.0], 'count': 6},
-        'slew.peak_velocity[0]': [0.05, 0.1, 0.15, 0.2], 'load.model': ['particle']},
+        'slew.peak_velocity[0]': {'range': [0.05, 0.3], 'count': 6}, 'load.model': ['particle']},
         duration_s=30.0)
 
 
@@ -227,24 +230,40 @@ def test_a_killed_worker_has_its_runs_retried_on_the_other(
     assert parts(output) == len(long_reference)
 
 
-def test_a_killed_client_resumes_with_the_same_command(
+def test_an_interrupted_study_resumes_with_the_same_command(
         long_study: Path, long_reference: list[dict[str, Any]], cluster: str,
         tmp_path: Path) -> None:
     output = tmp_path / 'out'
+    total = len(long_reference)
+    # Ctrl-C: the client stores the table of what finished and exits with 130.
     proc = sweep_cli(long_study, output, '--scheduler', cluster)
     try:
         wait_for(lambda: parts(output) >= 2, 'two stored runs')
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=DEADLINE_S)
+    finally:
+        stop_process(proc)
+    assert proc.returncode == 130, out
+    assert 'interrupted: run the same command to resume' in out and 'Traceback' not in out
+    first = parts(output)
+    assert 2 <= first < total, 'the study ended before the interruption'
+    assert rows(output) == [r for r in long_reference if (output / PARTS / f"{r['key']}.json")
+                            .exists()]
+    # A killed client (SIGKILL) loses at most the runs in flight.
+    proc = sweep_cli(long_study, output, '--scheduler', cluster)
+    try:
+        wait_for(lambda: parts(output) >= first + 2, 'two more stored runs')
         proc.send_signal(signal.SIGKILL)
         proc.wait(DEADLINE_S)
     finally:
         stop_process(proc)
     stored = parts(output)
-    assert 2 <= stored < len(long_reference), 'the study ended before the kill'
+    assert first + 2 <= stored < total, 'the study ended before the kill'
     again = sweep_cli(long_study, output, '--scheduler', cluster)
     out, _ = again.communicate(timeout=DEADLINE_S)
     assert again.returncode == 0, out
-    found = re.search(r'(\d+) stored before, (\d+) submitted now', out)
+    found = re.search(r'(\d+) stored before, (\d+) run now', out)
     assert found, out
-    before, submitted = int(found[1]), int(found[2])
-    assert before == stored and before + submitted == len(long_reference)
+    assert (int(found[1]), int(found[2])) == (stored, total - stored)
     assert rows(output) == long_reference
+    assert parts(output) == total
