@@ -5,7 +5,8 @@ Goals: 2 workers at least 1.8 x the rate of 1; the study's overhead per run (Das
 of each run, the client's bookkeeping) at most 10 ms against the plain loop. The 200 runs
 differ only in the initial slew angle, which turns the whole crane and leaves the work alike.
 Rates are taken from the first submission to the last row stored: the cluster's start and the
-workers' warm-up are left out (and printed). The machine's load average is printed beside each
+workers' warm-up are left out (and printed). The plain loop runs before and after the Dask
+studies and their mean is the reference. The machine's load average is printed beside each
 figure: on a shared machine the ratios move with it.
 
     python benchmarks/bench_sweep.py [--runs 200]
@@ -50,33 +51,40 @@ def main() -> None:
 
     settings = settings_of(study, folder / 'loop')
     warm = warm_up(study.runs[0], settings)
-    start = time.perf_counter()
-    walls = [execute(spec, settings)['wall_s'] for spec in study.runs]
-    loop_s = time.perf_counter() - start
-    print(f'plain loop, 1 process:  {loop_s:7.2f} s  {n / loop_s:6.2f} runs/s  '
-          f'{1e3 * loop_s / n:7.2f} ms/run  (warm-up {warm:.2f} s; load {load()})')
 
+    def plain_loop(label: str) -> float:
+        start = time.perf_counter()
+        for spec in study.runs:
+            execute(spec, settings)
+        took = time.perf_counter() - start
+        print(f'plain loop {label}, 1 process: {took:7.2f} s  {n / took:6.2f} runs/s  '
+              f'{1e3 * took / n:7.2f} ms/run  (load {load()})')
+        return took
+
+    loops = [plain_loop('before')]
     rates: dict[int, float] = {}
+    per_run: dict[int, float] = {}
     for workers in (1, 2):
         started = time.perf_counter()
         result = run_study(study, folder / f'dask_{workers}', workers=workers, progress=False)
         assert len(result.rows) == n and all(r['status'] == 'ok' for r in result.rows)
-        runs_s = result.runs_s
-        rates[workers] = n / runs_s
+        rates[workers] = n / result.runs_s
+        per_run[workers] = result.runs_s / n
         inside = statistics.fmean(r['wall_s'] for r in result.rows)
-        print(f'Dask, {workers} worker{"s" if workers > 1 else " "}:      {runs_s:7.2f} s  '
-              f'{rates[workers]:6.2f} runs/s  {1e3 * runs_s / n:7.2f} ms/run  (run itself '
-              f'{1e3 * inside:.2f} ms on the worker; start + warm-up + table '
-              f'{time.perf_counter() - started - runs_s:.1f} s; load {load()})')
-        if workers == 1:
-            per_run = 1e3 * (runs_s - loop_s) / n
-            own = 1e3 * (runs_s / n - inside)
-            print(f'  overhead per run against the plain loop: {per_run:+.2f} ms '
-                  f'(goal <= 10 ms); per run beyond the run itself on the worker: '
-                  f'{own:+.2f} ms')
+        print(f'Dask, {workers} worker{"s" if workers > 1 else " "}:          '
+              f'{result.runs_s:7.2f} s  {rates[workers]:6.2f} runs/s  '
+              f'{1e3 * per_run[workers]:7.2f} ms/run  (the run itself {1e3 * inside:.2f} ms on '
+              f'its worker; client + scheduler CPU {1e3 * result.client_cpu_s / n:.2f} ms/run; '
+              f'cluster start, '
+              f'warm-up and table {time.perf_counter() - started - result.runs_s:.1f} s; '
+              f'load {load()})')
+    loops.append(plain_loop('after '))
+    loop = statistics.fmean(loops) / n
+    print(f'overhead per run, 1 worker against the plain loop (mean of before and after): '
+          f'{1e3 * (per_run[1] - loop):+.2f} ms (goal <= 10 ms); warm-up in this process '
+          f'{warm:.2f} s')
     print(f'2 workers / 1 worker: {rates[2] / rates[1]:.2f} x (goal >= 1.8 x); '
-          f'plain loop mean run {1e3 * statistics.fmean(walls):.2f} ms; load {load()} at the end')
-
+          f'load {load()} at the end')
 
 if __name__ == '__main__':
     main()

@@ -1,7 +1,8 @@
 """Run a study on Dask: a local cluster sized to the machine, or a scheduler at an address.
 
 Without an address the study starts a LocalCluster of worker processes (one thread each, as
-many as the machine has cores, or --workers) listening on 127.0.0.1 only, without a dashboard.
+many as the machine has cores, or --workers), everything listening on 127.0.0.1 only and on
+free ports, the dashboard off.
 Each worker warms the core up once (crane_sim.study.run.WarmUp) before it takes a run. Runs
 are submitted with their key as the task key; each finished row is stored at once
 (crane_sim.study.store), so Ctrl-C or a killed client loses nothing, and a worker that dies has
@@ -33,6 +34,17 @@ class StudyError(CraneSimError):
 
 
 @dataclass
+class Clock:
+    """The runs' phase: first submission and last row stored (s, perf_counter), rows stored,
+    and the CPU time of this process (client, and a local cluster's scheduler) meanwhile."""
+
+    first_s: float = 0.0
+    last_s: float = 0.0
+    stored: int = 0
+    cpu_s: float = 0.0
+
+
+@dataclass
 class StudyResult:
     """What a study did: rows in run order, how many ran (stored) now and were stored before,
     files written, wall time (s)."""
@@ -48,6 +60,8 @@ class StudyResult:
     interrupted: bool = False
     runs_s: float = 0.0
     """From the first submission to the last row stored (cluster start and warm-up left out)."""
+    client_cpu_s: float = 0.0
+    """CPU time of this process over runs_s (the client, and a local cluster's scheduler)."""
 
 
 @contextmanager
@@ -72,8 +86,9 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               host='127.0.0.1', dashboard_address=None,
-                               silence_logs=logging.ERROR, config=quiet)
+                               host='127.0.0.1', dashboard_address='127.0.0.1:0',
+                               silence_logs=logging.ERROR, config=quiet,
+                               scheduler_kwargs={'dashboard': False})
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
@@ -111,32 +126,33 @@ def run_study(study: Study, output: Path, *, scheduler: str | None = None,
     stored = store.read_parts(output)
     todo = [r for r in study.runs if not _complete(stored.get(r.key), study)]
     settings = settings_of(study, output)
-    interrupted, n_workers, clock = False, 0, [0.0, 0.0, 0.0]
+    interrupted, n_workers, clock = False, 0, Clock()
     if todo:
         try:
             n_workers = _submit_all(study, todo, settings, output, scheduler, workers,
                                     progress, clock)
         except KeyboardInterrupt:
             interrupted = True
-    result = finish(study, output, ran=int(clock[2]), skipped=len(study.runs) - len(todo),
+    result = finish(study, output, ran=clock.stored, skipped=len(study.runs) - len(todo),
                     wall_s=time.perf_counter() - start, workers=n_workers,
                     interrupted=interrupted)
-    result.runs_s = clock[1] - clock[0]
+    result.runs_s = clock.last_s - clock.first_s
+    result.client_cpu_s = clock.cpu_s
     return result
 
 
 def _submit_all(study: Study, todo: list[Any], settings: Settings, output: Path,
                 scheduler: str | None, workers: int | None, progress: bool,
-                clock: list[float]) -> int:
-    """Submit the runs, store each row as it comes; clock gets [first submit, last row,
-    rows stored]."""
+                clock: Clock) -> int:
+    """Submit the runs and store each row as it comes; clock keeps the time it took."""
     from distributed import as_completed
     from distributed.client import FutureCancelledError
     from tqdm import tqdm
     with dask_client(scheduler, workers) as client:
         client.register_plugin(WarmUp(todo[0], settings))
         n_workers = len(client.scheduler_info(n_workers=-1)['workers'])
-        clock[:2] = [time.perf_counter()] * 2
+        clock.first_s = clock.last_s = time.perf_counter()
+        cpu = time.process_time()
         futures = {client.submit(execute, spec, settings, key=f'crane-sim-run-{spec.key}',
                                  pure=False): spec for spec in todo}
         bar = tqdm(total=len(study.runs), initial=len(study.runs) - len(todo), unit='run',
@@ -155,8 +171,9 @@ def _submit_all(study: Study, todo: list[Any], settings: Settings, output: Path,
                            **dict.fromkeys(settings.metrics), 'status': STATUS_FAILED,
                            'reason': f'{type(err).__name__}: {err}', 'wall_s': None}
                 store.write_part(output, row)
-                clock[1] = time.perf_counter()
-                clock[2] += 1
+                clock.last_s = time.perf_counter()
+                clock.cpu_s = time.process_time() - cpu
+                clock.stored += 1
                 bar.update(1)
     return n_workers
 
