@@ -122,7 +122,9 @@ def run_study(study: Study, output: Path, *, scheduler: str | None = None,
     """
     start = time.perf_counter()
     output.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(study.path, output / 'study.yaml')
+    copy = output / 'study.yaml'
+    if not (copy.exists() and copy.samefile(study.path)):
+        shutil.copyfile(study.path, copy)
     stored = store.read_parts(output)
     todo = [r for r in study.runs if not _complete(stored.get(r.key), study)]
     settings = settings_of(study, output)
@@ -182,7 +184,7 @@ def finish(study: Study, output: Path, *, ran: int, skipped: int, wall_s: float,
            interrupted: bool = False) -> StudyResult:
     """Build the table of every stored run of the study (in run order) and its figures."""
     stored = store.read_parts(output)
-    rows = [stored[r.key] | {'run': r.index} for r in study.runs if r.key in stored]
+    rows = [stored[r.key] | {'run': r.index, **r.values} for r in study.runs if r.key in stored]
     names = [p.name for p in study.parameters]
     table, csv = store.write_table(output, store.build_table(rows, names, list(study.metrics)))
     figures: list[Path] = []
