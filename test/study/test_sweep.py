@@ -89,12 +89,13 @@ def reference(study_path: Path, output: Path) -> list[dict[str, Any]]:
     return out
 
 
-def sweep_cli(study: Path, output: Path, *extra: str) -> subprocess.Popen[str]:
+def sweep_cli(study: Path, output: Path, *extra: str,
+              new_session: bool = False) -> subprocess.Popen[str]:
     # SIGINT as a terminal's Ctrl-C delivers it, even where this test's own is ignored.
     return subprocess.Popen(
         [sys.executable, '-m', 'crane_sim.cli', 'sweep', str(study), '--output', str(output),
          '--no-progress', *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env=os.environ | {'PYTHONUNBUFFERED': '1'},
+        env=os.environ | {'PYTHONUNBUFFERED': '1'}, start_new_session=new_session,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
@@ -267,3 +268,32 @@ def test_an_interrupted_study_resumes_with_the_same_command(
     assert (int(found[1]), int(found[2])) == (stored, total - stored)
     assert rows(output) == long_reference
     assert parts(output) == total
+
+
+def _group_gone(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def test_ctrl_c_on_the_local_default_stops_the_client_and_its_workers_cleanly(
+        long_study: Path, long_reference: list[dict[str, Any]], tmp_path: Path) -> None:
+    # A terminal's Ctrl-C goes to the whole process group: the client and its local workers.
+    output = tmp_path / 'out'
+    proc = sweep_cli(long_study, output, '--workers', '2', new_session=True)
+    try:
+        wait_for(lambda: parts(output) >= 2, 'two stored runs')
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=DEADLINE_S)
+        wait_for(lambda: _group_gone(proc.pid), 'the local workers to exit')
+    finally:
+        if not _group_gone(proc.pid):
+            os.killpg(proc.pid, signal.SIGKILL)
+        stop_process(proc)
+    assert proc.returncode == 130, out
+    assert 'Traceback' not in out and 'interrupted: run the same command to resume' in out
+    stored = rows(output)
+    assert 2 <= len(stored) < len(long_reference)
+    assert stored == [r for r in long_reference if r['key'] in {s['key'] for s in stored}]
