@@ -8,6 +8,7 @@
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
+    crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N]
 
 A run that failed (a model failure: NaN, a rigid rope that would push...) leaves a bag and CSV
 ending at its last good step, the failure's time and reason in the bag's metadata; simulate,
@@ -307,6 +308,20 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """A parameter study on Dask (crane_sim.study): every combination checked, then run."""
+    from crane_sim.study.spec import load_study
+    from crane_sim.study.sweep import run_study, summary
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f'--workers {args.workers}: allowed: an integer >= 1')
+    study = load_study(args.study)
+    print(f'study {study.name}: {len(study.runs)} runs', file=sys.stderr, flush=True)
+    result = run_study(study, args.output, scheduler=args.scheduler, workers=args.workers,
+                       progress=not args.no_progress)
+    print(summary(study, result))
+    return 130 if result.interrupted else 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = _Parser(prog='crane-sim', description=__doc__.split('\n')[0])
@@ -392,6 +407,16 @@ def parser() -> argparse.ArgumentParser:
     animate.add_argument('--fps', type=int, default=10, help='frames per second (default 10)')
     animate.add_argument('--namespace', help="the crane's namespace (default: the first)")
     animate.set_defaults(func=cmd_animate)
+
+    sweep = sub.add_parser('sweep', help='a parameter study on Dask (docs/studies.md)')
+    sweep.add_argument('study', type=Path, help='the study file')
+    sweep.add_argument('--output', '-o', type=Path, required=True,
+                       help='results folder (the same one resumes a study)')
+    sweep.add_argument('--scheduler', metavar='ADDRESS',
+                       help='a Dask scheduler, tcp://host:port (default: a local cluster)')
+    sweep.add_argument('--workers', type=int, help='local cluster size (default: the cores)')
+    sweep.add_argument('--no-progress', action='store_true', help='no progress bar')
+    sweep.set_defaults(func=cmd_sweep)
     return top
 
 
