@@ -19,18 +19,8 @@ from typing import Any
 
 import yaml
 
+from crane_sim.configuration import config_dir
 from crane_sim.errors import CraneSimError, ParameterError
-
-PACKAGE = 'crane_sim'
-
-
-def config_dir() -> Path:
-    """The shipped config/ folder: beside the sources, or the installed share/crane_sim."""
-    source = Path(__file__).resolve().parents[1] / 'config'
-    if source.is_dir():
-        return source
-    from ament_index_python.packages import get_package_share_directory
-    return Path(get_package_share_directory(PACKAGE)) / 'config'
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
@@ -101,10 +91,19 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """The duty cycle through the ROS graph: dynamics, control_profiles and the recorder."""
-    from crane_sim.launcher import run_graph
-    return run_graph(args.params, args.output, real_time_factor=args.real_time_factor,
-                     record=not args.no_record, plot=not args.no_record)
+    """The duty cycle through the ROS graph: dynamics, control_profiles and the recorder.
+
+    A run that fails (the model, a node, the recorder, the timeout, a bag missing messages)
+    is one line and exit code 1; bad parameters are exit code 2 (main).
+    """
+    from crane_sim.launcher import LaunchError, run_graph
+    try:
+        run_graph(args.params, args.output, real_time_factor=args.real_time_factor,
+                  record=not args.no_record, plot=not args.no_record)
+    except LaunchError as err:
+        print(f'crane-sim: error: {err}', file=sys.stderr)
+        return 1
+    return 0
 
 
 def cmd_bag(args: argparse.Namespace) -> int:

@@ -1,12 +1,15 @@
 """Shared fixtures: every test keeps DDS on loopback, in a ROS domain of its own."""
 from __future__ import annotations
 
-import itertools
+import fcntl
 import os
 import subprocess
 import sys
+import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -17,19 +20,43 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config'
 
 # Domain ids 1..100 are safe for Fast DDS' default port mapping. Each test that asks gets one of
-# its own; the start is spread by pid so two suites on one machine rarely meet.
-_DOMAINS = itertools.cycle(
-    [1 + (i + os.getpid()) % 100 for i in range(100)])
+# its own, held by a lock file for the test's duration, so suites that run at the same time on
+# one machine (in several worktrees, say) never share a domain; the start is spread by pid.
+_DOMAINS = [1 + (i + os.getpid()) % 100 for i in range(100)]
+_DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'crane_sim_ros_domains'
+_RESERVED = {'61'}   # crane-sim run's default domain (scripts/env.sh)
+
+
+def _claim_domain() -> tuple[int, Any]:
+    """A free domain id and its held lock (released when the handle is closed)."""
+    _DOMAIN_LOCKS.mkdir(exist_ok=True)
+    while True:
+        for domain in _DOMAINS:
+            if str(domain) in _RESERVED:
+                continue
+            handle = (_DOMAIN_LOCKS / f'{domain}.lock').open('w')
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                handle.close()
+                continue
+            _DOMAINS.append(_DOMAINS.pop(_DOMAINS.index(domain)))   # next test: the next id
+            return domain, handle
+        time.sleep(0.5)   # all 99 taken: wait for one
 
 
 @pytest.fixture
-def ros_env() -> dict[str, str]:
+def ros_env() -> Iterator[dict[str, str]]:
     """Environment for a child process: loopback DDS and a ROS_DOMAIN_ID of this test's own."""
+    domain, lock = _claim_domain()
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['ROS_DOMAIN_ID'] = str(next(_DOMAINS))
+    env['ROS_DOMAIN_ID'] = str(domain)
     env['PYTHONUNBUFFERED'] = '1'
-    return env
+    try:
+        yield env
+    finally:
+        lock.close()
 
 
 @pytest.fixture

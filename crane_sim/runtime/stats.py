@@ -1,0 +1,115 @@
+"""Step statistics of the crane_dynamics node, as its diagnostics report them.
+
+Periods are the wall time between the starts of consecutive steps (a pause, a failure or a
+wait that the caller leaves out with break_period() is not a period); jitter is a period's
+distance from the paced period step / real_time_factor. Costs are the wall time of one step's
+integration and of the whole step (integration plus publishing), collected per diagnostics
+window. The achieved rate and real-time factor are measured over the window since the last
+figures() call.
+"""
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+
+import numpy as np
+
+from crane_sim.model.profiles import NS
+
+PERIOD_WINDOW = 100_000
+"""Step periods kept for the period and jitter percentiles (the latest ones)."""
+COST_WINDOW = 1000
+"""Step costs kept per diagnostics window (the latest ones)."""
+
+
+class StepStats:
+    """Periods, jitter and costs of the steps, and the rate achieved.
+
+    Args:
+        clock: wall clock, s (default time.perf_counter).
+    """
+
+    def __init__(self, *, clock: Callable[[], float] = time.perf_counter) -> None:
+        self._clock = clock
+        self._periods: deque[float] = deque(maxlen=PERIOD_WINDOW)
+        self._step_costs: deque[float] = deque(maxlen=COST_WINDOW)
+        self._integrate_costs: deque[float] = deque(maxlen=COST_WINDOW)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything: a new model from t = 0."""
+        self.steps = 0
+        self.achieved_rate_hz = 0.0
+        self.achieved_factor = 0.0
+        self._last_start: float | None = None
+        self._window = (self._clock(), 0, 0)   # wall s, steps, sim ns at the window start
+        self._periods.clear()
+        self._step_costs.clear()
+        self._integrate_costs.clear()
+
+    def break_period(self) -> None:
+        """The next step start is not measured from the last one (paused, failed, resumed)."""
+        self._last_start = None
+
+    def step_started(self) -> float:
+        """A step starts now; returns the clock reading (s), to pass to step_done()."""
+        now = self._clock()
+        if self._last_start is not None:
+            self._periods.append(now - self._last_start)
+        self._last_start = now
+        return now
+
+    def step_done(self, started: float, integrated: float) -> None:
+        """The step begun at started (clock s) was integrated at integrated and is done now."""
+        self.steps += 1
+        self._integrate_costs.append(integrated - started)
+        self._step_costs.append(self._clock() - started)
+
+    def figures(self, t_ns: int, step_ns: int, factor: float) -> dict[str, float]:
+        """The diagnostics figures; starts a new window (rates and costs).
+
+        Args:
+            t_ns: simulation time now, ns.
+            step_ns: the step, ns.
+            factor: the target real-time factor (0: free running, no jitter figures).
+        Returns:
+            achieved_rate_hz and real_time_factor over the window (the previous window's when
+            no step was taken in this one), step_cost_ms_mean/max and integrate_cost_ms_mean
+            over the window, step_period_ms_p50/p99/max, step_period_samples and
+            step_jitter_ms_p50/p99/max over the latest PERIOD_WINDOW periods.
+        """
+        now = self._clock()
+        wall0, steps0, sim0 = self._window
+        if now > wall0 and self.steps > steps0:
+            self.achieved_rate_hz = (self.steps - steps0) / (now - wall0)
+            self.achieved_factor = (t_ns - sim0) / NS / (now - wall0)
+        self._window = (now, self.steps, t_ns)
+        costs = _ms(self._step_costs)
+        integ = _ms(self._integrate_costs)
+        periods = _ms(self._periods)
+        if factor > 0 and self._periods:
+            jitter = np.abs(periods - step_ns / 1e6 / factor)
+        else:
+            jitter = np.zeros(1)
+        self._step_costs.clear()
+        self._integrate_costs.clear()
+        return {
+            'achieved_rate_hz': self.achieved_rate_hz,
+            'real_time_factor': self.achieved_factor,
+            'step_cost_ms_mean': float(costs.mean()),
+            'step_cost_ms_max': float(costs.max()),
+            'integrate_cost_ms_mean': float(integ.mean()),
+            'step_period_ms_p50': float(np.percentile(periods, 50)),
+            'step_period_ms_p99': float(np.percentile(periods, 99)),
+            'step_period_ms_max': float(periods.max()),
+            'step_period_samples': float(len(self._periods)),
+            'step_jitter_ms_p50': float(np.percentile(jitter, 50)),
+            'step_jitter_ms_p99': float(np.percentile(jitter, 99)),
+            'step_jitter_ms_max': float(jitter.max()),
+        }
+
+
+def _ms(seconds: deque[float]) -> np.ndarray:
+    """Durations in ms; one zero when there are none (the figures read 0)."""
+    return np.array(seconds) * 1e3 if seconds else np.zeros(1)
