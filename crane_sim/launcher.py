@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from crane_sim.configuration import config_file
 from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
 from crane_sim.errors import CraneSimError
 
@@ -62,11 +63,19 @@ class _Child:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
-    def tail(self, chars: int = 2000) -> str:
+    def last_line(self) -> str:
+        """The last line of its log (where a node says why it stopped), at most 300 chars."""
         try:
-            return self.log.read_text()[-chars:]
+            lines = self.log.read_text(errors='replace').strip().splitlines()
         except OSError:
             return ''
+        return lines[-1][:300] if lines else ''
+
+    def exited(self, during: str) -> str:
+        """One line: how it exited, during what, its last words and its log."""
+        words = self.last_line()
+        return (f'{self.name} exited with {self.proc.returncode} {during}'
+                + (f': {words}' if words else '') + f' (log: {self.log})')
 
     def stop(self) -> int | None:
         return stop_process(self.proc)
@@ -131,15 +140,10 @@ def node_command(module: str, params_files: list[Path], *ros_args: str,
     return argv + list(ros_args)
 
 
-def _config_file(name: str) -> Path:
-    from crane_sim.cli import config_dir
-    return config_dir() / name
-
-
 def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float | None = None,
               record: bool = True, namespace: str = '', plot: bool = False,
               recorder_params: Path | None = None, timeout_s: float | None = None,
-              log: Callable[[str], None] | None = None) -> int:
+              log: Callable[[str], None] | None = None) -> RunResult:
     """Run the duty cycle of params_files through the ROS graph, one process per node.
 
     Args:
@@ -158,39 +162,34 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
             wall duration at the real-time factor, or 10 s per simulated second when free).
         log: where progress lines go (default stderr).
     Returns:
-        0 when the cycle ran to its end (and the bag is complete); 1 when the model failed, a
-        node died, the run timed out or the bag lost messages; 2 for bad parameters.
+        What the run did (the cycle ran to its end, and the bag is complete).
+    Raises:
+        ParameterError: a params file is bad (checked before anything starts).
+        LaunchError: the model failed, a node died, the recorder failed, the run timed out,
+            or the bag misses messages; the message is one line with the reason.
     """
     say = log or (lambda line: print(f'crane-sim run: {line}', file=sys.stderr, flush=True))
     from crane_sim.model.scenario import load_scenario
-    try:
-        scenario = load_scenario(params_files)
-    except CraneSimError as err:
-        say(f'error: {err}')
-        return 2
+    scenario = load_scenario(params_files)
     files = [Path(p).resolve() for p in params_files]
     options = dict(record=record, namespace=namespace, recorder_params=recorder_params,
                    timeout_s=timeout_s, say=say)
     try:
-        try:
-            result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
-                          **options)
-        except IncompleteBagError as err:
-            if real_time_factor is not None:
-                raise
-            say(f'{err}: the recorder did not keep up with the free-running crane; running '
-                f'again paced at real-time factor {RECORD_FALLBACK_REAL_TIME_FACTOR:g}')
-            result = _run(scenario, files, Path(output),
-                          real_time_factor=RECORD_FALLBACK_REAL_TIME_FACTOR, **options)
-    except LaunchError as err:
-        say(f'error: {err}')
-        return 1
+        result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
+                      **options)
+    except IncompleteBagError as err:
+        if real_time_factor is not None:
+            raise
+        say(f'{err}: the recorder did not keep up with the free-running crane; running '
+            f'again paced at real-time factor {RECORD_FALLBACK_REAL_TIME_FACTOR:g}')
+        result = _run(scenario, files, Path(output),
+                      real_time_factor=RECORD_FALLBACK_REAL_TIME_FACTOR, **options)
     if result.bag is not None:
         from crane_sim.bag.trajectory import store_parameters
         store_parameters(result.bag, scenario.parameters)
         if plot:
             _plot(result.bag, scenario.dynamics, Path(output) / 'figures', say)
-    return 0
+    return result
 
 
 def _run(scenario: Any, params_files: list[Path], output: Path, *,
@@ -250,8 +249,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             executor.spin_once(timeout_sec=0.05)
             for child in children:
                 if not child.alive():
-                    raise LaunchError(f'{child.name} exited with {child.proc.returncode} '
-                                      f'while waiting for {what}:\n{child.tail()}')
+                    raise LaunchError(child.exited(f'while waiting for {what}'))
         raise LaunchError(f'timed out after {limit:g} s waiting for {what}')
 
     def call_pause(client: Any, hold: bool) -> None:
@@ -266,7 +264,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         if record:
             rec_args = ['-p', f'output:={bag}', '-p', 'use_sim_time:=true']
             recorder = start('recorder', node_command(
-                'recorder', [recorder_params or _config_file('recorder.yaml')], *rec_args,
+                'recorder', [recorder_params or config_file('recorder.yaml')], *rec_args,
                 namespace=ns))
         start('crane_dynamics', node_command(
             'dynamics', params_files, '-p', 'lockstep:=true',
@@ -345,7 +343,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
 
 def _recorded_topics(recorder_params: Path | None) -> list[str]:
     from crane_sim.model.params import node_parameters, read_params_files
-    sections = read_params_files([recorder_params or _config_file('recorder.yaml')])
+    sections = read_params_files([recorder_params or config_file('recorder.yaml')])
     return list(node_parameters(sections, 'recorder').get('topics', []))
 
 

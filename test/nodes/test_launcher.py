@@ -11,7 +11,8 @@ from ros_helpers import PAPER, REPO
 
 from crane_sim.bag.reader import BagReader
 from crane_sim.bag.trajectory import trajectory_from_bag
-from crane_sim.launcher import check_bag, node_command, run_graph
+from crane_sim.errors import ParameterError
+from crane_sim.launcher import LaunchError, check_bag, node_command, run_graph
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
 
@@ -42,7 +43,8 @@ def short_cycle(tmp_path: Path) -> list[Path]:
 def test_run_records_every_message_of_the_crane(in_domain, tmp_path):
     lines: list[str] = []
     out = tmp_path / 'run'
-    assert run_graph(short_cycle(tmp_path), out, log=lines.append) == 0, '\n'.join(lines)
+    result = run_graph(short_cycle(tmp_path), out, log=lines.append)
+    assert result.steps == 200 and result.bag == out / 'bag', lines
     assert any('cycle done: 200 steps' in line for line in lines), lines
     assert any('every message of the crane recorded' in line for line in lines), lines
     with BagReader(out / 'bag') as reader:
@@ -80,23 +82,22 @@ def test_run_records_every_message_of_the_crane(in_domain, tmp_path):
                for p in problems), problems
 
 
-def test_bad_parameters_exit_2_before_anything_starts(in_domain, tmp_path):
+def test_bad_parameters_refused_before_anything_starts(in_domain, tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('/**/crane_dynamics:\n  ros__parameters:\n    substeps: 0\n')
-    lines: list[str] = []
-    assert run_graph([PAPER, bad], tmp_path / 'run', log=lines.append) == 2
-    assert 'substeps' in lines[0] and 'allowed' in lines[0]
+    with pytest.raises(ParameterError, match='substeps.*allowed'):
+        run_graph([PAPER, bad], tmp_path / 'run', log=print)
     assert not (tmp_path / 'run' / 'logs').exists()
 
 
 def test_a_node_that_dies_fails_the_run(in_domain, tmp_path):
     bad = tmp_path / 'recorder.yaml'
     bad.write_text('/**/recorder:\n  ros__parameters:\n    compression: rar\n')
-    lines: list[str] = []
-    code = run_graph(short_cycle(tmp_path), tmp_path / 'run', recorder_params=bad,
-                     log=lines.append)
-    assert code == 1
-    assert any('recorder exited' in line for line in lines), lines
+    with pytest.raises(LaunchError) as failed:
+        run_graph(short_cycle(tmp_path), tmp_path / 'run', recorder_params=bad, log=print)
+    message = str(failed.value)
+    assert message.startswith('recorder exited with 2 while waiting for') and '\n' not in message
+    assert 'compression' in message and 'recorder.log' in message, message
 
 
 def test_namespace_pushes_every_node_and_the_clock():
