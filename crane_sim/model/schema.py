@@ -183,6 +183,19 @@ DYNAMICS: tuple[ParamSpec, ...] = (
 DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
     ParamSpec('stop_at_s', 'float', 0.0, 's', 'pause once simulation time reaches this'
               ' (the end of a run started by crane-sim run); 0: never', 0.0, 1e7),
+    # The largest rate of each actuator; a faster command is rejected like a NaN one. Defaults:
+    # round values of this class of machine, 2.5 to 10 times the paper cycle's peaks (0.2 rad/s,
+    # 0.04, 0.1 and 0.1 m/s), so the cycle and moderately faster ones pass.
+    _f('max_rate.slew_rad_per_s', 0.5, 'rad/s', 'largest |slew rate| a command may hold',
+       0.0, 1e3, low_open=True),
+    _f('max_rate.luff_cylinder_m_per_s', 0.2, 'm/s', 'largest |luffing cylinder rate| a'
+       ' command may hold', 0.0, 1e3, low_open=True),
+    _f('max_rate.telescope_m_per_s', 0.5, 'm/s', 'largest |telescope rate| a command may hold',
+       0.0, 1e3, low_open=True),
+    _f('max_rate.winch_m_per_s', 1.0, 'm/s', 'largest |winch rate| a command may hold',
+       0.0, 1e3, low_open=True),
+    _f('lockstep_warn_after_s', 5.0, 's', 'a lockstep crane that has waited this long (wall'
+       ' time) for a command says so with WARN on diagnostics', 0.0, 1e6, low_open=True),
 )
 """crane_dynamics parameters of how a run through ROS is driven, not of the model: offline
 runs accept and ignore them, so one params file serves both."""

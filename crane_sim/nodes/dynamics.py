@@ -11,9 +11,11 @@ command for t_{k+1}. In lockstep the node integrates that step only once it hold
 stamped t_{k+1} or later (it uses the newest one stamped at or before t_{k+1}); without lockstep
 it uses the latest good command.
 
-Pacing: real_time_factor > 0 runs a wall-clock deadline loop (spin the executor until just
-before the deadline, sleep, then wait out the last fraction of a millisecond); 0 runs free.
-The loop is the node's own (CraneDynamics.run), not a ROS timer.
+Pacing: real_time_factor > 0 runs a wall-clock deadline loop (crane_sim.runtime.pacing: spin
+the executor until just before the deadline, sleep, then wait out the last fraction of a
+millisecond); 0 runs free. The loop is the node's own (CraneDynamics.run), not a ROS timer.
+The lockstep queue and the step statistics are crane_sim.runtime's too: this module is the
+ROS wiring.
 
 Run: python -m crane_sim.nodes.dynamics --ros-args --params-file config/paper_cycle.yaml
 """
@@ -22,7 +24,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections import deque
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,9 @@ from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams
 from crane_sim.model.schema import ACTUATORS
 from crane_sim.model.system import CraneSimulator
 from crane_sim.nodes import _ros, conversions
+from crane_sim.runtime.commands import MAX_RATE_PARAMETERS, LockstepQueue, check_rate_limits
+from crane_sim.runtime.pacing import Pacer
+from crane_sim.runtime.stats import StepStats
 
 try:  # every real Jazzy install has it; the PyPI wheels do not (scripts/build_tf2_msgs.sh)
     from tf2_msgs.msg import TFMessage
@@ -56,7 +60,8 @@ NS = 1_000_000_000
 NODE_PARAMETERS = schema.DYNAMICS_NODE_ONLY
 
 LIVE_PARAMETERS = frozenset({'real_time_factor', 'lockstep', 'diagnostics_rate_hz',
-                             'publish_tf', 'stop_at_s', 'use_sim_time'})
+                             'publish_tf', 'use_sim_time'}
+                            | {spec.name for spec in NODE_PARAMETERS})
 """Parameters that take effect at once. Every other one changes the model: it is accepted only
 while the node is paused (or failed) and takes effect at the next ~/reset."""
 
@@ -67,12 +72,6 @@ TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 RECLOCK_PERIOD_S = 0.1
 """While waiting for a lockstep command, `clock` is published again this often (wall s), so a
 controller that joins late, or whose first command was lost to discovery, gets its tick."""
-SPIN_MARGIN_S = 0.002
-"""Paced runs spin the executor until this long before a step's deadline, then sleep."""
-BUSY_WAIT_S = 0.0003
-"""... and wait out the last BUSY_WAIT_S on the clock, for a low jitter."""
-PERIOD_WINDOW = 100_000
-"""Step periods kept for the jitter figures in diagnostics."""
 
 _COL = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
 
@@ -93,7 +92,7 @@ class CraneDynamics(Node):
         _ros.declare(self, schema.DYNAMICS + NODE_PARAMETERS)
         self._flat = _ros.read(self, schema.DYNAMICS)
         self.params = DynamicsParams.from_parameters(self._flat)
-        self._stop_at_ns = self._node_value('stop_at_s')
+        self._own = _ros.read(self, NODE_PARAMETERS)   # stop_at_s, max_rate.*, ...
         self._pending: DynamicsParams | None = None
         self._pending_names: list[str] = []
         self._executor = SingleThreadedExecutor(context=self.context)
@@ -126,9 +125,9 @@ class CraneDynamics(Node):
         self._paused = False
         self._pause_reason = ''
         self._failure = ''
-        self._step_costs: deque[float] = deque(maxlen=1000)
-        self._integrate_costs: deque[float] = deque(maxlen=1000)
-        self._periods: deque[float] = deque(maxlen=PERIOD_WINDOW)
+        self._pacer = Pacer()
+        self._queue = LockstepQueue()   # lockstep: commands by stamp
+        self._stats = StepStats()
         self._build_model(self.params)
         self.get_logger().info(
             f'crane {self.params.load.model} load ({self.params.load.coupling}, '
@@ -139,28 +138,26 @@ class CraneDynamics(Node):
 
     # -- set-up ----------------------------------------------------------------------------
 
-    def _node_value(self, name: str) -> int:
-        return int(round(float(self.get_parameter(name).value) * NS))
-
     def _build_model(self, params: DynamicsParams) -> None:
-        """(Re)build the simulator and the message templates; back to t = 0."""
+        """(Re)build the simulator and the message templates; back to t = 0.
+
+        Raises:
+            ParameterError: the model cannot start from params (see startable).
+        """
+        self.sim = startable(params)
         self.params = params
-        self.sim = CraneSimulator(params)
         self._contract = contract.ContractMessages(params)
         self._step_ns = params.step_ns
         self._hold = np.zeros(4)          # the command in force (rates at t_k)
         self._latest = np.zeros(4)        # the latest good command (without lockstep)
-        self._queue: dict[int, np.ndarray] = {}  # lockstep: commands by stamp, ns
+        self._queue.clear()
+        self._waiting_since: float | None = None   # lockstep: waiting for a command since
         self._state_published = False     # has the state at sim.t_ns been published?
-        self._steps = 0
         self._next_diag_ns = 0
-        self._window = (time.perf_counter(), 0, 0)  # wall, steps, sim ns at the window start
-        self._rates = (0.0, 0.0)                    # achieved rate (Hz) and real-time factor
-        self._anchor: tuple[float, int] | None = None
-        self._last_step_wall: float | None = None
         self._last_reclock = -math.inf
         self._last_idle_diag = time.perf_counter()
-        self._periods.clear()
+        self._pacer.restart()
+        self._stats.reset()
 
     def _set_tf(self, on: bool) -> None:
         if on and self._tf_pub is None:
@@ -178,6 +175,7 @@ class CraneDynamics(Node):
     def _on_command(self, msg: JointState) -> None:
         try:
             rates = contract.parse_command(list(msg.name), list(msg.velocity))
+            check_rate_limits(rates, np.array([self._own[name] for name in MAX_RATE_PARAMETERS]))
         except ValueError as err:
             self._commands_rejected += 1
             reason, last = self._last_reject
@@ -191,7 +189,7 @@ class CraneDynamics(Node):
         self._commands_received += 1
         self._latest = rates
         if self.params.lockstep:
-            self._queue[_stamp_ns(msg.header.stamp)] = rates
+            self._queue.push(_stamp_ns(msg.header.stamp), rates)
 
     @staticmethod
     def _rates_text(rates: np.ndarray) -> str:
@@ -205,7 +203,13 @@ class CraneDynamics(Node):
             params = self._pending
             applied = '; applied ' + ', '.join(self._pending_names)
             self._pending, self._pending_names = None, []
-        self._build_model(params)
+        try:
+            self._build_model(params)
+        except ParameterError as err:   # refused when set: not expected, but never fatal
+            response.success = False
+            response.message = f'cannot reset: {err}'
+            self.get_logger().error(response.message)
+            return response
         self._failure = ''
         self._set_tf(self.params.publish_tf)
         self.get_logger().info(f'reset to t = 0{applied}')
@@ -227,8 +231,8 @@ class CraneDynamics(Node):
             return response
         else:
             self._paused, self._pause_reason = False, ''
-            self._anchor = None
-            self._last_step_wall = None
+            self._pacer.restart()
+            self._stats.break_period()
             response.message = f'running from t = {t:.3f} s'
         self.get_logger().info(response.message)
         response.success = True
@@ -237,17 +241,21 @@ class CraneDynamics(Node):
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         own = {spec.name: spec for spec in NODE_PARAMETERS}
+        names = {p.name for p in params}
+        later = sorted(names - LIVE_PARAMETERS)
         try:
-            for p in params:
-                if p.name in own:
-                    own[p.name].check(_ros.plain(p.value))
+            checked = {p.name: own[p.name].check(_ros.plain(p.value)) for p in params
+                       if p.name in own}
             flat = _ros.candidate(self._flat, [p for p in params if p.name not in own
                                                and p.name != 'use_sim_time'])
             new = DynamicsParams.from_parameters(flat)
+            if later:
+                startable(new, later)   # what ~/reset would build
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
-        names = {p.name for p in params}
-        later = sorted(names - LIVE_PARAMETERS)
+        except Exception as err:  # noqa: BLE001 - a value no check foresaw: refuse, stay up
+            return SetParametersResult(successful=False, reason=(
+                f'{", ".join(sorted(names))}: refused: {type(err).__name__}: {err}'))
         if later and not (self._paused or self._failure):
             # rclpy drops the reason of a successful result: refuse, and say what to do.
             return SetParametersResult(successful=False, reason=(
@@ -256,9 +264,7 @@ class CraneDynamics(Node):
         self._flat = flat
         live = {name: getattr(new, name) for name in names & LIVE_PARAMETERS
                 if hasattr(new, name)}
-        for p in params:
-            if p.name == 'stop_at_s':
-                self._stop_at_ns = int(round(float(p.value) * NS))
+        self._own.update(checked)
         if later:
             self._pending = new
             self._pending_names = sorted(set(self._pending_names) | set(later))
@@ -270,7 +276,7 @@ class CraneDynamics(Node):
             if 'publish_tf' in live:
                 self._set_tf(self.params.publish_tf)
             if 'real_time_factor' in live or 'lockstep' in live:
-                self._anchor = None
+                self._pacer.restart()
                 self._queue.clear()
         if later:
             self.get_logger().warning(', '.join(later) + ': accepted, takes effect at the next '
@@ -301,8 +307,7 @@ class CraneDynamics(Node):
         if self._paused or self._failure:
             return False
         if self.params.lockstep:
-            target = self.sim.t_ns + self._step_ns
-            return bool(self._queue) and max(self._queue) >= target
+            return self._queue.ready(self.sim.t_ns + self._step_ns)
         return True
 
     def _idle(self) -> None:
@@ -317,8 +322,11 @@ class CraneDynamics(Node):
             self._publish_diagnostics()
         if not waiting:
             # Paused or failed: pace afresh, and leave the pause out of the period figures.
-            self._anchor = None
-            self._last_step_wall = None
+            self._pacer.restart()
+            self._stats.break_period()
+            self._waiting_since = None
+        elif self._waiting_since is None:
+            self._waiting_since = now
 
     def _wait_for_deadline(self) -> bool:
         """Wait for the wall-clock deadline of the next step; False if something changed."""
@@ -326,51 +334,27 @@ class CraneDynamics(Node):
         if rtf <= 0.0:
             # Free running: still serve what is waiting (commands, services, parameters). In
             # lockstep the wait for each command serves them already, mostly.
-            if not self.params.lockstep or self._steps % 10 == 0:
+            if not self.params.lockstep or self._stats.steps % 10 == 0:
                 self._executor.spin_once(timeout_sec=0.0)
             return self._can_step()
-        now = time.perf_counter()
-        if self._anchor is None or now - self._deadline(rtf) > 10 * self._step_ns / NS / rtf:
-            # Start, resume, a changed factor, or far behind: pace from here, do not catch up.
-            self._anchor = (now, self.sim.t_ns)
-        deadline = self._deadline(rtf)
-        while True:
-            remaining = deadline - time.perf_counter()
-            if remaining > SPIN_MARGIN_S:
-                self._executor.spin_once(timeout_sec=remaining - SPIN_MARGIN_S)
-                if not self._can_step() or self._anchor is None:
-                    return False
-            elif remaining > BUSY_WAIT_S:
-                time.sleep(remaining - BUSY_WAIT_S)
-            elif remaining > 0.0:
-                pass
-            else:
-                return True
-
-    def _deadline(self, rtf: float) -> float:
-        assert self._anchor is not None
-        wall, sim_ns = self._anchor
-        return wall + (self.sim.t_ns + self._step_ns - sim_ns) / NS / rtf
+        deadline = self._pacer.deadline(self.sim.t_ns, self._step_ns, rtf)
+        return self._pacer.wait(deadline, lambda s: self._executor.spin_once(timeout_sec=s),
+                                self._can_step)
 
     def _advance(self) -> None:
         """Integrate one step under the command for its end, then publish."""
-        start = time.perf_counter()
-        if self._last_step_wall is not None:
-            self._periods.append(start - self._last_step_wall)
-        self._last_step_wall = start
-        target = self.sim.t_ns + self._step_ns
+        start = self._stats.step_started()
         if self.params.lockstep:
-            stamps = [s for s in self._queue if s <= target]
-            if stamps:
-                self._hold = self._queue[max(stamps)]
-            for s in stamps:
-                del self._queue[s]
+            rates = self._queue.take(self.sim.t_ns + self._step_ns)
+            if rates is not None:
+                self._hold = rates
         else:
             self._hold = self._latest
         if not self._state_published:
             # The first step of a lockstep run, or after a reset while paused: the state the
             # step starts from.
             self._publish_state()
+        self._waiting_since = None
         try:
             self.sim.step(self._hold)
             row = self.sim.outputs()
@@ -381,17 +365,19 @@ class CraneDynamics(Node):
         except ModelError as err:
             self._fail(str(err))
             return
+        except Exception as err:  # noqa: BLE001 - numpy, numba, arithmetic: a model failure too
+            first = (str(err).strip().splitlines() or [''])[0]   # numba's run to pages
+            self._fail(f'{type(err).__name__}: {first} in the step from t = '
+                       f'{self.sim.t_ns / NS:.6f} s')
+            return
         integrated = time.perf_counter()
-        self._steps += 1
         self._state_published = False
         self._publish_clock()
         self._publish_state(row)
-        end = time.perf_counter()
-        self._integrate_costs.append(integrated - start)
-        self._step_costs.append(end - start)
+        self._stats.step_done(start, integrated)
         if self.sim.t_ns >= self._next_diag_ns:
             self._publish_diagnostics()
-        stop = self._stop_at_ns
+        stop = int(round(self._own['stop_at_s'] * NS))
         if stop and self.sim.t_ns - self._step_ns < stop <= self.sim.t_ns:
             self._paused, self._pause_reason = True, f'reached stop_at_s = {stop / NS:g} s'
             self.get_logger().info(f'{self._pause_reason}: paused')
@@ -444,55 +430,46 @@ class CraneDynamics(Node):
         if self._paused:
             return contract.DIAGNOSTIC_OK, self._pause_reason
         if self.params.lockstep and not self._can_step():
+            waited, limit = self._waited_s(), self._own['lockstep_warn_after_s']
+            if waited > limit:
+                return contract.DIAGNOSTIC_WARN, (
+                    f'waiting for crane/command for {waited:.1f} s (lockstep; more than '
+                    f'lockstep_warn_after_s = {limit:g} s)')
             return contract.DIAGNOSTIC_OK, 'waiting for crane/command (lockstep)'
         rtf = self.params.real_time_factor
-        if rtf > 0 and self._rates[1] and self._rates[1] < 0.9 * rtf:
+        achieved = self._stats.achieved_factor
+        if rtf > 0 and achieved and achieved < 0.9 * rtf:
             return contract.DIAGNOSTIC_WARN, (
-                f'behind real time: factor {self._rates[1]:.3g} of {rtf:g}')
+                f'behind real time: factor {achieved:.3g} of {rtf:g}')
         return contract.DIAGNOSTIC_OK, 'running'
 
+    def _waited_s(self) -> float:
+        """How long (wall s) a lockstep crane has been waiting for a command; 0 if not."""
+        since = self._waiting_since
+        return 0.0 if since is None else time.perf_counter() - since
+
     def _values(self) -> dict[str, float | str]:
-        now = time.perf_counter()
-        wall0, steps0, sim0 = self._window
-        if now - wall0 > 0 and self._steps > steps0:
-            self._rates = ((self._steps - steps0) / (now - wall0),
-                           (self.sim.t_ns - sim0) / NS / (now - wall0))
-        self._window = (now, self._steps, self.sim.t_ns)
-        row = self.sim.outputs()
-        costs = np.array(self._step_costs) * 1e3 if self._step_costs else np.zeros(1)
-        integ = np.array(self._integrate_costs) * 1e3 if self._integrate_costs else np.zeros(1)
-        periods = np.array(self._periods) * 1e3 if self._periods else np.zeros(1)
-        rtf = self.params.real_time_factor
-        nominal_ms = self._step_ns / 1e6 / rtf if rtf > 0 else 0.0
-        jitter = np.abs(periods - nominal_ms) if rtf > 0 and self._periods else np.zeros(1)
-        self._step_costs.clear()
-        self._integrate_costs.clear()
+        figures = self._stats.figures(self.sim.t_ns, self._step_ns, self.params.real_time_factor)
+        try:
+            row = self.sim.outputs()
+        except Exception:  # noqa: BLE001 - after a failure the state may be beyond outputs
+            row = np.full(len(kn.OUTPUT_COLUMNS), np.nan)
         values: dict[str, float | str] = {
             'state': ('error' if self._failure else 'paused' if self._paused
                       else 'running' if self._can_step() or not self.params.lockstep
                       else 'waiting for command'),
             'sim_time_s': self.sim.t_ns / NS,
-            'steps': float(self._steps),
+            'steps': float(self._stats.steps),
             'rate_hz': self.params.rate_hz,
             'diagnostics_rate_hz': self.params.diagnostics_rate_hz,
-            'achieved_rate_hz': self._rates[0],
             'real_time_factor_target': self.params.real_time_factor,
-            'real_time_factor': self._rates[1],
-            'step_cost_ms_mean': float(costs.mean()),
-            'step_cost_ms_max': float(costs.max()),
-            'integrate_cost_ms_mean': float(integ.mean()),
-            'step_period_ms_p50': float(np.percentile(periods, 50)),
-            'step_period_ms_p99': float(np.percentile(periods, 99)),
-            'step_period_ms_max': float(periods.max()),
-            'step_period_samples': float(len(self._periods)),
-            'step_jitter_ms_p50': float(np.percentile(jitter, 50)),
-            'step_jitter_ms_p99': float(np.percentile(jitter, 99)),
-            'step_jitter_ms_max': float(jitter.max()),
+            **figures,
             'energy_j': float(row[_COL['energy']]),
             'rope_tension_n': float(row[_COL['tension']]),
             'limits_reached': self._limits_reached(),
             'commands_received': float(self._commands_received),
             'commands_rejected': float(self._commands_rejected),
+            'command_wait_s': self._waited_s(),
             'lockstep': str(self.params.lockstep).lower(),
             'pending_reset': ', '.join(self._pending_names) or 'none',
             'error': self._failure or 'none',
@@ -506,6 +483,29 @@ class CraneDynamics(Node):
         hit = [name for i, name in enumerate(ACTUATORS)
                if q[i] <= self.params.q_low[i] + 1e-9 or q[i] >= self.params.q_high[i] - 1e-9]
         return ', '.join(hit) or 'none'
+
+
+def startable(params: DynamicsParams, names: list[str] | None = None) -> CraneSimulator:
+    """The simulator of params at t = 0, or why the model cannot start from them.
+
+    Args:
+        params: a checked parameter set.
+        names: the parameters that changed, for the message (None: the whole set).
+    Raises:
+        ParameterError: building the initial state failed (any error: a singular inertia, an
+            overflow, ...) or it is not finite; the message says which parameters and why.
+    """
+    which = ', '.join(names) if names else 'the parameters'
+    try:
+        sim = CraneSimulator(params)
+        finite = bool(np.all(np.isfinite(sim.y)) and np.all(np.isfinite(sim.outputs())))
+    except Exception as err:  # noqa: BLE001 - whatever the model raises, it is the set's fault
+        raise ParameterError(f'{which}: the model cannot start from this parameter set: '
+                             f'{type(err).__name__}: {err}') from err
+    if not finite:
+        raise ParameterError(f'{which}: the model cannot start from this parameter set: the '
+                             'initial state is not finite')
+    return sim
 
 
 def main(args: list[str] | None = None) -> int:

@@ -2,10 +2,13 @@
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 from typing import Any
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from faulty_dynamics import FAULTS
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from ros_helpers import PAPER, Children, Observer, diag_level, diag_values, node_argv, stamp_ns
@@ -101,10 +104,11 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
     assert observer.last('diagnostics').status[0].level == bytes([contract.DIAGNOSTIC_OK])
 
 
-def start_commanded_crane(kids: Children, observer: Observer, pub: Any) -> Any:
+def start_commanded_crane(kids: Children, observer: Observer, pub: Any,
+                          argv: list[str] | None = None) -> Any:
     """A paced crane with 10 Hz diagnostics, publishing, and listening to pub's commands."""
-    node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0',
-                                           '-p', 'diagnostics_rate_hz:=10.0'))
+    node = kids.start('dynamics', (argv or dynamics()) + [
+        '-p', 'real_time_factor:=1.0', '-p', 'diagnostics_rate_hz:=10.0'])
     observer.spin_until(lambda: observer.last('joint_states'), what='joint_states',
                         children=[node])
     observer.spin_until(lambda: pub.get_subscription_count() > 0, what='command match')
@@ -127,12 +131,14 @@ def test_bad_commands_refused_and_last_good_held(ros_env, tmp_path, observer):
         bad = [command(boom_angle=0.1),                                    # unknown joint
                command(slew=math.nan),                                     # NaN
                command(slew=math.inf),                                     # infinity
-               conversions.build(JointState, {'name': ['slew', 'winch'], 'velocity': [0.3]})]
+               conversions.build(JointState, {'name': ['slew', 'winch'], 'velocity': [0.3]}),
+               command(winch=-5.0),                          # beyond max_rate.winch_m_per_s 1
+               command(slew=0.1, luff_cylinder=0.25)]        # beyond 0.2 m/s
         for msg in bad:
             pub.publish(msg)
         observer.spin_until(
-            lambda: diag_values(observer.last('diagnostics')).get('commands_rejected') == '4',
-            what='four rejections', children=[node])
+            lambda: diag_values(observer.last('diagnostics')).get('commands_rejected') == '6',
+            what='six rejections', children=[node])
         count = len(observer.messages['joint_states'])
         observer.spin_until(lambda: len(observer.messages['joint_states']) > count + 10,
                             what='more steps', children=[node])
@@ -143,6 +149,9 @@ def test_bad_commands_refused_and_last_good_held(ros_env, tmp_path, observer):
     assert "unknown joint 'boom_angle'" in log
     assert 'nan' in log and 'inf' in log
     assert '2 names but 1 velocities' in log
+    assert ("command velocity of 'winch' is -5.0 m/s, beyond the largest rate of the actuator; "
+            'allowed: |v| <= 1 m/s (max_rate.winch_m_per_s)') in log
+    assert "'luff_cylinder' is 0.25 m/s" in log and 'max_rate.luff_cylinder_m_per_s' in log
     assert 'the last good command stays in force' in log
 
 
@@ -203,8 +212,89 @@ def test_runtime_parameters_validated(ros_env, tmp_path, observer):
         assert set_('rope.stiffness_n_per_m', 2.0e5).successful   # while paused
         reply = observer.call(Trigger, '/crane_dynamics/reset', Trigger.Request())
         assert reply.success and 'applied rope.stiffness_n_per_m' in reply.message
+        # Sets that pass every range but from which the model cannot start (what ~/reset would
+        # build fails: a singular inertia of a 1e-200 m box; an integer overflow of the step of
+        # a 1e-300 Hz rate) are refused when set, with the reason; ~/reset still works.
+        assert observer.call(SetBool, '/crane_dynamics/pause', SetBool.Request(data=True)).success
+        for name, value in [('load.size_m', [1e-200, 1e-200, 1e-200]), ('rate_hz', 1e-300)]:
+            refused = set_(name, value)
+            assert not refused.successful and name in refused.reason, (name, refused.reason)
+        refused = set_('max_rate.winch_m_per_s', -1.0)
+        assert not refused.successful and 'max_rate.winch_m_per_s' in refused.reason
+        assert 'm/s' in refused.reason and 'allowed' in refused.reason
+        assert set_('lockstep_warn_after_s', 2.0).successful   # node-only: at once
+        reply = observer.call(Trigger, '/crane_dynamics/reset', Trigger.Request())
+        assert reply.success and 'applied' not in reply.message
         assert node.alive()
     assert 'takes effect at the next ~/reset' in node.output
+
+
+def test_the_node_survives_every_failure_class(ros_env, tmp_path, observer):
+    """Each numerical failure inside a step (FAULTS, injected into the model: see
+    faulty_dynamics.py) is a model failure: ERROR with the reason, the node up, ~/reset
+    brings it back."""
+    observer.subscribe('diagnostics', DiagnosticArray, depth=100)
+    observer.subscribe('joint_states', JointState, depth=1000)
+    pub = observer.node.create_publisher(JointState, 'crane/command', 10)
+    faulty = [sys.executable, str(Path(__file__).with_name('faulty_dynamics.py')),
+              '--ros-args', '--params-file', str(PAPER)]
+    with Children(ros_env, tmp_path) as kids:
+        node = start_commanded_crane(kids, observer, pub, faulty)
+        for rate, text in FAULTS.items():
+            pub.publish(command(telescope=rate))
+            observer.spin_until(lambda: diag_level(observer.last('diagnostics'))
+                                == contract.DIAGNOSTIC_ERROR, what=f'ERROR on {text}',
+                                children=[node])
+            status = observer.last('diagnostics').status[0]
+            assert text in status.message and 'Traceback' not in status.message, status.message
+            assert '\n' not in status.message
+            # Command zero, see the node hold it (diagnostics go on while failed), reset.
+            received = int(float(diag_values(observer.last('diagnostics'))['commands_received']))
+            pub.publish(command(telescope=0.0))
+            observer.spin_until(lambda n=received: int(float(diag_values(observer.last(
+                'diagnostics'))['commands_received'])) > n, what='the zero command',
+                children=[node])
+            reply = observer.call(Trigger, '/crane_dynamics/reset', Trigger.Request())
+            assert reply.success, reply.message
+            count = len(observer.messages['joint_states'])
+            observer.spin_until(lambda n=count: len(observer.messages['joint_states']) > n + 5,
+                                what=f'running after reset from {text}', children=[node])
+            assert diag_level(observer.last('diagnostics')) != contract.DIAGNOSTIC_ERROR
+        assert node.alive()
+    log = node.output
+    assert 'Traceback' not in log
+    assert log.count('model failure: ') == len(FAULTS), log
+
+
+def test_a_lockstep_crane_without_commands_warns(ros_env, tmp_path, observer):
+    observer.subscribe('diagnostics', DiagnosticArray, depth=100)
+    observer.subscribe('clock', Clock, depth=100)
+    pub = observer.node.create_publisher(JointState, 'crane/command', 10)
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'lockstep:=true', '-p',
+                                               'lockstep_warn_after_s:=1.0', '-p',
+                                               'diagnostics_rate_hz:=10.0'))
+        observer.spin_until(lambda: diag_level(observer.last('diagnostics'))
+                            == contract.DIAGNOSTIC_WARN, what='WARN', children=[node])
+        status = observer.last('diagnostics').status[0]
+        assert 'waiting for crane/command for' in status.message
+        assert 'lockstep_warn_after_s = 1 s' in status.message
+        assert float(diag_values(observer.last('diagnostics'))['command_wait_s']) > 1.0
+        assert float(status.message.split(' for ')[2].split(' s')[0]) >= 1.0
+        # A command: the crane steps, and the warning is gone.
+        observer.spin_until(lambda: pub.get_subscription_count() > 0, what='command match')
+        msg = command(slew=0.0)
+        msg.header.stamp.nanosec = STEP_NS
+        pub.publish(msg)
+        observer.spin_until(lambda: any(stamp_ns(m) == STEP_NS
+                                        for _, m in observer.messages['clock']),
+                            what='the step', children=[node])
+        n = len(observer.messages['diagnostics'])
+        observer.spin_until(lambda: len(observer.messages['diagnostics']) > n, what='diagnostics',
+                            children=[node])
+        assert any(m.status[0].level[0] == contract.DIAGNOSTIC_OK
+                   for _, m in observer.messages['diagnostics'][n - 1:])
+        assert node.alive()
 
 
 @pytest.mark.parametrize('yaml_text, expect', [
@@ -232,7 +322,7 @@ def test_model_failure_keeps_the_node_up_and_reporting(ros_env, tmp_path, observ
     pub = observer.node.create_publisher(JointState, 'crane/command', 10)
     with Children(ros_env, tmp_path) as kids:
         node = start_commanded_crane(kids, observer, pub)
-        pub.publish(command(winch=-5.0))   # hauls the rope in past its 0.30 m limit
+        pub.publish(command(winch=-0.9))   # hauls the rope in past its 0.30 m limit
         observer.spin_until(lambda: diag_level(observer.last('diagnostics'))
                             == contract.DIAGNOSTIC_ERROR, what='ERROR',
                             children=[node])
