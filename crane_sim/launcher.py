@@ -45,6 +45,11 @@ factor 2 (1,200 messages/s) leaves it a wide margin even on a loaded 2-core mach
 STOP_SIGNALS = ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0))
 """How a child is stopped: each signal, then that long (s) for it to exit."""
 
+CRANE_STATUS = 'crane_dynamics'
+"""Name of the crane's status in diagnostics (contract.ContractMessages.diagnostics)."""
+ERROR = 2
+"""diagnostic_msgs/DiagnosticStatus ERROR."""
+
 
 class LaunchError(CraneSimError):
     """The graph could not be brought up, failed during the run, or lost messages."""
@@ -294,17 +299,23 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
                        'the recorder to subscribe to the commands', 60.0)
             call_pause(pause, False)
 
-        reported = [0.0]
+        reported = [0.0]   # the last progress line, s simulated
+        sim_now = [0.0]    # the crane's latest simulation time, s
 
         def finished() -> Any:
             for msg in diagnostics:
-                status = msg.status[0]
-                if status.level[0] == 2:
+                if record:
+                    _check_recorder(msg, sim_now[0])
+                status = next((s for s in msg.status if s.name == CRANE_STATUS), None)
+                if status is None:
+                    continue
+                if status.level[0] == ERROR:
                     raise LaunchError(f'the crane failed: {status.message}')
                 if 'stop_at_s' in status.message:
                     return msg
                 sim_s = float(next((kv.value for kv in status.values
                                     if kv.key == 'sim_time_s'), 0.0))
+                sim_now[0] = sim_s
                 if reported[0] + PROGRESS_PERIOD_S <= sim_s < duration:
                     reported[0] = sim_s
                     say(f'{sim_s:5.1f} / {duration:g} s simulated, '
@@ -320,7 +331,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             f'{result.wall_s:.1f} s wall')
         if record:
             _drain(recorder, say)
-            recorder.stop()
+            if recorder.stop() not in (0, -signal.SIGINT):
+                raise LaunchError(recorder.exited('as the run ended'))
     finally:
         for child in reversed(children):
             code = child.stop()
@@ -339,6 +351,20 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         say(f'bag: {bag} ({sum(result.bag_counts.values())} messages, every message of the '
             'crane recorded)')
     return result
+
+
+def _check_recorder(msg: Any, sim_time_s: float) -> None:
+    """Raise if a DiagnosticArray holds the recorder's status at level ERROR.
+
+    The recorder's status is the one whose name says recorder (its node name).
+
+    Raises:
+        LaunchError: the recorder failed; the message is its reason.
+    """
+    for status in msg.status:
+        if 'recorder' in status.name.lower() and status.level[0] == ERROR:
+            raise LaunchError(f'the recorder failed: {status.message} (the run was stopped '
+                              f'after about {sim_time_s:g} s simulated; the bag ends there)')
 
 
 def _recorded_topics(recorder_params: Path | None) -> list[str]:

@@ -3,16 +3,21 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
+import subprocess
+import sys
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import PAPER, REPO
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from ros_helpers import PAPER, REPO, Observer, diag_values
 
 from crane_sim.bag.reader import BagReader
 from crane_sim.bag.trajectory import trajectory_from_bag
 from crane_sim.errors import ParameterError
-from crane_sim.launcher import LaunchError, check_bag, node_command, run_graph
+from crane_sim.launcher import LaunchError, check_bag, node_command, run_graph, stop_process
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
 
@@ -97,7 +102,97 @@ def test_a_node_that_dies_fails_the_run(in_domain, tmp_path):
         run_graph(short_cycle(tmp_path), tmp_path / 'run', recorder_params=bad, log=print)
     message = str(failed.value)
     assert message.startswith('recorder exited with 2 while waiting for') and '\n' not in message
-    assert 'compression' in message and 'recorder.log' in message, message
+    log = (tmp_path / 'run' / 'logs' / 'recorder.log').read_text().strip().splitlines()
+    assert f': {log[-1]} (log: ' in message and 'recorder.log' in message, message
+
+
+def _crane_at(observer: Observer, sim_s: float) -> bool:
+    """Whether the crane's diagnostics say it has simulated sim_s seconds."""
+    for _, msg in observer.messages['diagnostics'][-5:]:
+        if msg.status[0].name == 'crane_dynamics' and float(
+                diag_values(msg).get('sim_time_s', 0.0)) >= sim_s:
+            return True
+    return False
+
+
+def _pids_with(argument: str) -> list[int]:
+    """Processes whose command line holds argument (one unique to this test)."""
+    pids = []
+    for proc in Path('/proc').iterdir():
+        try:
+            argv = (proc / 'cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if argument.encode() in argv:
+            pids.append(int(proc.name))
+    return pids
+
+
+def test_a_recorder_killed_mid_run_stops_the_run(in_domain, tmp_path):
+    out = tmp_path / 'run'
+    recorder_arg = f'output:={out / "bag"}'
+    killed: list[int] = []
+    observer = Observer(in_domain, 'killer')
+    observer.subscribe('diagnostics', DiagnosticArray)
+
+    def kill_the_recorder() -> None:
+        # Once the crane has run a second, kill the recorder this run started (its output
+        # argument is this test's own folder).
+        observer.spin_until(lambda: _crane_at(observer, 1.0), 120.0, 'the crane at 1 s')
+        for pid in _pids_with(recorder_arg):
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    killer = threading.Thread(target=kill_the_recorder)
+    killer.start()
+    try:
+        with pytest.raises(LaunchError) as failed:
+            run_graph(short_cycle(tmp_path), out, real_time_factor=1.0, log=print)
+    finally:
+        killer.join(130.0)
+        observer.close()
+    assert len(killed) == 1
+    message = str(failed.value)
+    assert message.startswith('recorder exited with -9 while waiting for the end of the cycle')
+    assert '\n' not in message and 'recorder.log' in message
+    # The run stopped there: no node of it is left running, and no parameters were stored.
+    assert not _pids_with(str(tmp_path / 'short.yaml'))
+    assert not (out / 'figures').exists()
+
+
+def test_crane_sim_run_stops_on_recorder_error_with_one_line(ros_env, tmp_path):
+    """ERROR on the recorder's diagnostics (what it publishes on a full disk) stops the run:
+    the CLI says why on one line and exits 1. The ERROR is published here, in the recorder's
+    name, while the crane runs."""
+    observer = Observer(ros_env, 'recorder_double')
+    observer.subscribe('diagnostics', DiagnosticArray)
+    pub = observer.node.create_publisher(DiagnosticArray, 'diagnostics', 10)
+    reason = 'cannot write the bag: [Errno 28] No space left on device'
+    cli = subprocess.Popen(
+        [sys.executable, '-m', 'crane_sim.cli', 'run', *map(str, short_cycle(tmp_path)),
+         '--output', str(tmp_path / 'run'), '--real-time-factor', '1.0'],
+        env=ros_env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        observer.spin_until(lambda: _crane_at(observer, 0.5), 120.0, 'the crane at 0.5 s')
+        observer.spin_until(lambda: any(
+            info.node_name == 'crane_sim_launcher'
+            for info in observer.node.get_subscriptions_info_by_topic('/diagnostics')),
+            what='the launcher listening')
+        msg = DiagnosticArray()
+        msg.status = [DiagnosticStatus(level=DiagnosticStatus.ERROR, name='recorder',
+                                       message=reason, hardware_id='crane_sim')]
+        pub.publish(msg)
+        _, err = cli.communicate(timeout=120.0)
+    finally:
+        stop_process(cli)
+        observer.close()
+    assert cli.returncode == 1, err
+    assert 'Traceback' not in err
+    errors = [line for line in err.splitlines() if 'error' in line.lower()]
+    assert len(errors) == 1 and errors == err.strip().splitlines()[-1:], err
+    assert errors[0].startswith(f'crane-sim: error: the recorder failed: {reason} (the run was '
+                                'stopped after about '), err
+    assert not _pids_with(str(tmp_path / 'short.yaml'))
 
 
 def test_namespace_pushes_every_node_and_the_clock():
