@@ -233,6 +233,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     diagnostics: list[Any] = []
+    sim_now = [0.0]    # the crane's latest simulation time, s
     node.create_subscription(DiagnosticArray, 'diagnostics', diagnostics.append, 100)
     children: list[_Child] = []
 
@@ -254,8 +255,17 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             executor.spin_once(timeout_sec=0.05)
             for child in children:
                 if not child.alive():
+                    if record:   # a recorder says why on diagnostics before it exits
+                        serve(0.1)
+                        for msg in diagnostics:
+                            _check_recorder(msg, sim_now[0])
                     raise LaunchError(child.exited(f'while waiting for {what}'))
         raise LaunchError(f'timed out after {limit:g} s waiting for {what}')
+
+    def serve(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            executor.spin_once(timeout_sec=left)
 
     def call_pause(client: Any, hold: bool) -> None:
         future = client.call_async(SetBool.Request(data=hold))
@@ -300,7 +310,6 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             call_pause(pause, False)
 
         reported = [0.0]   # the last progress line, s simulated
-        sim_now = [0.0]    # the crane's latest simulation time, s
 
         def finished() -> Any:
             for msg in diagnostics:
@@ -330,8 +339,13 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         say(f'cycle done: {result.steps} steps, {result.sim_time_s:g} s simulated in '
             f'{result.wall_s:.1f} s wall')
         if record:
-            _drain(recorder, say)
-            if recorder.stop() not in (0, -signal.SIGINT):
+            diagnostics.clear()
+            _drain(recorder, say, serve)
+            code = recorder.stop()
+            serve(0.1)   # what it said on diagnostics just before it exited
+            for msg in diagnostics:
+                _check_recorder(msg, result.sim_time_s)
+            if code not in (0, -signal.SIGINT):
                 raise LaunchError(recorder.exited('as the run ended'))
     finally:
         for child in reversed(children):
@@ -381,16 +395,18 @@ def _cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def _drain(recorder: _Child, say: Callable[[str], None], limit_s: float = 30.0) -> None:
+def _drain(recorder: _Child, say: Callable[[str], None], serve: Callable[[float], None],
+           limit_s: float = 30.0) -> None:
     """Wait until the recorder is idle (no CPU used over 0.3 s), i.e. has taken every message
-    waiting in its subscriptions; at most limit_s."""
+    waiting in its subscriptions; at most limit_s. serve(s) passes the time, s (serving the
+    launcher's callbacks: the recorder's diagnostics)."""
     end = time.monotonic() + limit_s
     last = _cpu_seconds(recorder.proc.pid)
     if last is None:   # no /proc: give it a moment
-        time.sleep(2.0)
+        serve(2.0)
         return
     while time.monotonic() < end and recorder.alive():
-        time.sleep(0.3)
+        serve(0.3)
         now = _cpu_seconds(recorder.proc.pid)
         if now is None or now - last < 0.005:
             return

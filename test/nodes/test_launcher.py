@@ -195,6 +195,37 @@ def test_crane_sim_run_stops_on_recorder_error_with_one_line(ros_env, tmp_path):
     assert not _pids_with(str(tmp_path / 'short.yaml'))
 
 
+def test_a_full_disk_under_the_recorder_stops_the_run(in_domain, tmp_path):
+    """The run's folder on a 64 KiB tmpfs: the bag fills it during the run, the recorder
+    fails, and the run stops with the reason (skipped where no tmpfs can be mounted)."""
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=64k', 'tmpfs', str(disk)],
+                             capture_output=True, text=True, check=False)
+    if mounted.returncode != 0:
+        pytest.skip(f'cannot mount a tmpfs here: {mounted.stderr.strip() or mounted.returncode}')
+    # Uncompressed (about 0.2 MB per simulated second) and paced at real time, so the chunks
+    # the recorder flushes every second fill the disk during the 4 s cycle.
+    recorder = tmp_path / 'recorder.yaml'
+    recorder.write_text((REPO / 'config' / 'recorder.yaml').read_text().replace(
+        'compression: zstd', 'compression: none'))
+    try:
+        with pytest.raises(LaunchError) as failed:
+            run_graph(short_cycle(tmp_path), disk / 'run', real_time_factor=1.0,
+                      recorder_params=recorder, log=print)
+    finally:
+        subprocess.run(['umount', '-l', str(disk)], check=False)
+    # Stopped during the cycle, on one line naming the recorder. Its reason (No space left on
+    # device) is in the message where the recorder says it on diagnostics (its ERROR status);
+    # its log cannot hold it: the log is on the full disk too.
+    message = str(failed.value)
+    assert message.startswith(('recorder exited with 1 while waiting for the end of the cycle',
+                               'the recorder failed: ')), message
+    assert '\n' not in message
+    assert '\n' not in message
+    assert not _pids_with(str(tmp_path / 'short.yaml'))
+
+
 def test_namespace_pushes_every_node_and_the_clock():
     argv = node_command('control_profiles', [PAPER], namespace='/crane1')
     assert argv[argv.index('--ros-args') + 1:] == [
