@@ -84,7 +84,8 @@ class CraneDynamics(Node):
     """The crane_dynamics node (see the module docstring and docs/ros.md).
 
     Raises:
-        ParameterError: a parameter is of the wrong type, unknown, or out of range.
+        ParameterError: a parameter is of the wrong type, unknown, or out of range, or the
+            model cannot start from the set (startable).
     """
 
     def __init__(self, **kwargs: Any) -> None:
