@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from crane_sim.configuration import config_file
 from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
 from crane_sim.errors import CraneSimError
 
@@ -43,6 +44,11 @@ factor 2 (1,200 messages/s) leaves it a wide margin even on a loaded 2-core mach
 
 STOP_SIGNALS = ((signal.SIGINT, 10.0), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0))
 """How a child is stopped: each signal, then that long (s) for it to exit."""
+
+CRANE_STATUS = 'crane_dynamics'
+"""Name of the crane's status in diagnostics (contract.ContractMessages.diagnostics)."""
+ERROR = 2
+"""diagnostic_msgs/DiagnosticStatus ERROR."""
 
 
 class LaunchError(CraneSimError):
@@ -62,11 +68,19 @@ class _Child:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
-    def tail(self, chars: int = 2000) -> str:
+    def last_line(self) -> str:
+        """The last line of its log (where a node says why it stopped), at most 300 chars."""
         try:
-            return self.log.read_text()[-chars:]
+            lines = self.log.read_text(errors='replace').strip().splitlines()
         except OSError:
             return ''
+        return lines[-1][:300] if lines else ''
+
+    def exited(self, during: str) -> str:
+        """One line: how it exited, during what, its last words and its log."""
+        words = self.last_line()
+        return (f'{self.name} exited with {self.proc.returncode} {during}'
+                + (f': {words}' if words else '') + f' (log: {self.log})')
 
     def stop(self) -> int | None:
         return stop_process(self.proc)
@@ -131,16 +145,11 @@ def node_command(module: str, params_files: list[Path], *ros_args: str,
     return argv + list(ros_args)
 
 
-def _config_file(name: str) -> Path:
-    from crane_sim.cli import config_dir
-    return config_dir() / name
-
-
 def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float | None = None,
               record: bool = True, namespace: str = '', plot: bool = False,
               recorder_params: Path | None = None, timeout_s: float | None = None,
               log: Callable[[str], None] | None = None,
-              control_overrides: dict[str, Any] | None = None) -> int:
+              control_overrides: dict[str, Any] | None = None) -> RunResult:
     """Run the duty cycle of params_files through the ROS graph, one process per node.
 
     Args:
@@ -160,41 +169,36 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
         log: where progress lines go (default stderr).
         control_overrides: control_profiles parameters over the params files (--shaper).
     Returns:
-        0 when the cycle ran to its end (and the bag is complete); 1 when the model failed, a
-        node died, the run timed out or the bag lost messages; 2 for bad parameters.
+        What the run did (the cycle ran to its end, and the bag is complete).
+    Raises:
+        ParameterError: a params file is bad (checked before anything starts).
+        LaunchError: the model failed, a node died, the recorder failed, the run timed out,
+            or the bag misses messages; the message is one line with the reason.
     """
     say = log or (lambda line: print(f'crane-sim run: {line}', file=sys.stderr, flush=True))
     from crane_sim.model.scenario import load_scenario
-    try:
-        scenario = load_scenario(params_files, control_overrides=control_overrides)
-    except CraneSimError as err:
-        say(f'error: {err}')
-        return 2
+    scenario = load_scenario(params_files, control_overrides=control_overrides)
     files = [Path(p).resolve() for p in params_files]
     options = dict(record=record, namespace=namespace, recorder_params=recorder_params,
                    timeout_s=timeout_s, say=say, control_args=[
                        arg for k, v in (control_overrides or {}).items()
                        for arg in ('-p', f'{k}:={v}')])
     try:
-        try:
-            result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
-                          **options)
-        except IncompleteBagError as err:
-            if real_time_factor is not None:
-                raise
-            say(f'{err}: the recorder did not keep up with the free-running crane; running '
-                f'again paced at real-time factor {RECORD_FALLBACK_REAL_TIME_FACTOR:g}')
-            result = _run(scenario, files, Path(output),
-                          real_time_factor=RECORD_FALLBACK_REAL_TIME_FACTOR, **options)
-    except LaunchError as err:
-        say(f'error: {err}')
-        return 1
+        result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
+                      **options)
+    except IncompleteBagError as err:
+        if real_time_factor is not None:
+            raise
+        say(f'{err}: the recorder did not keep up with the free-running crane; running '
+            f'again paced at real-time factor {RECORD_FALLBACK_REAL_TIME_FACTOR:g}')
+        result = _run(scenario, files, Path(output),
+                      real_time_factor=RECORD_FALLBACK_REAL_TIME_FACTOR, **options)
     if result.bag is not None:
         from crane_sim.bag.trajectory import store_parameters
         store_parameters(result.bag, scenario.parameters)
         if plot:
             _plot(result.bag, scenario.dynamics, Path(output) / 'figures', say)
-    return 0
+    return result
 
 
 def _run(scenario: Any, params_files: list[Path], output: Path, *,
@@ -233,6 +237,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     diagnostics: list[Any] = []
+    sim_now = [0.0]    # the crane's latest simulation time, s
     node.create_subscription(DiagnosticArray, 'diagnostics', diagnostics.append, 100)
     children: list[_Child] = []
 
@@ -254,9 +259,17 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             executor.spin_once(timeout_sec=0.05)
             for child in children:
                 if not child.alive():
-                    raise LaunchError(f'{child.name} exited with {child.proc.returncode} '
-                                      f'while waiting for {what}:\n{child.tail()}')
+                    if record:   # a recorder says why on diagnostics before it exits
+                        serve(0.1)
+                        for msg in diagnostics:
+                            _check_recorder(msg, sim_now[0])
+                    raise LaunchError(child.exited(f'while waiting for {what}'))
         raise LaunchError(f'timed out after {limit:g} s waiting for {what}')
+
+    def serve(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            executor.spin_once(timeout_sec=left)
 
     def call_pause(client: Any, hold: bool) -> None:
         future = client.call_async(SetBool.Request(data=hold))
@@ -270,7 +283,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         if record:
             rec_args = ['-p', f'output:={bag}', '-p', 'use_sim_time:=true']
             recorder = start('recorder', node_command(
-                'recorder', [recorder_params or _config_file('recorder.yaml')], *rec_args,
+                'recorder', [recorder_params or config_file('recorder.yaml')], *rec_args,
                 namespace=ns))
         start('crane_dynamics', node_command(
             'dynamics', params_files, '-p', 'lockstep:=true',
@@ -300,17 +313,22 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
                        'the recorder to subscribe to the commands', 60.0)
             call_pause(pause, False)
 
-        reported = [0.0]
+        reported = [0.0]   # the last progress line, s simulated
 
         def finished() -> Any:
             for msg in diagnostics:
-                status = msg.status[0]
-                if status.level[0] == 2:
+                if record:
+                    _check_recorder(msg, sim_now[0])
+                status = next((s for s in msg.status if s.name == CRANE_STATUS), None)
+                if status is None:
+                    continue
+                if status.level[0] == ERROR:
                     raise LaunchError(f'the crane failed: {status.message}')
                 if 'stop_at_s' in status.message:
                     return msg
                 sim_s = float(next((kv.value for kv in status.values
                                     if kv.key == 'sim_time_s'), 0.0))
+                sim_now[0] = sim_s
                 if reported[0] + PROGRESS_PERIOD_S <= sim_s < duration:
                     reported[0] = sim_s
                     say(f'{sim_s:5.1f} / {duration:g} s simulated, '
@@ -325,8 +343,14 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         say(f'cycle done: {result.steps} steps, {result.sim_time_s:g} s simulated in '
             f'{result.wall_s:.1f} s wall')
         if record:
-            _drain(recorder, say)
-            recorder.stop()
+            diagnostics.clear()
+            _drain(recorder, say, serve)
+            code = recorder.stop()
+            serve(0.1)   # what it said on diagnostics just before it exited
+            for msg in diagnostics:
+                _check_recorder(msg, result.sim_time_s)
+            if code not in (0, -signal.SIGINT):
+                raise LaunchError(recorder.exited('as the run ended'))
     finally:
         for child in reversed(children):
             code = child.stop()
@@ -347,9 +371,23 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     return result
 
 
+def _check_recorder(msg: Any, sim_time_s: float) -> None:
+    """Raise if a DiagnosticArray holds the recorder's status at level ERROR.
+
+    The recorder's status is the one whose name says recorder (its node name).
+
+    Raises:
+        LaunchError: the recorder failed; the message is its reason.
+    """
+    for status in msg.status:
+        if 'recorder' in status.name.lower() and status.level[0] == ERROR:
+            raise LaunchError(f'the recorder failed: {status.message} (the run was stopped '
+                              f'after about {sim_time_s:g} s simulated; the bag ends there)')
+
+
 def _recorded_topics(recorder_params: Path | None) -> list[str]:
     from crane_sim.model.params import node_parameters, read_params_files
-    sections = read_params_files([recorder_params or _config_file('recorder.yaml')])
+    sections = read_params_files([recorder_params or config_file('recorder.yaml')])
     return list(node_parameters(sections, 'recorder').get('topics', []))
 
 
@@ -361,16 +399,18 @@ def _cpu_seconds(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def _drain(recorder: _Child, say: Callable[[str], None], limit_s: float = 30.0) -> None:
+def _drain(recorder: _Child, say: Callable[[str], None], serve: Callable[[float], None],
+           limit_s: float = 30.0) -> None:
     """Wait until the recorder is idle (no CPU used over 0.3 s), i.e. has taken every message
-    waiting in its subscriptions; at most limit_s."""
+    waiting in its subscriptions; at most limit_s. serve(s) passes the time, s (serving the
+    launcher's callbacks: the recorder's diagnostics)."""
     end = time.monotonic() + limit_s
     last = _cpu_seconds(recorder.proc.pid)
     if last is None:   # no /proc: give it a moment
-        time.sleep(2.0)
+        serve(2.0)
         return
     while time.monotonic() < end and recorder.alive():
-        time.sleep(0.3)
+        serve(0.3)
         now = _cpu_seconds(recorder.proc.pid)
         if now is None or now - last < 0.005:
             return

@@ -45,7 +45,7 @@ def test_recorded_run_matches_yourdfpy_and_replays_latched(in_domain, tmp_path):
     files = [PAPER, extra]
     lines: list[str] = []
     out = tmp_path / 'run'
-    assert run_graph(files, out, log=lines.append) == 0, '\n'.join(lines)
+    assert run_graph(files, out, log=lines.append).bag == out / 'bag', '\n'.join(lines)
     bag = out / 'bag'
     with BagReader(bag) as reader:
         topics = {t.name: t for t in reader.topics}
