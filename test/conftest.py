@@ -60,6 +60,15 @@ def ros_env() -> Iterator[dict[str, str]]:
 
 
 @pytest.fixture
+def in_domain(ros_env: dict[str, str], monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """This process in the test's own domain: for run_graph, which takes ROS_DOMAIN_ID from the
+    environment."""
+    monkeypatch.setenv('ROS_DOMAIN_ID', ros_env['ROS_DOMAIN_ID'])
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return ros_env
+
+
+@pytest.fixture
 def python() -> str:
     """The interpreter the tests run under, for child processes."""
     return sys.executable

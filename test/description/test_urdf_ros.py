@@ -6,13 +6,12 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).parents[1] / 'nodes'))
-from ros_helpers import CONFIG, PAPER, Children, Observer, node_argv  # noqa: E402
+from ros_helpers import CONFIG, Children, Observer, node_argv, short_cycle  # noqa: E402
 from urdf_check import compare_bag, load_urdf  # noqa: E402
 
 from crane_sim.bag.reader import BagReader  # noqa: E402
@@ -32,17 +31,8 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-@pytest.fixture
-def in_domain(ros_env, monkeypatch):  # type: ignore[no-untyped-def]
-    monkeypatch.setenv('ROS_DOMAIN_ID', ros_env['ROS_DOMAIN_ID'])
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    return ros_env
-
-
 def test_recorded_run_matches_yourdfpy_and_replays_latched(in_domain, tmp_path):  # type: ignore[no-untyped-def]  # noqa: E501
-    extra = tmp_path / 'short.yaml'
-    extra.write_text(SHORT)
-    files = [PAPER, extra]
+    files = short_cycle(tmp_path)
     lines: list[str] = []
     out = tmp_path / 'run'
     assert run_graph(files, out, log=lines.append).bag == out / 'bag', '\n'.join(lines)

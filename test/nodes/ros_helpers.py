@@ -23,6 +23,25 @@ from crane_sim.launcher import stop_process
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'config'
 PAPER = CONFIG / 'paper_cycle.yaml'
+
+SHORT_CYCLE = """/**/control_profiles:
+  ros__parameters:
+    cycle_duration_s: 4.0
+    slew: {start_s: [0.0], stop_s: [2.0], peak_velocity: [0.2]}
+    luff_cylinder: {start_s: [1.0], stop_s: [3.0], peak_velocity: [0.04]}
+    telescope: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
+    winch: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
+"""
+"""Four seconds of all four motions: the duty cycle of the quick runs through the graph."""
+
+
+def short_cycle(tmp_path: Path) -> list[Path]:
+    """Params files of the paper's crane on SHORT_CYCLE (written into tmp_path)."""
+    extra = tmp_path / 'short.yaml'
+    extra.write_text(SHORT_CYCLE)
+    return [PAPER, extra]
+
+
 DEADLINE_S = 60.0
 NS = 1_000_000_000
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from ros_helpers import PAPER, REPO, Observer, diag_values
+from ros_helpers import PAPER, REPO, Observer, diag_values, short_cycle
 
 from crane_sim.bag.reader import BagReader
 from crane_sim.bag.trajectory import trajectory_from_bag
@@ -20,29 +20,6 @@ from crane_sim.errors import ParameterError
 from crane_sim.launcher import LaunchError, check_bag, node_command, run_graph, stop_process
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
-
-SHORT = """/**/control_profiles:
-  ros__parameters:
-    cycle_duration_s: 4.0
-    slew: {start_s: [0.0], stop_s: [2.0], peak_velocity: [0.2]}
-    luff_cylinder: {start_s: [1.0], stop_s: [3.0], peak_velocity: [0.04]}
-    telescope: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
-    winch: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
-"""
-
-
-@pytest.fixture
-def in_domain(ros_env, monkeypatch):
-    """run_graph takes ROS_DOMAIN_ID from the environment: give it this test's own."""
-    monkeypatch.setenv('ROS_DOMAIN_ID', ros_env['ROS_DOMAIN_ID'])
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    return ros_env
-
-
-def short_cycle(tmp_path: Path) -> list[Path]:
-    extra = tmp_path / 'short.yaml'
-    extra.write_text(SHORT)
-    return [PAPER, extra]
 
 
 def test_run_records_every_message_of_the_crane(in_domain, tmp_path):
