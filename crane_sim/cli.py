@@ -20,6 +20,7 @@ import argparse
 import math
 import os
 import shutil
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -426,6 +427,10 @@ def main(argv: list[str] | None = None) -> int:
         input (one line on stderr); 130 after Ctrl-C.
     """
     args = parser().parse_args(argv)
+    if argv is None:
+        # Ctrl-C stops every run, also when the shell that started it ignores SIGINT (a job
+        # started with & from a script): Python then installs no handler of its own.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:

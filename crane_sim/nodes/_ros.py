@@ -213,6 +213,10 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
         (spin or rclpy.spin)(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if rclpy.ok():
+            raise
+        # A signal shut the context down while the node was publishing: a normal stop.
     except CraneSimError as err:
         print(f'{label}: {err}', file=sys.stderr, flush=True)
         code = 2
