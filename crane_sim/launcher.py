@@ -306,8 +306,10 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             spin_until(pause.service_is_ready, 'the crane pause service', 60.0)
             call_pause(pause, True)
             spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
+        # Recorded: the cycle starts once crane and recorder both hear its commands.
+        waits = ['-p', 'wait_for_subscribers:=2'] if record else []
         start('control_profiles', node_command('control_profiles', params_files,
-                                               *control_args, namespace=ns))
+                                               *control_args, *waits, namespace=ns))
         if record:
             spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
                        'the recorder to subscribe to the commands', 60.0)

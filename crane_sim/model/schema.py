@@ -293,6 +293,9 @@ CONTROL_PROFILES: tuple[ParamSpec, ...] = (
        " body's two modes)", SHAPERS),
     _f('shaper_ei_tolerance', 0.05, '', "the ei shaper's residual vibration at its design"
        ' frequency (a fraction of the raw sway)', 0.0, 0.5, low_open=True),
+    ParamSpec('wait_for_subscribers', 'int', 0, '', 'start the cycle only once this many'
+              ' subscriptions (the crane, a recorder) have matched crane/command, so that each'
+              ' of them gets the first command; offline runs ignore it', 0, 1000),
 ) + tuple(spec for a in ACTUATORS for spec in _pulse_specs(a))
 
 

@@ -13,9 +13,11 @@ of its move (crane_sim.model.shaping: the cycle offline runs integrate). At star
 (shaped) motion is checked against the crane's position and rate limits, read from the
 crane_dynamics section of the same params files: an infeasible cycle (with repeat: in any
 repetition) is refused. When the clock
-jumps back (the crane was reset) the cycle starts again from that time. A clock message
-repeated with the same time (a lockstep crane waiting for its command) is answered again with
-the same command.
+jumps back (the crane was reset) the cycle starts again from that time. With
+wait_for_subscribers the cycle starts only once that many subscriptions have matched
+crane/command (crane-sim run: the crane and the recorder, so the bag holds the first command).
+A clock message repeated with the same time (a lockstep crane waiting for its command) is
+answered again with the same command.
 
 Run: python -m crane_sim.nodes.control_profiles --ros-args --params-file config/paper_cycle.yaml
 """
@@ -122,6 +124,9 @@ class ControlProfiles(Node):
 
     def _on_clock(self, msg: Clock) -> None:
         t = int(msg.clock.sec) * NS + int(msg.clock.nanosec)
+        if (self._origin_ns is None
+                and self._pub.get_subscription_count() < self._flat['wait_for_subscribers']):
+            return   # a lockstep crane repeats its clock until the cycle starts
         if self._origin_ns is None or t < self._last_clock_ns:
             if self._origin_ns is not None:
                 self.get_logger().info(f'clock went back to {t / NS:.3f} s: cycle restarts')
