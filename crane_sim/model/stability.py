@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.errors import ParameterError
-from crane_sim.model.params import DynamicsParams
+from crane_sim.model.params import DynamicsParams, rk4_gain
 from crane_sim.model.registry import initial_state, parameter_vector
 from crane_sim.model.vectors import N_AUX
 
@@ -27,11 +27,6 @@ Vec = npt.NDArray[np.float64]
 
 SAFETY = 0.8
 """Substeps are chosen for at most this fraction of the largest stable RK4 step."""
-
-
-def rk4_growth(z: complex) -> float:
-    """|R(z)| of classic RK4 for h lambda = z."""
-    return abs(1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24)
 
 
 def hanging_at_rest(params: DynamicsParams) -> DynamicsParams:
@@ -76,14 +71,14 @@ def rk4_max_step(params: DynamicsParams) -> float:
             continue
         # Along the ray h lambda, the region's boundary: bisection from a stable h.
         low, high = 0.0, 4.0 / abs(lam)
-        if rk4_growth(high * lam) <= 1.0 + 1e-12:
+        if rk4_gain(high * lam) <= 1.0 + 1e-12:
             if lam.real >= -1e-9 * abs(lam):
                 continue  # an undamped mode on the imaginary axis inside: no bound from it
             h_max = min(h_max, high)
             continue
         for _ in range(60):
             mid = 0.5 * (low + high)
-            if rk4_growth(mid * lam) <= 1.0 + 1e-12:
+            if rk4_gain(mid * lam) <= 1.0 + 1e-12:
                 low = mid
             else:
                 high = mid

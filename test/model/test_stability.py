@@ -11,14 +11,15 @@ from model_helpers import CONFIG, K_ROPE, MASS, G, at_rest, dynamics
 from crane_sim.errors import ParameterError
 from crane_sim.model import kernels as kn
 from crane_sim.model import stability
+from crane_sim.model.params import rk4_gain
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
 
 
 def test_growth_factor_of_rk4() -> None:
     # RK4's region meets the negative real axis at -2.785 and the imaginary axis at 2.828.
-    assert stability.rk4_growth(-2.78) < 1.0 < stability.rk4_growth(-2.79)
-    assert stability.rk4_growth(2.82j) <= 1.0 < stability.rk4_growth(2.84j)
+    assert rk4_gain(-2.78) < 1.0 < rk4_gain(-2.79)
+    assert rk4_gain(2.82j) <= 1.0 < rk4_gain(2.84j)
 
 
 def test_single_rope_bound_is_the_rope_mode() -> None:
@@ -31,7 +32,7 @@ def test_single_rope_bound_is_the_rope_mode() -> None:
     lam = complex(-500.0 / (2 * MASS), math.sqrt(omega ** 2 - (500.0 / (2 * MASS)) ** 2))
     h = stability.rk4_max_step(params)
     # On the boundary of RK4's region (to the finite-difference Jacobian's ~1e-8).
-    assert stability.rk4_growth(h * lam) == pytest.approx(1.0, abs=1e-6)
+    assert rk4_gain(h * lam) == pytest.approx(1.0, abs=1e-6)
 
 
 @pytest.mark.parametrize('factor', [0.95, 1.05])
