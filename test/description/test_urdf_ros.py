@@ -19,14 +19,6 @@ from crane_sim.description.urdf import crane_urdf  # noqa: E402
 from crane_sim.launcher import run_graph  # noqa: E402
 from crane_sim.model.scenario import load_scenario  # noqa: E402
 
-SHORT = """/**/control_profiles:
-  ros__parameters:
-    cycle_duration_s: 4.0
-    slew: {start_s: [0.0], stop_s: [2.0], peak_velocity: [0.2]}
-    luff_cylinder: {start_s: [1.0], stop_s: [3.0], peak_velocity: [0.04]}
-    telescope: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
-    winch: {start_s: [2.0], stop_s: [4.0], peak_velocity: [0.1]}
-"""
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
