@@ -299,6 +299,20 @@ def check_file_path(name: str, where: str) -> str:
     return name
 
 
+def bag_folder(path: str | Path, command: str) -> Path:
+    """The bag folder path names, for the bag command `command` (recover, repair).
+
+    Raises:
+        BagReaderError: path does not exist or is not a folder.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        msg = f'bag folder {folder} does not exist' if not folder.exists() else \
+            f'{folder} is not a bag folder ({command} takes the folder of metadata.yaml)'
+        raise BagReaderError(msg)
+    return folder
+
+
 def read_metadata(folder: Path) -> BagMetadata:
     """Parse `folder/metadata.yaml` (versions 4 to 9; QoS of older versions stay as parsed).
 

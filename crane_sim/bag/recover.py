@@ -26,6 +26,7 @@ from crane_sim.bag.metadata import (
     BagMetadata,
     FileInfo,
     TopicInfo,
+    bag_folder,
     combine_files,
     dump_record,
     file_record,
@@ -142,11 +143,7 @@ def recover_bag(path: str | Path, output: str | Path | None = None) -> RecoveryR
         BagWriterError: output exists already, or cannot be written (a full disk): then
             nothing of it is left behind and the original is untouched.
     """
-    folder = Path(path)
-    if not folder.is_dir():
-        msg = f'bag folder {folder} does not exist' if not folder.exists() else \
-            f'{folder} is not a bag folder (recover takes the folder of metadata.yaml)'
-        raise BagReaderError(msg)
+    folder = bag_folder(path, 'recover')
     files = _mcap_files(folder)
     if not files:
         msg = f'{folder} holds no .mcap file: nothing to recover'

@@ -20,6 +20,7 @@ from crane_sim.bag.errors import BagReaderError, BagWriterError
 from crane_sim.bag.metadata import (
     METADATA_ROOT,
     BagMetadata,
+    bag_folder,
     dump_record,
     file_record,
     load_yaml,
@@ -138,11 +139,7 @@ def repair_bag(path: str | Path, *, only_last: bool = False) -> RepairReport:
         BagReaderError: no bag, no metadata.yaml, or a damaged file (then run bag recover).
         BagWriterError: a file cannot be rewritten (nothing is changed then).
     """
-    folder = Path(path)
-    if not folder.is_dir():
-        msg = f'bag folder {folder} does not exist' if not folder.exists() else \
-            f'{folder} is not a bag folder (repair takes the folder of metadata.yaml)'
-        raise BagReaderError(msg)
+    folder = bag_folder(path, 'repair')
     meta = read_metadata(folder)
     if not meta.files:
         msg = f'{folder}: metadata.yaml names no storage files'
