@@ -42,6 +42,16 @@ def store_parameters(bag: str | Path, given: dict[str, object]) -> None:
     repair_bag(folder, only_last=True)
 
 
+def crane_prefix(names: set[str], needed: tuple[str, ...],
+                 namespace: str | None = None) -> str | None:
+    """The topic prefix ('/' or '/NS/') of the first crane of a bag whose topics (names) hold
+    every needed one; with namespace, only that crane's ('/NS'). None when there is none."""
+    prefixes = sorted({n[:-len('joint_states')] for n in names if n.endswith('joint_states')})
+    if namespace is not None:
+        prefixes = [namespace.rstrip('/') + '/']
+    return next((p for p in prefixes if all(p + t in names for t in needed)), None)
+
+
 def _params_from(text: str, path: str | Path) -> DynamicsParams:
     try:
         doc = yaml.safe_load(text)
@@ -99,12 +109,9 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
                                'files the run used (--params)')
             params = _params_from(text, path)
         names = {t.name for t in reader.topics}
-        prefixes = sorted({n[:-len('joint_states')] for n in names if n.endswith('joint_states')})
-        if namespace is not None:
-            prefixes = [namespace.rstrip('/') + '/']
         needed = _NEEDED + ((HOOK_BLOCK.name,) if params.suspension.suspension == 'four_slings'
                             else ())
-        prefix = next((p for p in prefixes if all(p + t in names for t in needed)), None)
+        prefix = crane_prefix(names, needed, namespace)
         if prefix is None:
             raise BagError(f'{path}: no namespace holds all of ' + ', '.join(needed))
         types = {t.name: t.msgtype for t in reader.topics}

@@ -100,14 +100,13 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
         BagError: unreadable, or not a crane_sim bag (no namespace with joint_states,
             load/pose, load/hook and markers), or neither robot_description nor parameters.
     """
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, _params_from
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, _params_from, crane_prefix
 
     with BagReader(bag) as reader:
         names = {t.name for t in reader.topics}
-        prefixes = sorted({n[:-len('joint_states')] for n in names if n.endswith('joint_states')})
         if namespace is not None:
-            prefixes = ['/' + namespace.strip('/') + '/' if namespace.strip('/') else '/']
-        prefix = next((p for p in prefixes if all(p + t in names for t in _NEEDED)), None)
+            namespace = '/' + namespace.strip('/') if namespace.strip('/') else ''
+        prefix = crane_prefix(names, _NEEDED, namespace)
         if prefix is None:
             raise BagError(f'{bag}: not a crane_sim bag: no namespace holds '
                            + ', '.join(_NEEDED))

@@ -37,7 +37,7 @@ import yaml
 
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.reader import BagReader
-from crane_sim.bag.trajectory import PARAMETERS_KEY
+from crane_sim.bag.trajectory import PARAMETERS_KEY, crane_prefix
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams, node_parameters
 from crane_sim.model.schema import ACTUATORS
@@ -432,14 +432,10 @@ def signals_from_bag(path: str | Path, params: DynamicsParams | None = None,
             else:
                 params = _stored_params(text)
         names = {t.name for t in reader.topics}
-        prefixes = sorted({n[:-len('joint_states')] for n in names
-                           if n.endswith('joint_states')})
-        if namespace is not None:
-            prefixes = [namespace.rstrip('/') + '/']
-        if not prefixes or prefixes[0] + 'joint_states' not in names:
+        prefix = crane_prefix(names, ('joint_states',), namespace)
+        if prefix is None:
             raise BagError(f'{path}: no joint_states topic: the motions cannot be found without '
                            'the actuator rates')
-        prefix = prefixes[0]
         present = {key: prefix + topic for key, topic in wanted.items()
                    if prefix + topic in names}
         for key, topic in wanted.items():
