@@ -13,7 +13,8 @@ config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra top
    wall time between the starts of consecutive steps) and as a subscriber in a third process
    sees it (the arrival of `clock`, transport included).
 3. Where the time of one step goes, in this process: integration, the contract's field
-   mappings, filling the messages, publishing.
+   mappings, serializing them (the node's CDR templates, crane_sim.nodes.serialized),
+   publishing the bytes; and, for scale, rclpy's own way (filling messages, publishing them).
 
 Each run gets ROS_DOMAIN_ID from the environment (scripts/env.sh sets one) and keeps DDS on
 loopback.
@@ -214,6 +215,7 @@ def hot_path(n: int = 3000) -> None:
     )
     from crane_sim.model.system import CraneSimulator
     from crane_sim.nodes import conversions
+    from crane_sim.nodes.serialized import Template
 
     params = DynamicsParams.from_parameters(
         node_parameters(read_params_files(PARAMS), DYNAMICS_NODE))
@@ -232,8 +234,10 @@ def hot_path(n: int = 3000) -> None:
     pubs = {t.name: node.create_publisher(type(msgs[t.name]), t.name.lstrip('/') + '_bench',
                                           100) for t in topics}
     rates = np.array([0.01, 0.0, 0.0, 0.0])
-    cost = dict.fromkeys(('integrate + outputs', 'contract mappings', 'fill messages',
-                          'publish'), 0.0)
+    templates: dict[str, Template] = {}
+    cost = dict.fromkeys(('integrate + outputs', 'contract mappings', 'serialize (templates)',
+                          'publish bytes', 'fill messages (rclpy)', 'publish messages (rclpy)'),
+                         0.0)
     for _ in range(n):
         a = time.perf_counter()
         sim.step(rates)
@@ -244,20 +248,34 @@ def hot_path(n: int = 3000) -> None:
         if contract.TF.name in msgs:
             fields[contract.TF.name] = messages.transforms(sim.t_ns, row)
         c = time.perf_counter()
+        data = {}
+        for name, value in fields.items():
+            if name not in templates:
+                templates[name] = Template(type(msgs[name]), value)
+            data[name] = templates[name].serialize(value)
+        d = time.perf_counter()
+        for name, raw in data.items():
+            pubs[name].publish(raw)
+        e = time.perf_counter()
         for name, value in fields.items():
             conversions.fill(msgs[name], value)
-        d = time.perf_counter()
+        f = time.perf_counter()
         for name, msg in msgs.items():
             pubs[name].publish(msg)
-        e = time.perf_counter()
-        for key, dt in zip(cost, (b - a, c - b, d - c, e - d)):
+        g = time.perf_counter()
+        for key, dt in zip(cost, (b - a, c - b, d - c, e - d, f - e, g - f)):
             cost[key] += dt
-    total = sum(cost.values())
+    node_way = list(cost)[:4]
+    total = sum(cost[key] for key in node_way)
     print(f'3. one step in one process ({len(msgs)} messages, no subscriber), mean of {n}')
-    for key, value in cost.items():
-        print(f'   {key:22s} {value / n * 1e3:7.3f} ms  ({value / total * 100:4.1f} %)')
-    print(f'   {"total":22s} {total / n * 1e3:7.3f} ms  (a bound of {1 / (total / n) / 50:.1f}'
+    for key in node_way:
+        print(f'   {key:24s} {cost[key] / n * 1e3:7.3f} ms  ({cost[key] / total * 100:4.1f} %)')
+    print(f'   {"total":24s} {total / n * 1e3:7.3f} ms  (a bound of {1 / (total / n) / 50:.1f}'
           ' x real time at 50 Hz)')
+    rclpy_way = cost['fill messages (rclpy)'] + cost['publish messages (rclpy)']
+    print(f'   for scale, rclpy messages: fill {cost["fill messages (rclpy)"] / n * 1e3:.3f} ms '
+          f'+ publish {cost["publish messages (rclpy)"] / n * 1e3:.3f} ms = '
+          f'{rclpy_way / n * 1e3:.3f} ms, {rclpy_way / (cost["serialize (templates)"] + cost["publish bytes"]):.1f} x the templates')
     node.destroy_node()
     rclpy.try_shutdown(context=context)
 

@@ -45,7 +45,8 @@ from crane_sim.model.params import (
 )
 from crane_sim.model.profiles import actuator_state, check_cycle_limits
 from crane_sim.model.shaping import commanded_cycle
-from crane_sim.nodes import _ros, conversions
+from crane_sim.nodes import _ros
+from crane_sim.nodes.serialized import Template
 
 NS = 1_000_000_000
 
@@ -96,8 +97,9 @@ class ControlProfiles(Node):
         self._last_tick = -1
         self._last_clock_ns = -1
         self.commands_published = 0
-        self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS)
-        self._msg = JointState()
+        self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS,
+                                          event_callbacks=_ros.QUIET_PUBLISHER)
+        self._template: Template | None = None
         self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         pulses = sum(len(p) for p in self.cycle.pulses)
@@ -142,8 +144,10 @@ class ControlProfiles(Node):
         """Publish the command stamped stamp_ns: the cycle's rates at that time."""
         tau = self.cycle_time_ns(stamp_ns - (self._origin_ns or 0))
         _, rates, _ = actuator_state(self.cycle, (0.0, 0.0, 0.0, 0.0), tau / NS)
-        conversions.fill(self._msg, contract.command(stamp_ns, rates))
-        self._pub.publish(self._msg)
+        fields = contract.command(stamp_ns, rates)
+        if self._template is None:
+            self._template = Template(JointState, fields)
+        self._pub.publish(self._template.serialize(fields))
         self.commands_published += 1
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:

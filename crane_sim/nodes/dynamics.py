@@ -46,6 +46,7 @@ from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams
 from crane_sim.model.schema import ACTUATORS
 from crane_sim.model.system import CraneSimulator
 from crane_sim.nodes import _ros, conversions
+from crane_sim.nodes.serialized import Template
 from crane_sim.runtime.commands import MAX_RATE_PARAMETERS, LockstepQueue, check_rate_limits
 from crane_sim.runtime.pacing import Pacer
 from crane_sim.runtime.stats import StepStats
@@ -105,19 +106,17 @@ class CraneDynamics(Node):
 
         names = [t.name for t in contract.STATE_TOPICS]
         self._state_pubs: dict[str, Any] = {}
-        self._messages: dict[str, Any] = {}
+        self._templates: dict[str, Template] = {}   # by topic: how its messages serialize
         self._add_publishers(contract.STATE_TOPICS)
-        self._clock_pub = self.create_publisher(Clock, contract.CLOCK.name, _ros.TOPIC_QOS)
-        self._clock_msg = Clock()
-        self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
-                                               _ros.TOPIC_QOS)
+        self._clock_pub = self._publisher(Clock, contract.CLOCK.name, _ros.TOPIC_QOS)
+        self._diag_pub = self._publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                         _ros.TOPIC_QOS)
         self._tf_pub = None
-        self._tf_msg = None
         self._counts: dict[str, int] = dict.fromkeys(
             names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name], 0)
         self._set_tf(self.params.publish_tf)
         # robot_description: the URDF, published again by _build_model whenever it changes.
-        self._description_pub = self.create_publisher(
+        self._description_pub = self._publisher(
             conversions.msg_class(contract.ROBOT_DESCRIPTION.msgtype),
             contract.ROBOT_DESCRIPTION.name, DESCRIPTION_QOS)
 
@@ -172,21 +171,23 @@ class CraneDynamics(Node):
         self._pacer.restart()
         self._stats.reset()
 
+    def _publisher(self, msg_type: type, topic: str, qos: QoSProfile) -> Any:
+        """A publisher without rclpy's default event callbacks (_ros.QUIET_PUBLISHER)."""
+        return self.create_publisher(msg_type, topic, qos, event_callbacks=_ros.QUIET_PUBLISHER)
+
     def _add_publishers(self, topics: tuple[contract.Topic, ...]) -> None:
-        """Publishers (and re-used messages) of the topics not published yet."""
+        """Publishers of the topics not published yet."""
         for t in topics:
             if t.name not in self._state_pubs:
-                self._state_pubs[t.name] = self.create_publisher(
+                self._state_pubs[t.name] = self._publisher(
                     conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
-                self._messages[t.name] = self._state_pubs[t.name].msg_type()
 
     def _set_tf(self, on: bool) -> None:
         if on and self._tf_pub is None:
             if TFMessage is None:
                 self.get_logger().info('tf2_msgs does not import here: /tf is not broadcast')
                 return
-            self._tf_pub = self.create_publisher(TFMessage, contract.TF.name, TF_QOS)
-            self._tf_msg = TFMessage()
+            self._tf_pub = self._publisher(TFMessage, contract.TF.name, TF_QOS)
         elif not on and self._tf_pub is not None:
             self.destroy_publisher(self._tf_pub)
             self._tf_pub = None
@@ -423,26 +424,25 @@ class CraneDynamics(Node):
 
     # -- publishing ------------------------------------------------------------------------
 
+    def _publish(self, publisher: Any, name: str, fields: dict[str, Any]) -> None:
+        """Publish the message of fields on a topic, serialized by the topic's template."""
+        template = self._templates.get(name)
+        if template is None:
+            template = self._templates[name] = Template(publisher.msg_type, fields)
+        publisher.publish(template.serialize(fields))
+        self._counts[name] = self._counts.get(name, 0) + 1
+
     def _publish_clock(self) -> None:
-        t = self.sim.t_ns
-        stamp = self._clock_msg.clock
-        stamp.sec, stamp.nanosec = t // NS, t % NS
-        self._clock_pub.publish(self._clock_msg)
-        self._counts[contract.CLOCK.name] += 1
+        self._publish(self._clock_pub, contract.CLOCK.name, self._contract.clock(self.sim.t_ns))
 
     def _publish_state(self, row: np.ndarray | None = None) -> None:
         t = self.sim.t_ns
         if row is None:
             row = self.sim.outputs()
         for name, fields in self._contract.state(t, row).items():
-            msg = self._messages[name]
-            conversions.fill(msg, fields)
-            self._state_pubs[name].publish(msg)
-            self._counts[name] = self._counts.get(name, 0) + 1
+            self._publish(self._state_pubs[name], name, fields)
         if self._tf_pub is not None:
-            conversions.fill(self._tf_msg, self._contract.transforms(t, row))
-            self._tf_pub.publish(self._tf_msg)
-            self._counts[contract.TF.name] += 1
+            self._publish(self._tf_pub, contract.TF.name, self._contract.transforms(t, row))
         self._state_published = True
 
     def _publish_diagnostics(self) -> None:
