@@ -273,9 +273,10 @@ def hot_path(n: int = 3000) -> None:
     print(f'   {"total":24s} {total / n * 1e3:7.3f} ms  (a bound of {1 / (total / n) / 50:.1f}'
           ' x real time at 50 Hz)')
     rclpy_way = cost['fill messages (rclpy)'] + cost['publish messages (rclpy)']
+    templates_way = cost['serialize (templates)'] + cost['publish bytes']
     print(f'   for scale, rclpy messages: fill {cost["fill messages (rclpy)"] / n * 1e3:.3f} ms '
           f'+ publish {cost["publish messages (rclpy)"] / n * 1e3:.3f} ms = '
-          f'{rclpy_way / n * 1e3:.3f} ms, {rclpy_way / (cost["serialize (templates)"] + cost["publish bytes"]):.1f} x the templates')
+          f'{rclpy_way / n * 1e3:.3f} ms, {rclpy_way / templates_way:.1f} x the templates')
     node.destroy_node()
     rclpy.try_shutdown(context=context)
 
