@@ -153,6 +153,7 @@ class ContractMessages:
         header = self.header(t_ns)
         pose = {'position': _xyz(row, 'com_x'), 'orientation': _quat(row)}
         rot = _rotation(row)
+        corners = self._corner_points(row, rot)
         v_body = rot.T @ row[_C['com_vx']:_C['com_vx'] + 3]
         tension = float(row[_C['tension']])
         rope = row[_C['hook_x']:_C['hook_x'] + 3] - row[_C['tip_x']:_C['tip_x'] + 3]
@@ -187,10 +188,10 @@ class ContractMessages:
             'load/sway': {'header': header, 'vector': _xyz(row, 'sway_radial')},
             'rope/wrench': _wrench(header, force),
             'boom/tip': {'header': header, 'point': _xyz(row, 'tip_x')},
-            'markers': {'markers': self._markers(header, row, pose)},
+            'markers': {'markers': self._markers(header, row, pose, corners)},
         }
         if self._slung:
-            for topic, sling in zip(SLING_TOPICS, self._sling_forces(row)):
+            for topic, sling in zip(SLING_TOPICS, self._sling_forces(row, corners)):
                 messages[topic.name] = _wrench(header, sling)
             messages[HOOK_BLOCK.name] = {
                 'header': header, 'child_frame_id': self.load_frame + '/hook_block',
@@ -202,22 +203,22 @@ class ContractMessages:
             messages[DRAG.name] = _wrench(header, row[_C['drag_x']:_C['drag_x'] + 3])
         return messages
 
-    def _corner_points(self, row: Vec) -> Vec:
-        """The four top corners (4, 3) in the world frame, m."""
+    def _corner_points(self, row: Vec, rot: Vec) -> Vec:
+        """The four top corners (4, 3) in the world frame, m (rot: the load's attitude)."""
         com = row[_C['com_x']:_C['com_x'] + 3]
-        return com + self._corners @ _rotation(row).T
+        return com + self._corners @ rot.T
 
-    def _sling_forces(self, row: Vec) -> list[Vec]:
+    def _sling_forces(self, row: Vec, corners: Vec) -> list[Vec]:
         """Each sling's force on the load (world, N): -T_i along the block -> corner line."""
         block = row[_C['block_x']:_C['block_x'] + 3]
         out = []
-        for i, corner in enumerate(self._corner_points(row)):
+        for i, corner in enumerate(corners):
             d = corner - block
             tension = float(row[_C['sling_tension_1'] + i])
             out.append(-tension * d / max(float(np.linalg.norm(d)), 1e-12))
         return out
 
-    def _markers(self, header: Fields, row: Vec, pose: Fields) -> list[Fields]:
+    def _markers(self, header: Fields, row: Vec, pose: Fields, corners: Vec) -> list[Fields]:
         crane = self._params.crane
         phi, alpha = float(row[_C['slew']]), float(row[_C['boom_angle']])
         c, s = math.cos(phi), math.sin(phi)
@@ -258,7 +259,7 @@ class ContractMessages:
             block['ns'] = 'load'
             block['pose'] = {'position': hook, 'orientation': identity['orientation']}
             ends = []
-            for corner in self._corner_points(row):
+            for corner in corners:
                 ends += [hook, {'x': float(corner[0]), 'y': float(corner[1]),
                                 'z': float(corner[2])}]
             slings = marker(5, line_list, ends, 0.006, (0.1, 0.1, 0.1, 1.0))
