@@ -1,6 +1,6 @@
 """Benchmark of the ROS nodes: prints figures, asserts nothing.
 
-    python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced] [--params FILE]
+    python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced] [--params FILE] [--repeats 3]
 
 --params runs the graph on another complete params file, e.g.
 config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra topics included).
@@ -123,7 +123,8 @@ class Graph:
         rclpy.try_shutdown(context=self.context)
 
 
-def lockstep_free() -> None:
+def lockstep_free() -> float:
+    """One free-running lockstep run over the 50 s cycle; returns its real-time factor."""
     graph = Graph('-p', 'lockstep:=true', '-p', 'real_time_factor:=0.0',
                   '-p', 'stop_at_s:=50.0', '-p', 'diagnostics_rate_hz:=1.0')
     try:
@@ -149,13 +150,14 @@ def lockstep_free() -> None:
         print(f'1. lockstep, free running, {PARAMS[0].name}, 50 Hz, controller in its own '
               'process')
         print(f'   real-time factor          {sim / wall:8.2f}   ({sim:.0f} s simulated in '
-              f'{wall:.2f} s wall, goal >= 20)')
+              f'{wall:.2f} s wall, goal >= 20; load average {os.getloadavg()[0]:.2f})')
         print(f'   step cost (crane)         {mean_cost:8.3f} ms mean over the diagnostics '
               f'windows, worst window {float(v["step_cost_ms_mean"]):.3f} ms (integration '
               f'{float(v["integrate_cost_ms_mean"]):.3f} ms of it), max step '
               f'{max(float(c["step_cost_ms_max"]) for c in costs):.3f} ms')
         print(f'   CPU per simulated second  crane {(cpu1[0] - cpu0[0]) / sim:.3f} s, '
               f'controller {(cpu1[1] - cpu0[1]) / sim:.3f} s')
+        return sim / wall
     finally:
         graph.close()
 
@@ -288,10 +290,14 @@ def main() -> None:
     parser.add_argument('--paced-s', type=float, default=60.0)
     parser.add_argument('--skip-paced', action='store_true')
     parser.add_argument('--params', type=Path, default=PAPER)
+    parser.add_argument('--repeats', type=int, default=3,
+                        help='free-running lockstep runs (the median is the figure)')
     args = parser.parse_args()
     PARAMS[0] = args.params.resolve()
     hot_path()
-    lockstep_free()
+    factors = sorted(lockstep_free() for _ in range(args.repeats))
+    print(f'   median real-time factor of {args.repeats} runs: '
+          f'{factors[len(factors) // 2]:.2f} (range {factors[0]:.2f} to {factors[-1]:.2f})')
     if not args.skip_paced:
         paced(args.paced_s)
 
