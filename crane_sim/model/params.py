@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 import re
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -624,18 +624,20 @@ def rk4_gain(z: complex) -> float:
         return math.inf
 
 
-def _largest_stable_step(lams: list[complex]) -> float:
-    """Largest h (s) with |R(h lambda)| <= 1 for every lambda (bisection along each ray)."""
+def rk4_stable_step(lams: Iterable[complex]) -> float:
+    """Largest step h (s) with |R(h lambda)| <= 1 (to 1e-12) for every lambda: along each ray
+    h lambda, bisection to the edge of RK4's region (which lies inside |z| < 2.97); 0 when a
+    lambda is infinite, inf when every lambda is zero."""
     best = math.inf
     for lam in lams:
-        if lam == 0:
-            continue
         if not (math.isfinite(lam.real) and math.isfinite(lam.imag)):
             return 0.0
-        low, high = 0.0, 3.0 / abs(lam)   # RK4's region lies inside |z| < 3
+        if abs(lam) < 1e-9:
+            continue
+        low, high = 0.0, 4.0 / abs(lam)
         for _ in range(60):
             mid = 0.5 * (low + high)
-            low, high = (mid, high) if rk4_gain(mid * lam) <= 1.0 else (low, mid)
+            low, high = (mid, high) if rk4_gain(mid * lam) <= 1.0 + 1e-12 else (low, mid)
         best = min(best, low)
     return best
 
@@ -726,7 +728,7 @@ def check_integrable(params: DynamicsParams) -> None:
             continue
         unit = units[name]
         allowed = []
-        h_max = _largest_stable_step(lams)
+        h_max = rk4_stable_step(lams)
         if h_max > 0.0 and 1.0 / (params.rate_hz * h_max) <= 1e4:
             allowed.append(f'substeps >= {math.ceil(1.0 / (params.rate_hz * h_max))}')
         if name == 'crane.winch_limits_m':

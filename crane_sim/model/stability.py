@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.errors import ParameterError
-from crane_sim.model.params import DynamicsParams, rk4_gain
+from crane_sim.model.params import DynamicsParams, rk4_stable_step
 from crane_sim.model.registry import initial_state, parameter_vector
 from crane_sim.model.vectors import N_AUX
 
@@ -63,27 +63,8 @@ def jacobian(params: DynamicsParams) -> Vec:
 
 def rk4_max_step(params: DynamicsParams) -> float:
     """The largest step (s) for which classic RK4 is stable on the model's linearisation at
-    rest (every eigenvalue lambda with |R(h lambda)| <= 1); inf when nothing is stiff."""
-    eigen = np.linalg.eigvals(jacobian(params))
-    h_max = math.inf
-    for lam in eigen:
-        if abs(lam) < 1e-9:
-            continue
-        # Along the ray h lambda, the region's boundary: bisection from a stable h.
-        low, high = 0.0, 4.0 / abs(lam)
-        if rk4_gain(high * lam) <= 1.0 + 1e-12:
-            if lam.real >= -1e-9 * abs(lam):
-                continue  # an undamped mode on the imaginary axis inside: no bound from it
-            h_max = min(h_max, high)
-            continue
-        for _ in range(60):
-            mid = 0.5 * (low + high)
-            if rk4_gain(mid * lam) <= 1.0 + 1e-12:
-                low = mid
-            else:
-                high = mid
-        h_max = min(h_max, low)
-    return h_max
+    rest (params.rk4_stable_step of its eigenvalues); inf when nothing is stiff."""
+    return rk4_stable_step(complex(lam) for lam in np.linalg.eigvals(jacobian(params)))
 
 
 def required_substeps(params: DynamicsParams) -> int:
