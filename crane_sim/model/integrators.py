@@ -14,10 +14,16 @@ from crane_sim.model._jit import njit
 from crane_sim.model.enums import Status
 from crane_sim.model.equations import OK, finish_step, projects, rhs, step_status
 from crane_sim.model.kinematics import segment_index
-from crane_sim.model.vectors import AUX_DRIFT, N_AUX
+from crane_sim.model.vectors import AUX_DRIFT, AUX_SLING_T, AUX_TENSION, N_AUX
 
 FAIL_STEP_SIZE = int(Status.FAIL_STEP_SIZE)
 FAIL_MAX_STEPS = int(Status.FAIL_MAX_STEPS)
+N_STAGES = 12
+"""DOP853's stages per step; stage N_STAGES is f at the step's end."""
+N_STAGES_EXTENDED = 16
+"""With the three extra stages of its continuous extension."""
+N_INTERP = 7
+"""Coefficient vectors of the continuous extension (a polynomial of degree 7)."""
 
 
 @njit
@@ -84,128 +90,235 @@ def run_fixed(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, substeps, states, auxes)
 
 
 @njit
-def run_adaptive(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps,
-                 tab_a, tab_b, tab_c, tab_e3, tab_e5, states, auxes, counters, step):
-    """DOP853 (Hairer's 8(5,3) pair, scipy's coefficients) landing on every output time and
-    every segment boundary; no dense output is used.
+def contact_pattern(aux):
+    """Bit mask of the lines that pull (tension > 0): bit 0 the rope, bits 1-4 the slings."""
+    pattern = 1 if aux[AUX_TENSION] > 0.0 else 0
+    for s in range(4):
+        if aux[AUX_SLING_T + s] > 0.0:
+            pattern |= 2 << s
+    return pattern
+
+
+@njit
+def dense_stages(t, h, y, ks, tab_a, tab_c, s0, sq, sv, sa, p, tmp, aux):
+    """The three extra stages of DOP853's continuous extension (ks[13:16]) of the step of
+    size h (s) from (t, y) whose stages ks[0:13] are known; aux is scratch."""
+    ny = y.shape[0]
+    for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
+        for i in range(ny):
+            acc_i = 0.0
+            for r in range(s):
+                acc_i += tab_a[s, r] * ks[r, i]
+            tmp[i] = y[i] + h * acc_i
+        rhs(t + tab_c[s] * h, tmp, s0, sq, sv, sa, p, ks[s], aux)
+
+
+@njit
+def dense_state(x, h, y, y_new, ks, tab_d, out):
+    """Hairer's 7th-order continuous extension at x = (t - t_old) / h in [0, 1] of the step
+    (y -> y_new, stages ks[0:16]), evaluated as scipy's Dop853DenseOutput does."""
+    ny = y.shape[0]
+    f = np.empty(N_INTERP)
+    for i in range(ny):
+        delta = y_new[i] - y[i]
+        f[0] = delta
+        f[1] = h * ks[0, i] - delta
+        f[2] = 2.0 * delta - h * (ks[N_STAGES, i] + ks[0, i])
+        for r in range(N_INTERP - 3):
+            acc_i = 0.0
+            for s in range(N_STAGES_EXTENDED):
+                acc_i += tab_d[r, s] * ks[s, i]
+            f[3 + r] = h * acc_i
+        v = 0.0
+        for n in range(N_INTERP):
+            v += f[N_INTERP - 1 - n]
+            v *= x if n % 2 == 0 else 1.0 - x
+        out[i] = v + y[i]
+
+
+@njit
+def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps, budget,
+                 tab_a, tab_b, tab_c, tab_e3, tab_e5, tab_d, states, auxes, counters, carry):
+    """DOP853 (Hairer's 8(5,3) pair, scipy's coefficients) taking the steps its tolerance
+    allows, ending them exactly at every segment boundary and at the last output; outputs
+    inside a step come from its 7th-order continuous extension (dense output).
+
+    An output inside a step is the interpolated state, passed through finish_step (the
+    quaternion normalised, the rigid rope projected) with the aux of the right-hand side there;
+    an output a step ends on is the step's end state. A step across which any stage sees
+    another set of pulling lines (contact_pattern: the rope or a sling going slack or taut) is
+    done again to end at its first inner output, so that no output is interpolated across the
+    switch (the step in between still spans it, as stepping to every output did).
 
     Args:
-        as run_fixed, plus rtol, atol (scaled error atol + rtol |y|), max_steps, the DOP853
-        tableau (tab_*), counters (3,) that receive accepted steps, rejected steps and
-        right-hand-side evaluations, and step (1,): the first step size to try (s; <= 0: the
-        default), replaced by the next one, so that runs split into pieces step as one.
+        y: state at t0 (s), replaced by the state where the call stopped (a step end).
+        t_out: output times, t_out[0] >= t0 (an output at t0 is y itself); states
+            (len(t_out), len(y)) and auxes (len(t_out), N_AUX) are filled row by row.
+        seg_t, seg_q, seg_v, seg_a: the SegmentTable covering [t0, t_out[-1]].
+        p: parameter vector; rtol, atol: scaled error atol + rtol |y|.
+        max_steps: the most accepted steps of the whole run (counters[0] counts them).
+        budget: accepted steps this call takes before it returns at a step end (<= 0: all).
+        tab_*: DOP853's tableau (A, B, C up to the extended stages, E3, E5, D).
+        counters: (3,) accepted steps, rejected steps, right-hand-side evaluations, added to.
+        carry: (3,) the next step size (s; <= 0: the default), the largest rigid-rope drift
+            since the last output (m) and, on return, the time the call stopped at (s): the
+            next call starts from (carry[2], y) with the same carry, and the run so pieced
+            takes exactly the steps, and gives exactly the outputs, of one call.
     Returns:
         (status, number of output rows filled).
     """
-    n_stages = 12
     safety, min_factor, max_factor = 0.9, 0.2, 10.0
     exponent = -1.0 / 8.0
-    ny = y0.shape[0]
-    y = y0.copy()
+    ny = y.shape[0]
+    n_out = t_out.shape[0]
     y_new = np.empty(ny)
-    ks = np.empty((n_stages + 1, ny))
+    y_out = np.empty(ny)
+    ks = np.empty((N_STAGES_EXTENDED, ny))
     tmp = np.empty(ny)
     aux = np.zeros(N_AUX)
     aux_new = np.zeros(N_AUX)
-    j = segment_index(seg_t, t_out[0], 0)
-    t = t_out[0]
+    aux_out = np.zeros(N_AUX)
+    t_end = t_out[n_out - 1]
+    t = t0
+    j = segment_index(seg_t, t, 0)
     rhs(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, ks[0], aux)
     nfev = 1
-    states[0] = y
-    auxes[0] = aux
-    status = step_status(y, p, aux)
-    if status != OK:
-        return status, 1
-    h_prop = step[0] if step[0] > 0.0 else min(1e-3, t_out[-1] - t_out[0])
+    k = 0   # the next output row
+    drift = carry[1]
+    if t_out[0] == t:
+        states[0] = y
+        auxes[0] = aux
+        k = 1
+        status = step_status(y, p, aux)
+        if status != OK:
+            counters[2] += nfev
+            return status, 1
+    h_prop = carry[0] if carry[0] > 0.0 else min(1e-3, t_end - t)
     n_acc = 0
     n_rej = 0
-    for k in range(t_out.shape[0] - 1):
-        t_b = t_out[k + 1]
-        drift = 0.0
-        while t < t_b:
-            target = min(t_b, seg_t[j + 1])
-            if t_b - target < 1e-12:
-                target = t_b
-            s0, sq, sv, sa = seg_t[j], seg_q[j], seg_v[j], seg_a[j]
-            while True:
-                landing = t + h_prop >= target - 1e-12
-                h = target - t if landing else h_prop
-                for s in range(1, n_stages):
-                    for i in range(ny):
-                        acc_i = 0.0
-                        for r in range(s):
-                            acc_i += tab_a[s, r] * ks[r, i]
-                        tmp[i] = y[i] + h * acc_i
-                    rhs(t + tab_c[s] * h, tmp, s0, sq, sv, sa, p, ks[s], aux_new)
+    status = OK
+    while t < t_end and (budget <= 0 or n_acc < budget):
+        target = min(t_end, seg_t[j + 1])
+        # A boundary just short of an output moves onto it (as the outputs' own rounding).
+        if target < t_end:
+            m = k + np.searchsorted(t_out[k:], target - 1e-12)
+            if m < n_out and 0.0 < t_out[m] - target < 1e-12:
+                target = t_out[m]
+        s0, sq, sv, sa = seg_t[j], seg_q[j], seg_v[j], seg_a[j]
+        pattern = contact_pattern(aux)
+        while True:
+            landing = t + h_prop >= target - 1e-12
+            h = target - t if landing else h_prop
+            switched = False
+            for s in range(1, N_STAGES):
                 for i in range(ny):
                     acc_i = 0.0
-                    for r in range(n_stages):
-                        acc_i += tab_b[r] * ks[r, i]
-                    y_new[i] = y[i] + h * acc_i
-                t_new = target if landing else t + h
-                rhs(t_new, y_new, s0, sq, sv, sa, p, ks[n_stages], aux_new)
-                nfev += n_stages
-                err5 = 0.0
-                err3 = 0.0
-                for i in range(ny):
-                    scale = atol + max(abs(y[i]), abs(y_new[i])) * rtol
-                    e5 = 0.0
-                    e3 = 0.0
-                    for r in range(n_stages + 1):
-                        e5 += tab_e5[r] * ks[r, i]
-                        e3 += tab_e3[r] * ks[r, i]
-                    err5 += (e5 / scale) ** 2
-                    err3 += (e3 / scale) ** 2
-                if err5 == 0.0 and err3 == 0.0:
-                    err = 0.0
-                else:
-                    err = h * err5 / math.sqrt((err5 + 0.01 * err3) * ny)
-                if err <= 1.0:
-                    factor = max_factor if err == 0.0 else min(max_factor,
-                                                               safety * err ** exponent)
-                    h_prop = max(h_prop, h * factor) if landing else h * factor
-                    break
-                n_rej += 1
-                if not math.isfinite(err):
-                    factor = min_factor
-                else:
-                    factor = max(min_factor, safety * err ** exponent)
-                h_prop = h * factor
-                if h_prop < 1e-12:
-                    counters[0], counters[1], counters[2] = n_acc, n_rej, nfev
-                    step[0] = h_prop
-                    return FAIL_STEP_SIZE, k + 1
-            n_acc += 1
-            t = t_new
+                    for r in range(s):
+                        acc_i += tab_a[s, r] * ks[r, i]
+                    tmp[i] = y[i] + h * acc_i
+                rhs(t + tab_c[s] * h, tmp, s0, sq, sv, sa, p, ks[s], aux_new)
+                switched = switched or contact_pattern(aux_new) != pattern
             for i in range(ny):
-                y[i] = y_new[i]
-            for i in range(N_AUX):
-                aux[i] = aux_new[i]
-            j_next = segment_index(seg_t, t, j)
-            at_boundary = j_next != j
-            j = j_next
-            moved = finish_step(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, aux)
-            drift = max(drift, moved)
-            if at_boundary or projects(p):
-                # The state or the actuator acceleration changed under the last stage.
-                rhs(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, ks[0], aux)
-                nfev += 1
+                acc_i = 0.0
+                for r in range(N_STAGES):
+                    acc_i += tab_b[r] * ks[r, i]
+                y_new[i] = y[i] + h * acc_i
+            t_new = target if landing else t + h
+            rhs(t_new, y_new, s0, sq, sv, sa, p, ks[N_STAGES], aux_new)
+            switched = switched or contact_pattern(aux_new) != pattern
+            nfev += N_STAGES
+            err5 = 0.0
+            err3 = 0.0
+            for i in range(ny):
+                scale = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+                e5 = 0.0
+                e3 = 0.0
+                for r in range(N_STAGES + 1):
+                    e5 += tab_e5[r] * ks[r, i]
+                    e3 += tab_e3[r] * ks[r, i]
+                err5 += (e5 / scale) ** 2
+                err3 += (e3 / scale) ** 2
+            if err5 == 0.0 and err3 == 0.0:
+                err = 0.0
             else:
-                for i in range(ny):
-                    ks[0, i] = ks[n_stages, i]
-            status = step_status(y, p, aux)
-            if status == OK and n_acc > max_steps:
-                status = FAIL_MAX_STEPS
+                err = h * err5 / math.sqrt((err5 + 0.01 * err3) * ny)
+            if err <= 1.0 and switched and k < n_out and t_out[k] < t_new - 1e-12:
+                # The lines' state changed within the step: redo it to end at the output.
+                n_rej += 1
+                target = t_out[k]
+                continue
+            if err <= 1.0:
+                factor = max_factor if err == 0.0 else min(max_factor,
+                                                           safety * err ** exponent)
+                h_prop = max(h_prop, h * factor) if landing else h * factor
+                break
+            n_rej += 1
+            if not math.isfinite(err):
+                factor = min_factor
+            else:
+                factor = max(min_factor, safety * err ** exponent)
+            h_prop = h * factor
+            if h_prop < 1e-12:
+                status = FAIL_STEP_SIZE
+                break
+        if status != OK:
+            break
+        n_acc += 1
+        # Outputs inside the step, from its continuous extension.
+        extended = False
+        while k < n_out and t_out[k] < t_new and not (landing and t_new - t_out[k] < 1e-12):
+            if not extended:
+                dense_stages(t, h, y, ks, tab_a, tab_c, s0, sq, sv, sa, p, tmp, aux_out)
+                nfev += N_STAGES_EXTENDED - N_STAGES - 1
+                extended = True
+            t_k = t_out[k]
+            dense_state((t_k - t) / h, h, y, y_new, ks, tab_d, y_out)
+            moved = finish_step(t_k, y_out, s0, sq, sv, sa, p, aux_out)
+            rhs(t_k, y_out, s0, sq, sv, sa, p, tmp, aux_out)
+            nfev += 1
+            aux_out[AUX_DRIFT] = max(drift, moved)
+            drift = 0.0
+            states[k] = y_out
+            auxes[k] = aux_out
+            k += 1
+            status = step_status(y_out, p, aux_out)
             if status != OK:
-                states[k + 1] = y
-                auxes[k + 1] = aux
-                counters[0], counters[1], counters[2] = n_acc, n_rej, nfev
-                step[0] = h_prop
-                return status, k + 2
-        aux[AUX_DRIFT] = drift
-        states[k + 1] = y
-        auxes[k + 1] = aux
-    counters[0], counters[1], counters[2] = n_acc, n_rej, nfev
-    step[0] = h_prop
-    return OK, t_out.shape[0]
-
+                break
+        if status != OK:
+            break
+        t = t_new
+        for i in range(ny):
+            y[i] = y_new[i]
+        for i in range(N_AUX):
+            aux[i] = aux_new[i]
+        j_next = segment_index(seg_t, t, j)
+        at_boundary = j_next != j
+        j = j_next
+        moved = finish_step(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, aux)
+        drift = max(drift, moved)
+        if at_boundary or projects(p):
+            # The state or the actuator acceleration changed under the last stage.
+            rhs(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, ks[0], aux)
+            nfev += 1
+        else:
+            for i in range(ny):
+                ks[0, i] = ks[N_STAGES, i]
+        status = step_status(y, p, aux)
+        if status == OK and counters[0] + n_acc > max_steps:
+            status = FAIL_MAX_STEPS
+        if k < n_out and (status != OK or t_out[k] - t < 1e-12):
+            # The step ends on an output (or failed: its state is the next row, as before).
+            aux[AUX_DRIFT] = drift
+            drift = 0.0
+            states[k] = y
+            auxes[k] = aux
+            k += 1
+        if status != OK:
+            break
+    counters[0] += n_acc
+    counters[1] += n_rej
+    counters[2] += nfev
+    carry[0] = h_prop
+    carry[1] = drift
+    carry[2] = t
+    return status, k

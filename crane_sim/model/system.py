@@ -36,9 +36,12 @@ from crane_sim.model.wind import LiveWind, apply_live
 
 Vec = npt.NDArray[np.float64]
 
-_TABLEAU = (np.ascontiguousarray(dop853.A[:12, :12]), np.ascontiguousarray(dop853.B),
-            np.ascontiguousarray(dop853.C[:12]), np.ascontiguousarray(dop853.E3),
-            np.ascontiguousarray(dop853.E5))
+_TABLEAU = tuple(np.ascontiguousarray(a) for a in (dop853.A, dop853.B, dop853.C, dop853.E3,
+                                                    dop853.E5, dop853.D))
+"""DOP853's tableau as run_adaptive takes it: A, C with the continuous extension's stages."""
+
+MAX_STEPS = 50_000_000
+"""The most accepted adaptive steps of one run."""
 
 
 @dataclass
@@ -81,13 +84,9 @@ def output_table(t_ns: npt.NDArray[np.int64], states: Vec, auxes: Vec, segs: Seg
 
 
 def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int64],
-              segs: SegmentTable, method: str, *,
-              step: Vec | None = None) -> tuple[int, int, Vec, Vec, dict[str, float]]:
-    """Run one of the two integrators over the output times t_ns (starting at y0).
+              segs: SegmentTable, method: str) -> tuple[int, int, Vec, Vec, dict[str, float]]:
+    """Run one of the two integrators over the output times t_ns (starting at y0) in one call.
 
-    Args:
-        step: (1,) the adaptive integrator's next step size (s; 0: its default), updated in
-            place, so that a run integrated piece by piece is the run integrated at once.
     Returns:
         (status, rows filled, states (n, ny), aux (n, N_AUX), counters).
     """
@@ -97,10 +96,9 @@ def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int6
     start = time.perf_counter()
     if method == 'adaptive':
         counters = np.zeros(3, dtype=np.int64)
-        status, rows = kn.run_adaptive(y0, t_out, segs.t, segs.q, segs.v, segs.a, p,
-                                       params.rtol, params.atol, 50_000_000, *_TABLEAU,
-                                       states, auxes, counters,
-                                       np.zeros(1) if step is None else step)
+        status, rows = kn.run_adaptive(y0.copy(), t_out[0], t_out, segs.t, segs.q, segs.v,
+                                       segs.a, p, params.rtol, params.atol, MAX_STEPS, 0,
+                                       *_TABLEAU, states, auxes, counters, np.zeros(3))
         stats = {'steps': float(counters[0]), 'rejected': float(counters[1]),
                  'rhs_evals': float(counters[2])}
     else:
@@ -126,7 +124,8 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
     """Integrate a duty cycle offline and return the section 7 quantities at rate_hz.
 
     The run is integrated in pieces of about CHUNK_WALL_S wall time; the pieces join exactly
-    (the state, and the adaptive step size, carry over), so the result does not depend on them.
+    (RK4's at outputs, DOP853's at step ends, with the state, step size and drift carried
+    over), so the result does not depend on them.
 
     Args:
         params: the crane and load.
@@ -152,15 +151,34 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
     y = initial_state(params)
     states = np.zeros((len(t_ns), len(y)))
     auxes = np.zeros((len(t_ns), kn.N_AUX))
+    pieces = _adaptive_pieces if (method or params.method) == 'adaptive' else _fixed_pieces
+    status, rows, stats = pieces(params, p, y, t_ns, segs, states, auxes, progress)
+    states, auxes = states[:rows], auxes[:rows]
+    table = output_table(t_ns[:rows], states, auxes, segs, p,
+                         unwrap=params.load.orientation == 'quaternion')
+    message = ''
+    if status != kn.OK:
+        message = (f'{kn.STATUS_TEXT[status]} at t = {t_ns[rows - 1] / NS:.6f} s '
+                   f'(load.model = {params.load.model}, rope.model = {params.rope.model})')
+    return Trajectory(t_ns[:rows], table, status, message, stats)
+
+
+Progress = Callable[[float, float], None] | None
+
+
+def _fixed_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[np.int64],
+                  segs: SegmentTable, states: Vec, auxes: Vec,
+                  progress: Progress) -> tuple[int, int, dict[str, float]]:
+    """RK4 over t_ns in pieces of a few output steps (each restarts at an output: RK4's
+    substeps are per output step), filling states and auxes; (status, rows, stats)."""
     stats: dict[str, float] = {}
-    step = np.array([min(1e-3, end_ns / NS)])
     chunk, first, rows, status = 1, 0, 0, kn.OK
     reported = 0.0
     while first < len(t_ns) - 1 or rows == 0:
         last = min(first + chunk, len(t_ns) - 1)
         start = time.perf_counter()
         status, filled, part, part_aux, part_stats = integrate(
-            params, p, y, t_ns[first:last + 1], segs, method or params.method, step=step)
+            params, p, y, t_ns[first:last + 1], segs, 'fixed_step')
         wall = time.perf_counter() - start
         # Row 0 of a piece repeats the last row of the one before, which holds the drift.
         skip = 1 if rows else 0
@@ -177,15 +195,41 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
         done = t_ns[last] / NS
         if progress is not None and (done >= reported + CHUNK_S or last == len(t_ns) - 1):
             reported = done
-            progress(done, end_ns / NS)
-    states, auxes = states[:rows], auxes[:rows]
-    table = output_table(t_ns[:rows], states, auxes, segs, p,
-                         unwrap=params.load.orientation == 'quaternion')
-    message = ''
-    if status != kn.OK:
-        message = (f'{kn.STATUS_TEXT[status]} at t = {t_ns[rows - 1] / NS:.6f} s '
-                   f'(load.model = {params.load.model}, rope.model = {params.rope.model})')
-    return Trajectory(t_ns[:rows], table, status, message, stats)
+            progress(done, t_ns[-1] / NS)
+    return status, rows, stats
+
+
+def _adaptive_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[np.int64],
+                     segs: SegmentTable, states: Vec, auxes: Vec,
+                     progress: Progress) -> tuple[int, int, dict[str, float]]:
+    """DOP853 over t_ns in pieces of a number of accepted steps, filling states and auxes;
+    (status, rows, stats). A piece ends at a step end, and the next starts there with the
+    state, the step size and the drift carried over: the steps, hence the outputs, are those
+    of one call, bit for bit."""
+    t_out = t_ns / NS
+    y = y.copy()
+    counters = np.zeros(3, dtype=np.int64)
+    carry = np.array([min(1e-3, t_out[-1] - t_out[0]), 0.0, t_out[0]])
+    budget, rows, status, reported, wall_s = 16, 0, kn.OK, 0.0, 0.0
+    while rows < len(t_out):
+        start = time.perf_counter()
+        status, filled = kn.run_adaptive(
+            y, carry[2], t_out[rows:], segs.t, segs.q, segs.v, segs.a, p, params.rtol,
+            params.atol, MAX_STEPS, budget, *_TABLEAU, states[rows:], auxes[rows:], counters,
+            carry)
+        wall = time.perf_counter() - start
+        wall_s += wall
+        rows += int(filled)
+        if status != kn.OK:
+            break
+        budget = max(1, min(2 * budget, int(budget * CHUNK_WALL_S / max(wall, 1e-6))))
+        done = float(carry[2])
+        if progress is not None and (done >= reported + CHUNK_S or rows == len(t_out)):
+            reported = done
+            progress(done, t_out[-1])
+    stats = {'steps': float(counters[0]), 'rejected': float(counters[1]),
+             'rhs_evals': float(counters[2]), 'wall_s': wall_s}
+    return int(status), rows, stats
 
 
 class CraneSimulator:
