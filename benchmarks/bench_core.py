@@ -6,7 +6,9 @@ measured in the same run: scipy's solve_ivp (DOP853) over the whole cycle with a
 right-hand side and no breakpoint handling (benchmarks/naive_model.py). ``--part beyond``
 times the four-sling and crosswind scenarios (config/scenarios) the same way, with CPU time
 beside wall time (on a shared machine wall time counts the waits for a core), the cost of one
-right-hand side, and RK4's stability bound (crane_sim.model.stability).
+right-hand side, and RK4's stability bound (crane_sim.model.stability). The dense-output
+row gives the full rigid body's adaptive run at rtol 1e-6: steps against outputs, wall time
+and hook error (goal: <= 10 ms and <= 1e-6 m; ``--body 1`` for the paper's body 1).
 
     python benchmarks/bench_core.py [--repeat 5] [--body 3] [--part paper|beyond|all]
 """
@@ -149,6 +151,8 @@ def main() -> int:
             err = float(np.linalg.norm(run.vector('hook') - reference.vector('hook'),
                                        axis=1).max())
             rows.append((label, name, wall, err))
+            if label == 'rigid_body/full' and name == 'adaptive rtol 1e-06':
+                dense = (run.stats['steps'], len(run.t), wall, err)
             print(f'{label:22s} {name:24s} {wall:9.4f} {duration / wall:9.0f} {err:10.2e} '
                   f'{run.stats["steps"]:7.0f}', flush=True)
         if model == 'rigid_body' and coupling == 'full':
@@ -166,6 +170,11 @@ def main() -> int:
         rows.append(('naive rigid_body/full', f'solve_ivp DOP853 {rtol:.0e}', wall, err))
         print(f'{"naive rigid_body/full":22s} {f"solve_ivp DOP853 {rtol:.0e}":24s} {wall:9.4f} '
               f'{duration / wall:9.0f} {err:10.2e} {sol.t.size:7d}', flush=True)
+    steps, outputs, wall, err = dense
+    verdict = 'met' if wall <= 0.01 and err <= 1e-6 else 'NOT met'
+    print(f'\ndense output, rigid_body/full body {args.body} at rtol 1e-06: {steps:.0f} steps '
+          f'for {outputs} outputs, {wall * 1e3:.1f} ms wall, hook error {err:.1e} m against '
+          f'rtol 1e-12 (goal: <= 10 ms and <= 1e-6 m: {verdict})')
     goal = [r for r in rows if r[0] == 'rigid_body/full' and r[3] <= 1e-6]
     naive = [r for r in rows if r[0].startswith('naive') and r[3] <= 1e-6]
     if goal:
