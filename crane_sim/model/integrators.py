@@ -138,7 +138,7 @@ def dense_state(x, h, y, y_new, ks, tab_d, out):
 
 @njit
 def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps, budget,
-                 tab_a, tab_b, tab_c, tab_e3, tab_e5, tab_d, states, auxes, counters, carry):
+                 h_max, tab_a, tab_b, tab_c, tab_e3, tab_e5, tab_d, states, auxes, counters, carry):
     """DOP853 (Hairer's 8(5,3) pair, scipy's coefficients) taking the steps its tolerance
     allows, ending them exactly at every segment boundary and at the last output; outputs
     inside a step come from its 7th-order continuous extension (dense output).
@@ -158,6 +158,9 @@ def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_st
         p: parameter vector; rtol, atol: scaled error atol + rtol |y|.
         max_steps: the most accepted steps of the whole run (counters[0] counts them).
         budget: accepted steps this call takes before it returns at a step end (<= 0: all).
+        h_max: the longest step (s; <= 0: none), the stability bound of the model's fastest
+            mode: past it a quiet solution lets the steps grow until its error estimate is
+            noise and the fast mode is integrated at the edge of stability.
         tab_*: DOP853's tableau (A, B, C up to the extended stages, E3, E5, D).
         counters: (3,) accepted steps, rejected steps, right-hand-side evaluations, added to.
         carry: (3,) the next step size (s; <= 0: the default), the largest rigid-rope drift
@@ -194,6 +197,8 @@ def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_st
             counters[2] += nfev
             return status, 1
     h_prop = carry[0] if carry[0] > 0.0 else min(1e-3, t_end - t)
+    if h_max > 0.0:
+        h_prop = min(h_prop, h_max)
     n_acc = 0
     n_rej = 0
     status = OK
@@ -251,6 +256,8 @@ def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_st
                 factor = max_factor if err == 0.0 else min(max_factor,
                                                            safety * err ** exponent)
                 h_prop = max(h_prop, h * factor) if landing else h * factor
+                if h_max > 0.0:
+                    h_prop = min(h_prop, h_max)
                 break
             n_rej += 1
             if not math.isfinite(err):

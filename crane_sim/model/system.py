@@ -5,6 +5,7 @@ command at a time, as the dynamics node does.
 """
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,6 +16,7 @@ from scipy.integrate._ivp import dop853_coefficients as dop853
 
 from crane_sim.errors import ModelError
 from crane_sim.model import kernels as kn
+from crane_sim.model import stability
 from crane_sim.model.params import DutyCycle, DynamicsParams, check_output_steps
 from crane_sim.model.profiles import (
     NS,
@@ -83,6 +85,14 @@ def output_table(t_ns: npt.NDArray[np.int64], states: Vec, auxes: Vec, segs: Seg
     return table
 
 
+@functools.lru_cache(maxsize=64)
+def adaptive_max_step(params: DynamicsParams) -> float:
+    """The adaptive integrator's longest step (s): RK4's stability bound on the model's
+    linearisation (stability.rk4_max_step), about half of DOP853's (|h lambda| <= 2.8 against
+    about 6), so its fast modes stay well inside DOP853's stability region."""
+    return stability.rk4_max_step(params)
+
+
 def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int64],
               segs: SegmentTable, method: str) -> tuple[int, int, Vec, Vec, dict[str, float]]:
     """Run one of the two integrators over the output times t_ns (starting at y0) in one call.
@@ -98,6 +108,7 @@ def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int6
         counters = np.zeros(3, dtype=np.int64)
         status, rows = kn.run_adaptive(y0.copy(), t_out[0], t_out, segs.t, segs.q, segs.v,
                                        segs.a, p, params.rtol, params.atol, MAX_STEPS, 0,
+                                       adaptive_max_step(params),
                                        *_TABLEAU, states, auxes, counters, np.zeros(3))
         stats = {'steps': float(counters[0]), 'rejected': float(counters[1]),
                  'rhs_evals': float(counters[2])}
@@ -211,11 +222,12 @@ def _adaptive_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[n
     counters = np.zeros(3, dtype=np.int64)
     carry = np.array([min(1e-3, t_out[-1] - t_out[0]), 0.0, t_out[0]])
     budget, rows, status, reported, wall_s = 16, 0, kn.OK, 0.0, 0.0
+    h_max = adaptive_max_step(params)
     while rows < len(t_out):
         start = time.perf_counter()
         status, filled = kn.run_adaptive(
             y, carry[2], t_out[rows:], segs.t, segs.q, segs.v, segs.a, p, params.rtol,
-            params.atol, MAX_STEPS, budget, *_TABLEAU, states[rows:], auxes[rows:], counters,
+            params.atol, MAX_STEPS, budget, h_max, *_TABLEAU, states[rows:], auxes[rows:], counters,
             carry)
         wall = time.perf_counter() - start
         wall_s += wall

@@ -51,6 +51,7 @@ def call(params: DynamicsParams, segs, p, y, t0, t_out, budget, carry):  # type:
     auxes = np.zeros((len(t_out), kn.N_AUX))
     status, rows = kn.run_adaptive(y, t0, t_out, segs.t, segs.q, segs.v, segs.a, p,
                                    params.rtol, params.atol, system.MAX_STEPS, budget,
+                                   system.adaptive_max_step(params),
                                    *system._TABLEAU, states, auxes, np.zeros(3, dtype=np.int64),
                                    carry)
     assert status == kn.OK
