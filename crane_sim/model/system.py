@@ -16,8 +16,7 @@ from scipy.integrate._ivp import dop853_coefficients as dop853
 
 from crane_sim.errors import ModelError
 from crane_sim.model import kernels as kn
-from crane_sim.model import stability
-from crane_sim.model.params import DutyCycle, DynamicsParams, check_output_steps
+from crane_sim.model.params import DutyCycle, DynamicsParams, check_output_steps, fast_modes
 from crane_sim.model.profiles import (
     NS,
     SegmentTable,
@@ -85,12 +84,18 @@ def output_table(t_ns: npt.NDArray[np.int64], states: Vec, auxes: Vec, segs: Seg
     return table
 
 
+ADAPTIVE_MAX_H_LAMBDA = 2.8
+"""The adaptive integrator's steps keep |h lambda| <= this on the model's fastest mode."""
+
+
 @functools.lru_cache(maxsize=64)
 def adaptive_max_step(params: DynamicsParams) -> float:
-    """The adaptive integrator's longest step (s): RK4's stability bound on the model's
-    linearisation (stability.rk4_max_step), about half of DOP853's (|h lambda| <= 2.8 against
-    about 6), so its fast modes stay well inside DOP853's stability region."""
-    return stability.rk4_max_step(params)
+    """The adaptive integrator's longest step (s; 0: none): |h lambda| <= ADAPTIVE_MAX_H_LAMBDA
+    on the fastest of params.fast_modes (rope, rigid-rope stabilisation, pendulum, body swing),
+    about half of DOP853's stability bound (about 6), so those modes stay well inside it."""
+    rates = [abs(lam) for _, _, eigen, value in fast_modes(params) for lam in eigen(value)]
+    fastest = max(rates, default=0.0)
+    return ADAPTIVE_MAX_H_LAMBDA / fastest if 0.0 < fastest < float('inf') else 0.0
 
 
 def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int64],
@@ -227,8 +232,8 @@ def _adaptive_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[n
         start = time.perf_counter()
         status, filled = kn.run_adaptive(
             y, carry[2], t_out[rows:], segs.t, segs.q, segs.v, segs.a, p, params.rtol,
-            params.atol, MAX_STEPS, budget, h_max, *_TABLEAU, states[rows:], auxes[rows:], counters,
-            carry)
+            params.atol, MAX_STEPS, budget, h_max, *_TABLEAU, states[rows:], auxes[rows:],
+            counters, carry)
         wall = time.perf_counter() - start
         wall_s += wall
         rows += int(filled)
