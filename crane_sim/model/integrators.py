@@ -1,7 +1,9 @@
 """The steppers: classic RK4 with substeps (the node's) and adaptive DOP853 (offline runs).
 
-Both know the model only as equations.rhs / finish_step / step_status, land exactly on every
-output time and every actuator segment boundary, and fill states and auxes row by row.
+Both know the model only as equations.rhs / finish_step / step_status, end their steps
+exactly at every actuator segment boundary, and fill states and auxes row by row: RK4 lands on
+every output time, DOP853 takes the steps its tolerance allows and interpolates the outputs
+inside a step with its continuous extension (dense output, docs/model.md).
 ``rk4_stable_step`` is the stability bound the node's substeps are chosen against.
 """
 from __future__ import annotations
@@ -138,7 +140,8 @@ def dense_state(x, h, y, y_new, ks, tab_d, out):
 
 @njit
 def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps, budget,
-                 h_max, tab_a, tab_b, tab_c, tab_e3, tab_e5, tab_d, states, auxes, counters, carry):
+                 h_max, tab_a, tab_b, tab_c, tab_e3, tab_e5, tab_d, states, auxes, counters,
+                 carry):
     """DOP853 (Hairer's 8(5,3) pair, scipy's coefficients) taking the steps its tolerance
     allows, ending them exactly at every segment boundary and at the last output; outputs
     inside a step come from its 7th-order continuous extension (dense output).
