@@ -120,9 +120,9 @@ def test_dense_output_equals_a_step_landing_on_the_output(model: str, coupling: 
     ('rigid_body', 'full', 1e-8, 1e-6), ('rigid_body', 'full', 1e-9, 1e-7)])
 def test_hook_follows_the_tight_run(model: str, coupling: str, rtol: float,
                                     bound: float) -> None:
-    # Measured over the 50 s cycle against rtol 1e-12: particle 2.2e-7 m, one_way 1.5e-7 m
-    # (rtol 1e-6); full 3.4e-7 m (1e-8), 2.8e-8 m (1e-9). The full body at rtol 1e-6 strays by
-    # 1.8e-5 m: its 30 ms steps under-resolve the 16-70 rad/s rocking and rope bounce (the old
+    # Measured over the 50 s cycle against rtol 1e-12: particle 2.7e-7 m, one_way 1.5e-7 m
+    # (rtol 1e-6); full 3.3e-7 m (1e-8), 2.8e-8 m (1e-9). The full body at rtol 1e-6 strays by
+    # 4.1e-6 m: its 32 ms steps under-resolve the 16-70 rad/s rocking and rope bounce (the old
     # integrator, steps capped by the 20 ms outputs, gave 8e-9 m; uncapped, 2.1e-5 m).
     params, cycle = paper(model, coupling, rtol)
     tight = system.simulate(dataclasses.replace(params, rtol=1e-12, atol=1e-13), cycle)
