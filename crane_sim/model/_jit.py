@@ -11,6 +11,16 @@ $XDG_CACHE_HOME/crane_sim/numba (default ~/.cache/crane_sim/numba). Where it can
 written the kernels compile at every start instead of caching (numba would otherwise fall back
 to __pycache__ beside the sources, keyed per file: the stale case above). Without numba (or
 with NUMBA_DISABLE_JIT=1) the same source runs as plain Python.
+
+Two costs of numba's arrays dominate small kernels such as the right-hand side (measured:
+1.2 us of 1.5 us per evaluation): allocating an array (50 to 100 ns with its release) and the
+reference counting of every array passed to a function or sliced (an atomic operation each).
+``local(n)`` and ``local_matrix(n, m)`` are zeroed scratch arrays on the stack of the compiled
+function that asks for them (np.zeros without numba); ``borrow(a)`` is a view of ``a``
+without its reference count, which the integrators take of every array they pass down.
+Neither may outlive the array or function it lives in: they are never returned or stored.
+Kernels compile with numpy's error model (a division by zero gives inf or nan, caught as a
+model failure, instead of raising).
 """
 from __future__ import annotations
 
@@ -18,6 +28,8 @@ import hashlib
 import os
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 MODEL_DIR = Path(__file__).resolve().parent
 
@@ -82,4 +94,79 @@ def njit(*args: Any, **kwargs: Any) -> Any:
             return args[0]
         return lambda fun: fun
     kwargs.setdefault('cache', CACHING)
+    kwargs.setdefault('error_model', 'numpy')
     return _numba_njit(*args, **kwargs)
+
+
+def _python_local(n: int) -> Any:
+    """A scratch vector (n,) without numba: np.zeros."""
+    return np.zeros(n)
+
+
+def _python_local_matrix(n: int, m: int) -> Any:
+    """A scratch matrix (n, m) without numba: np.zeros."""
+    return np.zeros((n, m))
+
+
+def _stack_intrinsics() -> tuple[Any, Any, Any]:
+    """numba intrinsics: local, local_matrix (zeroed float64 C arrays of literal shape on the
+    stack) and borrow."""
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+    from numba.np.arrayobj import make_array, populate_array
+
+    def build(context: Any, builder: Any, aryty: Any, shape: tuple[int, ...]) -> Any:
+        size = int(np.prod(shape))
+        ptr = cgutils.alloca_once(builder, context.get_value_type(types.float64), size=size)
+        cgutils.memset(builder, ptr, context.get_constant(types.intp, 8 * size), 0)
+        strides = [8 * int(np.prod(shape[i + 1:])) for i in range(len(shape))]
+        ary = make_array(aryty)(context, builder)
+        intp = [context.get_constant(types.intp, x) for x in (*shape, *strides, 8)]
+        populate_array(ary, data=ptr, shape=cgutils.pack_array(builder, intp[:len(shape)]),
+                       strides=cgutils.pack_array(builder, intp[len(shape):-1]),
+                       itemsize=intp[-1], meminfo=None)
+        return ary._getvalue()
+
+    @intrinsic
+    def vector(typingctx: Any, n: Any) -> Any:
+        if not isinstance(n, types.IntegerLiteral):
+            return None
+        aryty = types.Array(types.float64, 1, 'C')
+        return aryty(n), lambda ctx, b, sig, args: build(ctx, b, aryty, (n.literal_value,))
+
+    @intrinsic
+    def matrix(typingctx: Any, n: Any, m: Any) -> Any:
+        if not (isinstance(n, types.IntegerLiteral) and isinstance(m, types.IntegerLiteral)):
+            return None
+        aryty = types.Array(types.float64, 2, 'C')
+        shape = (n.literal_value, m.literal_value)
+        return aryty(n, m), lambda ctx, b, sig, args: build(ctx, b, aryty, shape)
+
+    @intrinsic
+    def borrow(typingctx: Any, arr: Any) -> Any:
+        if not isinstance(arr, types.Array):
+            return None
+
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            ary = make_array(arr)(context, builder, value=args[0])
+            ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
+            ary.parent = cgutils.get_null_value(ary.parent.type)
+            return ary._getvalue()
+        return arr(arr), codegen
+
+    return vector, matrix, borrow
+
+
+def _python_borrow(arr: Any) -> Any:
+    """The array itself (without numba)."""
+    return arr
+
+
+local: Any
+local_matrix: Any
+borrow: Any
+if numba is None or numba.config.DISABLE_JIT:
+    local, local_matrix, borrow = _python_local, _python_local_matrix, _python_borrow
+else:
+    local, local_matrix, borrow = _stack_intrinsics()

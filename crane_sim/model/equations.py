@@ -8,9 +8,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel, Status
 from crane_sim.model.kinematics import TIP, actuators_at, crane_kinematics
 from crane_sim.model.loads import four_slings, full, one_way, particle
@@ -41,9 +39,9 @@ def projects(p):
 def rhs(t, y, seg_t0, q0, v0, acc, p, dy, aux):
     """dy = f(t, y) of the selected load model on the actuator segment (seg_t0, q0, v0, acc);
     aux gets the rope's tension, elongation and its rate (vectors.AUX)."""
-    q, qd, qdd = np.empty(4), np.empty(4), np.empty(4)
+    q, qd, qdd = local(4), local(4), local(4)
     actuators_at(t, seg_t0, q0, v0, acc, q, qd, qdd)
-    kin = np.empty(TIP)
+    kin = local(TIP)
     crane_kinematics(p, q, qd, qdd, kin)
     load = int(p[P_LOAD])
     if load == LoadModel.PARTICLE:
@@ -60,8 +58,8 @@ def rhs(t, y, seg_t0, q0, v0, acc, p, dy, aux):
 def rope_end(p, y, end, end_vel):
     """The rope's end (world position m, velocity m/s) in state y."""
     load = int(p[P_LOAD])
-    rot = np.zeros((3, 3))
-    w = np.zeros(3)
+    rot = local_matrix(3, 3)
+    w = local(3)
     if load == LoadModel.FULL:
         orientation(p, y, rot, w)
         full.rope_end(p, y, rot, w, end, end_vel)
@@ -79,12 +77,12 @@ def finish_step(t, y, seg_t0, q0, v0, acc, p, aux):
         normalise_quaternion(p, y)
     if int(p[P_ROPE]) != RopeModel.RIGID:
         return 0.0
-    q, qd, qdd = np.empty(4), np.empty(4), np.empty(4)
+    q, qd, qdd = local(4), local(4), local(4)
     actuators_at(t, seg_t0, q0, v0, acc, q, qd, qdd)
-    kin = np.empty(TIP)
+    kin = local(TIP)
     crane_kinematics(p, q, qd, qdd, kin)
-    end = np.empty(3)
-    end_vel = np.empty(3)
+    end = local(3)
+    end_vel = local(3)
     rope_end(p, y, end, end_vel)
     return project_rigid(y, end, end_vel, kin[0:3], kin[3:6], q[3], qd[3])
 

@@ -7,9 +7,7 @@ The drag and the wind in effect are written into aux (vectors.AUX), for the outp
 """
 from __future__ import annotations
 
-import numpy as np
-
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, njit
 from crane_sim.model.vectors import AUX_BLOCK_DRAG, AUX_DRAG, AUX_WIND
 from crane_sim.model.wind import box_drag, drag_on, sphere_drag, wind_velocity
 
@@ -25,9 +23,9 @@ def rope_pull(tension, u, out):
 def add_box_drag(p, t, rot, v_c, force, aux):
     """force += the box's drag (world, N) at time t (s), with drag on; aux gets it."""
     if drag_on(p):
-        wind = np.empty(3)
+        wind = local(3)
         wind_velocity(p, t, wind)
-        drag = np.empty(3)
+        drag = local(3)
         box_drag(p, wind, rot, v_c, drag)
         for i in range(3):
             force[i] += drag[i]
@@ -39,9 +37,9 @@ def add_box_drag(p, t, rot, v_c, force, aux):
 def add_block_drag(p, t, v_k, force, aux):
     """force += the hook block's drag (world, N) at time t (s), with drag on; aux gets it."""
     if drag_on(p):
-        wind = np.empty(3)
+        wind = local(3)
         wind_velocity(p, t, wind)
-        drag = np.empty(3)
+        drag = local(3)
         sphere_drag(p, wind, v_k, drag)
         for i in range(3):
             force[i] += drag[i]

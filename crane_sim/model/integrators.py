@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import borrow, local, njit
 from crane_sim.model.enums import Status
 from crane_sim.model.equations import OK, finish_step, projects, rhs, step_status
 from crane_sim.model.kinematics import segment_index
@@ -40,11 +40,18 @@ def run_fixed(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, substeps, states, auxes)
     Returns:
         (status, number of output rows filled).
     """
-    ny = y0.shape[0]
-    y = y0.copy()
-    k1, k2, k3, k4 = np.empty(ny), np.empty(ny), np.empty(ny), np.empty(ny)
-    tmp = np.empty(ny)
+    work = np.empty((6, y0.shape[0]))
+    work[0] = y0
     aux = np.zeros(N_AUX)
+    return _fixed(borrow(t_out), borrow(seg_t), borrow(seg_q), borrow(seg_v), borrow(seg_a),
+                  borrow(p), substeps, borrow(states), borrow(auxes), borrow(work), borrow(aux))
+
+
+@njit
+def _fixed(t_out, seg_t, seg_q, seg_v, seg_a, p, substeps, states, auxes, work, aux):
+    """run_fixed on borrowed arrays (_jit.borrow); work (6, ny) holds y0, then scratch."""
+    ny = work.shape[1]
+    y, k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4], work[5]
     j = segment_index(seg_t, t_out[0], 0)
     rhs(t_out[0], y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, k1, aux)
     states[0] = y
@@ -120,7 +127,7 @@ def dense_state(x, h, y, y_new, ks, tab_d, out):
     """Hairer's 7th-order continuous extension at x = (t - t_old) / h in [0, 1] of the step
     (y -> y_new, stages ks[0:16]), evaluated as scipy's Dop853DenseOutput does."""
     ny = y.shape[0]
-    f = np.empty(N_INTERP)
+    f = local(N_INTERP)
     for i in range(ny):
         delta = y_new[i] - y[i]
         f[0] = delta
@@ -173,17 +180,28 @@ def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_st
     Returns:
         (status, number of output rows filled).
     """
+    work = np.empty((N_STAGES_EXTENDED + 3, y.shape[0]))
+    auxes_work = np.zeros((3, N_AUX))
+    return _adaptive(borrow(y), t0, borrow(t_out), borrow(seg_t), borrow(seg_q), borrow(seg_v),
+                     borrow(seg_a), borrow(p), rtol, atol, max_steps, budget, h_max,
+                     borrow(tab_a), borrow(tab_b), borrow(tab_c), borrow(tab_e3), borrow(tab_e5),
+                     borrow(tab_d), borrow(states), borrow(auxes), borrow(counters),
+                     borrow(carry), borrow(work), borrow(auxes_work))
+
+
+@njit
+def _adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps, budget,
+              h_max, tab_a, tab_b, tab_c, tab_e3, tab_e5, tab_d, states, auxes, counters, carry,
+              work, auxes_work):
+    """run_adaptive on borrowed arrays (_jit.borrow); work (N_STAGES_EXTENDED + 3, ny) and
+    auxes_work (3, N_AUX) are its scratch."""
     safety, min_factor, max_factor = 0.9, 0.2, 10.0
     exponent = -1.0 / 8.0
     ny = y.shape[0]
     n_out = t_out.shape[0]
-    y_new = np.empty(ny)
-    y_out = np.empty(ny)
-    ks = np.empty((N_STAGES_EXTENDED, ny))
-    tmp = np.empty(ny)
-    aux = np.zeros(N_AUX)
-    aux_new = np.zeros(N_AUX)
-    aux_out = np.zeros(N_AUX)
+    ks = work[:N_STAGES_EXTENDED]
+    y_new, y_out, tmp = work[N_STAGES_EXTENDED], work[N_STAGES_EXTENDED + 1], work[-1]
+    aux, aux_new, aux_out = auxes_work[0], auxes_work[1], auxes_work[2]
     t_end = t_out[n_out - 1]
     t = t0
     j = segment_index(seg_t, t, 0)

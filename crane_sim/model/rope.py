@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, njit
 
 
 @njit
@@ -19,7 +17,7 @@ def rope_state(start, start_vel, end, end_vel, length, rate, u, rel_vel):
     Returns:
         (dist m, u . rel_vel m/s, elongation e m, e' m/s).
     """
-    rel = np.empty(3)
+    rel = local(3)
     for i in range(3):
         rel[i] = end[i] - start[i]
         rel_vel[i] = end_vel[i] - start_vel[i]
@@ -62,11 +60,13 @@ def rigid_tension(u, rel_vel, dist, u_dot_vrel, stretch, stretch_rate, rope_acc,
 def project_rigid(y, end, end_vel, tip, tip_vel, length, rate):
     """Move the state's first point (y[0:3], y[3:6]) so that the rope end lies at the rope's
     length from the tip and moves with its rate; returns the distance moved (m)."""
-    rel = np.empty(3)
+    rel = local(3)
     for i in range(3):
         rel[i] = end[i] - tip[i]
     dist = math.sqrt(rel[0] ** 2 + rel[1] ** 2 + rel[2] ** 2)
-    u = rel / dist
+    u = local(3)
+    for i in range(3):
+        u[i] = rel[i] / dist
     radial = 0.0
     for i in range(3):
         radial += u[i] * (end_vel[i] - tip_vel[i])

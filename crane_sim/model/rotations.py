@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, njit
 from crane_sim.model.enums import Orientation
 from crane_sim.model.vectors import P_MIN_COS, P_ORIENT
 
@@ -115,11 +115,11 @@ def cross(a, b, out):
 @njit
 def euler_rates(p, inertia, inertia_inv, w, torque, wd):
     """w' = J^-1 (torque - w x J w), body frame; J and J^-1 at p[inertia], p[inertia_inv]."""
-    jw = np.empty(3)
-    gyro = np.empty(3)
+    jw = local(3)
+    gyro = local(3)
     mat_vec(p, inertia, w, jw)
     cross(w, jw, gyro)
-    rhs = np.empty(3)
+    rhs = local(3)
     for i in range(3):
         rhs[i] = torque[i] - gyro[i]
     mat_vec(p, inertia_inv, rhs, wd)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, njit
 from crane_sim.model.rotations import to_body
 from crane_sim.model.vectors import (
     N_P,
@@ -106,10 +106,10 @@ def wind_velocity(p, t, out):
 @njit
 def box_drag(p, wind, rot, v, out):
     """Drag (N, world) on the box of orientation rot moving with v (m/s) in the wind (m/s)."""
-    v_r = np.empty(3)
+    v_r = local(3)
     for i in range(3):
         v_r[i] = wind[i] - v[i]
-    v_b = np.empty(3)
+    v_b = local(3)
     to_body(rot, v_r, v_b)
     scale = (p[P_BOX_DRAG] * abs(v_b[0]) + p[P_BOX_DRAG + 1] * abs(v_b[1])
              + p[P_BOX_DRAG + 2] * abs(v_b[2]))
@@ -120,7 +120,7 @@ def box_drag(p, wind, rot, v, out):
 @njit
 def sphere_drag(p, wind, v, out):
     """Drag (N, world) on the hook block, a sphere, moving with v (m/s) in the wind (m/s)."""
-    v_r = np.empty(3)
+    v_r = local(3)
     for i in range(3):
         v_r[i] = wind[i] - v[i]
     speed = math.sqrt(v_r[0] ** 2 + v_r[1] ** 2 + v_r[2] ** 2)

@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.errors import ParameterError
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation
 from crane_sim.model.forces import add_block_drag, add_box_drag, point_mass_rates, rope_pull
 from crane_sim.model.layout import Layout
@@ -216,17 +216,17 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     m_k = p[P_HOOK_MASS]
     g = p[P_G]
     at = block_at(p)
-    rot = np.zeros((3, 3))
-    w = np.zeros(3)
+    rot = local_matrix(3, 3)
+    w = local(3)
     orientation(p, y, rot, w)
-    on_block = np.empty(3)
-    on_box = np.empty(3)
-    torque = np.empty(3)
+    on_block = local(3)
+    on_box = local(3)
+    torque = local(3)
     slings(p, y, rot, w, on_block, on_box, torque, aux)
     add_box_drag(p, t, rot, y[3:6], on_box, aux)
     add_block_drag(p, t, y[at + 3:at + 6], on_block, aux)
-    u = np.empty(3)
-    rel_vel = np.empty(3)
+    u = local(3)
+    rel_vel = local(3)
     _, _, stretch, stretch_rate = rope_state(
         kin[0:3], kin[3:6], y[at:at + 3], y[at + 3:at + 6], q[3], qd[3], u, rel_vel)
     # The elastic rope only (check() refuses the rigid one with four slings).
@@ -234,12 +234,12 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     aux[AUX_TENSION] = tension
     aux[AUX_STRETCH] = stretch
     aux[AUX_STRETCH_RATE] = stretch_rate
-    pull = np.empty(3)
+    pull = local(3)
     rope_pull(tension, u, pull)
     for i in range(3):
         on_block[i] += pull[i]
     point_mass_rates(y, 0, on_box, m, g, dy)
-    wd = np.empty(3)
+    wd = local(3)
     euler_rates(p, P_JC, P_JC_INV, w, torque, wd)
     orientation_rates(p, y, w, wd, dy)
     point_mass_rates(y, at, on_block, m_k, g, dy)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.forces import add_box_drag, point_mass_rates, rope_pull
 from crane_sim.model.layout import Layout
@@ -58,10 +58,10 @@ def initial_state(params: object, hook: np.ndarray, hook_vel: np.ndarray, rot: n
 def rope_end(p, y, rot, w, end, end_vel):
     """The hook-up point H = x_C + R r_h and its velocity (world)."""
     rh = p[P_RH:P_RH + 3]
-    w_x_rh = np.empty(3)
+    w_x_rh = local(3)
     cross(w, rh, w_x_rh)
-    rh_world = np.empty(3)
-    v_rot = np.empty(3)
+    rh_world = local(3)
+    v_rot = local(3)
     to_world(rot, rh, rh_world)
     to_world(rot, w_x_rh, v_rot)
     for i in range(3):
@@ -78,29 +78,32 @@ def rigid_response(t, p, y, rot, w, u, a0, bvec, aux):
     for i in range(3):
         a0[i] /= m
     a0[2] = a0[2] - p[P_G]
-    b0 = -u / m
     for i in range(3):
-        bvec[i] = b0[i]
+        bvec[i] = -u[i] / m
     rh = p[P_RH:P_RH + 3]
-    jw = np.empty(3)
-    gyro = np.empty(3)
+    jw = local(3)
+    gyro = local(3)
     mat_vec(p, P_JC, w, jw)
     cross(w, jw, gyro)
-    wd0 = np.empty(3)
-    mat_vec(p, P_JC_INV, -gyro, wd0)
-    u_body = np.empty(3)
+    for i in range(3):
+        gyro[i] = -gyro[i]
+    wd0 = local(3)
+    mat_vec(p, P_JC_INV, gyro, wd0)
+    u_body = local(3)
     to_body(rot, u, u_body)
-    rh_x_u = np.empty(3)
+    rh_x_u = local(3)
     cross(rh, u_body, rh_x_u)
-    wd1 = np.empty(3)
-    mat_vec(p, P_JC_INV, -rh_x_u, wd1)
-    c0 = np.empty(3)
-    c1 = np.empty(3)
+    for i in range(3):
+        rh_x_u[i] = -rh_x_u[i]
+    wd1 = local(3)
+    mat_vec(p, P_JC_INV, rh_x_u, wd1)
+    c0 = local(3)
+    c1 = local(3)
     cross(wd0, rh, c0)
     cross(wd1, rh, c1)
-    w_x_rh = np.empty(3)
+    w_x_rh = local(3)
     cross(w, rh, w_x_rh)
-    cent_body = np.empty(3)
+    cent_body = local(3)
     cross(w, w_x_rh, cent_body)
     for i in range(3):
         c0[i] += cent_body[i]
@@ -114,37 +117,39 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     """dy of the body on its rope (Newton-Euler); aux gets the rope's tension and elongation."""
     m = p[P_MASS]
     g = p[P_G]
-    rot = np.zeros((3, 3))
-    w = np.zeros(3)
+    rot = local_matrix(3, 3)
+    w = local(3)
     orientation(p, y, rot, w)
-    hook = np.empty(3)
-    hook_vel = np.empty(3)
+    hook = local(3)
+    hook_vel = local(3)
     rope_end(p, y, rot, w, hook, hook_vel)
-    u = np.empty(3)
-    rel_vel = np.empty(3)
+    u = local(3)
+    rel_vel = local(3)
     dist, u_dot_vrel, stretch, stretch_rate = rope_state(kin[0:3], kin[3:6], hook, hook_vel,
                                                          q[3], qd[3], u, rel_vel)
     if int(p[P_ROPE]) == RopeModel.ELASTIC:
         tension = elastic_tension(p[P_K], p[P_C], stretch, stretch_rate)
     else:
-        a0 = np.empty(3)
-        bvec = np.empty(3)
+        a0 = local(3)
+        bvec = local(3)
         rigid_response(t, p, y, rot, w, u, a0, bvec, aux)
         tension = rigid_tension(u, rel_vel, dist, u_dot_vrel, stretch, stretch_rate, qdd[3],
                                 p[P_BAUM], a0, bvec, kin[6:9])
     aux[AUX_TENSION] = tension
     aux[AUX_STRETCH] = stretch
     aux[AUX_STRETCH_RATE] = stretch_rate
-    pull = np.empty(3)
+    pull = local(3)
     rope_pull(tension, u, pull)
-    force = pull.copy()
+    force = local(3)
+    for i in range(3):
+        force[i] = pull[i]
     add_box_drag(p, t, rot, y[3:6], force, aux)
     point_mass_rates(y, 0, force, m, g, dy)
     # Drag acts at the centre of mass: only the rope's pull has a moment about it.
-    f_body = np.empty(3)
+    f_body = local(3)
     to_body(rot, pull, f_body)
-    torque = np.empty(3)
-    wd = np.empty(3)
+    torque = local(3)
+    wd = local(3)
     cross(p[P_RH:P_RH + 3], f_body, torque)
     euler_rates(p, P_JC, P_JC_INV, w, torque, wd)
     orientation_rates(p, y, w, wd, dy)

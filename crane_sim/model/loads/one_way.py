@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation
 from crane_sim.model.layout import Layout
 from crane_sim.model.loads import particle
@@ -53,28 +53,31 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     """dy: the hook as a particle, then the body's pendulum about the hook."""
     m = p[P_MASS]
     g = p[P_G]
-    rot = np.zeros((3, 3))
-    w = np.zeros(3)
+    rot = local_matrix(3, 3)
+    w = local(3)
     orientation(p, y, rot, w)
-    v_c = np.zeros(3)
+    v_c = local(3)
     if drag_on(p):
-        com = np.empty(3)
-        outputs(p, y, rot, w, com, v_c, np.empty(3), np.empty(3))
+        com = local(3)
+        outputs(p, y, rot, w, com, v_c, local(3), local(3))
     particle.rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c)
     # Pendulum about the hook, whose acceleration is dy[3:6]: force m (g - a_H) at -r_h, and
     # the drag at the centre of mass.
-    inertial = np.empty(3)
+    inertial = local(3)
     inertial[0] = -m * dy[3]
     inertial[1] = -m * dy[4]
     inertial[2] = m * (-g - dy[5])
     if drag_on(p):
         for i in range(3):
             inertial[i] += aux[AUX_DRAG + i]
-    f_body = np.empty(3)
+    f_body = local(3)
     to_body(rot, inertial, f_body)
-    torque = np.empty(3)
-    wd = np.empty(3)
-    cross(-p[P_RH:P_RH + 3], f_body, torque)
+    torque = local(3)
+    wd = local(3)
+    r_k = local(3)
+    for i in range(3):
+        r_k[i] = -p[P_RH + i]
+    cross(r_k, f_body, torque)
     euler_rates(p, P_JH, P_JH_INV, w, torque, wd)
     orientation_rates(p, y, w, wd, dy)
 

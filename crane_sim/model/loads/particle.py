@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.forces import add_box_drag, load_force, point_mass_rates
 from crane_sim.model.layout import Layout
@@ -49,7 +49,13 @@ def rope_end(p, y, rot, w, end, end_vel):
 @njit
 def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     """dy of a point mass on the rope; aux gets the rope's tension and elongation."""
-    rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, np.eye(3), y[3:6])
+    rot = local_matrix(3, 3)
+    for i in range(3):
+        rot[i, i] = 1.0
+    v_c = local(3)
+    for i in range(3):
+        v_c[i] = y[3 + i]
+    rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c)
 
 
 @njit
@@ -58,25 +64,32 @@ def rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c):
     the box (orientation rot, centre velocity v_c) and gravity."""
     m = p[P_MASS]
     g = p[P_G]
-    u = np.empty(3)
-    rel_vel = np.empty(3)
-    dist, u_dot_vrel, stretch, stretch_rate = rope_state(kin[0:3], kin[3:6], y[0:3], y[3:6],
+    u = local(3)
+    rel_vel = local(3)
+    end = local(3)
+    end_vel = local(3)
+    for i in range(3):
+        end[i] = y[i]
+        end_vel[i] = y[3 + i]
+    dist, u_dot_vrel, stretch, stretch_rate = rope_state(kin[0:3], kin[3:6], end, end_vel,
                                                          q[3], qd[3], u, rel_vel)
     if int(p[P_ROPE]) == RopeModel.ELASTIC:
         tension = elastic_tension(p[P_K], p[P_C], stretch, stretch_rate)
     else:
-        a0 = np.zeros(3)
+        a0 = local(3)
         add_box_drag(p, t, rot, v_c, a0, aux)
         for i in range(3):
             a0[i] /= m
         a0[2] = a0[2] - g
-        bvec = -u / m
+        bvec = local(3)
+        for i in range(3):
+            bvec[i] = -u[i] / m
         tension = rigid_tension(u, rel_vel, dist, u_dot_vrel, stretch, stretch_rate, qdd[3],
                                 p[P_BAUM], a0, bvec, kin[6:9])
     aux[AUX_TENSION] = tension
     aux[AUX_STRETCH] = stretch
     aux[AUX_STRETCH_RATE] = stretch_rate
-    force = np.empty(3)
+    force = local(3)
     load_force(p, t, tension, u, rot, v_c, force, aux)
     point_mass_rates(y, 0, force, m, g, dy)
 
