@@ -5,14 +5,18 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from crane_sim.model._jit import njit
+from crane_sim.model._jit import borrow, local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.equations import rotating
 from crane_sim.model.kinematics import TIP, actuators_at, crane_kinematics, segment_index
 from crane_sim.model.loads import four_slings, full, one_way, particle
-from crane_sim.model.rotations import ORIENT_AT, mat_vec, matrix_to_quaternion, orientation
+from crane_sim.model.rotations import (
+    ORIENT_AT,
+    mat_vec,
+    matrix_to_quaternion,
+    orientation,
+    to_world,
+)
 from crane_sim.model.vectors import (
     AUX_DRAG,
     AUX_DRIFT,
@@ -85,12 +89,20 @@ def load_points(p, y, rot, w, com, com_vel, hook, hook_vel):
 @njit
 def fill_outputs(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
     """Fill table (n, N_OUT) with the section 7 quantities of each state row."""
-    q, qd, qdd = np.empty(4), np.empty(4), np.empty(4)
-    kin = np.empty(TIP)
-    rot = np.zeros((3, 3))
-    w = np.zeros(3)
-    com, com_vel = np.empty(3), np.empty(3)
-    hook, hook_vel = np.empty(3), np.empty(3)
+    _fill(borrow(t_out), borrow(states), borrow(auxes), borrow(seg_t), borrow(seg_q),
+          borrow(seg_v), borrow(seg_a), borrow(p), borrow(table))
+
+
+@njit
+def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
+    """fill_outputs on borrowed arrays (_jit.borrow)."""
+    q, qd, qdd = local(4), local(4), local(4)
+    kin = local(TIP)
+    rot = local_matrix(3, 3)
+    w = local(3)
+    com, com_vel = local(3), local(3)
+    hook, hook_vel = local(3), local(3)
+    w_world, jw, spin = local(3), local(3), local(3)
     j = 0
     m = p[P_MASS]
     for k in range(t_out.shape[0]):
@@ -132,7 +144,7 @@ def fill_outputs(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
             row[C_QUAT + 5] = math.asin(min(1.0, max(-1.0, rot[0, 2])))
             row[C_QUAT + 4] = math.atan2(-rot[1, 2], rot[2, 2])
             row[C_QUAT + 6] = math.atan2(-rot[0, 1], rot[0, 0])
-        w_world = rot @ w
+        to_world(rot, w, w_world)
         for i in range(3):
             row[C_OMEGA + i] = w[i]
             row[C_OMEGA + 3 + i] = w_world[i]
@@ -153,7 +165,8 @@ def fill_outputs(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         vc2 = 0.0
         for i in range(3):
             vc2 += row[C_COM + 3 + i] ** 2
-        jw = np.zeros(3)
+        for i in range(3):
+            jw[i] = 0.0
         if rotating(p):
             mat_vec(p, P_JC, w, jw)
         energy = 0.5 * m * vc2 + 0.5 * (w[0] * jw[0] + w[1] * jw[1] + w[2] * jw[2])
@@ -169,7 +182,7 @@ def fill_outputs(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         # plus the spin part R J_C w.
         cx = row[C_COM] - kin[0]
         cy = row[C_COM + 1] - kin[1]
-        spin = rot @ jw
+        to_world(rot, jw, spin)
         row[C_TENSION + 10] = m * (cx * row[C_COM + 4] - cy * row[C_COM + 3]) + spin[2]
         if slung:
             kx = row[C_HOOK] - kin[0]

@@ -142,11 +142,13 @@ def to_body(rot, v, out):
 
 
 @njit
-def offset_motion(rot, w, r):
-    """(R r, R (w x r)): a body-fixed offset r (m) and its velocity in the world frame."""
-    w_x_r = np.empty(3)
+def offset_motion(rot, w, r, r_world, v_world):
+    """r_world = R r, v_world = R (w x r): a body-fixed offset r (m) and its velocity (m/s) in
+    the world frame."""
+    w_x_r = local(3)
     cross(w, r, w_x_r)
-    return rot @ r, rot @ w_x_r
+    to_world(rot, r, r_world)
+    to_world(rot, w_x_r, v_world)
 
 
 @njit

@@ -85,7 +85,8 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
 @njit
 def outputs(p, y, rot, w, com, com_vel, hook, hook_vel):
     """Hook from the state, centre of mass at -r_h from it (world)."""
-    rh_world, v_rot = offset_motion(rot, w, p[P_RH:P_RH + 3])
+    rh_world, v_rot = local(3), local(3)
+    offset_motion(rot, w, p[P_RH:P_RH + 3], rh_world, v_rot)
     for i in range(3):
         hook[i] = y[i]
         hook_vel[i] = y[3 + i]
