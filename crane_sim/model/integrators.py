@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from crane_sim.model._jit import borrow, local, njit
+from crane_sim.model._jit import borrow, njit
 from crane_sim.model.enums import Status
 from crane_sim.model.equations import OK, finish_step, projects, rhs, step_status
 from crane_sim.model.kinematics import segment_index
@@ -109,38 +109,59 @@ def contact_pattern(aux):
 
 
 @njit
-def dense_stages(t, h, y, ks, tab_a, tab_c, s0, sq, sv, sa, p, tmp, aux):
-    """The three extra stages of DOP853's continuous extension (ks[13:16]) of the step of
-    size h (s) from (t, y) whose stages ks[0:13] are known; aux is scratch."""
+def stage_state(h, y, ks, coef, n, acc, out):
+    """out = y + h sum_r coef[r] ks[r] over r < n, each entry summed in the order r = 0, 1, ...
+    (the loop over r outside, so that the inner loop runs along the state); acc is scratch."""
     ny = y.shape[0]
-    for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
+    for i in range(ny):
+        acc[i] = 0.0
+    for r in range(n):
+        c = coef[r]
         for i in range(ny):
-            acc_i = 0.0
-            for r in range(s):
-                acc_i += tab_a[s, r] * ks[r, i]
-            tmp[i] = y[i] + h * acc_i
+            acc[i] += c * ks[r, i]
+    for i in range(ny):
+        out[i] = y[i] + h * acc[i]
+
+
+@njit
+def dense_stages(t, h, y, ks, tab_a, tab_c, s0, sq, sv, sa, p, tmp, acc, aux):
+    """The three extra stages of DOP853's continuous extension (ks[13:16]) of the step of
+    size h (s) from (t, y) whose stages ks[0:13] are known; tmp, acc and aux are scratch."""
+    for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
+        stage_state(h, y, ks, tab_a[s], s, acc, tmp)
         rhs(t + tab_c[s] * h, tmp, s0, sq, sv, sa, p, ks[s], aux)
 
 
 @njit
-def dense_state(x, h, y, y_new, ks, tab_d, out):
-    """Hairer's 7th-order continuous extension at x = (t - t_old) / h in [0, 1] of the step
-    (y -> y_new, stages ks[0:16]), evaluated as scipy's Dop853DenseOutput does."""
+def dense_coefficients(h, y, y_new, ks, tab_d, coef):
+    """coef (N_INTERP, ny): the polynomial of Hairer's 7th-order continuous extension of the
+    step of size h (y -> y_new, stages ks[0:16]), as scipy's Dop853DenseOutput builds it."""
     ny = y.shape[0]
-    f = local(N_INTERP)
     for i in range(ny):
         delta = y_new[i] - y[i]
-        f[0] = delta
-        f[1] = h * ks[0, i] - delta
-        f[2] = 2.0 * delta - h * (ks[N_STAGES, i] + ks[0, i])
-        for r in range(N_INTERP - 3):
-            acc_i = 0.0
-            for s in range(N_STAGES_EXTENDED):
-                acc_i += tab_d[r, s] * ks[s, i]
-            f[3 + r] = h * acc_i
+        coef[0, i] = delta
+        coef[1, i] = h * ks[0, i] - delta
+        coef[2, i] = 2.0 * delta - h * (ks[N_STAGES, i] + ks[0, i])
+    for r in range(N_INTERP - 3):
+        row = coef[3 + r]
+        for i in range(ny):
+            row[i] = 0.0
+        for s in range(N_STAGES_EXTENDED):
+            d = tab_d[r, s]
+            for i in range(ny):
+                row[i] += d * ks[s, i]
+        for i in range(ny):
+            row[i] = h * row[i]
+
+
+@njit
+def dense_state(x, y, coef, out):
+    """The continuous extension (dense_coefficients) at x = (t - t_old) / h in [0, 1] of the
+    step from y, evaluated as scipy's Dop853DenseOutput does."""
+    for i in range(y.shape[0]):
         v = 0.0
         for n in range(N_INTERP):
-            v += f[N_INTERP - 1 - n]
+            v += coef[N_INTERP - 1 - n, i]
             v *= x if n % 2 == 0 else 1.0 - x
         out[i] = v + y[i]
 
@@ -180,7 +201,7 @@ def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_st
     Returns:
         (status, number of output rows filled).
     """
-    work = np.empty((N_STAGES_EXTENDED + 3, y.shape[0]))
+    work = np.empty((N_STAGES_EXTENDED + 4 + N_INTERP, y.shape[0]))
     auxes_work = np.zeros((3, N_AUX))
     return _adaptive(borrow(y), t0, borrow(t_out), borrow(seg_t), borrow(seg_q), borrow(seg_v),
                      borrow(seg_a), borrow(p), rtol, atol, max_steps, budget, h_max,
@@ -193,14 +214,16 @@ def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_st
 def _adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps, budget,
               h_max, tab_a, tab_b, tab_c, tab_e3, tab_e5, tab_d, states, auxes, counters, carry,
               work, auxes_work):
-    """run_adaptive on borrowed arrays (_jit.borrow); work (N_STAGES_EXTENDED + 3, ny) and
-    auxes_work (3, N_AUX) are its scratch."""
+    """run_adaptive on borrowed arrays (_jit.borrow); work (N_STAGES_EXTENDED + 4 + N_INTERP,
+    ny) and auxes_work (3, N_AUX) are its scratch."""
     safety, min_factor, max_factor = 0.9, 0.2, 10.0
     exponent = -1.0 / 8.0
     ny = y.shape[0]
     n_out = t_out.shape[0]
     ks = work[:N_STAGES_EXTENDED]
-    y_new, y_out, tmp = work[N_STAGES_EXTENDED], work[N_STAGES_EXTENDED + 1], work[-1]
+    at = N_STAGES_EXTENDED
+    y_new, y_out, tmp, acc = work[at], work[at + 1], work[at + 2], work[at + 3]
+    coef = work[at + 4:]
     aux, aux_new, aux_out = auxes_work[0], auxes_work[1], auxes_work[2]
     t_end = t_out[n_out - 1]
     t = t0
@@ -237,18 +260,10 @@ def _adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps
             h = target - t if landing else h_prop
             switched = False
             for s in range(1, N_STAGES):
-                for i in range(ny):
-                    acc_i = 0.0
-                    for r in range(s):
-                        acc_i += tab_a[s, r] * ks[r, i]
-                    tmp[i] = y[i] + h * acc_i
+                stage_state(h, y, ks, tab_a[s], s, acc, tmp)
                 rhs(t + tab_c[s] * h, tmp, s0, sq, sv, sa, p, ks[s], aux_new)
                 switched = switched or contact_pattern(aux_new) != pattern
-            for i in range(ny):
-                acc_i = 0.0
-                for r in range(N_STAGES):
-                    acc_i += tab_b[r] * ks[r, i]
-                y_new[i] = y[i] + h * acc_i
+            stage_state(h, y, ks, tab_b, N_STAGES, acc, y_new)
             t_new = target if landing else t + h
             rhs(t_new, y_new, s0, sq, sv, sa, p, ks[N_STAGES], aux_new)
             switched = switched or contact_pattern(aux_new) != pattern
@@ -296,11 +311,12 @@ def _adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps
         extended = False
         while k < n_out and t_out[k] < t_new and not (landing and t_new - t_out[k] < 1e-12):
             if not extended:
-                dense_stages(t, h, y, ks, tab_a, tab_c, s0, sq, sv, sa, p, tmp, aux_out)
+                dense_stages(t, h, y, ks, tab_a, tab_c, s0, sq, sv, sa, p, tmp, acc, aux_out)
+                dense_coefficients(h, y, y_new, ks, tab_d, coef)
                 nfev += N_STAGES_EXTENDED - N_STAGES - 1
                 extended = True
             t_k = t_out[k]
-            dense_state((t_k - t) / h, h, y, y_new, ks, tab_d, y_out)
+            dense_state((t_k - t) / h, y, coef, y_out)
             moved = finish_step(t_k, y_out, s0, sq, sv, sa, p, aux_out)
             rhs(t_k, y_out, s0, sq, sv, sa, p, tmp, aux_out)
             nfev += 1
