@@ -9,12 +9,12 @@ from __future__ import annotations
 import math
 
 from crane_sim.model._jit import local, local_matrix, njit
-from crane_sim.model.enums import LoadModel, Orientation, RopeModel, Status
+from crane_sim.model.enums import LoadModel, RopeModel, Status
 from crane_sim.model.kinematics import TIP, actuators_at, crane_kinematics
 from crane_sim.model.loads import four_slings, full, one_way, particle
 from crane_sim.model.rope import project_rigid
 from crane_sim.model.rotations import bryant_singular, normalise_quaternion, orientation
-from crane_sim.model.vectors import AUX_TENSION, P_LOAD, P_ORIENT, P_ROPE
+from crane_sim.model.vectors import AUX_TENSION, P_LOAD, P_ROPE
 
 OK = int(Status.OK)
 FAIL_NAN = int(Status.FAIL_NAN)
@@ -30,9 +30,9 @@ def rotating(p):
 
 @njit
 def projects(p):
-    """True when finish_step may change the state (quaternion or rigid-rope projection)."""
-    return int(p[P_ROPE]) == RopeModel.RIGID or (
-        rotating(p) and int(p[P_ORIENT]) == Orientation.QUATERNION)
+    """True when finish_step moves a step's end state by more than rounding: the rigid rope's
+    projection (the adaptive integrator normalises the quaternion of its outputs only)."""
+    return int(p[P_ROPE]) == RopeModel.RIGID
 
 
 @njit

@@ -176,7 +176,11 @@ def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_st
 
     An output inside a step is the interpolated state, passed through finish_step (the
     quaternion normalised, the rigid rope projected) with the aux of the right-hand side there;
-    an output a step ends on is the step's end state. A step across which any stage sees
+    an output a step ends on is the step's end state, its quaternion normalised. Between
+    outputs the quaternion is left as the steps carry it (its norm off 1 by about the
+    tolerance; the right-hand side reads the rotation normalised), so that the derivative at
+    a step's end serves as the next step's first stage; the rigid rope is projected after
+    every step, and its derivative evaluated afresh. A step across which any stage sees
     another set of pulling lines (contact_pattern: the rope or a sling going slack or taut) is
     done again to end at its first inner output, so that no output is interpolated across the
     switch (the step in between still spans it, as stepping to every output did).
@@ -338,10 +342,14 @@ def _adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps
         j_next = segment_index(seg_t, t, j)
         at_boundary = j_next != j
         j = j_next
-        moved = finish_step(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, aux)
-        drift = max(drift, moved)
-        if at_boundary or projects(p):
-            # The state or the actuator acceleration changed under the last stage.
+        if projects(p):
+            # The rigid rope's projection moves the state: its derivative afresh.
+            moved = finish_step(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, aux)
+            drift = max(drift, moved)
+            rhs(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, ks[0], aux)
+            nfev += 1
+        elif at_boundary:
+            # The actuator acceleration changed under the last stage.
             rhs(t, y, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, ks[0], aux)
             nfev += 1
         else:
@@ -354,7 +362,11 @@ def _adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_steps
             # The step ends on an output (or failed: its state is the next row, as before).
             aux[AUX_DRIFT] = drift
             drift = 0.0
-            states[k] = y
+            for i in range(ny):
+                y_out[i] = y[i]
+            if not projects(p):
+                finish_step(t, y_out, seg_t[j], seg_q[j], seg_v[j], seg_a[j], p, aux)
+            states[k] = y_out
             auxes[k] = aux
             k += 1
         if status != OK:

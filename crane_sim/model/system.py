@@ -84,15 +84,18 @@ def output_table(t_ns: npt.NDArray[np.int64], states: Vec, auxes: Vec, segs: Seg
     return table
 
 
-ADAPTIVE_MAX_H_LAMBDA = 2.8
-"""The adaptive integrator's steps keep |h lambda| <= this on the model's fastest mode."""
+ADAPTIVE_MAX_H_LAMBDA = 1.8
+"""The adaptive integrator's steps keep |h lambda| <= this on the model's fastest mode: there
+one DOP853 step carries a lightly damped oscillation to 2e-5 of its amplitude (1e-3 at 2.8),
+which its error estimate, built for smooth solutions, no longer reports faithfully."""
 
 
 @functools.lru_cache(maxsize=64)
 def adaptive_max_step(params: DynamicsParams) -> float:
     """The adaptive integrator's longest step (s; 0: none): |h lambda| <= ADAPTIVE_MAX_H_LAMBDA
     on the fastest of params.fast_modes (rope, rigid-rope stabilisation, pendulum, body swing),
-    about half of DOP853's stability bound (about 6), so those modes stay well inside it."""
+    a third of DOP853's stability bound (about 6), so those modes are resolved, not only
+    stable."""
     rates = [abs(lam) for _, _, eigen, value in fast_modes(params) for lam in eigen(value)]
     fastest = max(rates, default=0.0)
     return ADAPTIVE_MAX_H_LAMBDA / fastest if 0.0 < fastest < float('inf') else 0.0
