@@ -6,16 +6,20 @@ measured in the same run: scipy's solve_ivp (DOP853) over the whole cycle with a
 right-hand side and no breakpoint handling (benchmarks/naive_model.py). ``--part beyond``
 times the four-sling and crosswind scenarios (config/scenarios) the same way, with CPU time
 beside wall time (on a shared machine wall time counts the waits for a core), the cost of one
-right-hand side, and RK4's stability bound (crane_sim.model.stability). The dense-output
-row gives the full rigid body's adaptive run at rtol 1e-6: steps against outputs, wall time
-and hook error (goal: <= 10 ms and <= 1e-6 m; ``--body 1`` for the paper's body 1).
+right-hand side, and RK4's stability bound (crane_sim.model.stability). ``--part goal``
+(also part of paper and all) gives the goal's rows: the full rigid body (load.coupling full)
+with each of the paper's three bodies on the paper's cycle, adaptive at rtol 1e-6 and at the
+configured rtol: steps against outputs, right-hand-side evaluations, wall and CPU time (best
+of --repeat) and the hook's largest distance from the run at rtol 1e-12 (goal: <= 10 ms on
+one core and <= 1e-6 m), with the cost of one right-hand side per load model.
 
-    python benchmarks/bench_core.py [--repeat 5] [--body 3] [--part paper|beyond|all]
+    python benchmarks/bench_core.py [--repeat 5] [--body 3] [--part paper|beyond|goal|all]
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 import time
 from pathlib import Path
@@ -58,15 +62,19 @@ def best_cpu(repeat: int, fun):  # type: ignore[no-untyped-def]
 
 
 def rhs_cost_us(params) -> float:  # type: ignore[no-untyped-def]
-    """CPU microseconds of one right-hand side (best of 5 x 20000 calls from Python's loop
-    overhead removed by a compiled loop)."""
+    """CPU microseconds of one right-hand side (best of 5 x 20000 calls from a compiled loop,
+    on borrowed arrays as the integrators pass them)."""
     from numba import njit
+
+    from crane_sim.model._jit import borrow
 
     @njit
     def loop(n, y, p, dy, aux, q0):  # type: ignore[no-untyped-def]
         zero = np.zeros(4)
+        y, p, dy, aux, q0, z = borrow(y), borrow(p), borrow(dy), borrow(aux), borrow(q0), \
+            borrow(zero)
         for i in range(n):
-            kernels.rhs(1e-3 * i, y, 0.0, q0, zero, zero, p, dy, aux)
+            kernels.rhs(1e-3 * i, y, 0.0, q0, z, z, p, dy, aux)
         return dy[0]
 
     p, y = parameter_vector(params), initial_state(params)
@@ -116,14 +124,47 @@ def beyond(repeat: int) -> None:
                   f'CPU ({fastest[2]:.3f} s wall) (goal: <= 0.25 s on one core)')
 
 
+def goal_rows(repeat: int) -> None:
+    """The goal's rows: the full rigid body on the paper's cycle, bodies 1 to 3."""
+    print(f'\ngoal: rigid_body/full on the paper cycle, best of {repeat} (load average '
+          f'{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)')
+    print(f'{"body":>4s} {"rtol":>6s} {"steps":>6s} {"outputs":>7s} {"rhs evals":>9s} '
+          f'{"wall ms":>8s} {"CPU ms":>7s} {"hook err m":>10s}  goal (<= 10 ms, <= 1e-6 m)')
+    for body in (1, 2, 3):
+        sc = load_scenario([ROOT / 'config/paper_cycle.yaml',
+                            ROOT / f'config/loads/paper_body_{body}.yaml'],
+                           overrides={'load.model': 'rigid_body', 'load.coupling': 'full'})
+        base = sc.dynamics
+        reference = simulate(dataclasses.replace(base, rtol=1e-12, atol=1e-13), sc.cycle)
+        for params in (dataclasses.replace(base, rtol=1e-6, atol=1e-7), base):
+            simulate(params, sc.cycle)  # compile outside the timing
+            wall, cpu, run = best_cpu(repeat, lambda p=params, c=sc.cycle: simulate(p, c))
+            err = float(np.linalg.norm(run.vector('hook') - reference.vector('hook'),
+                                       axis=1).max())
+            verdict = 'met' if min(wall, cpu) <= 0.01 and err <= 1e-6 else 'NOT met'
+            print(f'{body:4d} {params.rtol:6.0e} {run.stats["steps"]:6.0f} {len(run.t):7d} '
+                  f'{run.stats["rhs_evals"]:9.0f} {wall * 1e3:8.2f} {cpu * 1e3:7.2f} '
+                  f'{err:10.2e}  {verdict}', flush=True)
+    sc = load_scenario([ROOT / 'config/paper_cycle.yaml'])
+    costs = []
+    for model, coupling in MODELS:
+        params = dataclasses.replace(sc.dynamics, load=dataclasses.replace(
+            sc.dynamics.load, model=model, coupling=coupling))
+        costs.append(f'{model}/{coupling} {rhs_cost_us(params) * 1e3:.0f} ns')
+    print('one right-hand side (CPU): ' + ', '.join(costs))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--body', type=int, default=3, choices=(1, 2, 3))
-    parser.add_argument('--part', choices=('paper', 'beyond', 'all'), default='all')
+    parser.add_argument('--part', choices=('paper', 'beyond', 'goal', 'all'), default='all')
     args = parser.parse_args()
     if args.part == 'beyond':
         beyond(args.repeat)
+        return 0
+    if args.part == 'goal':
+        goal_rows(args.repeat)
         return 0
     sc = load_scenario([ROOT / 'config/paper_cycle.yaml',
                         ROOT / f'config/loads/paper_body_{args.body}.yaml'])
@@ -151,8 +192,6 @@ def main() -> int:
             err = float(np.linalg.norm(run.vector('hook') - reference.vector('hook'),
                                        axis=1).max())
             rows.append((label, name, wall, err))
-            if label == 'rigid_body/full' and name == 'adaptive rtol 1e-06':
-                dense = (run.stats['steps'], len(run.t), wall, err)
             print(f'{label:22s} {name:24s} {wall:9.4f} {duration / wall:9.0f} {err:10.2e} '
                   f'{run.stats["steps"]:7.0f}', flush=True)
         if model == 'rigid_body' and coupling == 'full':
@@ -170,11 +209,6 @@ def main() -> int:
         rows.append(('naive rigid_body/full', f'solve_ivp DOP853 {rtol:.0e}', wall, err))
         print(f'{"naive rigid_body/full":22s} {f"solve_ivp DOP853 {rtol:.0e}":24s} {wall:9.4f} '
               f'{duration / wall:9.0f} {err:10.2e} {sol.t.size:7d}', flush=True)
-    steps, outputs, wall, err = dense
-    verdict = 'met' if wall <= 0.01 and err <= 1e-6 else 'NOT met'
-    print(f'\ndense output, rigid_body/full body {args.body} at rtol 1e-06: {steps:.0f} steps '
-          f'for {outputs} outputs, {wall * 1e3:.1f} ms wall, hook error {err:.1e} m against '
-          f'rtol 1e-12 (goal: <= 10 ms and <= 1e-6 m: {verdict})')
     goal = [r for r in rows if r[0] == 'rigid_body/full' and r[3] <= 1e-6]
     naive = [r for r in rows if r[0].startswith('naive') and r[3] <= 1e-6]
     if goal:
@@ -185,6 +219,7 @@ def main() -> int:
             slow = min(naive, key=lambda r: r[2])
             print(f'naive baseline at <= 1e-6 m: {slow[1]}, {slow[2]:.2f} s: '
                   f'{slow[2] / fastest[2]:.0f} x slower')
+    goal_rows(args.repeat)
     if args.part == 'all':
         beyond(args.repeat)
     return 0

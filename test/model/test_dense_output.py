@@ -9,12 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from model_helpers import PAPER, at_rest, dynamics
+from model_helpers import BODIES, PAPER, at_rest, dynamics
 
 from crane_sim.model import kernels as kn
 from crane_sim.model import system
 from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import cycle_segments, to_ns
+from crane_sim.model.rotations import ORIENT_AT
 from crane_sim.model.scenario import load_scenario
 
 BODY_1 = PAPER.parent / 'loads' / 'paper_body_1.yaml'
@@ -108,22 +109,42 @@ def test_dense_output_equals_a_step_landing_on_the_output(model: str, coupling: 
             ratios.append(float(np.max(np.abs(log.states[k] - landed[0]) / scale)))
     assert len(ratios) > 0.5 * len(log.t_out)   # most outputs are interpolated
     # The continuous extension is of order 7, the step of order 8, and only the step's error is
-    # controlled: the interpolant strays from the landed step by up to ~2e2 times the scaled
-    # tolerance (measured 2.1e2 particle, 98 full; median 0.03, 0.15), i.e. 1e-8 m/s in the
-    # hook's vertical velocity at rtol 1e-6, at the 45 rad/s rope bounce. Bounds 1e3 and 0.5.
-    assert max(ratios) < 1e3
-    assert float(np.median(ratios)) < 0.5
+    # controlled: the interpolant strays from the landed step by up to several times the
+    # scaled tolerance (measured 8.8 particle, 2.0 full; median 0.023, 0.029; with the steps
+    # capped at |h lambda| 2.8 instead of 1.8 on the rope's bounce: 2.1e2 and 98). Bounds 50
+    # and 0.1.
+    assert max(ratios) < 50.0
+    assert float(np.median(ratios)) < 0.1
+
+
+def paper_body(body: int, rtol: float) -> tuple[DynamicsParams, DutyCycle]:
+    """The paper's cycle with body 1, 2 or 3 as the full rigid body (load.coupling full)."""
+    sc = load_scenario([PAPER, BODIES[body - 1]], overrides={'load.model': 'rigid_body',
+                                                             'load.coupling': 'full'})
+    return dataclasses.replace(sc.dynamics, rtol=rtol, atol=rtol / 10), sc.cycle
+
+
+@pytest.mark.parametrize('body', [1, 2, 3])
+def test_full_body_at_rtol_1e6_follows_the_tight_run(body: int) -> None:
+    # The goal: every output's hook within 1e-6 m of the run at rtol 1e-12, with fewer steps
+    # than outputs. Measured 3.8e-8, 1.5e-8, 3.2e-8 m in 1972, 1751, 1604 steps for the 2501
+    # outputs; with the step cap at |h lambda| 2.8 instead of 1.8, body 1 strayed by 4.1e-6 m.
+    params, cycle = paper_body(body, 1e-6)
+    tight = system.simulate(dataclasses.replace(params, rtol=1e-12, atol=1e-13), cycle)
+    run = system.simulate(params, cycle)
+    assert run.status == tight.status == kn.OK
+    assert run.stats['steps'] < 0.8 * len(run.t)
+    err = np.linalg.norm(run.vector('hook') - tight.vector('hook'), axis=1).max()
+    assert err < 1e-6
 
 
 @pytest.mark.parametrize('model, coupling, rtol, bound', [
     ('particle', 'one_way', 1e-6, 1e-6), ('rigid_body', 'one_way', 1e-6, 1e-6),
-    ('rigid_body', 'full', 1e-8, 1e-6), ('rigid_body', 'full', 1e-9, 1e-7)])
+    ('rigid_body', 'full', 1e-9, 1e-7)])
 def test_hook_follows_the_tight_run(model: str, coupling: str, rtol: float,
                                     bound: float) -> None:
-    # Measured over the 50 s cycle against rtol 1e-12: particle 2.7e-7 m, one_way 1.5e-7 m
-    # (rtol 1e-6); full 3.3e-7 m (1e-8), 2.8e-8 m (1e-9). The full body at rtol 1e-6 strays by
-    # 4.1e-6 m: its 32 ms steps under-resolve the 16-70 rad/s rocking and rope bounce (the old
-    # integrator, steps capped by the 20 ms outputs, gave 8e-9 m; uncapped, 2.1e-5 m).
+    # Measured over the 50 s cycle (body 1) against rtol 1e-12: particle 4.5e-8 m, one_way
+    # 4.7e-8 m (rtol 1e-6); full 2.2e-8 m at the configured rtol 1e-9.
     params, cycle = paper(model, coupling, rtol)
     tight = system.simulate(dataclasses.replace(params, rtol=1e-12, atol=1e-13), cycle)
     run = system.simulate(params, cycle)
@@ -132,6 +153,25 @@ def test_hook_follows_the_tight_run(model: str, coupling: str, rtol: float,
         assert run.stats['steps'] < 0.8 * len(run.t)
     err = np.linalg.norm(run.vector('hook') - tight.vector('hook'), axis=1).max()
     assert err < bound
+
+
+def test_steps_keep_the_cap_and_outputs_a_unit_quaternion() -> None:
+    params, cycle = paper('rigid_body', 'full', 1e-6)
+    log = step_log(params, cycle, 10.0)
+    h_max = system.adaptive_max_step(params)
+    # |h lambda| <= 1.8 on the rope's axial mode of the full body 1 (71 rad/s): 25 ms.
+    assert 0.02 < h_max < 0.03
+    longest = max(s.t1 - s.t0 for s in log.steps)
+    assert longest <= h_max * (1.0 + 1e-12)
+    assert longest > 0.9 * h_max            # the cap is what bounds the quiet steps
+    # Between outputs the quaternion is left as the steps carry it; every output, inside a
+    # step or at its end, has it normalised (to rounding).
+    at = ORIENT_AT
+    norms = np.linalg.norm(log.states[:, at:at + 4], axis=1)
+    assert np.abs(norms - 1.0).max() < 1e-15
+    ends = [s for s in log.steps if not any(abs(log.t_out[k] - s.t1) < 1e-12 for k in s.rows)]
+    drift = max(abs(float(np.linalg.norm(s.y0[at:at + 4])) - 1.0) for s in log.steps)
+    assert ends and drift > 1e-15          # the steps' own states are not normalised
 
 
 OFF_GRID = {  # breakpoints between the 20 ms outputs
