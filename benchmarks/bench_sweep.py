@@ -1,41 +1,100 @@
-"""Throughput of crane-sim sweep: the paper's cycle 200 times on 1 and 2 Dask workers and as a
-plain loop in one process.
+"""Throughput of crane-sim sweep: the paper's cycle 200 times as a plain loop in one process and
+as a study on 1 and 2 Dask workers (batched as crane-sim sweep batches them), and on 1 worker
+with one run per task (the cost batching saves).
 
 Goals: 2 workers at least 1.8 x the rate of 1; the study's overhead per run (Dask, the part file
-of each run, the client's bookkeeping) at most 10 ms against the plain loop. The 200 runs
-differ only in the initial slew angle, which turns the whole crane and leaves the work alike.
+of each run, the client's bookkeeping) at most 10 ms against the plain loop. The runs differ
+only in the initial slew angle, which turns the whole crane and leaves the work alike.
 Rates are taken from the first submission to the last row stored: the cluster's start and the
-workers' warm-up are left out (and printed). The plain loop runs before and after the Dask
-studies and their mean is the reference. The machine's load average is printed beside each
-figure: on a shared machine the ratios move with it.
+workers' warm-up are left out (and printed).
 
-    python benchmarks/bench_sweep.py [--runs 200]
+On a shared machine the other users' load moves every figure, so the measurements are
+interleaved: each round runs every configuration once, one after the other, in an order that
+rotates from round to round, and the figures are the medians over the rounds; the overhead is
+taken within each round (a study against the plain loop measured next to it). The load
+average is printed beside each figure. The overhead is split into the study's own cost (its
+wall time per run beyond the runs' own wall_s on the worker) and the run being slower in a
+worker than in a plain process; the client's CPU per run (the client, the local scheduler
+and the part files, all in this process) is what the study adds to the machine. Beside each
+figure: the cores the other users' processes kept busy meanwhile (the machine's CPU time from
+/proc/stat less this process's and its local workers'), a direct measure of the noise.
+
+    python benchmarks/bench_sweep.py [--runs 200] [--rounds 3]
 """
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
 from crane_sim.study.run import execute, warm_up
-from crane_sim.study.spec import load_study
-from crane_sim.study.sweep import run_study, settings_of
+from crane_sim.study.spec import Study, load_study
+from crane_sim.study.sweep import Batching, run_study, settings_of
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 
 
-def load() -> str:
-    return '/'.join(f'{v:.1f}' for v in os.getloadavg())
+def load() -> float:
+    return os.getloadavg()[0]
+
+
+def machine_cpu_s() -> float:
+    """CPU time every process of the machine has used since boot (s; /proc/stat)."""
+    with open('/proc/stat') as stream:
+        ticks = [int(v) for v in stream.readline().split()[1:]]
+    return (sum(ticks) - ticks[3] - ticks[4]) / os.sysconf('SC_CLK_TCK')   # minus idle, iowait
+
+
+def own_cpu_s() -> float:
+    """CPU time of this process and of its children that ended (the local workers), s."""
+    return sum(u.ru_utime + u.ru_stime for u in (resource.getrusage(resource.RUSAGE_SELF),
+                                                  resource.getrusage(resource.RUSAGE_CHILDREN)))
+
+
+@dataclass
+class Figure:
+    """One configuration measured once: ms per run, the run itself on its worker (ms), the
+    client's CPU per run (ms), the 1-minute load average at the end, and the cores the other
+    users' processes kept busy meanwhile (mean over the measurement, cluster start included)."""
+
+    ms_per_run: float
+    run_ms: float
+    client_cpu_ms: float
+    load: float
+    others: float = 0.0
+
+
+def plain_loop(study: Study, folder: Path) -> Figure:
+    settings = settings_of(study, folder)
+    walls = []
+    start = time.perf_counter()
+    for spec in study.runs:
+        walls.append(execute(spec, settings)['wall_s'])
+    took = time.perf_counter() - start
+    n = len(study.runs)
+    return Figure(1e3 * took / n, 1e3 * statistics.fmean(walls), 1e3 * took / n, load())
+
+
+def dask(study: Study, folder: Path, workers: int, batching: Batching) -> Figure:
+    result = run_study(study, folder, workers=workers, progress=False, batching=batching)
+    n = len(study.runs)
+    assert len(result.rows) == n and all(r['status'] == 'ok' for r in result.rows)
+    inside = statistics.fmean(r['wall_s'] for r in result.rows)
+    return Figure(1e3 * result.runs_s / n, 1e3 * inside, 1e3 * result.client_cpu_s / n, load())
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--runs', type=int, default=200)
+    parser.add_argument('--rounds', type=int, default=3)
     args = parser.parse_args()
     folder = Path(tempfile.mkdtemp(prefix='bench_sweep_'))
     path = folder / 'bench.yaml'
@@ -46,45 +105,64 @@ def main() -> None:
                     'max.tension', 'final.rope_angle']}))
     study = load_study(path)
     n = len(study.runs)
-    print(f"{n} runs of the paper's 50 s cycle (rigid body, one_way, adaptive rtol 1e-9); "
-          f'{os.cpu_count()} cores; load average (1/5/15 min) {load()} at the start')
+    print(f"{n} runs of the paper's 50 s cycle (rigid body, one_way, adaptive rtol 1e-9), "
+          f'{args.rounds} rounds; {os.cpu_count()} cores; load average (1/5/15 min) '
+          + '/'.join(f'{v:.1f}' for v in os.getloadavg()) + ' at the start')
+    warm = warm_up(study.runs[0], settings_of(study, folder))
+    print(f'warm-up in this process {warm:.2f} s')
 
-    settings = settings_of(study, folder / 'loop')
-    warm = warm_up(study.runs[0], settings)
+    configs: dict[str, Callable[[Path], Figure]] = {
+        'plain loop': lambda out: plain_loop(study, out),
+        'Dask, 1 worker': lambda out: dask(study, out, 1, Batching()),
+        'Dask, 1 worker, 1 run/task': lambda out: dask(study, out, 1, Batching(runs=1)),
+        'Dask, 2 workers': lambda out: dask(study, out, 2, Batching()),
+    }
+    names = list(configs)
+    figures: dict[str, list[Figure]] = {name: [] for name in names}
+    for r in range(args.rounds):
+        order = names[r % len(names):] + names[:r % len(names)]
+        for name in order:
+            started, machine, own = time.perf_counter(), machine_cpu_s(), own_cpu_s()
+            fig = configs[name](folder / f'{r}_{names.index(name)}')
+            took = time.perf_counter() - started
+            fig.others = (machine_cpu_s() - machine - own_cpu_s() + own) / took
+            figures[name].append(fig)
+            outside = took - n * fig.ms_per_run / 1e3
+            print(f'round {r + 1} {name:27s} {fig.ms_per_run:7.2f} ms/run '
+                  f'{1e3 / fig.ms_per_run:6.2f} runs/s  run itself {fig.run_ms:6.2f} ms  '
+                  f'client CPU {fig.client_cpu_ms:5.2f} ms/run  (start, warm-up, table '
+                  f'{outside:4.1f} s; load {fig.load:.1f}, others on {fig.others:.2f} cores)',
+                  flush=True)
 
-    def plain_loop(label: str) -> float:
-        start = time.perf_counter()
-        for spec in study.runs:
-            execute(spec, settings)
-        took = time.perf_counter() - start
-        print(f'plain loop {label}, 1 process: {took:7.2f} s  {n / took:6.2f} runs/s  '
-              f'{1e3 * took / n:7.2f} ms/run  (load {load()})')
-        return took
+    def med(name: str, value: Callable[[Figure], float]) -> float:
+        return statistics.median(value(f) for f in figures[name])
 
-    loops = [plain_loop('before')]
-    rates: dict[int, float] = {}
-    per_run: dict[int, float] = {}
-    for workers in (1, 2):
-        started = time.perf_counter()
-        result = run_study(study, folder / f'dask_{workers}', workers=workers, progress=False)
-        assert len(result.rows) == n and all(r['status'] == 'ok' for r in result.rows)
-        rates[workers] = n / result.runs_s
-        per_run[workers] = result.runs_s / n
-        inside = statistics.fmean(r['wall_s'] for r in result.rows)
-        print(f'Dask, {workers} worker{"s" if workers > 1 else " "}:          '
-              f'{result.runs_s:7.2f} s  {rates[workers]:6.2f} runs/s  '
-              f'{1e3 * per_run[workers]:7.2f} ms/run  (the run itself {1e3 * inside:.2f} ms on '
-              f'its worker; client + scheduler CPU {1e3 * result.client_cpu_s / n:.2f} ms/run; '
-              f'cluster start, '
-              f'warm-up and table {time.perf_counter() - started - result.runs_s:.1f} s; '
-              f'load {load()})')
-    loops.append(plain_loop('after '))
-    loop = statistics.fmean(loops) / n
-    print(f'overhead per run, 1 worker against the plain loop (mean of before and after): '
-          f'{1e3 * (per_run[1] - loop):+.2f} ms (goal <= 10 ms); warm-up in this process '
-          f'{warm:.2f} s')
-    print(f'2 workers / 1 worker: {rates[2] / rates[1]:.2f} x (goal >= 1.8 x); '
-          f'load {load()} at the end')
+    def per_round(a: str, b: str, value: Callable[[Figure, Figure], float]) -> str:
+        each = [value(x, y) for x, y in zip(figures[a], figures[b])]
+        others = [max(x.others, y.others) for x, y in zip(figures[a], figures[b])]
+        return (f'{statistics.median(each):+.2f} (rounds: '
+                + ', '.join(f'{v:+.2f} with others on {o:.2f} cores'
+                            for v, o in zip(each, others)) + ')')
+
+    print('\nmedians over the rounds:')
+    for name in names:
+        print(f'  {name:27s} {med(name, lambda f: f.ms_per_run):7.2f} ms/run  '
+              f'{1e3 / med(name, lambda f: f.ms_per_run):6.2f} runs/s  run itself '
+              f'{med(name, lambda f: f.run_ms):6.2f} ms  client CPU '
+              f'{med(name, lambda f: f.client_cpu_ms):5.2f} ms/run')
+    for name in ('Dask, 1 worker', 'Dask, 1 worker, 1 run/task'):
+        print(f'{name}: overhead per run against the plain loop, ms (goal <= 10): '
+              + per_round(name, 'plain loop', lambda d, p: d.ms_per_run - p.ms_per_run))
+        print("  of it the study's own (wall per run beyond the run on its worker): "
+              + per_round(name, name, lambda d, _: d.ms_per_run - d.run_ms))
+        print('  of it the run slower on its worker than in the plain loop: '
+              + per_round(name, 'plain loop', lambda d, p: d.run_ms - p.run_ms))
+        print(f'  client + scheduler CPU per run: {med(name, lambda f: f.client_cpu_ms):.2f} ms')
+    print('2 workers / 1 worker, rate (goal >= 1.8): '
+          + per_round('Dask, 1 worker', 'Dask, 2 workers',
+                      lambda one, two: one.ms_per_run / two.ms_per_run).replace('+', ''))
+    print(f'load average at the end {load():.1f}')
+
 
 if __name__ == '__main__':
     main()

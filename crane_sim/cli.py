@@ -8,7 +8,7 @@
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
-    crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N]
+    crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N] [--batch RUNS]
 
 A run that failed (a model failure: NaN, a rigid rope that would push...) leaves a bag and CSV
 ending at its last good step, the failure's time and reason in the bag's metadata; simulate,
@@ -310,13 +310,15 @@ def cmd_animate(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     """A parameter study on Dask (crane_sim.study): every combination checked, then run."""
     from crane_sim.study.spec import load_study
-    from crane_sim.study.sweep import run_study, summary
+    from crane_sim.study.sweep import Batching, run_study, summary
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f'--workers {args.workers}: allowed: an integer >= 1')
+    if args.batch is not None and args.batch < 1:
+        raise ParameterError(f'--batch {args.batch}: allowed: an integer >= 1 (runs per task)')
     study = load_study(args.study)
     print(f'study {study.name}: {len(study.runs)} runs', file=sys.stderr, flush=True)
     result = run_study(study, args.output, scheduler=args.scheduler, workers=args.workers,
-                       progress=not args.no_progress)
+                       progress=not args.no_progress, batching=Batching(runs=args.batch))
     print(summary(study, result))
     return 130 if result.interrupted else 0
 
@@ -414,6 +416,8 @@ def parser() -> argparse.ArgumentParser:
     sweep.add_argument('--scheduler', metavar='ADDRESS',
                        help='a Dask scheduler, tcp://host:port (default: a local cluster)')
     sweep.add_argument('--workers', type=int, help='local cluster size (default: the cores)')
+    sweep.add_argument('--batch', type=int, metavar='RUNS',
+                       help='runs per Dask task (default: sized to take about 0.5 s)')
     sweep.add_argument('--no-progress', action='store_true', help='no progress bar')
     sweep.set_defaults(func=cmd_sweep)
     return top

@@ -1,4 +1,4 @@
-"""One run of a study, as a Dask worker (or a plain loop) executes it, and the workers' warm-up.
+"""The runs of a study, as a Dask worker (or a plain loop) executes them, and the warm-up.
 
 A run gets its parameters as mappings (not files), so a worker on another machine needs only
 crane_sim installed; it returns one row (a dict of plain values), never the trajectory.
@@ -97,6 +97,15 @@ def execute(spec: RunSpec, settings: Settings) -> dict[str, Any]:
         row.update(status=STATUS_FAILED, reason=f'{type(err).__name__}: {err}')
     row['wall_s'] = time.perf_counter() - start
     return row
+
+
+def execute_batch(specs: list[RunSpec], settings: Settings) -> list[dict[str, Any]]:
+    """Run several combinations one after the other in one Dask task: their rows, in order.
+
+    One task per run costs the client, the scheduler and the worker a few ms of bookkeeping;
+    a batch pays it once. Each run is execute()d alone, so a failing run is its own row.
+    """
+    return [execute(spec, settings) for spec in specs]
 
 
 def _write_bag(path: Path, params: DynamicsParams, run: Trajectory, spec: RunSpec) -> None:

@@ -3,8 +3,12 @@
 OUTPUT/runs/KEY.json holds one finished run's row (KEY: the hash of its full parameter set);
 it is written to a temporary file and renamed into place, so it is there whole or not at all.
 A resumed study reads these and skips the runs they hold. OUTPUT/results.parquet and
-results.csv are rebuilt from the part files (also written aside and renamed), so a crash at
-any moment leaves the previous table or the new one, never half of one.
+results.csv are rebuilt from the part files (also written aside, synced and renamed), so a
+crash at any moment leaves the previous table or the new one, never half of one.
+
+A part file is not synced: once renamed it survives the end of any process (the kernel holds
+it), and after a power loss or a kernel crash it is there whole, or missing, or unreadable
+(empty), which read_parts counts as not stored, so the run is run again; never a wrong row.
 """
 from __future__ import annotations
 
@@ -25,13 +29,17 @@ FIXED = ('run', 'key')
 TAIL = ('status', 'reason', 'wall_s')
 
 
-def _atomic_write(path: Path, write: Any) -> Path:
-    """Call write(temporary path) in path's folder, then rename it over path."""
+def _atomic_write(path: Path, write: Any, *, sync: bool = True) -> Path:
+    """Call write(temporary path) in path's folder, sync it to disk (unless sync is False),
+    then rename it over path."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
     os.close(fd)
     try:
         write(tmp)
+        if sync:
+            with open(tmp, 'rb+') as stream:
+                os.fsync(stream.fileno())
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -40,13 +48,11 @@ def _atomic_write(path: Path, write: Any) -> Path:
 
 
 def write_part(output: Path, row: dict[str, Any]) -> Path:
-    """Store one finished run's row as OUTPUT/runs/KEY.json (atomically, synced to disk)."""
+    """Store one finished run's row as OUTPUT/runs/KEY.json (atomically, not synced)."""
     def write(tmp: str) -> None:
         with open(tmp, 'w') as stream:
             json.dump(row, stream, sort_keys=True)
-            stream.flush()
-            os.fsync(stream.fileno())
-    return _atomic_write(output / PARTS / f'{row["key"]}.json', write)
+    return _atomic_write(output / PARTS / f'{row["key"]}.json', write, sync=False)
 
 
 def read_parts(output: Path) -> dict[str, dict[str, Any]]:

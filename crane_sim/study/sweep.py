@@ -4,9 +4,10 @@ Without an address the study starts a LocalCluster of worker processes (one thre
 many as the machine has cores, or --workers), everything listening on 127.0.0.1 only and on
 free ports, the dashboard off.
 Each worker warms the core up once (crane_sim.study.run.WarmUp) before it takes a run. Runs
-are submitted with their key as the task key; each finished row is stored at once
-(crane_sim.study.store), so Ctrl-C or a killed client loses nothing, and a worker that dies has
-its runs rescheduled on the others by the Dask scheduler.
+go to the workers in batches (Batching: about half a second of runs per Dask task), a few
+batches per worker thread at a time; each row of a returned batch is stored at once
+(crane_sim.study.store), so Ctrl-C or a killed client loses at most the batches in flight, and
+a worker that dies has its batches rescheduled on the others by the Dask scheduler.
 """
 from __future__ import annotations
 
@@ -14,9 +15,11 @@ import logging
 import os
 import shutil
 import signal
+import statistics
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -25,12 +28,48 @@ from typing import Any
 
 from crane_sim.errors import CraneSimError
 from crane_sim.study import store
-from crane_sim.study.run import STATUS_FAILED, STATUS_OK, Settings, WarmUp, execute
-from crane_sim.study.spec import Study
+from crane_sim.study.run import STATUS_FAILED, STATUS_OK, Settings, WarmUp, execute_batch
+from crane_sim.study.spec import RunSpec, Study
+
+IN_FLIGHT = 2
+"""Batches out per worker thread: the one it runs and the next, queued on it."""
 
 
 class StudyError(CraneSimError):
     """A study cannot go on: its scheduler is gone or the output folder is unusable."""
+
+
+@dataclass(frozen=True)
+class Batching:
+    """How many runs go into one Dask task.
+
+    A task costs the client, the scheduler and its worker a few ms of bookkeeping whatever it
+    holds, so short runs go in batches: sized from the runs' wall time on their workers so far
+    (median of the last 256) to take about target_s each, at most max_runs, and at most an
+    equal share per worker thread of the runs not yet submitted, so the workers finish
+    together. The first batches, before any run has ended, hold one run. runs: a fixed size
+    instead (1: one task per run).
+    """
+
+    target_s: float = 0.5
+    max_runs: int = 64
+    runs: int | None = None
+
+    def size(self, run_s: float | None, remaining: int, threads: int) -> int:
+        """Runs in the next batch.
+
+        Args:
+            run_s: a run's wall time on its worker (median so far), s; None before any ended.
+            remaining: runs not submitted yet (>= 1).
+            threads: the cluster's worker threads.
+        """
+        if self.runs is not None:
+            return max(1, min(self.runs, remaining))
+        if run_s is None:
+            return 1
+        by_time = int(self.target_s / max(run_s, 1e-6))
+        share = -(-remaining // max(threads, 1))
+        return max(1, min(by_time, self.max_runs, share))
 
 
 @dataclass
@@ -107,7 +146,8 @@ def _complete(row: dict[str, Any] | None, study: Study) -> bool:
 
 
 def run_study(study: Study, output: Path, *, scheduler: str | None = None,
-              workers: int | None = None, progress: bool = True) -> StudyResult:
+              workers: int | None = None, progress: bool = True,
+              batching: Batching | None = None) -> StudyResult:
     """Run every combination not stored yet, then write the table, figures and summary data.
 
     Args:
@@ -116,6 +156,7 @@ def run_study(study: Study, output: Path, *, scheduler: str | None = None,
         scheduler: a Dask scheduler address (tcp://host:port); None: a LocalCluster.
         workers: LocalCluster size; default the machine's cores.
         progress: show a progress bar with rate and ETA on stderr.
+        batching: how many runs go in one Dask task; default Batching().
     Raises:
         StudyError: the scheduler cannot be reached or is lost mid-study (what finished is
             stored: the same command resumes).
@@ -132,7 +173,7 @@ def run_study(study: Study, output: Path, *, scheduler: str | None = None,
     if todo:
         try:
             n_workers = _submit_all(study, todo, settings, output, scheduler, workers,
-                                    progress, clock)
+                                    progress, batching or Batching(), clock)
         except KeyboardInterrupt:
             interrupted = True
     result = finish(study, output, ran=clock.stored, skipped=len(study.runs) - len(todo),
@@ -143,40 +184,89 @@ def run_study(study: Study, output: Path, *, scheduler: str | None = None,
     return result
 
 
-def _submit_all(study: Study, todo: list[Any], settings: Settings, output: Path,
-                scheduler: str | None, workers: int | None, progress: bool,
+def _failed(spec: RunSpec, settings: Settings, err: BaseException) -> dict[str, Any]:
+    """The row of a run whose task raised (KilledWorker: the run killed its workers)."""
+    return {'key': spec.key, 'run': spec.index, **spec.values, **dict.fromkeys(settings.metrics),
+            'status': STATUS_FAILED, 'reason': f'{type(err).__name__}: {err}', 'wall_s': None}
+
+
+def _task_key(batch: list[RunSpec]) -> str:
+    if len(batch) == 1:
+        return f'crane-sim-run-{batch[0].key}'
+    return f'crane-sim-runs-{batch[0].key}-{len(batch)}'
+
+
+def _threads(client: Any) -> int:
+    return max(1, sum(client.nthreads().values()))
+
+
+def _submit_all(study: Study, todo: list[RunSpec], settings: Settings, output: Path,
+                scheduler: str | None, workers: int | None, progress: bool, batching: Batching,
                 clock: Clock) -> int:
-    """Submit the runs and store each row as it comes; clock keeps the time it took."""
+    """Submit the runs in batches and store each row as its batch comes back.
+
+    IN_FLIGHT batches per worker thread are out at any time (one running, the next queued on
+    its worker), so the workers never wait for the client; the rest are sized and submitted as
+    batches return. A batch whose task raised (its worker died more than the scheduler's
+    allowed-failures times) goes again one run per task, so only the run that kills workers is
+    a failed row.
+    """
     from distributed import as_completed
     from distributed.client import FutureCancelledError
     from tqdm import tqdm
     with dask_client(scheduler, workers) as client:
         client.register_plugin(WarmUp(todo[0], settings))
         n_workers = len(client.scheduler_info(n_workers=-1)['workers'])
+        threads, counted_s = _threads(client), time.perf_counter()
         clock.first_s = clock.last_s = time.perf_counter()
         cpu = time.process_time()
-        futures = {client.submit(execute, spec, settings, key=f'crane-sim-run-{spec.key}',
-                                 pure=False): spec for spec in todo}
+        pending, singles = deque(todo), deque[RunSpec]()
+        walls: deque[float] = deque(maxlen=256)
+        in_flight: dict[Any, list[RunSpec]] = {}
+        done = as_completed()
+
+        def refill() -> None:
+            while (pending or singles) and len(in_flight) < IN_FLIGHT * threads:
+                if singles:
+                    batch = [singles.popleft()]
+                else:
+                    size = batching.size(statistics.median(walls) if walls else None,
+                                         len(pending), threads)
+                    batch = [pending.popleft() for _ in range(size)]
+                future = client.submit(execute_batch, batch, settings, key=_task_key(batch),
+                                       pure=False)
+                in_flight[future] = batch
+                done.add(future)
+
+        refill()
         bar = tqdm(total=len(study.runs), initial=len(study.runs) - len(todo), unit='run',
                    desc=study.name, file=sys.stderr, disable=not progress, smoothing=0.1)
         with bar:
-            for future in as_completed(futures):
-                spec = futures[future]
+            for future in done:
+                batch = in_flight.pop(future)
                 try:
-                    row = future.result()
+                    rows = future.result()
                 except FutureCancelledError as err:
                     raise StudyError(
-                        f'the scheduler lost run {spec.index} ({err}); finished runs are '
+                        f'the scheduler lost run {batch[0].index} ({err}); finished runs are '
                         'stored: run the same command to resume') from err
-                except Exception as err:  # noqa: BLE001 (KilledWorker: the run kills workers)
-                    row = {'key': spec.key, 'run': spec.index, **spec.values,
-                           **dict.fromkeys(settings.metrics), 'status': STATUS_FAILED,
-                           'reason': f'{type(err).__name__}: {err}', 'wall_s': None}
-                store.write_part(output, row)
+                except Exception as err:  # noqa: BLE001 (KilledWorker: a run kills workers)
+                    if len(batch) > 1:
+                        singles.extend(batch)
+                        rows = []
+                    else:
+                        rows = [_failed(batch[0], settings, err)]
+                for row in rows:
+                    store.write_part(output, row)
+                    if row['wall_s'] is not None:
+                        walls.append(row['wall_s'])
                 clock.last_s = time.perf_counter()
                 clock.cpu_s = time.process_time() - cpu
-                clock.stored += 1
-                bar.update(1)
+                clock.stored += len(rows)
+                bar.update(len(rows))
+                if clock.last_s - counted_s > 1.0:   # workers may join or leave
+                    threads, counted_s = _threads(client), clock.last_s
+                refill()
     return n_workers
 
 
