@@ -31,6 +31,20 @@ from crane_sim.study import store
 from crane_sim.study.run import STATUS_FAILED, STATUS_OK, Settings, WarmUp, execute_batch
 from crane_sim.study.spec import RunSpec, Study
 
+QUIET = {
+    # The sampling profiler feeds only the dashboard, which is off: it would take the GIL
+    # every 10 ms from each worker's runs.
+    'distributed.worker.profile.enabled': False,
+    # Dask's housekeeping at its defaults (the blocked-loop check every 20 ms, the system
+    # monitor every 0.5 s, the memory monitor every 0.1 s) costs an idle local cluster 47 ms
+    # of CPU a second in the client's process (scheduler, nannies) and 25 ms in each worker,
+    # taken from the runs; at these intervals 9 and 5 ms.
+    'distributed.admin.tick.interval': '1s',
+    'distributed.admin.system-monitor.interval': '2s',
+    'distributed.worker.memory.monitor-interval': '500ms',
+}
+"""Dask settings of a local cluster (its scheduler, nannies and workers)."""
+
 IN_FLIGHT = 2
 """Batches out per worker thread: the one it runs and the next, queued on it."""
 
@@ -106,6 +120,7 @@ class StudyResult:
 @contextmanager
 def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     """A distributed Client: on the scheduler at this address, or on a loopback LocalCluster."""
+    import dask
     from distributed import Client, LocalCluster
     if scheduler:
         try:
@@ -116,18 +131,16 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
             yield client
         return
     n = workers or os.cpu_count() or 1
-    # The sampling profiler feeds only the dashboard, which is off: it would take the GIL
-    # every 10 ms from each worker's runs.
-    quiet = {'distributed.worker.profile.enabled': False}
     # Worker processes inherit an ignored SIGINT: Ctrl-C reaches the client alone, which
     # stores what finished and closes the cluster (instead of a traceback per worker).
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               host='127.0.0.1', dashboard_address='127.0.0.1:0',
-                               silence_logs=logging.ERROR, config=quiet,
-                               scheduler_kwargs={'dashboard': False})
+        with dask.config.set(QUIET):   # the scheduler and nannies, in this process
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   host='127.0.0.1', dashboard_address='127.0.0.1:0',
+                                   silence_logs=logging.ERROR, config=QUIET,
+                                   scheduler_kwargs={'dashboard': False})
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)

@@ -33,7 +33,7 @@ from crane_sim.launcher import stop_process
 from crane_sim.study.run import execute
 from crane_sim.study.spec import load_study
 from crane_sim.study.store import PARTS
-from crane_sim.study.sweep import settings_of
+from crane_sim.study.sweep import Batching, settings_of
 
 SHORT_CYCLE = {'/**/control_profiles': {'ros__parameters': {
     'cycle_duration_s': 4.0,
@@ -105,7 +105,9 @@ def parts(output: Path) -> int:
 
 
 @contextmanager
-def dask_cluster(folder: Path, n_workers: int) -> Iterator[tuple[str, list[subprocess.Popen]]]:
+def dask_cluster(folder: Path, n_workers: int, worker_args: tuple[str, ...] = ('--no-nanny',),
+                 scheduler_env: dict[str, str] | None = None,
+                 ) -> Iterator[tuple[str, list[subprocess.Popen]]]:
     """`dask scheduler` and n `dask worker` processes on loopback; all stopped at the end."""
     from distributed import Client
     folder.mkdir(parents=True, exist_ok=True)
@@ -115,12 +117,13 @@ def dask_cluster(folder: Path, n_workers: int) -> Iterator[tuple[str, list[subpr
     try:
         started.append(subprocess.Popen(
             [sys.executable, '-m', 'dask', 'scheduler', '--host', '127.0.0.1', '--port', '0',
-             '--no-dashboard', '--scheduler-file', str(info)], stdout=log, stderr=log))
+             '--no-dashboard', '--scheduler-file', str(info)], stdout=log, stderr=log,
+            env=os.environ | (scheduler_env or {})))
         address = wait_for(lambda: info.exists() and json.loads(info.read_text() or '{}')
                            .get('address'), 'scheduler file')
         workers = [subprocess.Popen(
             [sys.executable, '-m', 'dask', 'worker', address, '--host', '127.0.0.1',
-             '--no-dashboard', '--no-nanny', '--nthreads', '1', '--name', f'worker-{i}'],
+             '--no-dashboard', *worker_args, '--nthreads', '1', '--name', f'worker-{i}'],
             stdout=log, stderr=log) for i in range(n_workers)]
         started.extend(workers)
         with Client(address, timeout='30s') as client:
@@ -190,12 +193,77 @@ def test_local_default_runs_the_grid_and_records_the_failures(
     assert (output / 'results.parquet').stat().st_mtime_ns >= before
 
 
+def test_batches_are_sized_from_the_runs_wall_time() -> None:
+    batching = Batching(target_s=0.5, max_runs=64)
+    assert batching.size(None, 100, 2) == 1      # no run has ended: nothing to size from
+    assert batching.size(0.1, 100, 2) == 5       # 0.5 s of 0.1 s runs
+    assert batching.size(0.001, 1000, 2) == 64   # at most max_runs
+    assert batching.size(0.01, 9, 2) == 5        # at most an equal share per thread of the rest
+    assert batching.size(2.0, 100, 2) == 1       # a run longer than the target goes alone
+    assert Batching(runs=8).size(None, 100, 2) == 8
+    assert Batching(runs=8).size(0.1, 3, 2) == 3
+
+
 def test_hand_started_cluster_gives_the_local_table(
         local_run: tuple[Path, str], grid_study: Path, cluster: str) -> None:
     output = grid_study.parent / 'on_cluster'
     assert main(['sweep', str(grid_study), '--output', str(output), '--scheduler', cluster,
                  '--no-progress']) == 0
     assert rows(output) == rows(local_run[0])
+
+
+def test_one_batch_holding_failing_runs_gives_the_table_of_one_run_per_task(
+        local_run: tuple[Path, str], grid_study: Path, cluster: str) -> None:
+    # The local study sent its 4 runs one per task (none had ended when they went out); here
+    # the 4 go in one task, the two rigid bodies that fail beside the two particles.
+    output = grid_study.parent / 'one_batch'
+    assert main(['sweep', str(grid_study), '--output', str(output), '--scheduler', cluster,
+                 '--batch', '4', '--no-progress']) == 0
+    table = rows(output)
+    assert [r['status'] for r in table] == ['ok', 'failed', 'ok', 'failed']
+    assert table == rows(local_run[0])
+
+
+KILLER = """# Preloaded into a dask worker: the grid's last run ends the worker's process.
+import os
+
+import crane_sim.study.run as run
+
+_execute = getattr(run, 'unpatched_execute', run.execute)   # the preload may run twice
+run.unpatched_execute = _execute
+LAST = {'crane.initial_rope_length_m': 1.6, 'load.model': 'rigid_body'}
+
+
+def execute(spec, settings):
+    if spec.values == LAST:
+        os._exit(3)
+    return _execute(spec, settings)
+
+
+run.execute = execute
+"""
+
+
+def test_a_run_that_kills_its_worker_fails_alone_and_its_batch_runs(
+        local_run: tuple[Path, str], grid_study: Path, tmp_path: Path) -> None:
+    # One worker under a nanny (which restarts it), and a scheduler that gives a task up the
+    # first time its worker dies: the batch of 4 dies with its worker, goes again one run per
+    # task, and only the run that kills is a failed row (KilledWorker); the killer is the last
+    # run, so no other run is queued on the worker it kills.
+    killer = tmp_path / 'killer.py'
+    killer.write_text(KILLER)
+    output = tmp_path / 'out'
+    with dask_cluster(tmp_path / 'cluster', 1, worker_args=('--preload', str(killer)),
+                      scheduler_env={'DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES': '0'},
+                      ) as (address, _):
+        assert main(['sweep', str(grid_study), '--output', str(output), '--scheduler', address,
+                     '--batch', '4', '--no-progress']) == 0
+    table, expected = rows(output), rows(local_run[0])
+    assert table[:3] == expected[:3]
+    last = table[3]
+    assert (last['status'], last['sway_period_s']) == ('failed', None)
+    assert last['reason'].startswith('KilledWorker') and last['key'] in last['reason']
+    assert parts(output) == 4
 
 
 @pytest.fixture(scope='module')
@@ -215,9 +283,11 @@ def long_reference(long_study: Path) -> list[dict[str, Any]]:
 def test_a_killed_worker_has_its_runs_retried_on_the_other(
         long_study: Path, long_reference: list[dict[str, Any]],
         tmp_path: Path) -> None:
+    # Batches of 6: the first stored rows are a whole batch, and the killed worker holds the
+    # batch it runs and the next; both go again on the other worker.
     output = tmp_path / 'out'
     with dask_cluster(tmp_path / 'cluster', 2) as (address, workers):
-        proc = sweep_cli(long_study, output, '--scheduler', address)
+        proc = sweep_cli(long_study, output, '--scheduler', address, '--batch', '6')
         try:
             wait_for(lambda: parts(output) >= 1, 'first stored run')
             workers[0].send_signal(signal.SIGKILL)
@@ -268,6 +338,29 @@ def test_an_interrupted_study_resumes_with_the_same_command(
     assert (int(found[1]), int(found[2])) == (stored, total - stored)
     assert rows(output) == long_reference
     assert parts(output) == total
+
+
+def test_a_resumed_study_runs_only_what_is_not_stored_whatever_its_batches(
+        long_study: Path, long_reference: list[dict[str, Any]], cluster: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    output = tmp_path / 'out'
+    command = ['sweep', str(long_study), '--output', str(output), '--scheduler', cluster,
+               '--batch', '5', '--no-progress']
+    assert main(command) == 0
+    keys = [r['key'] for r in long_reference]
+    # Every third run lost, so each batch of 5 straddles stored runs; and two part files as
+    # a power loss can leave them (they are not synced): empty, and cut short.
+    for key in keys[::3]:
+        (output / PARTS / f'{key}.json').unlink()
+    (output / PARTS / f'{keys[1]}.json').write_text('')
+    cut = output / PARTS / f'{keys[2]}.json'
+    cut.write_text(cut.read_text()[:40])
+    lost = len(keys[::3]) + 2
+    capsys.readouterr()
+    assert main(command) == 0
+    assert f'{len(keys) - lost} stored before, {lost} run now' in capsys.readouterr().out
+    assert rows(output) == long_reference
+    assert parts(output) == len(keys)
 
 
 def _group_gone(pgid: int) -> bool:
