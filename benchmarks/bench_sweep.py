@@ -24,6 +24,7 @@ figure: the cores the other users' processes kept busy meanwhile (the machine's 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import statistics
@@ -35,9 +36,10 @@ from pathlib import Path
 
 import yaml
 
-from crane_sim.study.run import execute, warm_up
-from crane_sim.study.spec import Study, load_study
-from crane_sim.study.sweep import Batching, run_study, settings_of
+from crane_sim.study import store
+from crane_sim.study.run import Settings, execute, warm_up
+from crane_sim.study.spec import RunSpec, Study, load_study
+from crane_sim.study.sweep import Batching, dask_client, run_study, settings_of
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config'
 
@@ -80,7 +82,7 @@ def plain_loop(study: Study, folder: Path) -> Figure:
         walls.append(execute(spec, settings)['wall_s'])
     took = time.perf_counter() - start
     n = len(study.runs)
-    return Figure(1e3 * took / n, 1e3 * statistics.fmean(walls), 1e3 * took / n, load())
+    return Figure(1e3 * took / n, 1e3 * statistics.fmean(walls), 0.0, load())
 
 
 def dask(study: Study, folder: Path, workers: int, batching: Batching) -> Figure:
@@ -89,6 +91,72 @@ def dask(study: Study, folder: Path, workers: int, batching: Batching) -> Figure
     assert len(result.rows) == n and all(r['status'] == 'ok' for r in result.rows)
     inside = statistics.fmean(r['wall_s'] for r in result.rows)
     return Figure(1e3 * result.runs_s / n, 1e3 * inside, 1e3 * result.client_cpu_s / n, load())
+
+
+def empty_batch(specs: list[RunSpec], settings: Settings) -> list[dict[str, object]]:
+    """A task shaped like a batch of runs (the same specs in, rows alike out) that runs nothing."""
+    return [{'key': s.key, 'run': s.index, **s.values, **dict.fromkeys(settings.metrics, 1.0),
+             'status': 'ok', 'reason': '', 'wall_s': 0.0} for s in specs]
+
+
+def timed_runs(specs: list[RunSpec], settings: Settings) -> list[tuple[float, float]]:
+    """Run each spec; its wall time and its thread's CPU time, s."""
+    out = []
+    for spec in specs:
+        wall, cpu = time.perf_counter(), time.thread_time()
+        execute(spec, settings)
+        out.append((time.perf_counter() - wall, time.thread_time() - cpu))
+    return out
+
+
+def components(study: Study, folder: Path, rounds: int) -> None:
+    """Where a study's time goes beyond its runs, each part measured alone."""
+    from distributed import as_completed
+    settings = settings_of(study, folder)
+    specs = list(study.runs)
+    n = len(specs)
+    print('\nwhere the time goes (each part alone):')
+    row = empty_batch(specs[:1], settings)[0]
+    for sync in (True, False):
+        took = []
+        for spec in specs:
+            start = time.perf_counter()
+            store._atomic_write(folder / f'parts_{sync}' / f'{spec.key}.json',
+                                lambda tmp: Path(tmp).write_text(json.dumps(row)), sync=sync)
+            took.append(time.perf_counter() - start)
+        print(f'  part file, {"synced (fsync)" if sync else "renamed only  "}: median '
+              f'{1e3 * statistics.median(took):.2f} ms, mean {1e3 * statistics.fmean(took):.2f}'
+              f' ms (load {load():.1f})')
+    with dask_client(None, 1) as client:
+        client.submit(empty_batch, specs[:1], settings, pure=False).result()
+        for size in (1, 10, 50):
+            batches = [specs[i:i + size] for i in range(0, n, size)]
+            start, cpu = time.perf_counter(), time.process_time()
+            futures = [client.submit(empty_batch, b, settings, pure=False) for b in batches]
+            for future in as_completed(futures):
+                future.result()
+            took, cpu = time.perf_counter() - start, time.process_time() - cpu
+            print(f'  Dask, 1 worker, tasks of {size:2d} empty runs: {1e3 * took / n:.2f} ms/run '
+                  f'wall, client + scheduler CPU {1e3 * cpu / n:.2f} ms/run (load {load():.1f})')
+        # The same runs in the worker and here, in alternating blocks, so both see the same
+        # load; the thread's CPU time is the run's own work, whatever else shares the core.
+        block = max(1, n // (2 * rounds))
+        here: list[tuple[float, float]] = []
+        there: list[tuple[float, float]] = []
+        timed_runs(specs[:1], settings)
+        client.submit(timed_runs, specs[:1], settings, pure=False).result()
+        for r in range(2 * rounds):
+            part = specs[r * block:(r + 1) * block]
+            for where in (('here', 'there') if r % 2 else ('there', 'here')):
+                if where == 'here':
+                    here.extend(timed_runs(part, settings))
+                else:
+                    there.extend(client.submit(timed_runs, part, settings, pure=False).result())
+        for label, got in (('in a worker    ', there), ('in this process', here)):
+            wall = statistics.median(w for w, _ in got)
+            print(f'  the run {label}: median wall {1e3 * wall:.2f} ms, CPU '
+                  f'{1e3 * statistics.median(c for _, c in got):.2f} ms ({len(got)} runs in '
+                  f'blocks of {block}, alternating; load {load():.1f})')
 
 
 def main() -> None:
@@ -161,6 +229,7 @@ def main() -> None:
     print('2 workers / 1 worker, rate (goal >= 1.8): '
           + per_round('Dask, 1 worker', 'Dask, 2 workers',
                       lambda one, two: one.ms_per_run / two.ms_per_run).replace('+', ''))
+    components(study, folder / 'components', args.rounds)
     print(f'load average at the end {load():.1f}')
 
 
