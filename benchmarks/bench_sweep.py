@@ -11,13 +11,20 @@ workers' warm-up are left out (and printed).
 On a shared machine the other users' load moves every figure, so the measurements are
 interleaved: each round runs every configuration once, one after the other, in an order that
 rotates from round to round, and the figures are the medians over the rounds; the overhead is
-taken within each round (a study against the plain loop measured next to it). The load
+taken within each round (a study against the plain loop of the same round). The load
 average is printed beside each figure. The overhead is split into the study's own cost (its
 wall time per run beyond the runs' own wall_s on the worker) and the run being slower in a
 worker than in a plain process; the client's CPU per run (the client, the local scheduler
 and the part files, all in this process) is what the study adds to the machine. Beside each
 figure: the cores the other users' processes kept busy meanwhile (the machine's CPU time from
 /proc/stat less this process's and its local workers'), a direct measure of the noise.
+
+Then each part alone: a part file written synced and renamed only; Dask tasks of 1, 10 and 50
+runs that run nothing (the scheduling, transfer and bookkeeping per run); and the same runs
+in a worker and in this process in alternating blocks, wall and CPU time (whether a run is
+slower in a worker, seen apart from the load that moves the rounds). The last line adds the
+two parts that are robust to the load: the study's own wall per run, and the run slower in a
+worker.
 
     python benchmarks/bench_sweep.py [--runs 200] [--rounds 3]
 """
@@ -109,8 +116,12 @@ def timed_runs(specs: list[RunSpec], settings: Settings) -> list[tuple[float, fl
     return out
 
 
-def components(study: Study, folder: Path, rounds: int) -> None:
-    """Where a study's time goes beyond its runs, each part measured alone."""
+def components(study: Study, folder: Path, rounds: int) -> float:
+    """Where a study's time goes beyond its runs, each part measured alone.
+
+    Returns:
+        How much longer the run takes in a worker than here (median wall, interleaved), ms.
+    """
     from distributed import as_completed
     settings = settings_of(study, folder)
     specs = list(study.runs)
@@ -157,6 +168,7 @@ def components(study: Study, folder: Path, rounds: int) -> None:
             print(f'  the run {label}: median wall {1e3 * wall:.2f} ms, CPU '
                   f'{1e3 * statistics.median(c for _, c in got):.2f} ms ({len(got)} runs in '
                   f'blocks of {block}, alternating; load {load():.1f})')
+    return 1e3 * (statistics.median(w for w, _ in there) - statistics.median(w for w, _ in here))
 
 
 def main() -> None:
@@ -229,7 +241,11 @@ def main() -> None:
     print('2 workers / 1 worker, rate (goal >= 1.8): '
           + per_round('Dask, 1 worker', 'Dask, 2 workers',
                       lambda one, two: one.ms_per_run / two.ms_per_run).replace('+', ''))
-    components(study, folder / 'components', args.rounds)
+    slower = components(study, folder / 'components', args.rounds)
+    own = med('Dask, 1 worker', lambda f: f.ms_per_run - f.run_ms)
+    print(f'overhead per run, 1 worker, from its two parts measured against noise: the '
+          f"study's own {own:+.2f} ms + the run slower in a worker {slower:+.2f} ms = "
+          f'{own + slower:+.2f} ms (goal <= 10 ms)')
     print(f'load average at the end {load():.1f}')
 
 
