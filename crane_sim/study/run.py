@@ -5,6 +5,7 @@ crane_sim installed; it returns one row (a dict of plain values), never the traj
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -133,6 +134,28 @@ def warm_up(spec: RunSpec, settings: Settings) -> float:
     return time.perf_counter() - start
 
 
+class ClosingHeartbeat(logging.Filter):
+    """Drops the error a Dask worker logs when it closes with a heartbeat in flight.
+
+    Worker.close closes the worker's connections while a heartbeat may still wait on one, and
+    the heartbeat then logs 'Failed to communicate with scheduler' with a traceback: noise of a
+    stop that was asked for (Ctrl-C, the end of a study). The same error while the worker
+    runs is kept.
+    """
+
+    def __init__(self, worker: Any) -> None:
+        super().__init__()
+        self.worker = worker
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        """False (drop) for that error while the worker is closing."""
+        from distributed.core import Status
+        closing = self.worker.status in (Status.closing, Status.closing_gracefully,
+                                         Status.closed)
+        return not (closing and record.getMessage().startswith(
+            'Failed to communicate with scheduler during heartbeat'))
+
+
 class WarmUp(WorkerPlugin):
     """Runs warm_up once in every worker process, also in workers that join later.
 
@@ -146,5 +169,9 @@ class WarmUp(WorkerPlugin):
         self.settings = settings
 
     def setup(self, worker: Any) -> None:
-        """Warm the worker's process up before it takes a run."""
+        """Warm the worker's process up before it takes a run; hush its closing heartbeat (for
+        the worker's life: Worker.close tears plugins down before it closes connections)."""
+        log = logging.getLogger('distributed.worker')
+        if not any(isinstance(f, ClosingHeartbeat) and f.worker is worker for f in log.filters):
+            log.addFilter(ClosingHeartbeat(worker))
         warm_up(self.spec, self.settings)

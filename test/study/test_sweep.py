@@ -10,6 +10,7 @@ simulate), so the file stays well under two minutes on a loaded 2-core machine.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 import re
@@ -30,7 +31,7 @@ from conftest import CONFIG
 
 from crane_sim.cli import main
 from crane_sim.launcher import stop_process
-from crane_sim.study.run import execute
+from crane_sim.study.run import ClosingHeartbeat, execute
 from crane_sim.study.spec import load_study
 from crane_sim.study.store import PARTS
 from crane_sim.study.sweep import Batching, settings_of
@@ -202,6 +203,23 @@ def test_batches_are_sized_from_the_runs_wall_time() -> None:
     assert batching.size(2.0, 100, 2) == 1       # a run longer than the target goes alone
     assert Batching(runs=8).size(None, 100, 2) == 8
     assert Batching(runs=8).size(0.1, 3, 2) == 3
+
+
+def test_a_closing_workers_failed_heartbeat_is_dropped_and_a_running_ones_kept() -> None:
+    from types import SimpleNamespace
+
+    from distributed.core import Status
+    worker = SimpleNamespace(status=Status.running)
+    hush = ClosingHeartbeat(worker)
+
+    def record(msg: str) -> logging.LogRecord:
+        return logging.LogRecord('distributed.worker', logging.ERROR, __file__, 1, msg, None,
+                                 None)
+    heartbeat = 'Failed to communicate with scheduler during heartbeat.'
+    assert hush.filter(record(heartbeat))
+    worker.status = Status.closing
+    assert not hush.filter(record(heartbeat))
+    assert hush.filter(record('Compute Failed'))
 
 
 def test_hand_started_cluster_gives_the_local_table(
