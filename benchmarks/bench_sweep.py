@@ -44,7 +44,7 @@ from pathlib import Path
 import yaml
 
 from crane_sim.study import store
-from crane_sim.study.run import Settings, execute, warm_up
+from crane_sim.study.run import Settings, WarmUp, execute, warm_up
 from crane_sim.study.spec import RunSpec, Study, load_study
 from crane_sim.study.sweep import Batching, dask_client, run_study, settings_of
 
@@ -106,13 +106,16 @@ def empty_batch(specs: list[RunSpec], settings: Settings) -> list[dict[str, obje
              'status': 'ok', 'reason': '', 'wall_s': 0.0} for s in specs]
 
 
-def timed_runs(specs: list[RunSpec], settings: Settings) -> list[tuple[float, float]]:
-    """Run each spec; its wall time and its thread's CPU time, s."""
+def timed_runs(specs: list[RunSpec], settings: Settings) -> list[tuple[float, float, int]]:
+    """Run each spec; its wall time and its thread's CPU time, s, and the process's page
+    faults meanwhile."""
     out = []
     for spec in specs:
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         wall, cpu = time.perf_counter(), time.thread_time()
         execute(spec, settings)
-        out.append((time.perf_counter() - wall, time.thread_time() - cpu))
+        out.append((time.perf_counter() - wall, time.thread_time() - cpu,
+                    resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults))
     return out
 
 
@@ -152,10 +155,10 @@ def components(study: Study, folder: Path, rounds: int) -> float:
         # The same runs in the worker and here, in alternating blocks, so both see the same
         # load; the thread's CPU time is the run's own work, whatever else shares the core.
         block = max(1, n // (2 * rounds))
-        here: list[tuple[float, float]] = []
-        there: list[tuple[float, float]] = []
+        here: list[tuple[float, float, int]] = []
+        there: list[tuple[float, float, int]] = []
+        client.register_plugin(WarmUp(specs[0], settings))   # the worker as a study has it
         timed_runs(specs[:1], settings)
-        client.submit(timed_runs, specs[:1], settings, pure=False).result()
         for r in range(2 * rounds):
             part = specs[r * block:(r + 1) * block]
             for where in (('here', 'there') if r % 2 else ('there', 'here')):
@@ -164,11 +167,13 @@ def components(study: Study, folder: Path, rounds: int) -> float:
                 else:
                     there.extend(client.submit(timed_runs, part, settings, pure=False).result())
         for label, got in (('in a worker    ', there), ('in this process', here)):
-            wall = statistics.median(w for w, _ in got)
+            wall = statistics.median(w for w, _, _ in got)
             print(f'  the run {label}: median wall {1e3 * wall:.2f} ms, CPU '
-                  f'{1e3 * statistics.median(c for _, c in got):.2f} ms ({len(got)} runs in '
-                  f'blocks of {block}, alternating; load {load():.1f})')
-    return 1e3 * (statistics.median(w for w, _ in there) - statistics.median(w for w, _ in here))
+                  f'{1e3 * statistics.median(c for _, c, _ in got):.2f} ms, '
+                  f'{statistics.median(f for _, _, f in got):.0f} page faults ({len(got)} runs '
+                  f'in blocks of {block}, alternating; load {load():.1f})')
+    return 1e3 * (statistics.median(w for w, _, _ in there)
+                  - statistics.median(w for w, _, _ in here))
 
 
 def main() -> None:

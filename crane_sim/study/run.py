@@ -5,8 +5,10 @@ crane_sim installed; it returns one row (a dict of plain values), never the traj
 """
 from __future__ import annotations
 
+import ctypes
 import logging
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -134,6 +136,29 @@ def warm_up(spec: RunSpec, settings: Settings) -> float:
     return time.perf_counter() - start
 
 
+M_TRIM_THRESHOLD = -1
+M_MMAP_THRESHOLD = -3
+"""glibc's mallopt parameters (malloc.h)."""
+
+
+def keep_freed_memory() -> bool:
+    """Let malloc keep a run's freed arrays for the next run, where the process was started
+    with MALLOC_TRIM_THRESHOLD_ set (Dask's nanny sets 65536 in every worker).
+
+    Any such setting also fixes glibc's mmap threshold at 128 kB, so each of a run's large
+    arrays is mapped afresh and page-faulted in: about 650 more page faults per run of the
+    paper's cycle. This sets the thresholds a plain process reaches by itself (32 MiB, and
+    twice that to trim). Returns True where it applied (glibc, the variable set).
+    """
+    if 'MALLOC_TRIM_THRESHOLD_' not in os.environ:
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(M_TRIM_THRESHOLD, 64 << 20))
+
+
 class ClosingHeartbeat(logging.Filter):
     """Drops the error a Dask worker logs when it closes with a heartbeat in flight.
 
@@ -169,8 +194,10 @@ class WarmUp(WorkerPlugin):
         self.settings = settings
 
     def setup(self, worker: Any) -> None:
-        """Warm the worker's process up before it takes a run; hush its closing heartbeat (for
-        the worker's life: Worker.close tears plugins down before it closes connections)."""
+        """Warm the worker's process up before it takes a run; keep freed memory; hush its
+        closing heartbeat (for the worker's life: Worker.close tears plugins down before it
+        closes connections)."""
+        keep_freed_memory()
         log = logging.getLogger('distributed.worker')
         if not any(isinstance(f, ClosingHeartbeat) and f.worker is worker for f in log.filters):
             log.addFilter(ClosingHeartbeat(worker))
