@@ -19,6 +19,7 @@ ROSDEP_KEYS = {
     # animate: Pillow, tqdm; imageio_ffmpeg is optional there (Debian's ffmpeg serves too).
     'PIL': 'python3-pil', 'tqdm': 'python3-tqdm', 'imageio_ffmpeg': 'ffmpeg',
     'distributed': 'python3-distributed-pip', 'pyarrow': 'python3-pyarrow-pip',
+    'dask': 'python3-distributed-pip',   # dask[distributed]: distributed brings dask
 }
 
 
