@@ -146,7 +146,7 @@ def keep_freed_memory() -> bool:
     with MALLOC_TRIM_THRESHOLD_ set (Dask's nanny sets 65536 in every worker).
 
     Any such setting also fixes glibc's mmap threshold at 128 kB, so each of a run's large
-    arrays is mapped afresh and page-faulted in: about 650 more page faults per run of the
+    arrays is mapped afresh and page-faulted in: about 620 more page faults per run of the
     paper's cycle. This sets the thresholds a plain process reaches by itself (32 MiB, and
     twice that to trim). Returns True where it applied (glibc, the variable set).
     """
