@@ -1,11 +1,14 @@
-"""One run of a study, as a Dask worker (or a plain loop) executes it, and the workers' warm-up.
+"""The runs of a study, as a Dask worker (or a plain loop) executes them, and the warm-up.
 
 A run gets its parameters as mappings (not files), so a worker on another machine needs only
 crane_sim installed; it returns one row (a dict of plain values), never the trajectory.
 """
 from __future__ import annotations
 
+import ctypes
+import logging
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,6 +102,15 @@ def execute(spec: RunSpec, settings: Settings) -> dict[str, Any]:
     return row
 
 
+def execute_batch(specs: list[RunSpec], settings: Settings) -> list[dict[str, Any]]:
+    """Run several combinations one after the other in one Dask task: their rows, in order.
+
+    One task per run costs the client, the scheduler and the worker a few ms of bookkeeping;
+    a batch pays it once. Each run is execute()d alone, so a failing run is its own row.
+    """
+    return [execute(spec, settings) for spec in specs]
+
+
 def _write_bag(path: Path, params: DynamicsParams, run: Trajectory, spec: RunSpec) -> None:
     import shutil
 
@@ -124,6 +136,51 @@ def warm_up(spec: RunSpec, settings: Settings) -> float:
     return time.perf_counter() - start
 
 
+M_TRIM_THRESHOLD = -1
+M_MMAP_THRESHOLD = -3
+"""glibc's mallopt parameters (malloc.h)."""
+
+
+def keep_freed_memory() -> bool:
+    """Let malloc keep a run's freed arrays for the next run, where the process was started
+    with MALLOC_TRIM_THRESHOLD_ set (Dask's nanny sets 65536 in every worker).
+
+    Any such setting also fixes glibc's mmap threshold at 128 kB, so each of a run's large
+    arrays is mapped afresh and page-faulted in: about 620 more page faults per run of the
+    paper's cycle. This sets the thresholds a plain process reaches by itself (32 MiB, and
+    twice that to trim). Returns True where it applied (glibc, the variable set).
+    """
+    if 'MALLOC_TRIM_THRESHOLD_' not in os.environ:
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(M_MMAP_THRESHOLD, 32 << 20)) and bool(mallopt(M_TRIM_THRESHOLD, 64 << 20))
+
+
+class ClosingHeartbeat(logging.Filter):
+    """Drops the error a Dask worker logs when it closes with a heartbeat in flight.
+
+    Worker.close closes the worker's connections while a heartbeat may still wait on one, and
+    the heartbeat then logs 'Failed to communicate with scheduler' with a traceback: noise of a
+    stop that was asked for (Ctrl-C, the end of a study). The same error while the worker
+    runs is kept.
+    """
+
+    def __init__(self, worker: Any) -> None:
+        super().__init__()
+        self.worker = worker
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        """False (drop) for that error while the worker is closing."""
+        from distributed.core import Status
+        closing = self.worker.status in (Status.closing, Status.closing_gracefully,
+                                         Status.closed)
+        return not (closing and record.getMessage().startswith(
+            'Failed to communicate with scheduler during heartbeat'))
+
+
 class WarmUp(WorkerPlugin):
     """Runs warm_up once in every worker process, also in workers that join later.
 
@@ -137,5 +194,11 @@ class WarmUp(WorkerPlugin):
         self.settings = settings
 
     def setup(self, worker: Any) -> None:
-        """Warm the worker's process up before it takes a run."""
+        """Warm the worker's process up before it takes a run; keep freed memory; hush its
+        closing heartbeat (for the worker's life: Worker.close tears plugins down before it
+        closes connections)."""
+        keep_freed_memory()
+        log = logging.getLogger('distributed.worker')
+        if not any(isinstance(f, ClosingHeartbeat) and f.worker is worker for f in log.filters):
+            log.addFilter(ClosingHeartbeat(worker))
         warm_up(self.spec, self.settings)
