@@ -286,11 +286,12 @@ def test_a_run_that_kills_its_worker_fails_alone_and_its_batch_runs(
 
 @pytest.fixture(scope='module')
 def long_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """36 particle runs of 30 s each: long enough to stop something in the middle."""
+    """48 particle runs of 60 s each (about 1 s of work in all since the right-hand side got
+    cheap): long enough to stop something in the middle."""
     return write_study(tmp_path_factory.mktemp('long'), 'long', {
-        'crane.initial_rope_length_m': {'range': [0.8, 2.0], 'count': 6},
+        'crane.initial_rope_length_m': {'range': [0.8, 2.0], 'count': 8},
         'slew.peak_velocity[0]': {'range': [0.05, 0.3], 'count': 6}, 'load.model': ['particle']},
-        duration_s=30.0)
+        duration_s=60.0)
 
 
 @pytest.fixture(scope='module')
