@@ -123,10 +123,10 @@ class Graph:
         rclpy.try_shutdown(context=self.context)
 
 
-def lockstep_free() -> float:
-    """One free-running lockstep run over the 50 s cycle; returns its real-time factor."""
+def lockstep_free(sim_s: float) -> float:
+    """One free-running lockstep run of sim_s simulated seconds; returns its real-time factor."""
     graph = Graph('-p', 'lockstep:=true', '-p', 'real_time_factor:=0.0',
-                  '-p', 'stop_at_s:=50.0', '-p', 'diagnostics_rate_hz:=1.0')
+                  '-p', f'stop_at_s:={float(sim_s)!r}', '-p', 'diagnostics_rate_hz:=1.0')
     try:
         graph.spin_until(lambda: graph.node.count_publishers('/joint_states') > 0)
         graph.spin_until(lambda: bool(graph.diag))   # waiting for the first command
@@ -290,12 +290,14 @@ def main() -> None:
     parser.add_argument('--paced-s', type=float, default=60.0)
     parser.add_argument('--skip-paced', action='store_true')
     parser.add_argument('--params', type=Path, default=PAPER)
+    parser.add_argument('--sim-s', type=float, default=50.0,
+                        help='simulated seconds of each free-running lockstep run')
     parser.add_argument('--repeats', type=int, default=3,
                         help='free-running lockstep runs (the median is the figure)')
     args = parser.parse_args()
     PARAMS[0] = args.params.resolve()
     hot_path()
-    factors = sorted(lockstep_free() for _ in range(args.repeats))
+    factors = sorted(lockstep_free(args.sim_s) for _ in range(args.repeats))
     print(f'   median real-time factor of {args.repeats} runs: '
           f'{factors[len(factors) // 2]:.2f} (range {factors[0]:.2f} to {factors[-1]:.2f})')
     if not args.skip_paced:
