@@ -17,7 +17,6 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -42,13 +41,6 @@ TOPIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """QoS of every topic the nodes publish and of crane/command: reliable, 100 messages deep."""
-
-QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
-"""Event callbacks of the publishers crane_dynamics and control_profiles use every step: none.
-rclpy's default ones (a warning on an incompatible QoS or type) put two event handlers per
-publisher into every wait set, and with twenty publishers each spin of the executor cost
-0.49 ms with nothing to do, more than the step itself (docs/ros.md, "Speed"); a subscriber
-whose QoS or type does not match still warns on its side."""
 
 # Declared by rclpy itself or by every node.
 _ALWAYS_KNOWN = frozenset({'use_sim_time', 'start_type_description_service'})

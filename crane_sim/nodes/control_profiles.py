@@ -97,8 +97,7 @@ class ControlProfiles(Node):
         self._last_tick = -1
         self._last_clock_ns = -1
         self.commands_published = 0
-        self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS,
-                                          event_callbacks=_ros.QUIET_PUBLISHER)
+        self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS)
         self._template: Template | None = None
         self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)

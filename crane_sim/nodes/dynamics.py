@@ -108,15 +108,15 @@ class CraneDynamics(Node):
         self._state_pubs: dict[str, Any] = {}
         self._templates: dict[str, Template] = {}   # by topic: how its messages serialize
         self._add_publishers(contract.STATE_TOPICS)
-        self._clock_pub = self._publisher(Clock, contract.CLOCK.name, _ros.TOPIC_QOS)
-        self._diag_pub = self._publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
-                                         _ros.TOPIC_QOS)
+        self._clock_pub = self.create_publisher(Clock, contract.CLOCK.name, _ros.TOPIC_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                               _ros.TOPIC_QOS)
         self._tf_pub = None
         self._counts: dict[str, int] = dict.fromkeys(
             names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name], 0)
         self._set_tf(self.params.publish_tf)
         # robot_description: the URDF, published again by _build_model whenever it changes.
-        self._description_pub = self._publisher(
+        self._description_pub = self.create_publisher(
             conversions.msg_class(contract.ROBOT_DESCRIPTION.msgtype),
             contract.ROBOT_DESCRIPTION.name, DESCRIPTION_QOS)
 
@@ -171,15 +171,11 @@ class CraneDynamics(Node):
         self._pacer.restart()
         self._stats.reset()
 
-    def _publisher(self, msg_type: type, topic: str, qos: QoSProfile) -> Any:
-        """A publisher without rclpy's default event callbacks (_ros.QUIET_PUBLISHER)."""
-        return self.create_publisher(msg_type, topic, qos, event_callbacks=_ros.QUIET_PUBLISHER)
-
     def _add_publishers(self, topics: tuple[contract.Topic, ...]) -> None:
         """Publishers of the topics not published yet."""
         for t in topics:
             if t.name not in self._state_pubs:
-                self._state_pubs[t.name] = self._publisher(
+                self._state_pubs[t.name] = self.create_publisher(
                     conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
 
     def _set_tf(self, on: bool) -> None:
@@ -187,7 +183,7 @@ class CraneDynamics(Node):
             if TFMessage is None:
                 self.get_logger().info('tf2_msgs does not import here: /tf is not broadcast')
                 return
-            self._tf_pub = self._publisher(TFMessage, contract.TF.name, TF_QOS)
+            self._tf_pub = self.create_publisher(TFMessage, contract.TF.name, TF_QOS)
         elif not on and self._tf_pub is not None:
             self.destroy_publisher(self._tf_pub)
             self._tf_pub = None
