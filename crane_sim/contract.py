@@ -123,6 +123,10 @@ def _rotation(row: Vec) -> Vec:
     return rot
 
 
+_NO_CORNERS = np.empty((0, 3))
+"""The sling corners of a load without slings."""
+
+
 class ContractMessages:
     """Builds the contract's messages of one crane from output rows.
 
@@ -153,7 +157,7 @@ class ContractMessages:
         header = self.header(t_ns)
         pose = {'position': _xyz(row, 'com_x'), 'orientation': _quat(row)}
         rot = _rotation(row)
-        corners = self._corner_points(row, rot)
+        corners = self._corner_points(row, rot) if self._slung else _NO_CORNERS
         v_body = rot.T @ row[_C['com_vx']:_C['com_vx'] + 3]
         tension = float(row[_C['tension']])
         rope = row[_C['hook_x']:_C['hook_x'] + 3] - row[_C['tip_x']:_C['tip_x'] + 3]

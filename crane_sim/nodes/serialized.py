@@ -4,13 +4,13 @@ rclpy converts a Python message to C and serializes it on each publish, 5 to 130
 (a MarkerArray the most): most of a step's cost. From one step to the next a topic's message
 changes only in its numbers (stamps, positions, forces); its strings and sequence lengths, and
 so the byte layout of its CDR serialization, stay. A Template serializes a topic's first
-message once with rclpy, finds where each number of the contract's field mapping lies in those
-bytes, and from then on writes each new mapping's numbers into a copy of them, which rclpy
-publishes as serialized data as it is. rclpy reads back from them the message it would have
-serialized itself (checked when a template is made, and tested message by message over whole
-runs); the padding between fields is zero, where rclpy's own bytes leave it uninitialised. A
-mapping of another shape (a string, a key or a sequence length changed) makes the template
-learn that shape afresh.
+message once (its own CDR writer, which notes where each number of the contract's field
+mapping lies in the bytes), and from then on writes each new mapping's numbers into a copy of
+them, which rclpy publishes as serialized data as it is. rclpy reads back from them the
+message it would have serialized itself (checked when a template is made, and tested message
+by message over whole runs); the padding between fields is zero, where rclpy's own bytes
+leave it uninitialised. A mapping of another shape (a string, a key or a sequence length
+changed) makes the template learn that shape afresh.
 """
 from __future__ import annotations
 
