@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.errors import ParameterError
+from crane_sim.model.drives import ACCEL_TOLERANCE
 from crane_sim.model.params import DutyCycle, DynamicsParams, Pulse
 from crane_sim.model.schema import ACTUATORS
 
@@ -166,15 +167,19 @@ def position_range(table: SegmentTable) -> tuple[Vec, Vec]:
 
 
 def check_cycle_limits(dynamics: DynamicsParams, cycle: DutyCycle,
-                       max_rates: tuple[tuple[str, float], ...] = ()) -> None:
+                       max_rates: tuple[tuple[str, float], ...] = (),
+                       max_accels: tuple[tuple[str, float], ...] = ()) -> None:
     """Refuse a duty cycle the crane cannot follow: an actuator driven past its position limit
-    at any time of the cycle (with repeat: of any repetition), or faster than its max_rates.
+    at any time of the cycle (with repeat: of any repetition), faster than its max_rates, or
+    accelerated harder than its max_accels (so that the drives follow the cycle as it is).
 
     Args:
         dynamics: the crane (initial positions and limits).
         cycle: the duty cycle, its return leg included.
         max_rates: (parameter name, largest rate) per actuator (schema.max_rates); () skips
             the rate check.
+        max_accels: (parameter name, largest acceleration) per actuator (schema.max_accels);
+            () skips the acceleration check.
     Raises:
         ParameterError: naming the actuator's parameters, the time or repetition, and the
             limit.
@@ -198,6 +203,16 @@ def check_cycle_limits(dynamics: DynamicsParams, cycle: DutyCycle,
                 f'at {ends[:, i].max():.6g} {units[i]}/s near t = {table.t[j]:.3f} s, faster '
                 f'than {param} = {fastest:g} {units[i]}/s; allowed: |rate| <= {fastest:g} '
                 f'{units[i]}/s (overlapping pulses add up)')
+    for i, (param, hardest) in enumerate(max_accels):
+        accel = np.abs(table.a[:, i])
+        if accel.max() > hardest * (1.0 + ACCEL_TOLERANCE):
+            j = int(np.argmax(accel))
+            raise ParameterError(
+                f'parameters {ACTUATORS[i]}.peak_velocity / ramp_time_s: the duty cycle '
+                f'accelerates {ACTUATORS[i]} at {accel.max():.6g} {units[i]}/s^2 from t = '
+                f'{table.t[j]:.3f} s, harder than {param} = {hardest:g} {units[i]}/s^2; '
+                f'allowed: |acceleration| <= {hardest:g} {units[i]}/s^2 (a pulse accelerates '
+                'at peak_velocity / ramp_time_s; overlapping pulses add up)')
     if not cycle.repeat:
         return
     low, high = position_range(table)

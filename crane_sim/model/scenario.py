@@ -20,6 +20,7 @@ from crane_sim.model.schema import (
     DYNAMICS,
     DYNAMICS_NODE_ONLY,
     check_ros_types,
+    max_accels,
     max_rates,
 )
 from crane_sim.model.shaping import commanded_cycle
@@ -48,9 +49,9 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
     Raises:
         ParameterError: a file without a section for crane_dynamics or control_profiles, none
             for crane_dynamics at all, a value ROS 2 would type otherwise (an integer for a
-            double), as DynamicsParams, DutyCycle, or an actuator driven past its position
-            or rate limit (with repeat: in any repetition), or a shaper the load cannot take
-            (shaping.shape_cycle).
+            double), as DynamicsParams, DutyCycle, or an actuator driven past its position,
+            rate or acceleration limit (with repeat: in any repetition), or a shaper the load
+            cannot take (shaping.shape_cycle).
     """
     sections: dict[str, dict[str, Any]] = {}
     for path in paths:
@@ -65,5 +66,5 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
     check_ros_types(CONTROL_PROFILES, control, CONTROL_NODE)
     dynamics = DynamicsParams.from_parameters(given)
     cycle = commanded_cycle(control, dynamics)
-    check_cycle_limits(dynamics, cycle, max_rates(given))
+    check_cycle_limits(dynamics, cycle, max_rates(given), max_accels(given))
     return Scenario(dynamics, cycle, given)

@@ -228,11 +228,24 @@ DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
        0.0, 1e3, low_open=True),
     _f('max_rate.winch_m_per_s', 1.0, 'm/s', 'largest |winch rate| a command may hold',
        0.0, 1e3, low_open=True),
+    # The largest acceleration of each drive; a command asking for more is followed at this
+    # acceleration (the rate ramps at the limit, as a drive does). Defaults: each drive reaches
+    # its max_rate in the paper's ramp time of 0.5 s (docs/model.md, "Actuator limits"), 2.5 to
+    # 10 times the paper cycle's accelerations (0.4 rad/s^2, 0.08, 0.2 and 0.2 m/s^2).
+    _f('max_accel.slew_rad_per_s2', 1.0, 'rad/s^2', 'largest |slew acceleration| of the slewing'
+       ' drive', 0.0, 1e4, low_open=True),
+    _f('max_accel.luff_cylinder_m_per_s2', 0.4, 'm/s^2', 'largest |luffing cylinder'
+       ' acceleration|', 0.0, 1e4, low_open=True),
+    _f('max_accel.telescope_m_per_s2', 1.0, 'm/s^2', 'largest |telescope acceleration|', 0.0,
+       1e4, low_open=True),
+    _f('max_accel.winch_m_per_s2', 2.0, 'm/s^2', 'largest |winch acceleration| (rope paid out'
+       ' or hauled in)', 0.0, 1e4, low_open=True),
     _f('lockstep_warn_after_s', 5.0, 's', 'a lockstep crane that has waited this long (wall'
        ' time) for a command says so with WARN on diagnostics', 0.0, 1e6, low_open=True),
 )
 """crane_dynamics parameters of how a run through ROS is driven, not of the model: offline
-runs accept and ignore them, so one params file serves both."""
+runs accept them, so one params file serves both, and check the duty cycle against max_rate.*
+and max_accel.*."""
 
 ACTUATORS: tuple[str, ...] = ('slew', 'luff_cylinder', 'telescope', 'winch')
 """The four actuated coordinates, in the order of q = (phi, s, L, l)."""
@@ -244,6 +257,26 @@ MAX_RATE_PREFIX = 'max_rate.'
 """crane_dynamics parameters max_rate.<actuator>_<unit>: the largest rate of each actuator."""
 
 
+MAX_ACCEL_PREFIX = 'max_accel.'
+"""crane_dynamics parameters max_accel.<actuator>_<unit>: the largest acceleration of each
+actuator."""
+
+
+def _per_actuator(prefix: str, given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
+    """(parameter name, value) of each actuator's parameter prefix<actuator>_<unit>, in the
+    order of ACTUATORS, from given over the defaults; empty if the schema has none."""
+    specs = {spec.name: spec for spec in DYNAMICS_NODE_ONLY if spec.name.startswith(prefix)}
+    out = []
+    for actuator in ACTUATORS:
+        name = next((n for n in specs if n.startswith(f'{prefix}{actuator}_')), None)
+        if name is None:
+            return ()
+        value = specs[name].check(given.get(name, specs[name].default))
+        assert isinstance(value, float)
+        out.append((name, value))
+    return tuple(out)
+
+
 def max_rates(given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
     """(parameter name, largest rate) of each actuator, in the order of ACTUATORS, from given
     crane_dynamics parameters over the defaults; empty if the schema has no such parameters.
@@ -251,17 +284,17 @@ def max_rates(given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
     Raises:
         ParameterError: a rate that is not a number in its range.
     """
-    specs = {spec.name: spec for spec in DYNAMICS_NODE_ONLY
-             if spec.name.startswith(MAX_RATE_PREFIX)}
-    out = []
-    for actuator in ACTUATORS:
-        name = next((n for n in specs if n.startswith(f'{MAX_RATE_PREFIX}{actuator}_')), None)
-        if name is None:
-            return ()
-        value = specs[name].check(given.get(name, specs[name].default))
-        assert isinstance(value, float)
-        out.append((name, value))
-    return tuple(out)
+    return _per_actuator(MAX_RATE_PREFIX, given)
+
+
+def max_accels(given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
+    """(parameter name, largest acceleration in rad/s^2 or m/s^2) of each actuator, in the
+    order of ACTUATORS, from given crane_dynamics parameters over the defaults.
+
+    Raises:
+        ParameterError: an acceleration that is not a number in its range.
+    """
+    return _per_actuator(MAX_ACCEL_PREFIX, given)
 
 
 def _pulse_specs(actuator: str) -> tuple[ParamSpec, ...]:

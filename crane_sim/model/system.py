@@ -16,6 +16,7 @@ from scipy.integrate._ivp import dop853_coefficients as dop853
 
 from crane_sim.errors import ModelError
 from crane_sim.model import kernels as kn
+from crane_sim.model.drives import limit_rates
 from crane_sim.model.params import DutyCycle, DynamicsParams, check_output_steps, fast_modes
 from crane_sim.model.profiles import (
     NS,
@@ -257,11 +258,15 @@ class CraneSimulator:
 
     A command holds the actuator rates at the end of the step it drives; across the step the
     rates ramp linearly from the previous command, so trapezoid pulses sampled on the step grid
-    are followed exactly.
+    are followed exactly. A command that asks a drive for more than its largest acceleration
+    (max_accel (4,), rad/s^2 or m/s^2; infinity: none) is followed at that acceleration
+    (drives.limit_rates).
     """
 
-    def __init__(self, params: DynamicsParams) -> None:
+    def __init__(self, params: DynamicsParams, max_accel: Vec | None = None) -> None:
         self.params = params
+        self.max_accel = np.full(4, np.inf) if max_accel is None else np.asarray(
+            max_accel, dtype=float)
         self._p = parameter_vector(params)
         self.live_wind = LiveWind(params.wind.live_timeout_s)
         self.reset()
@@ -288,16 +293,20 @@ class CraneSimulator:
         self.aux = auxes[0]
         self._segs = segs
 
-    def step(self, rates_end: Vec) -> None:
-        """Advance one period with the rates ramping to rates_end (4,), rad/s or m/s.
+    def step(self, rates_end: Vec) -> Vec:
+        """Advance one period with the rates ramping to rates_end (4,), rad/s or m/s, as far
+        as max_accel lets them.
 
+        Returns:
+            The rates reached at the end of the step (4,): rates_end, or short of it where a
+            drive's acceleration was limited.
         Raises:
             ModelError: an actuator would pass its limit, or the model failed (NaN, a rigid
                 rope that would push, the Bryant-angle singularity); the state is left at the
                 start of the step.
         """
         step_ns = self.params.step_ns
-        rates_end = np.asarray(rates_end, dtype=float)
+        rates_end = limit_rates(self.rates, rates_end, step_ns / NS, self.max_accel)
         segs = command_segment(self.q, self.rates, rates_end, self.t_ns, step_ns)
         hit = limit_violation(segs, self.params.q_low, self.params.q_high)
         if hit is not None:
@@ -318,6 +327,7 @@ class CraneSimulator:
         self.rates = rates_end
         self.t_ns += step_ns
         self._segs = segs
+        return rates_end
 
     def outputs(self) -> Vec:
         """Section 7 quantities (N_OUT,) of the current state; q'' as the last step's."""

@@ -182,24 +182,95 @@ def candidate(current: dict[str, Any], params: list[Parameter]) -> dict[str, Any
     return merged
 
 
+def plain_arguments(argv: list[str]) -> list[str]:
+    """The arguments of a command line (argv[0] left out) outside --ros-args ... [--]."""
+    plain, inside = [], False
+    for arg in argv[1:]:
+        if arg == '--ros-args':
+            inside = True
+        elif arg == '--' and inside:
+            inside = False
+        elif not inside:
+            plain.append(arg)
+    return plain
+
+
+def usage(executable: str, doc: str, parameters: str) -> str:
+    """The --help text of a node: how to run it, what it does, its parameters.
+
+    Args:
+        executable: the console script's name (dynamics, recorder, ...).
+        doc: the node module's docstring (its first paragraph is shown).
+        parameters: the parameters, one per line, or where they are described.
+    """
+    module = f'crane_sim.nodes.{executable}'
+    summary = doc.strip().split('\n\n')[0]
+    return (f'usage: python -m {module} [-h] [--ros-args [--params-file FILE] '
+            f'[-p NAME:=VALUE] [-r FROM:=TO] ...]\n'
+            f'   or: ros2 run crane_sim {executable} ... (after colcon build, where ros2 '
+            'exists)\n\n'
+            f'{summary}\n\n'
+            '-h, --help: print this and exit. Every other argument goes inside --ros-args.\n\n'
+            f'{parameters}\n')
+
+
+def spec_lines(specs: Iterable[ParamSpec]) -> str:
+    """A schema table as text, one parameter a line: name, type, default, unit, allowed,
+    description."""
+    return '\n'.join(
+        f'  {spec.name} ({spec.kind}, default {spec.default!r}'
+        f'{", " + spec.unit if spec.unit else ""}; {spec.allowed()}): {spec.description}'
+        for spec in specs)
+
+
+def option_lines(options: type[Any]) -> str:
+    """An options dataclass's parameters as text, one a line: name, type, default and the
+    meaning its docstring's Attributes section gives."""
+    meaning: dict[str, str] = {}
+    name = ''
+    for line in (options.__doc__ or '').split('Attributes:')[-1].splitlines():
+        found = re.match(r'\s{8}(\w+): (.*)', line)
+        if found:
+            name, meaning[found[1]] = found[1], found[2]
+        elif name and line.startswith(' ' * 12):
+            meaning[name] += ' ' + line.strip()
+    fields = options.__dataclass_fields__
+    return '\n'.join(
+        f'  {n} ({"str[]" if n == "topics" else type(f.default).__name__}, default '
+        f'{f.default!r}): {meaning.get(n, "")}' for n, f in fields.items())
+
+
 def run_main(make_node: Callable[[], Node], args: list[str] | None,
-             spin: Callable[[Node], None] | None = None, *, label: str = 'error') -> int:
+             spin: Callable[[Node], None] | None = None, *, label: str = 'error',
+             help_text: str = '') -> int:
     """Jazzy's main(): init, build the node, spin, shut down; a CraneSimError ends it cleanly.
 
-    A bad parameter (or any CraneSimError raised while the node is built) is printed to
-    stderr as one line, without a traceback, and the exit code is 2.
+    `-h` or `--help` prints help_text and returns 0 before anything starts; any other
+    argument outside --ros-args is refused (exit code 2). A bad parameter (or any
+    CraneSimError raised while the node is built) is printed to stderr as one line, without a
+    traceback, and the exit code is 2.
 
     Args:
         make_node: builds the node (after rclpy.init).
         args: command-line arguments (None: sys.argv).
         spin: how to run the node (default rclpy.spin).
         label: what the one-line error starts with.
+        help_text: the node's usage (see usage()).
     Returns:
-        The exit code: 0, or 2 after a CraneSimError.
+        The exit code: 0, or 2 after a CraneSimError or an unknown argument.
     """
     # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     _ARGV[:] = list(sys.argv if args is None else args)
+    plain = plain_arguments(_ARGV)
+    if plain and plain[0] in ('-h', '--help'):
+        print(help_text, end='', flush=True)
+        return 0
+    if plain:
+        print(f'{label}: unknown argument {plain[0]!r}: a node takes its parameters as '
+              '--ros-args -p NAME:=VALUE or --params-file FILE; see --help',
+              file=sys.stderr, flush=True)
+        return 2
     try:
         rclpy.init(args=args)
     except RCLError as err:   # e.g. a -p rule rcl cannot parse

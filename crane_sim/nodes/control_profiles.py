@@ -10,12 +10,12 @@ commands zero; with repeat it starts the cycle again (with return_to_start the c
 a return leg to where it started, so that it can repeat). With the parameter shaper (zv, zvd,
 ei, zvd2) every pulse is convolved with an input shaper tuned to the load's sway at the start
 of its move (crane_sim.model.shaping: the cycle offline runs integrate). At start the whole
-(shaped) motion is checked against the crane's position and rate limits, read from the
-crane_dynamics section of the same params files: an infeasible cycle (with repeat: in any
-repetition) is refused. When the clock
-jumps back (the crane was reset) the cycle starts again from that time. With
-wait_for_subscribers the cycle starts only once that many subscriptions have matched
-crane/command (crane-sim run: the crane and the recorder, so the bag holds the first command).
+(shaped) motion is checked against the crane's position, rate and acceleration limits, read
+from the crane_dynamics section of the same params files: an infeasible cycle (with repeat: in
+any repetition) is refused. When the clock jumps back (the crane was reset) the cycle starts
+again from that time. With wait_for_subscribers the cycle starts only once that many
+subscriptions have matched crane/command (crane-sim run: the crane and the recorder, so the bag
+holds the first command).
 A clock message repeated with the same time (a lockstep crane waiting for its command) is
 answered again with the same command.
 
@@ -62,7 +62,8 @@ def crane_parameters(files: list[str]) -> dict[str, Any] | None:
 def checked_cycle(flat: dict[str, Any], crane: dict[str, Any] | None) -> DutyCycle:
     """The duty cycle of control_profiles parameters, shaped by its shaper (the one
     implementation offline runs use, shaping.commanded_cycle), checked against the crane's
-    position and rate limits (with repeat: in every repetition) when its parameters are known.
+    position, rate and acceleration limits (with repeat: in every repetition) when its
+    parameters are known.
 
     Raises:
         ParameterError: as shaping.commanded_cycle and profiles.check_cycle_limits.
@@ -70,7 +71,7 @@ def checked_cycle(flat: dict[str, Any], crane: dict[str, Any] | None) -> DutyCyc
     dynamics = DynamicsParams.from_parameters(crane) if crane is not None else None
     cycle = commanded_cycle(flat, dynamics)
     if dynamics is not None:
-        check_cycle_limits(dynamics, cycle, schema.max_rates(crane))
+        check_cycle_limits(dynamics, cycle, schema.max_rates(crane), schema.max_accels(crane))
     return cycle
 
 
@@ -81,7 +82,8 @@ class ControlProfiles(Node):
         ParameterError: a parameter is of the wrong type, unknown, or out of range, or the
             pulses do not fit (unequal lists, a pulse shorter than its ramps, past the cycle),
             or the cycle drives the crane (its crane_dynamics section in the same params
-            files) past a position or rate limit, with repeat in any repetition.
+            files) past a position, rate or acceleration limit, with repeat in any
+            repetition.
     """
 
     def __init__(self, **kwargs: Any) -> None:
@@ -161,7 +163,10 @@ class ControlProfiles(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run control_profiles (python -m crane_sim.nodes.control_profiles --ros-args ...)."""
-    return _ros.run_main(ControlProfiles, args)
+    parameters = ('parameters (tabled with their meaning in docs/interface.md#parameters):\n'
+                  + _ros.spec_lines(schema.CONTROL_PROFILES))
+    return _ros.run_main(ControlProfiles, args,
+                         help_text=_ros.usage('control_profiles', __doc__ or '', parameters))
 
 
 if __name__ == '__main__':

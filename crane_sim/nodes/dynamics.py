@@ -75,8 +75,9 @@ DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 """QoS of robot_description, as robot_state_publisher offers it (late joiners get it)."""
 
 RECLOCK_PERIOD_S = 0.1
-"""While waiting for a lockstep command, `clock` is published again this often (wall s), so a
-controller that joins late, or whose first command was lost to discovery, gets its tick."""
+"""A lockstep crane that has waited this long (wall s) since its last `clock` without the
+command it needs publishes `clock` again (same time), and again every RECLOCK_PERIOD_S while it
+waits, so a controller that joins late, or whose command was lost, gets its tick."""
 
 _COL = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
 
@@ -130,7 +131,9 @@ class CraneDynamics(Node):
 
         self._commands_received = 0
         self._commands_rejected = 0
+        self._commands_limited = 0        # steps in which a drive ramped at its max_accel
         self._last_reject: tuple[str, float] = ('', -math.inf)
+        self._last_limit_warning = -math.inf
         self._paused = False
         self._pause_reason = ''
         self._failure = ''
@@ -154,6 +157,7 @@ class CraneDynamics(Node):
             ParameterError: the model cannot start from params (see startable).
         """
         self.sim = startable(params)
+        self.sim.max_accel = self._max_accel()
         self.params = params
         self._contract = contract.ContractMessages(params)
         self._description_pub.publish(conversions.build(
@@ -166,7 +170,7 @@ class CraneDynamics(Node):
         self._waiting_since: float | None = None   # lockstep: waiting for a command since
         self._state_published = False     # has the state at sim.t_ns been published?
         self._next_diag_ns = 0
-        self._last_reclock = -math.inf
+        self._last_clock_wall = -math.inf   # when `clock` was last published (wall s)
         self._last_idle_diag = time.perf_counter()
         self._pacer.restart()
         self._stats.reset()
@@ -293,6 +297,7 @@ class CraneDynamics(Node):
         live = {name: getattr(new, name) for name in names & LIVE_PARAMETERS
                 if hasattr(new, name)}
         self._own.update(checked)
+        self.sim.max_accel = self._max_accel()
         if later:
             self._pending = new
             self._pending_names = sorted(set(self._pending_names) | set(later))
@@ -329,6 +334,8 @@ class CraneDynamics(Node):
         self._publish_clock()
         if not self.params.lockstep:
             self._publish_state()
+        elif not (self._paused or self._failure):
+            self._waiting_since = time.perf_counter()   # for the first command
         self._publish_diagnostics()
 
     def _can_step(self) -> bool:
@@ -340,21 +347,21 @@ class CraneDynamics(Node):
 
     def _idle(self) -> None:
         """Not stepping: serve callbacks, keep the clock and the diagnostics alive."""
-        self._executor.spin_once(timeout_sec=0.01)
-        now = time.perf_counter()
         waiting = self.params.lockstep and not (self._paused or self._failure)
-        if waiting and now - self._last_reclock > RECLOCK_PERIOD_S:
-            self._publish_clock()
-            self._last_reclock = now
-        if now - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
-            self._publish_diagnostics()
         if not waiting:
             # Paused or failed: pace afresh, and leave the pause out of the period figures.
             self._pacer.restart()
             self._stats.break_period()
             self._waiting_since = None
         elif self._waiting_since is None:
-            self._waiting_since = now
+            self._waiting_since = time.perf_counter()
+        self._executor.spin_once(timeout_sec=0.01)
+        now = time.perf_counter()
+        if (waiting and not self._can_step()
+                and now - self._last_clock_wall >= RECLOCK_PERIOD_S):
+            self._publish_clock()
+        if now - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
+            self._publish_diagnostics()
 
     def _wait_for_deadline(self) -> bool:
         """Wait for the wall-clock deadline of the next step; False if something changed."""
@@ -382,9 +389,13 @@ class CraneDynamics(Node):
             # The first step of a lockstep run, or after a reset while paused: the state the
             # step starts from.
             self._publish_state()
+        waited = 0.0 if self._waiting_since is None else start - self._waiting_since
         self._waiting_since = None
         try:
-            self.sim.step(self._hold)
+            before = self.sim.rates
+            reached = self.sim.step(self._hold)
+            if np.any(reached != self._hold):
+                self._accel_limited(before, reached)
             row = self.sim.outputs()
             if not np.all(np.isfinite(row)):
                 bad = [kn.OUTPUT_COLUMNS[i] for i in np.nonzero(~np.isfinite(row))[0]]
@@ -402,7 +413,7 @@ class CraneDynamics(Node):
         self._state_published = False
         self._publish_clock()
         self._publish_state(row)
-        self._stats.step_done(start, integrated)
+        self._stats.step_done(start, integrated, waited)
         if self.sim.t_ns >= self._next_diag_ns:
             self._publish_diagnostics()
         stop = int(round(self._own['stop_at_s'] * NS))
@@ -410,6 +421,28 @@ class CraneDynamics(Node):
             self._paused, self._pause_reason = True, f'reached stop_at_s = {stop / NS:g} s'
             self.get_logger().info(f'{self._pause_reason}: paused')
             self._publish_diagnostics()
+
+    def _max_accel(self) -> np.ndarray:
+        """The largest acceleration of each drive (4,), from max_accel.*."""
+        return np.array([value for _, value in schema.max_accels(self._own)])
+
+    def _accel_limited(self, before: np.ndarray, reached: np.ndarray) -> None:
+        """Count a step whose command a drive could not follow; WARN at most once a second."""
+        self._commands_limited += 1
+        now = time.monotonic()
+        if now - self._last_limit_warning < 1.0:
+            return
+        self._last_limit_warning = now
+        step_s = self._step_ns / NS
+        i = int(np.argmax(np.abs(reached - self._hold)))
+        (param, limit), unit = schema.max_accels(self._own)[i], schema.ACTUATOR_UNITS[ACTUATORS[i]]
+        asked = (self._hold[i] - before[i]) / step_s
+        self.get_logger().warning(
+            f'{contract.COMMAND.name} at t = {self.sim.t_ns / NS:.3f} s asks {ACTUATORS[i]} '
+            f'for {self._hold[i]:g} {unit} from {before[i]:g} {unit} within {step_s:g} s '
+            f'({asked:.4g} {unit}^2), beyond {param} = {limit:g} {unit}^2: the drive ramps '
+            f'at the limit ({self._commands_limited} steps limited so far; at most one '
+            'warning per second)')
 
     def _fail(self, why: str) -> None:
         self._failure = why
@@ -430,6 +463,7 @@ class CraneDynamics(Node):
 
     def _publish_clock(self) -> None:
         self._publish(self._clock_pub, contract.CLOCK.name, self._contract.clock(self.sim.t_ns))
+        self._last_clock_wall = time.perf_counter()
 
     def _publish_state(self, row: np.ndarray | None = None) -> None:
         t = self.sim.t_ns
@@ -446,29 +480,35 @@ class CraneDynamics(Node):
         period_ns = int(round(NS / self.params.diagnostics_rate_hz))
         self._next_diag_ns = (t // period_ns + 1) * period_ns
         self._last_idle_diag = time.perf_counter()
-        level, message = self._status()
-        fields = self._contract.diagnostics(t, level, message, self._values())
+        values = self._values()
+        level, message = self._status(values)
+        fields = self._contract.diagnostics(t, level, message, values)
         self._diag_pub.publish(conversions.build(DiagnosticArray, fields))
         self._counts[contract.DIAGNOSTICS.name] += 1
 
-    def _status(self) -> tuple[int, str]:
+    def _status(self, values: dict[str, float | str]) -> tuple[int, str]:
+        """Level and message of the diagnostics: what the crane is doing, from values."""
+        t = self.sim.t_ns / NS
         if self._failure:
             return contract.DIAGNOSTIC_ERROR, f'ERROR: {self._failure}'
         if self._paused:
-            return contract.DIAGNOSTIC_OK, self._pause_reason
-        if self.params.lockstep and not self._can_step():
+            return contract.DIAGNOSTIC_OK, f'paused at t = {t:.3f} s ({self._pause_reason})'
+        if values['state'] == 'waiting for command':
             waited, limit = self._waited_s(), self._own['lockstep_warn_after_s']
-            if waited > limit:
-                return contract.DIAGNOSTIC_WARN, (
-                    f'waiting for crane/command for {waited:.1f} s (lockstep; more than '
-                    f'lockstep_warn_after_s = {limit:g} s)')
-            return contract.DIAGNOSTIC_OK, 'waiting for crane/command (lockstep)'
+            level = contract.DIAGNOSTIC_WARN if waited > limit else contract.DIAGNOSTIC_OK
+            more = f'; more than lockstep_warn_after_s = {limit:g} s' if waited > limit else ''
+            return level, (f'waiting {waited * 1e3:.0f} ms at t = {t:.3f} s for crane/command '
+                           f'(lockstep{more})')
         rtf = self.params.real_time_factor
         achieved = self._stats.achieved_factor
         if rtf > 0 and achieved and achieved < 0.9 * rtf:
             return contract.DIAGNOSTIC_WARN, (
                 f'behind real time: factor {achieved:.3g} of {rtf:g}')
-        return contract.DIAGNOSTIC_OK, 'running'
+        if self.params.lockstep:
+            return contract.DIAGNOSTIC_OK, (
+                f'stepping (lockstep; waiting {values["command_wait_ms_mean"]:.2f} ms a step '
+                'for crane/command)')
+        return contract.DIAGNOSTIC_OK, 'stepping'
 
     def _waited_s(self) -> float:
         """How long (wall s) a lockstep crane has been waiting for a command; 0 if not."""
@@ -483,8 +523,8 @@ class CraneDynamics(Node):
             row = np.full(len(kn.OUTPUT_COLUMNS), np.nan)
         values: dict[str, float | str] = {
             'state': ('error' if self._failure else 'paused' if self._paused
-                      else 'running' if self._can_step() or not self.params.lockstep
-                      else 'waiting for command'),
+                      else 'waiting for command' if self._waiting_since is not None
+                      else 'stepping'),
             'sim_time_s': self.sim.t_ns / NS,
             'steps': float(self._stats.steps),
             'rate_hz': self.params.rate_hz,
@@ -496,6 +536,7 @@ class CraneDynamics(Node):
             'limits_reached': self._limits_reached(),
             'commands_received': float(self._commands_received),
             'commands_rejected': float(self._commands_rejected),
+            'commands_limited': float(self._commands_limited),
             'command_wait_s': self._waited_s(),
             'lockstep': str(self.params.lockstep).lower(),
             'pending_reset': ', '.join(self._pending_names) or 'none',
@@ -537,7 +578,10 @@ def startable(params: DynamicsParams, names: list[str] | None = None) -> CraneSi
 
 def main(args: list[str] | None = None) -> int:
     """Run crane_dynamics (python -m crane_sim.nodes.dynamics --ros-args ...)."""
-    return _ros.run_main(CraneDynamics, args, spin=lambda node: node.run())
+    parameters = ('parameters (tabled with their meaning in docs/interface.md#parameters):\n'
+                  + _ros.spec_lines(schema.DYNAMICS + NODE_PARAMETERS))
+    return _ros.run_main(CraneDynamics, args, spin=lambda node: node.run(),
+                         help_text=_ros.usage('dynamics', __doc__ or '', parameters))
 
 
 if __name__ == '__main__':

@@ -433,7 +433,10 @@ def main(args: list[str] | None = None) -> int:
         made.append(Recorder())
         return made[-1]
 
-    code = _ros.run_main(make, args, spin=_spin, label='recorder')  # type: ignore[arg-type]
+    parameters = ('parameters (their meaning: config/recorder.yaml, docs/bags.md):\n'
+                  + _ros.option_lines(RecorderOptions))
+    code = _ros.run_main(make, args, spin=_spin, label='recorder',  # type: ignore[arg-type]
+                         help_text=_ros.usage('recorder', __doc__ or '', parameters))
     return 1 if code == 0 and made and made[0].failure else code
 
 

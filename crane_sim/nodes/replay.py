@@ -257,7 +257,10 @@ def main(args: list[str] | None = None) -> int:
         made.append(Replay())
         return made[-1]
 
-    code = _ros.run_main(make, args, label='replay')
+    parameters = ('parameters (their meaning: config/replay.yaml, docs/bags.md):\n'
+                  + _ros.option_lines(ReplayOptions))
+    code = _ros.run_main(make, args, label='replay',
+                         help_text=_ros.usage('replay', __doc__ or '', parameters))
     if code == 0 and made and made[0].failure:
         print(f'replay: {made[0].failure}', file=sys.stderr, flush=True)
         return 1

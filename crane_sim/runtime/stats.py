@@ -35,6 +35,7 @@ class StepStats:
         self._periods: deque[float] = deque(maxlen=PERIOD_WINDOW)
         self._step_costs: deque[float] = deque(maxlen=COST_WINDOW)
         self._integrate_costs: deque[float] = deque(maxlen=COST_WINDOW)
+        self._waits: deque[float] = deque(maxlen=COST_WINDOW)
         self.reset()
 
     def reset(self) -> None:
@@ -44,9 +45,13 @@ class StepStats:
         self.achieved_factor = 0.0
         self._last_start: float | None = None
         self._window = (self._clock(), 0, 0)   # wall s, steps, sim ns at the window start
+        self._costs = {'step_cost_ms_mean': 0.0, 'step_cost_ms_max': 0.0,
+                       'integrate_cost_ms_mean': 0.0, 'command_wait_ms_mean': 0.0,
+                       'command_wait_ms_max': 0.0}   # of the last window with steps
         self._periods.clear()
         self._step_costs.clear()
         self._integrate_costs.clear()
+        self._waits.clear()
 
     def break_period(self) -> None:
         """The next step start is not measured from the last one (paused, failed, resumed)."""
@@ -60,9 +65,11 @@ class StepStats:
         self._last_start = now
         return now
 
-    def step_done(self, started: float, integrated: float) -> None:
-        """The step begun at started (clock s) was integrated at integrated and is done now."""
+    def step_done(self, started: float, integrated: float, waited: float = 0.0) -> None:
+        """The step begun at started (clock s) was integrated at integrated and is done now;
+        before it began, the crane had waited waited s for its command (lockstep)."""
         self.steps += 1
+        self._waits.append(waited)
         self._integrate_costs.append(integrated - started)
         self._step_costs.append(self._clock() - started)
 
@@ -74,9 +81,11 @@ class StepStats:
             step_ns: the step, ns.
             factor: the target real-time factor (0: free running, no jitter figures).
         Returns:
-            achieved_rate_hz and real_time_factor over the window (the previous window's when
-            no step was taken in this one), step_cost_ms_mean/max and integrate_cost_ms_mean
-            over the window, step_period_ms_p50/p99/max, step_period_samples and
+            achieved_rate_hz, real_time_factor, step_cost_ms_mean/max,
+            integrate_cost_ms_mean and command_wait_ms_mean/max (the wall time a lockstep
+            crane waited for each step's command) over the window (the last window's with
+            steps when no step was taken in this one: paused, waiting),
+            step_period_ms_p50/p99/max, step_period_samples and
             step_jitter_ms_p50/p99/max over the latest PERIOD_WINDOW periods.
         """
         now = self._clock()
@@ -85,8 +94,14 @@ class StepStats:
             self.achieved_rate_hz = (self.steps - steps0) / (now - wall0)
             self.achieved_factor = (t_ns - sim0) / NS / (now - wall0)
         self._window = (now, self.steps, t_ns)
-        costs = _ms(self._step_costs)
-        integ = _ms(self._integrate_costs)
+        if self._step_costs:
+            costs, integ = _ms(self._step_costs), _ms(self._integrate_costs)
+            waits = _ms(self._waits)
+            self._costs = {'step_cost_ms_mean': float(costs.mean()),
+                           'step_cost_ms_max': float(costs.max()),
+                           'integrate_cost_ms_mean': float(integ.mean()),
+                           'command_wait_ms_mean': float(waits.mean()),
+                           'command_wait_ms_max': float(waits.max())}
         periods = _ms(self._periods)
         if factor > 0 and self._periods:
             jitter = np.abs(periods - step_ns / 1e6 / factor)
@@ -94,12 +109,11 @@ class StepStats:
             jitter = np.zeros(1)
         self._step_costs.clear()
         self._integrate_costs.clear()
+        self._waits.clear()
         return {
             'achieved_rate_hz': self.achieved_rate_hz,
             'real_time_factor': self.achieved_factor,
-            'step_cost_ms_mean': float(costs.mean()),
-            'step_cost_ms_max': float(costs.max()),
-            'integrate_cost_ms_mean': float(integ.mean()),
+            **self._costs,
             'step_period_ms_p50': float(np.percentile(periods, 50)),
             'step_period_ms_p99': float(np.percentile(periods, 99)),
             'step_period_ms_max': float(periods.max()),

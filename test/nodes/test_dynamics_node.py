@@ -281,10 +281,13 @@ def test_a_lockstep_crane_without_commands_warns(ros_env, tmp_path, observer):
         observer.spin_until(lambda: diag_level(observer.last('diagnostics'))
                             == contract.DIAGNOSTIC_WARN, what='WARN', children=[node])
         status = observer.last('diagnostics').status[0]
-        assert 'waiting for crane/command for' in status.message
+        assert status.message.startswith('waiting ')
+        assert 'ms at t = 0.000 s for crane/command' in status.message
         assert 'lockstep_warn_after_s = 1 s' in status.message
-        assert float(diag_values(observer.last('diagnostics'))['command_wait_s']) > 1.0
-        assert float(status.message.split(' for ')[2].split(' s')[0]) >= 1.0
+        values = diag_values(observer.last('diagnostics'))
+        assert values['state'] == 'waiting for command'
+        assert float(values['command_wait_s']) > 1.0
+        assert float(status.message.split()[1]) >= 1000.0   # 'waiting N ms'
         # A command: the crane steps, and the warning is gone.
         observer.spin_until(lambda: pub.get_subscription_count() > 0, what='command match')
         msg = command(slew=0.0)

@@ -47,16 +47,20 @@ def test_periods_jitter_and_costs():
     assert figures['real_time_factor'] == pytest.approx(1.0)
 
 
-def test_costs_are_per_window_and_rates_hold_while_no_step_is_taken():
+def test_costs_are_per_window_and_hold_with_the_rates_while_no_step_is_taken():
     clock = FakeClock()
     stats = StepStats(clock=clock)
     run_steps(stats, clock, [0.010] * 4)
     first = stats.figures(4 * STEP_NS, STEP_NS, 2.0)
     assert first['real_time_factor'] == pytest.approx(2.0)
-    clock.now += 5.0   # paused: no step in this window
+    assert first['step_cost_ms_mean'] == pytest.approx(3.0)
+    clock.now += 5.0   # paused (stop_at_s): no step in this window, the last real figures hold
     second = stats.figures(4 * STEP_NS, STEP_NS, 2.0)
-    assert second['step_cost_ms_mean'] == 0.0 and second['step_cost_ms_max'] == 0.0
+    assert second['step_cost_ms_mean'] == pytest.approx(3.0)
+    assert second['integrate_cost_ms_mean'] == pytest.approx(1.0)
     assert second['real_time_factor'] == pytest.approx(2.0)   # the last window's figure
+    run_steps(stats, clock, [0.010] * 2, publish_s=0.004)   # a new window of its own
+    assert stats.figures(6 * STEP_NS, STEP_NS, 2.0)['step_cost_ms_mean'] == pytest.approx(5.0)
     assert second['step_period_samples'] == 3   # periods are kept across windows
 
 
