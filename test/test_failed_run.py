@@ -14,9 +14,12 @@ from crane_sim.bag.offline import FAILURE_KEY
 from crane_sim.bag.reader import BagReader
 from crane_sim.cli import main
 
-# l'' = 1.0 m/s / 0.05 s = 20 m/s^2 > g from t = 0.5 s: the rigid rope would push at 0.5 s.
+# l'' = 1.0 m/s / 0.05 s = 20 m/s^2 > g from t = 0.5 s: the rigid rope would push at 0.5 s
+# (drives beyond the default max_accel.*: the winch's 2 m/s^2 keeps l'' below g).
 PUSHING = """/**/crane_dynamics:
   ros__parameters:
+    max_accel: {slew_rad_per_s2: 10.0, luff_cylinder_m_per_s2: 10.0, telescope_m_per_s2: 10.0,
+                winch_m_per_s2: 30.0}
     rope: {model: rigid}
     load: {model: particle}
     initial_load: {eta_m: 0.0}

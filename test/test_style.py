@@ -8,9 +8,11 @@ from conftest import REPO
 
 
 def test_ruff_is_clean() -> None:
-    """ament-like lint (ruff.toml: 99 columns, single quotes) over the package and tests."""
+    """ament-like lint (ruff.toml: 99 columns, single quotes) over the package, tests,
+    benchmarks and the docs' examples."""
     result = subprocess.run([sys.executable, '-m', 'ruff', 'check', 'crane_sim', 'test',
-                             'benchmarks'], cwd=REPO, capture_output=True, text=True)
+                             'benchmarks', 'docs/examples'], cwd=REPO, capture_output=True,
+                            text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 
 

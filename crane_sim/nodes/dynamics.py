@@ -136,6 +136,7 @@ class CraneDynamics(Node):
         self._last_limit_warning = -math.inf
         self._paused = False
         self._pause_reason = ''
+        self._awaiting = False            # waiting for wait_for_subscribers
         self._failure = ''
         self._pacer = Pacer()
         self._queue = LockstepQueue()   # lockstep: commands by stamp
@@ -320,6 +321,7 @@ class CraneDynamics(Node):
 
     def run(self) -> None:
         """Step and publish until shutdown: the node's own deadline loop (docs/ros.md)."""
+        self._wait_for_subscribers()
         self._start()
         while rclpy.ok(context=self.context):
             if not self._can_step():
@@ -329,10 +331,28 @@ class CraneDynamics(Node):
                 continue
             self._advance()
 
+    def _wait_for_subscribers(self) -> None:
+        """Serve callbacks, publishing nothing but diagnostics, until wait_for_subscribers
+        subscriptions have matched joint_states."""
+        joints = self._state_pubs['joint_states']
+        wanted = self._own['wait_for_subscribers']
+        if joints.get_subscription_count() < wanted:
+            self.get_logger().info(f'waiting for {wanted} subscriptions on joint_states '
+                                   '(wait_for_subscribers) before the first step')
+        self._awaiting = True
+        while (rclpy.ok(context=self.context)
+               and joints.get_subscription_count() < self._own['wait_for_subscribers']):
+            self._executor.spin_once(timeout_sec=0.05)
+            if time.perf_counter() - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
+                self._publish_diagnostics()
+        self._awaiting = False
+
     def _start(self) -> None:
-        """Publish the state at the current time (without lockstep) and the clock."""
+        """Publish the clock and the state at the current time (in lockstep only when
+        subscribers were waited for: otherwise with the first command, so that nodes started
+        together all receive it)."""
         self._publish_clock()
-        if not self.params.lockstep:
+        if not self.params.lockstep or self._own['wait_for_subscribers']:
             self._publish_state()
         elif not (self._paused or self._failure):
             self._waiting_since = time.perf_counter()   # for the first command
@@ -493,6 +513,11 @@ class CraneDynamics(Node):
             return contract.DIAGNOSTIC_ERROR, f'ERROR: {self._failure}'
         if self._paused:
             return contract.DIAGNOSTIC_OK, f'paused at t = {t:.3f} s ({self._pause_reason})'
+        if self._awaiting:
+            count = self._state_pubs['joint_states'].get_subscription_count()
+            return contract.DIAGNOSTIC_OK, (
+                f'waiting for subscribers: {count} of wait_for_subscribers = '
+                f'{self._own["wait_for_subscribers"]} have matched joint_states')
         if values['state'] == 'waiting for command':
             waited, limit = self._waited_s(), self._own['lockstep_warn_after_s']
             level = contract.DIAGNOSTIC_WARN if waited > limit else contract.DIAGNOSTIC_OK
@@ -523,6 +548,7 @@ class CraneDynamics(Node):
             row = np.full(len(kn.OUTPUT_COLUMNS), np.nan)
         values: dict[str, float | str] = {
             'state': ('error' if self._failure else 'paused' if self._paused
+                      else 'waiting for subscribers' if self._awaiting
                       else 'waiting for command' if self._waiting_since is not None
                       else 'stepping'),
             'sim_time_s': self.sim.t_ns / NS,

@@ -1,0 +1,85 @@
+"""The feedback controller of docs/ros.md (docs/examples/feedback_controller.py) against
+crane_dynamics in lockstep, each in a process of its own: every command stamped t_{k+1} is the
+controller's law applied to the joint_states stamped t_k, the crane follows it, and keep-alive
+clocks come only after the crane has waited RECLOCK_PERIOD_S for a command."""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from ros_helpers import CONFIG, REPO, Children, Observer, diag_values, node_argv, stamp_ns
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from crane_sim.model.drives import limit_rates
+
+EXAMPLE = REPO / 'docs' / 'examples' / 'feedback_controller.py'
+STEP_NS = 20_000_000
+NS = 1_000_000_000
+STOP_S = 6.0
+TARGET, GAIN, MAX_RATE, MAX_ACCEL = 0.5, 1.0, 0.2, 0.4   # the example's defaults
+
+
+@pytest.fixture
+def observer(ros_env):
+    obs = Observer(ros_env)
+    yield obs
+    obs.close()
+
+
+def law(slew: float, rate: float) -> float:
+    """The example's control law, written out again: the command for t_{k+1} from the slew
+    angle at t_k and the rate last commanded."""
+    wanted = np.clip(GAIN * (TARGET - slew), -MAX_RATE, MAX_RATE)
+    limits = np.array([MAX_ACCEL, np.inf, np.inf, np.inf])
+    return float(limit_rates(np.array([rate, 0, 0, 0]), np.array([wanted, 0, 0, 0]),
+                             STEP_NS / NS, limits)[0])
+
+
+def test_the_documented_feedback_controller_runs_in_lockstep(ros_env, tmp_path, observer):
+    for topic, cls in (('joint_states', JointState), ('crane/command', JointState),
+                       ('clock', Clock), ('diagnostics', DiagnosticArray)):
+        observer.subscribe(topic, cls, depth=1000)
+    with Children(ros_env, tmp_path) as kids:
+        # wait_for_subscribers 2: the controller and this observer get the initial state.
+        crane = kids.start('dynamics', node_argv(
+            'dynamics', '--params-file', str(CONFIG / 'antisway_demo.yaml'), '-p',
+            'lockstep:=true', '-p', 'real_time_factor:=0.0', '-p', 'wait_for_subscribers:=2',
+            '-p', f'stop_at_s:={STOP_S}', '-p', 'diagnostics_rate_hz:=5.0'))
+        controller = kids.start('controller', [sys.executable, str(EXAMPLE)])
+        observer.spin_until(
+            lambda: diag_values(observer.last('diagnostics')).get('state') == 'paused',
+            timeout=120.0, what=f'the crane paused at stop_at_s = {STOP_S}',
+            children=[crane, controller])
+        final = diag_values(observer.last('diagnostics'))
+    states = {stamp_ns(m): m for _, m in observer.messages['joint_states']}
+    commands: dict[int, JointState] = {}
+    for _, m in observer.messages['crane/command']:
+        commands.setdefault(stamp_ns(m), m)
+    steps = round(STOP_S * NS / STEP_NS)
+    assert sorted(states) == [k * STEP_NS for k in range(steps + 1)]   # t = 0 included
+    rate = 0.0
+    for k in range(steps):
+        t = k * STEP_NS
+        slew = states[t].position[list(states[t].name).index('slew')]
+        rate = law(slew, rate)
+        # The command stamped t_{k+1} is the law of the state stamped t_k, to the bit...
+        assert list(commands[t + STEP_NS].velocity) == [rate], t
+        # ... and the crane follows it: its slew rate at t_{k+1} is that command (to the
+        # rounding of v + a dt, with which the crane reports the rate at the end of a step).
+        assert states[t + STEP_NS].velocity[0] == pytest.approx(rate, abs=1e-15), t
+    slew_end = states[steps * STEP_NS].position[0]
+    # A first-order approach (time constant 1/GAIN = 1 s) after 2 s at the largest rate: the
+    # error left at 6 s is about 0.1 rad * exp(-3.5) = 3e-3 rad.
+    assert abs(slew_end - TARGET) < 1e-2, slew_end
+    assert final['commands_rejected'] == '0' and final['commands_limited'] == '0'
+    # Keep-alive clocks: a clock repeated with the same time only after the crane waited
+    # RECLOCK_PERIOD_S (0.1 s) for a command; arrival times here blur that by the delivery
+    # jitter, hence 0.05 s.
+    clocks = observer.messages['clock']
+    gaps = [b[0] - a[0] for a, b in zip(clocks, clocks[1:]) if stamp_ns(a[1]) == stamp_ns(b[1])]
+    assert all(gap >= 0.05 for gap in gaps), gaps
+    assert not math.isnan(float(final['command_wait_ms_mean']))
