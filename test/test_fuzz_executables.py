@@ -101,6 +101,46 @@ def test_bad_inputs_through_the_executables(tmp_path: Path, ros_env: dict[str, s
     assert not failures, '\n'.join(failures)
 
 
+NODES = ('dynamics', 'control_profiles', 'recorder', 'replay')
+
+
+def test_every_executable_answers_help_and_refuses_plain_arguments(
+        ros_env: dict[str, str]) -> None:
+    """--help and -h print the usage with the parameters and exit 0 at once (no node starts:
+    a crane would otherwise run until killed); an argument outside --ros-args is refused with
+    exit 2 and one line naming it."""
+    module = [sys.executable, '-m']
+    runs = []
+    for name in NODES:
+        first = {'dynamics': 'max_accel.slew_rad_per_s2', 'control_profiles': 'ramp_time_s',
+                 'recorder': 'topics', 'replay': 'start_offset_s'}[name]
+        for flag in ('--help', '-h'):
+            runs.append((module + [f'crane_sim.nodes.{name}', flag], 0, first))
+        runs.append((module + [f'crane_sim.nodes.{name}', 'foo', '--ros-args', '-p', 'x:=1'], 2,
+                     "unknown argument 'foo'"))
+    runs.append((node('dynamics', '-p', 'rate_hz:=50.0', '--', 'bar'), 2,
+                 "unknown argument 'bar'"))
+    runs.append((cli('--help'), 0, 'simulate'))
+    procs = [(argv, code, text, subprocess.Popen(argv, env=ros_env, stdout=subprocess.PIPE,
+                                                  stderr=subprocess.PIPE, text=True))
+             for argv, code, text in runs]
+    failures = []
+    for argv, code, text, proc in procs:
+        try:
+            out, err = proc.communicate(timeout=DEADLINE_S)
+        except subprocess.TimeoutExpired:
+            stop_process(proc)
+            failures.append(f'{argv[2:]}: still running after {DEADLINE_S:g} s')
+            continue
+        shown = out if code == 0 else err
+        if proc.returncode != code or text not in shown or (
+                code == 0 and not out.startswith('usage:')) or (
+                code == 2 and len(error_lines(err)) != 1):
+            failures.append(f'{argv[2:]}: exit {proc.returncode}, out {out[:300]!r}, '
+                            f'err {err[-300:]!r}')
+    assert not failures, '\n'.join(failures)
+
+
 def test_ctrl_c_stops_a_long_offline_run_within_a_second(tmp_path: Path,
                                                          ros_env: dict[str, str]) -> None:
     """20,000 s of the paper's crane (a million output steps, about 10 s of integration):

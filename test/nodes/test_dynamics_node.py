@@ -159,6 +159,32 @@ def test_bad_commands_refused_and_last_good_held(ros_env, tmp_path, observer):
     assert 'the last good command stays in force' in log
 
 
+def test_a_command_beyond_max_accel_ramps_at_the_limit(ros_env, tmp_path, observer):
+    """The issue's command: slew 0 to 0.27 rad/s within one 20 ms step (13.5 rad/s^2). The
+    drive ramps at max_accel.slew_rad_per_s2 = 1 rad/s^2 (0.02 rad/s a step: 13 limited steps,
+    then 0.27), the diagnostics count them, and the log warns once (they take 0.26 s)."""
+    observer.subscribe('joint_states', JointState, depth=1000)
+    observer.subscribe('diagnostics', DiagnosticArray, depth=100)
+    pub = observer.node.create_publisher(JointState, 'crane/command', 10)
+    with Children(ros_env, tmp_path) as kids:
+        node = start_commanded_crane(kids, observer, pub)
+        count = len(observer.messages['joint_states'])
+        pub.publish(command(slew=0.27))
+        observer.spin_until(lambda: abs(_slew_rate(observer) - 0.27) < 1e-12,
+                            what='the slew at 0.27 rad/s', children=[node])
+        observer.spin_until(
+            lambda: diag_values(observer.last('diagnostics')).get('commands_limited') == '13',
+            what='13 limited steps in diagnostics', children=[node])
+    rates = [m.velocity[0] for _, m in observer.messages['joint_states'][count:]]
+    ramp = [r for r in rates if 1e-12 < r < 0.27 - 1e-12]
+    assert ramp == pytest.approx([0.02 * k for k in range(1, 14)], abs=1e-12)
+    assert max(b - a for a, b in zip(rates, rates[1:])) <= 0.02 + 1e-12
+    warnings = [line for line in node.output.splitlines()
+                if 'beyond max_accel.slew_rad_per_s2 = 1 rad/s^2: the drive ramps' in line]
+    assert len(warnings) == 1, warnings
+    assert 'asks slew for 0.27 rad/s from 0 rad/s within 0.02 s (13.5 rad/s^2)' in warnings[0]
+
+
 def test_pause_and_reset(ros_env, tmp_path, observer):
     observer.subscribe('clock', Clock, depth=100)
     observer.subscribe('diagnostics', DiagnosticArray, depth=10)

@@ -82,4 +82,10 @@ def test_the_documented_feedback_controller_runs_in_lockstep(ros_env, tmp_path, 
     clocks = observer.messages['clock']
     gaps = [b[0] - a[0] for a, b in zip(clocks, clocks[1:]) if stamp_ns(a[1]) == stamp_ns(b[1])]
     assert all(gap >= 0.05 for gap in gaps), gaps
+    # Diagnostics say what the crane did: stepping (with its wait for commands), then paused
+    # at stop_at_s with the last real figures, not zeros.
+    statuses = [m.status[0] for _, m in observer.messages['diagnostics']]
+    assert any(s.message.startswith('stepping (lockstep; waiting ') for s in statuses)
+    assert statuses[-1].message == f'paused at t = {STOP_S:.3f} s (reached stop_at_s = 6 s)'
+    assert float(final['step_cost_ms_mean']) > 0.0 and float(final['achieved_rate_hz']) > 0.0
     assert not math.isnan(float(final['command_wait_ms_mean']))
