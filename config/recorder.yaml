@@ -24,5 +24,8 @@
     flush_period_s: 1.0          # write the open chunk out this often, s: bounds a SIGKILL's loss
     max_take_per_wakeup: 1000    # messages taken per subscription per executor wake-up
     start_paused: false
+    # The node whose parameters go into the bag (custom_data crane_sim.parameters), asked
+    # through its parameter services; relative names follow the namespace; '' : none.
+    parameters_from: crane_dynamics
     # The crane is the clock (docs/interface.md): log times are simulation times.
     use_sim_time: true

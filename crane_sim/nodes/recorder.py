@@ -7,8 +7,17 @@ subscription takes every message waiting in that subscription's queue (up to
 `max_take_per_wakeup`), so the executor wakes once per burst, not once per message.
 
 Parameters (config/recorder.yaml): see RecorderOptions. Services: ~/pause, ~/resume, ~/split
-(std_srvs/Trigger). SIGINT, SIGTERM and shutdown finish the bag and write metadata.yaml; after
-SIGKILL, `crane-sim bag recover BAG` rebuilds it up to the last flushed chunk.
+(std_srvs/Trigger). The crane's parameters (`parameters_from`, default crane_dynamics) are asked
+through its parameter services when it appears, and again whenever they change, and stored in
+the bag's metadata.yaml (custom_data crane_sim.parameters, as crane-sim run stores them), so
+that export, plot and metrics rebuild the run from the bag alone.
+
+On simulation time (use_sim_time), a message received before the recorder's clock has moved
+from 0 (no clock yet) is logged at its header stamp, where its type has one at the front, so
+that the bag's first messages do not all share the log time of the first clock.
+
+SIGINT, SIGTERM and shutdown finish the bag and write metadata.yaml; after SIGKILL,
+`crane-sim bag recover BAG` rebuilds it up to the last flushed chunk.
 
 A write the file system refuses (a full disk, an I/O error) stops the recorder: one ERROR log
 line says what failed, an ERROR status `recorder` goes out on `diagnostics`, the bag file is
@@ -28,10 +37,13 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterEvent
+from rcl_interfaces.srv import GetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -42,9 +54,11 @@ from rclpy.subscription import Subscription
 from std_srvs.srv import Trigger
 
 from crane_sim.bag.errors import BagError, BagWriterError
+from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
 from crane_sim.bag.typestore import msgdef_and_hash
 from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
 from crane_sim.errors import ParameterError
+from crane_sim.model import schema
 from crane_sim.nodes import _ros, conversions
 
 NS_PER_S = 1_000_000_000
@@ -71,6 +85,8 @@ class RecorderOptions:
             what a SIGKILL loses.
         max_take_per_wakeup: messages taken from one subscription per executor wake-up.
         start_paused: start without recording (until ~/resume).
+        parameters_from: the node whose crane_dynamics parameters are stored in the bag
+            (relative names resolve in the node's namespace; '' : none).
     """
 
     output: str = ''
@@ -88,6 +104,7 @@ class RecorderOptions:
     flush_period_s: float = 1.0
     max_take_per_wakeup: int = 1000
     start_paused: bool = False
+    parameters_from: str = 'crane_dynamics'
 
     def __post_init__(self) -> None:
         if not (self.topics or self.include_regex or self.all_topics):
@@ -192,6 +209,19 @@ class Recorder(Node):
         self._skipped_while_paused = 0
         self._lost_logged = 0
         self._sim_time = self.get_parameter('use_sim_time').value
+        self._stamped: dict[str, bool] = {}   # by type: a header stamp at the front?
+        self._parameters_client = None
+        self._parameters_asked = False
+        self._parameters_stored = False
+        if opts.parameters_from:
+            crane = opts.parameters_from
+            if not crane.startswith('/'):
+                crane = self.get_namespace().rstrip('/') + '/' + crane
+            self._crane = crane
+            self._parameters_client = self.create_client(GetParameters,
+                                                         f'{crane}/get_parameters')
+            self.create_subscription(ParameterEvent, '/parameter_events',
+                                     self._on_parameter_event, 100)
         self.failure = ''
         self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 10)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -242,6 +272,12 @@ class Recorder(Node):
             self._include is not None and self._include.search(topic))
 
     def _discover(self) -> None:
+        client = self._parameters_client
+        if client is not None and not self._parameters_asked and client.service_is_ready():
+            self._parameters_asked = True
+            request = GetParameters.Request(
+                names=[spec.name for spec in schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY])
+            client.call_async(request).add_done_callback(self._on_parameters)
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recordings:
                 self._recordings[topic].single_publisher = self.count_publishers(topic) <= 1
@@ -290,6 +326,27 @@ class Recorder(Node):
             f'recording {topic} [{msgtype}] {qos.reliability.name.lower()} '
             f'{qos.durability.name.lower()} depth {qos.depth}')
 
+    # -- the crane's parameters --------------------------------------------------------------
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        if event.node == self._crane:
+            self._parameters_asked = False   # ask again at the next discovery
+
+    def _on_parameters(self, future: Any) -> None:
+        response = future.result()
+        if response is None or self._bag is None:
+            return
+        names = [spec.name for spec in schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY]
+        given = {name: _ros.plain(parameter_value_to_python(value))
+                 for name, value in zip(names, response.values)
+                 if parameter_value_to_python(value) is not None}
+        if not given:
+            return
+        self._bag.set_custom_data(PARAMETERS_KEY, parameters_yaml(given))
+        if not self._parameters_stored:
+            self._parameters_stored = True
+            self.get_logger().info(f'storing the parameters of {self._crane} in the bag '
+                                   f'({PARAMETERS_KEY})')
+
     # -- messages -----------------------------------------------------------------------------
     def store(self, recording: _TopicRecording, cdr: bytes, info: dict[str, Any]) -> None:
         """Write one received message (or count it, while paused)."""
@@ -304,13 +361,26 @@ class Recorder(Node):
             return
         if self._bag is None:
             return
-        log_time = self.get_clock().now().nanoseconds if self._sim_time \
-            else info['received_timestamp']
+        if self._sim_time:
+            log_time = self.get_clock().now().nanoseconds
+            if log_time == 0 and self._has_stamp(recording.msg_class):
+                log_time = _front_stamp_ns(cdr)
+        else:
+            log_time = info['received_timestamp']
         try:
             self._bag.write(recording.topic_id, log_time, cdr,
                             publish_time_ns=info['source_timestamp'])
         except BagWriterError as err:
             self._fail(err)
+
+    def _has_stamp(self, msg_class: type) -> bool:
+        """Whether messages of msg_class start with a header or a time (their stamp)."""
+        name = msg_class.__name__
+        if name not in self._stamped:
+            fields = list(msg_class.get_fields_and_field_types().values())  # type: ignore
+            self._stamped[name] = bool(fields) and fields[0] in (
+                'std_msgs/Header', 'builtin_interfaces/Time')
+        return self._stamped[name]
 
     def _on_lost(self, recording: _TopicRecording, info: QoSMessageLostInfo) -> None:
         recording.lost_reported_by_dds += info.total_count_change
@@ -390,6 +460,14 @@ class Recorder(Node):
     def destroy_node(self) -> None:
         self.close_bag()
         super().destroy_node()
+
+
+def _front_stamp_ns(cdr: bytes) -> int:
+    """The time (ns) a CDR message starts with (a header's stamp, a Clock's time): int32
+    seconds and uint32 nanoseconds after the 4-byte encapsulation, in its byte order."""
+    order = 'little' if cdr[1] & 1 else 'big'
+    sec = int.from_bytes(cdr[4:8], order, signed=True)
+    return max(0, sec * NS_PER_S + int.from_bytes(cdr[8:12], order))
 
 
 class _Intake:

@@ -20,6 +20,7 @@ from crane_sim.bag.recover import recover_bag
 
 REPO = Path(__file__).resolve().parents[2]
 COUNT = 400
+NS = 1_000_000_000
 DEADLINE_S = 90.0
 
 PUBLISHER = """
@@ -149,6 +150,11 @@ def test_signal_leaves_a_complete_bag(tmp_path: Path, ros_env: dict[str, str], p
         assert topics['/joint_states'].type_description_hash.startswith('RIHS01_')
         latched = [m for m in reader.messages() if m.topic == '/crane/mode']
         assert reader.deserialize(latched[0].cdr, latched[0].msgtype).data == 'lifting'
+        # On simulation time with no clock yet: stamped messages are logged at their stamps
+        # (sec 1, nanosec k), the unstamped String at 0.
+        joints = [m for m in reader.messages() if m.topic == '/joint_states']
+        assert [m.log_time_ns for m in joints] == [NS + k for k in range(COUNT)]
+        assert latched[0].log_time_ns == 0
     expected = [float(k) for k in range(COUNT)]
     assert joint_positions_rosbags(bag) == expected
     assert joint_positions_mcap(bag) == expected
