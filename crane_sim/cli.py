@@ -4,8 +4,9 @@
     crane-sim paper --output DIR
     crane-sim run PARAMS.yaml --output DIR [--shaper S]
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG | bag repair BAG
-    crane-sim plot BAG --output DIR
-    crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
+    crane-sim plot BAG --output DIR [--params FILES] [-p NAME:=VALUE]
+    crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1] [--window START:END ...]
+        [--at-rest FRACTION] [--params FILES] [-p NAME:=VALUE]
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
     crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N] [--batch RUNS]
@@ -200,6 +201,11 @@ def _shaper(args: argparse.Namespace) -> dict[str, Any]:
     return {} if args.shaper is None else {'shaper': args.shaper}
 
 
+def _add_param(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
+                     help="override a crane_dynamics parameter (of --params, or the bag's)")
+
+
 def _add_shaper(sub: argparse.ArgumentParser) -> None:
     from crane_sim.model.schema import SHAPERS
     sub.add_argument('--shaper', choices=SHAPERS,
@@ -238,31 +244,58 @@ def cmd_bag(args: argparse.Namespace) -> int:
               f'{len(done.unchanged)} file(s) were right already; no message was changed')
     else:
         from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
-        run, _ = trajectory_from_bag(args.bag, _bag_params(args.params))
+        run, _ = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
         print(f'csv: {write_csv(run, args.csv)} ({len(run.t_ns)} steps)')
         return _failed_run(args.bag)
     return 0
 
 
-def _bag_params(paths: list[Path] | None) -> Any:
-    if not paths:
+def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> Any:
+    """The crane_dynamics parameters of a bag's run: those of --params files, else those stored
+    in the bag, with -p overrides last; None (the bag's own) without either."""
+    if not paths and not overrides:
         return None
+    from crane_sim.bag.reader import BagReader
+    from crane_sim.bag.trajectory import PARAMETERS_KEY
     from crane_sim.model.params import (
         DYNAMICS_NODE,
         DynamicsParams,
         node_parameters,
         read_params_files,
     )
-    return DynamicsParams.from_parameters(
-        node_parameters(read_params_files(paths), DYNAMICS_NODE))
+    if paths:
+        given = node_parameters(read_params_files(paths), DYNAMICS_NODE)
+    else:
+        with BagReader(bag) as reader:
+            text = reader.metadata.custom_data.get(PARAMETERS_KEY)
+        if text is None:
+            raise ParameterError(f'-p without --params: {bag} stores no {PARAMETERS_KEY} to '
+                                 'override; give the params files the run used (--params)')
+        sections = {k: v['ros__parameters'] for k, v in yaml.safe_load(text).items()}
+        given = node_parameters(sections, DYNAMICS_NODE)
+    return DynamicsParams.from_parameters(given | _overrides(overrides))
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """The report's figures of a recorded (or offline) bag."""
     from crane_sim.bag.trajectory import trajectory_from_bag
-    run, params = trajectory_from_bag(args.bag, _bag_params(args.params))
+    run, params = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
     _plot(run, params.load.size_m, args.output, Path(args.bag).name)
     return _failed_run(args.bag)
+
+
+def _window(text: str) -> tuple[float, float]:
+    """--window START:END (s) as two floats.
+
+    Raises:
+        ParameterError: naming the option and the value.
+    """
+    start, sep, end = text.partition(':')
+    try:
+        return float(start), float(end)
+    except ValueError:
+        raise ParameterError(f'--window {text!r}: allowed: START:END in s, e.g. 10:30'
+                             + ('' if sep else ' (the colon is missing)')) from None
 
 
 class _Parser(argparse.ArgumentParser):
@@ -278,10 +311,12 @@ def cmd_metrics(args: argparse.Namespace) -> int:
     """Sway metrics of each motion and of the time after the cycle (crane_sim.report.metrics)."""
     from crane_sim.report import metrics
     reports = []
+    windows = [_window(text) for text in args.window]
     for bag in metrics.find_bags(args.bag):
-        signals = metrics.signals_from_bag(bag, _bag_params(args.params))
+        signals = metrics.signals_from_bag(bag, _bag_params(bag, args.params, args.param))
         reports.append(metrics.sway_metrics(signals, threshold_deg=args.threshold_deg,
-                                            source=str(bag)))
+                                            source=str(bag), windows=windows,
+                                            rest_fraction=args.at_rest))
         print(metrics.format_report(reports[-1]))
     if args.json:
         print(f'json: {metrics.write_json(reports, args.json)}')
@@ -366,6 +401,7 @@ def parser() -> argparse.ArgumentParser:
     export.add_argument('--csv', type=Path, required=True, help='CSV file to write')
     export.add_argument('--params', nargs='+', type=Path,
                         help='params files of the run (default: those stored in the bag)')
+    _add_param(export)
     recover = bag_sub.add_parser(
         'recover', help='a complete bag of every readable message of a damaged or unfinished '
         'bag, written beside it (the original is not changed)')
@@ -381,7 +417,9 @@ def parser() -> argparse.ArgumentParser:
     plot = sub.add_parser('plot', help='the figures of a bag')
     plot.add_argument('bag', type=Path)
     plot.add_argument('--output', '-o', type=Path, required=True)
-    plot.add_argument('--params', nargs='+', type=Path)
+    plot.add_argument('--params', nargs='+', type=Path,
+                      help='params files of the run (default: those stored in the bag)')
+    _add_param(plot)
     plot.set_defaults(func=cmd_plot)
 
     met = sub.add_parser('metrics', help='sway metrics of each motion of a bag or run')
@@ -392,6 +430,12 @@ def parser() -> argparse.ArgumentParser:
                      help='settle threshold on the rope angle, deg (default 1)')
     met.add_argument('--params', nargs='+', type=Path,
                      help='params files of the run (default: those stored in the bag)')
+    _add_param(met)
+    met.add_argument('--window', action='append', default=[], metavar='START:END',
+                     help='measure this window (s) whole, in place of the motions; repeatable')
+    met.add_argument('--at-rest', type=float, default=0.0, metavar='FRACTION',
+                     help='an actuator is at rest below this fraction of its largest |rate| '
+                     '(default 0: only a zero rate)')
     met.set_defaults(func=cmd_metrics)
     urdf = sub.add_parser('urdf', help='print the URDF of the crane of params files')
     urdf.add_argument('params', nargs='+', type=Path, help='ROS 2 params files, in order')

@@ -1,11 +1,18 @@
 """Sway metrics of a run: how much the load swings during each motion of the duty cycle and after.
 
 A motion is one pulse of one actuator, found from the actuator rates (joint_states velocities
-or the run's own columns): it starts at the last sample at rest before its rate leaves zero and
-stops at the first sample at rest after. Its window runs from its start to the start of the
-next motion (of any actuator) or to the end of the run; the part of the window after the
-motion stops is where its residual sway is measured. A last window, "after cycle", runs from
-the stop of the last motion to the end of the run.
+or the run's own columns, at their header stamps, never a bag's log times): it starts at the
+last sample at rest before the actuator moves and stops at the first sample at rest after. An
+actuator is at rest while its |rate| is at most RATE_TOLERANCE or, with rest_fraction, that
+fraction of its largest |rate| in the run (so that a feedback controller's small corrections
+count as rest, not as one long motion).
+
+A motion's window runs from its start to the start of the next motion (of any actuator) or to
+the end of the run; the part of the window after the motion stops is where its residual sway
+is measured. A last window, "after cycle", runs from the stop of the last motion to the end of
+the run. Explicit windows (start and end, s) replace the motions' windows: each is measured
+whole, as a motion and as its residual (peaks and residual envelope over the window, settle
+time from its start): for closed-loop runs, whose command is never zero.
 
 Per window:
 - peak during the motion: the largest |angle| from start to stop, for the rope angle from the
@@ -162,19 +169,39 @@ def _finite(value: Any) -> Any:
 
 # -- the pieces ------------------------------------------------------------------------------
 
-def find_motions(t_s: Vec, rates: Vec, tolerance: float = RATE_TOLERANCE) -> list[Motion]:
+def rest_tolerances(rates: Vec, tolerance: float = RATE_TOLERANCE,
+                    rest_fraction: float = 0.0) -> Vec:
+    """The |rate| (4,) at or below which each actuator is at rest: tolerance, or rest_fraction
+    of the actuator's largest |rate| over rates (n, 4) if that is larger (rad/s or m/s).
+
+    Raises:
+        ParameterError: rest_fraction not in [0, 1).
+    """
+    if not 0.0 <= rest_fraction < 1.0:
+        raise ParameterError(f'rest_fraction = {rest_fraction!r}: allowed: a number in [0, 1)')
+    peaks = np.max(np.abs(rates), axis=0) if len(rates) else np.zeros(4)
+    return np.maximum(tolerance, rest_fraction * peaks)
+
+
+def find_motions(t_s: Vec, rates: Vec, tolerance: float = RATE_TOLERANCE,
+                 rest_fraction: float = 0.0) -> list[Motion]:
     """Every pulse of every actuator, ordered by start.
 
     Args:
         t_s: sample times (n,), s.
         rates: actuator rates (n, 4), rad/s or m/s.
         tolerance: |rate| at or below this counts as at rest.
+        rest_fraction: |rate| at or below this fraction of the actuator's largest |rate|
+            counts as at rest too (0: only tolerance).
     Returns:
         The motions; a pulse still running at the end of the run stops at the last sample.
+    Raises:
+        ParameterError: rest_fraction not in [0, 1).
     """
+    rest = rest_tolerances(rates, tolerance, rest_fraction)
     motions = []
     for i, actuator in enumerate(ACTUATORS):
-        moving = np.abs(rates[:, i]) > tolerance
+        moving = np.abs(rates[:, i]) > rest[i]
         k = 0
         n = len(t_s)
         while k < n:
@@ -293,21 +320,68 @@ def _hook_offset(signals: Signals) -> Vec | None:
 
 # -- the report ------------------------------------------------------------------------------
 
+def check_windows(windows: list[tuple[float, float]], t_s: Vec) -> None:
+    """Refuse an explicit window that is empty, reversed or outside the run.
+
+    Raises:
+        ParameterError: naming the window (START:END, s) and the run's span.
+    """
+    first, last = float(t_s[0]), float(t_s[-1])
+    for start, end in windows:
+        if not (math.isfinite(start) and math.isfinite(end) and first - 1e-9 <= start < end
+                <= last + 1e-9):
+            raise ParameterError(
+                f'--window {start:g}:{end:g} s: allowed: START < END within the run, '
+                f'[{first:g}, {last:g}] s')
+
+
+def window_metrics(signals: Signals, start_s: float, end_s: float, *,
+                   threshold_deg: float = DEFAULT_THRESHOLD_DEG,
+                   label: str | None = None) -> WindowMetrics:
+    """The metrics of one explicit window [start_s, end_s] (s), measured whole: peaks and
+    residual envelope over the window, settle time from start_s, peak tension over it.
+
+    Raises:
+        ParameterError: a window outside the run, reversed or empty; threshold_deg not > 0.
+    """
+    _check_threshold(threshold_deg)
+    check_windows([(start_s, end_s)], signals.t_s)
+    return _window(signals, _hook_offset(signals), threshold_deg,
+                   label or f'{start_s:g}:{end_s:g} s', None, start_s, end_s, end_s,
+                   residual_from=start_s)
+
+
+def _check_threshold(threshold_deg: float) -> None:
+    if not (math.isfinite(threshold_deg) and threshold_deg > 0):
+        raise ParameterError(f'threshold_deg = {threshold_deg!r} deg: allowed: a number > 0')
+
+
 def sway_metrics(signals: Signals, *, threshold_deg: float = DEFAULT_THRESHOLD_DEG,
-                 source: str = '') -> SwayReport:
-    """The metrics of every motion and of the time after the cycle.
+                 source: str = '', windows: list[tuple[float, float]] | None = None,
+                 rest_fraction: float = 0.0) -> SwayReport:
+    """The metrics of every motion and of the time after the cycle, or of explicit windows.
 
     Args:
         signals: the run's time series.
         threshold_deg: the settle threshold on the rope angle, deg (> 0).
         source: what the signals came from, for the report.
+        windows: (start, end) s of explicit windows (window_metrics), in place of the
+            motions' windows; None or []: the motions.
+        rest_fraction: at rest below this fraction of an actuator's largest |rate|
+            (find_motions).
     Raises:
-        ParameterError: threshold_deg not > 0 or not finite.
+        ParameterError: threshold_deg not > 0 or not finite, a window outside the run,
+            rest_fraction not in [0, 1).
     """
-    if not (math.isfinite(threshold_deg) and threshold_deg > 0):
-        raise ParameterError(f'threshold_deg = {threshold_deg!r} deg: allowed: a number > 0')
+    _check_threshold(threshold_deg)
     t = signals.t_s
-    motions = find_motions(t, signals.rates)
+    if windows:
+        check_windows(windows, t)
+        lo, hi = _span(t, windows[0][0], windows[0][1])
+        return SwayReport(source, threshold_deg, sway_period(signals, lo, hi),
+                          [window_metrics(signals, a, b, threshold_deg=threshold_deg)
+                           for a, b in windows], list(signals.missing))
+    motions = find_motions(t, signals.rates, rest_fraction=rest_fraction)
     windows: list[tuple[str, str | None, float, float, float]] = []
     counts: dict[str, int] = {}
     for i, motion in enumerate(motions):
@@ -330,11 +404,14 @@ def sway_metrics(signals: Signals, *, threshold_deg: float = DEFAULT_THRESHOLD_D
 
 
 def _window(signals: Signals, hook_offset: Vec | None, threshold_deg: float, label: str,
-            actuator: str | None, start: float, stop: float, end: float) -> WindowMetrics:
+            actuator: str | None, start: float, stop: float, end: float,
+            residual_from: float | None = None) -> WindowMetrics:
+    """Peaks over [start, stop], residual over [residual_from (default stop), end]."""
     t = signals.t_s
     row = WindowMetrics(label, actuator, start, stop, end)
+    after = stop if residual_from is None else residual_from
     m_lo, m_hi = _span(t, start, stop)
-    r_lo, r_hi = _span(t, stop, end)
+    r_lo, r_hi = _span(t, after, end)
     w_lo, w_hi = _span(t, start, end)
     moving = m_hi > m_lo
     resting = r_hi > r_lo
@@ -354,7 +431,7 @@ def _window(signals: Signals, hook_offset: Vec | None, threshold_deg: float, lab
         envelopes = [envelope(tr, sway[r_lo:r_hi + 1, j], period) for j in range(3)]
         row.residual_periods = len(envelopes[2])
         if row.residual_periods == 0:
-            row.notes.append(f'residual window of {end - stop:.2f} s is shorter than one sway '
+            row.notes.append(f'residual window of {end - after:.2f} s is shorter than one sway '
                              f'period ({period:.2f} s)')
         else:
             row.residual_radial_deg, row.residual_tangential_deg, row.residual_rope_angle_deg = (

@@ -7,6 +7,7 @@ hanging at rest on the rope's static stretch has no sway, tension m g, and no of
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -33,6 +34,7 @@ ETA = 0.3
 THETA0 = math.asin(ETA / L0)
 G = 9.81
 DURATION_S = 20.0
+NS = 1_000_000_000
 
 
 def _run(overrides: dict[str, object], cycle: DutyCycle | None = None,
@@ -239,3 +241,87 @@ def test_metrics_import_no_rclpy() -> None:
     out = subprocess.run([sys.executable, '-c', code], cwd=REPO, capture_output=True,
                          text=True, check=True).stdout
     assert out.strip() == 'False'
+
+
+def test_explicit_windows_measure_a_run_whose_command_is_never_zero(pendulum) -> None:  # type: ignore
+    """A feedback controller commanding the slew all along (here a small constant rate over
+    the exact pendulum's swing) makes one motion with no residual window; explicit windows
+    measure the swing: amplitude theta0 in each."""
+    scenario, run = pendulum
+    signals = metrics.signals_from_trajectory(run, scenario.dynamics)
+    rates = np.zeros_like(signals.rates)
+    rates[:, 0] = 1e-3
+    closed = dataclasses.replace(signals, rates=rates)
+    (slew, after) = metrics.sway_metrics(closed).windows
+    assert (slew.label, slew.start_s, slew.stop_s) == ('slew #1', 0.0, DURATION_S)
+    assert slew.residual_rope_angle_deg is None and after.residual_rope_angle_deg is None
+    report = metrics.sway_metrics(closed, windows=[(0.0, 10.0), (10.0, 20.0)])
+    assert [w.label for w in report.windows] == ['0:10 s', '10:20 s']
+    theta0_deg = math.degrees(THETA0)
+    for w in report.windows:
+        # As test_free_pendulum_residual_sway_is_its_amplitude: within 1e-5 deg.
+        assert w.residual_rope_angle_deg == pytest.approx(theta0_deg, abs=1e-5)
+        # The peak is the largest 50 Hz sample: within theta0 (omega dt)^2 / 8 = 4e-3 deg
+        # below the amplitude (omega = 2.56 rad/s).
+        assert theta0_deg - 4e-3 < w.peak_rope_angle_deg <= theta0_deg + 1e-5
+        assert w.residual_periods == int(10.0 / report.sway_period_s)
+        assert w.dynamic_factor == pytest.approx(3 - 2 * math.cos(THETA0), rel=1e-4)
+    one = metrics.window_metrics(closed, 0.0, 10.0)
+    assert one.residual_rope_angle_deg == report.windows[0].residual_rope_angle_deg
+    for bad in [(5.0, 2.0), (0.0, 99.0), (3.0, 3.0)]:
+        with pytest.raises(ParameterError, match=rf'--window {bad[0]:g}:{bad[1]:g} s: allowed'):
+            metrics.sway_metrics(closed, windows=[bad])
+
+
+def test_at_rest_below_a_fraction_of_the_largest_rate(pendulum) -> None:  # type: ignore
+    """A slew at 0.2 rad/s for 3 s, then corrections of 2 mrad/s: with rest_fraction 0.05
+    (10 mrad/s) the corrections are rest, and the swing after the slew is its residual."""
+    scenario, run = pendulum
+    signals = metrics.signals_from_trajectory(run, scenario.dynamics)
+    t = signals.t_s
+    rates = np.zeros_like(signals.rates)
+    rates[:, 0] = np.where(t < 3.0 - 1e-9, 0.2, 2e-3 * np.sin(t))
+    closed = dataclasses.replace(signals, rates=rates)
+    assert [(m.start_s, m.stop_s) for m in metrics.find_motions(t, rates)] == [(0.0, 20.0)]
+    found = metrics.find_motions(t, rates, rest_fraction=0.05)
+    assert [(m.actuator, m.start_s, m.stop_s) for m in found] == [('slew', 0.0, 3.0)]
+    slew = metrics.sway_metrics(closed, rest_fraction=0.05).windows[0]
+    assert slew.residual_rope_angle_deg == pytest.approx(math.degrees(THETA0), abs=1e-5)
+    with pytest.raises(ParameterError, match=r'rest_fraction = 1\.0: allowed'):
+        metrics.find_motions(t, rates, rest_fraction=1.0)
+
+
+def test_motions_read_the_stamps_not_the_log_times(rest_cycle, tmp_path: Path) -> None:  # type: ignore
+    """The same messages logged in reverse order of their stamps, and with the first 0.1 s
+    logged at 0.1 s: the same metrics, to the bit."""
+    _, _, _, bag = rest_cycle
+    expected = metrics.sway_metrics(metrics.signals_from_bag(bag)).to_dict()
+    for name, log_time in (('reversed', lambda ns: 20 * NS - ns),
+                           ('late', lambda ns: max(ns, NS // 10))):
+        with BagReader(bag) as reader, BagWriter(
+                tmp_path / name, custom_data=dict(reader.metadata.custom_data)) as out:
+            ids = {t.name: out.add_topic(t.name, t.msgtype) for t in reader.topics}
+            for msg in reader.messages():
+                out.write(ids[msg.topic], log_time(msg.log_time_ns), msg.cdr)
+        report = metrics.sway_metrics(metrics.signals_from_bag(tmp_path / name)).to_dict()
+        assert report['windows'] == expected['windows'], name
+        assert report['windows'][0]['start_s'] == 0.0
+
+
+def test_cli_windows_rest_and_parameter_overrides(rest_cycle, tmp_path: Path,
+                                                   capsys) -> None:  # type: ignore
+    _, _, _, bag = rest_cycle
+    out = tmp_path / 'm.json'
+    assert main(['metrics', str(bag), '--window', '3:10', '--window', '12:20', '--json',
+                 str(out)]) == 0
+    windows = json.loads(out.read_text())[0]['windows']
+    assert [w['label'] for w in windows] == ['3:10 s', '12:20 s']
+    assert main(['metrics', str(bag), '--window', '12:20', '-p', 'load.mass_kg:=100.0',
+                 '--json', str(out)]) == 0
+    heavier = json.loads(out.read_text())[0]['windows'][0]
+    # The same tension over twice the weight m g: half the dynamic factor.
+    assert heavier['dynamic_factor'] == pytest.approx(windows[1]['dynamic_factor'] / 2,
+                                                      rel=1e-12)
+    capsys.readouterr()
+    assert main(['metrics', str(bag), '--window', '12-20']) == 2
+    assert "--window '12-20': allowed: START:END" in capsys.readouterr().err
