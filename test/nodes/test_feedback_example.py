@@ -89,3 +89,48 @@ def test_the_documented_feedback_controller_runs_in_lockstep(ros_env, tmp_path, 
     assert statuses[-1].message == f'paused at t = {STOP_S:.3f} s (reached stop_at_s = 6 s)'
     assert float(final['step_cost_ms_mean']) > 0.0 and float(final['achieved_rate_hz']) > 0.0
     assert not math.isnan(float(final['command_wait_ms_mean']))
+
+
+def test_a_hand_started_graph_records_everything_with_the_parameters(ros_env, tmp_path,
+                                                                     observer):
+    """The crane, the feedback controller and the recorder started by hand, as docs/ros.md
+    shows: with wait_for_subscribers 2 (the controller and the recorder) the bag holds the
+    initial state and every command from the first, and the crane's parameters, asked by the
+    recorder, so that metrics and export need no --params."""
+    from crane_sim.bag.reader import BagReader
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, trajectory_from_bag
+    from crane_sim.report import metrics
+
+    observer.subscribe('diagnostics', DiagnosticArray, depth=100)
+    bag = tmp_path / 'bag'
+    stop_s = 2.0
+    with Children(ros_env, tmp_path) as kids:
+        recorder = kids.start('recorder', node_argv(
+            'recorder', '--params-file', str(CONFIG / 'recorder.yaml'), '-p', f'output:={bag}'))
+        crane = kids.start('dynamics', node_argv(
+            'dynamics', '--params-file', str(CONFIG / 'antisway_demo.yaml'), '-p',
+            'lockstep:=true', '-p', 'real_time_factor:=0.0', '-p', 'wait_for_subscribers:=2',
+            '-p', f'stop_at_s:={stop_s}', '-p', 'load.mass_kg:=60.0'))
+        controller = kids.start('controller', [sys.executable, str(EXAMPLE)])
+        observer.spin_until(
+            lambda: diag_values(observer.last('diagnostics')).get('state') == 'paused',
+            timeout=120.0, what='the crane paused', children=[crane, controller, recorder])
+        observer.spin_until(lambda: 'storing the parameters of /crane_dynamics'
+                            in recorder.output, what='the parameters asked',
+                            children=[recorder])
+        assert recorder.stop() == 0
+    steps = round(stop_s * NS / STEP_NS)
+    with BagReader(bag) as reader:
+        stored = reader.metadata.custom_data[PARAMETERS_KEY]
+        stamps: dict[str, set[int]] = {'/joint_states': set(), '/crane/command': set()}
+        for msg in reader.messages(topics=list(stamps)):
+            stamps[msg.topic].add(stamp_ns(reader.deserialize(msg.cdr, msg.msgtype)))
+    assert stamps['/joint_states'] >= {k * STEP_NS for k in range(steps + 1)}
+    assert stamps['/crane/command'] >= {k * STEP_NS for k in range(1, steps + 1)}
+    assert 'mass_kg: 60.0' in stored and 'lockstep: true' in stored
+    run, params = trajectory_from_bag(bag)
+    assert params.load.mass_kg == 60.0 and run.t_ns[0] == 0
+    signals = metrics.signals_from_bag(bag)
+    assert signals.missing == () and signals.load.mass_kg == 60.0
+    report = metrics.sway_metrics(signals, windows=[(0.0, stop_s)])
+    assert report.windows[0].dynamic_factor is not None
