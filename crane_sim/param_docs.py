@@ -27,7 +27,8 @@ TITLES = {
     'DYNAMICS': 'crane_dynamics: the crane, rope, load, initial state and integration '
                 '(also read by the offline runs)',
     'DYNAMICS_NODE_ONLY': 'crane_dynamics: how a run through ROS is driven (offline runs '
-                          'accept and ignore them)',
+                          'accept them, and check the duty cycle against max_rate.* and '
+                          'max_accel.*)',
     'CONTROL_PROFILES': 'control_profiles: the duty cycle (also read by the offline runs)',
 }
 """Headings of the known tables; a table not named here is headed by its variable name."""

@@ -164,8 +164,10 @@ def series_plot(series: dict[str, tuple[Vec, Vec]], path: Path, title: str, ylab
 
 DEG = 180.0 / np.pi
 BRYANT_PANELS = (('psi', 'Psi, deg', DEG), ('theta', 'Theta, deg', DEG), ('phi', 'Phi, deg', DEG))
-SWAY_PANELS = (('sway_radial', 'radial sway, deg', DEG),
+SWAY_PANELS = (('rope_angle', 'rope angle from the vertical, deg', DEG),
+               ('sway_radial', 'radial sway, deg', DEG),
                ('sway_tangential', 'tangential sway, deg', DEG))
+"""The sway figure: the rope angle that crane-sim metrics reports, and its two parts."""
 TENSION_PANELS = (('tension', 'rope tension T, N', 1.0),)
 SLING_PANELS = tuple((f'sling_tension_{i}', f'sling {i} T, N', 1.0) for i in range(1, 5))
 DRAG_PANELS = (('drag_x', 'drag x, N', 1.0), ('drag_y', 'drag y, N', 1.0),
