@@ -162,3 +162,16 @@ def test_interface_page_names_every_topic_and_service() -> None:
         assert f'`{joint}`' in text, joint
     for service in ('~/reset', '~/pause', '~/resume', '~/split'):
         assert service in text, service
+
+
+_EXAMPLE = re.compile(r'<!-- BEGIN EXAMPLE (\S+) -->\n```python\n(.*?)```\n<!-- END EXAMPLE -->',
+                      re.DOTALL)
+
+
+def test_examples_shown_in_the_docs_are_the_files_the_tests_run() -> None:
+    """A page that shows an example file (between BEGIN EXAMPLE and END EXAMPLE markers) shows
+    it as it is; test/nodes/test_feedback_example.py runs the file."""
+    shown = {name: code for page in PAGES for name, code in _EXAMPLE.findall(page.read_text())}
+    assert 'docs/examples/feedback_controller.py' in shown
+    for name, code in shown.items():
+        assert code == (REPO / name).read_text(), f'{name}: the page shows another version'
