@@ -243,8 +243,9 @@ DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
     _f('lockstep_warn_after_s', 5.0, 's', 'a lockstep crane that has waited this long (wall'
        ' time) for a command says so with WARN on diagnostics', 0.0, 1e6, low_open=True),
     ParamSpec('wait_for_subscribers', 'int', 0, '', 'publish the first clock and state only once'
-              ' this many subscriptions (a controller, a recorder) have matched joint_states, so'
-              ' that each of them gets the initial state; offline runs ignore it', 0, 1000),
+              ' this many subscriptions (a controller, a recorder) have matched joint_states and'
+              ' those of every topic have settled (1 s unchanged), so that each of them gets the'
+              ' initial state; offline runs ignore it', 0, 1000),
 )
 """crane_dynamics parameters of how a run through ROS is driven, not of the model: offline
 runs accept them, so one params file serves both, and check the duty cycle against max_rate.*

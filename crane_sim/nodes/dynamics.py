@@ -79,6 +79,11 @@ RECLOCK_PERIOD_S = 0.1
 command it needs publishes `clock` again (same time), and again every RECLOCK_PERIOD_S while it
 waits, so a controller that joins late, or whose command was lost, gets its tick."""
 
+SUBSCRIBERS_SETTLE_S = 1.0
+"""With wait_for_subscribers, the crane starts once the subscriptions matched on its topics have
+not changed for this long (wall s): a recorder discovers and subscribes the topics one
+discovery period (0.1 s) after another, joint_states possibly first."""
+
 _COL = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
 
 
@@ -333,17 +338,26 @@ class CraneDynamics(Node):
 
     def _wait_for_subscribers(self) -> None:
         """Serve callbacks, publishing nothing but diagnostics, until wait_for_subscribers
-        subscriptions have matched joint_states."""
+        subscriptions have matched joint_states and the subscriptions of every topic published
+        have not changed for SUBSCRIBERS_SETTLE_S (a recorder subscribes topic by topic)."""
+        if not self._own['wait_for_subscribers']:
+            return
         joints = self._state_pubs['joint_states']
-        wanted = self._own['wait_for_subscribers']
-        if joints.get_subscription_count() < wanted:
-            self.get_logger().info(f'waiting for {wanted} subscriptions on joint_states '
-                                   '(wait_for_subscribers) before the first step')
+        self.get_logger().info(f'waiting for {self._own["wait_for_subscribers"]} subscriptions '
+                               'on joint_states (wait_for_subscribers) before the first step')
         self._awaiting = True
-        while (rclpy.ok(context=self.context)
-               and joints.get_subscription_count() < self._own['wait_for_subscribers']):
+        matched: list[int] = []
+        settled = time.perf_counter()
+        while rclpy.ok(context=self.context):
             self._executor.spin_once(timeout_sec=0.05)
-            if time.perf_counter() - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
+            now = time.perf_counter()
+            counts = [pub.get_subscription_count() for pub in self._state_pubs.values()]
+            if counts != matched:
+                matched, settled = counts, now
+            if (joints.get_subscription_count() >= self._own['wait_for_subscribers']
+                    and now - settled >= SUBSCRIBERS_SETTLE_S):
+                break
+            if now - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
                 self._publish_diagnostics()
         self._awaiting = False
 

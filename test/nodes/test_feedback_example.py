@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import math
 import sys
+import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -14,6 +16,7 @@ from ros_helpers import CONFIG, REPO, Children, Observer, diag_values, node_argv
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from crane_sim.launcher import _cpu_seconds
 from crane_sim.model.drives import limit_rates
 
 EXAMPLE = REPO / 'docs' / 'examples' / 'feedback_controller.py'
@@ -91,12 +94,28 @@ def test_the_documented_feedback_controller_runs_in_lockstep(ros_env, tmp_path, 
     assert not math.isnan(float(final['command_wait_ms_mean']))
 
 
+def idle(pid: int) -> Callable[[], bool]:
+    """A condition: the process has used no CPU (under 5 ms) over the last 0.3 s or more, so
+    it has taken every message waiting for it (as crane-sim run lets its recorder drain)."""
+    last = [_cpu_seconds(pid), time.monotonic()]
+
+    def check() -> bool:
+        if time.monotonic() - last[1] < 0.3:
+            return False
+        now = _cpu_seconds(pid)
+        quiet = now is not None and last[0] is not None and now - last[0] < 0.005
+        last[:] = [now, time.monotonic()]
+        return quiet
+    return check
+
+
 def test_a_hand_started_graph_records_everything_with_the_parameters(ros_env, tmp_path,
                                                                      observer):
     """The crane, the feedback controller and the recorder started by hand, as docs/ros.md
-    shows: with wait_for_subscribers 2 (the controller and the recorder) the bag holds the
-    initial state and every command from the first, and the crane's parameters, asked by the
-    recorder, so that metrics and export need no --params."""
+    shows: with wait_for_subscribers 2 on the crane (the controller and the recorder on
+    joint_states) and on the controller (the crane and the recorder on crane/command) the bag
+    holds the initial state and every command from the first, and the crane's parameters,
+    asked by the recorder, so that metrics and export need no --params."""
     from crane_sim.bag.reader import BagReader
     from crane_sim.bag.trajectory import PARAMETERS_KEY, trajectory_from_bag
     from crane_sim.report import metrics
@@ -111,12 +130,15 @@ def test_a_hand_started_graph_records_everything_with_the_parameters(ros_env, tm
             'dynamics', '--params-file', str(CONFIG / 'antisway_demo.yaml'), '-p',
             'lockstep:=true', '-p', 'real_time_factor:=0.0', '-p', 'wait_for_subscribers:=2',
             '-p', f'stop_at_s:={stop_s}', '-p', 'load.mass_kg:=60.0'))
-        controller = kids.start('controller', [sys.executable, str(EXAMPLE)])
+        controller = kids.start('controller', [sys.executable, str(EXAMPLE), '--ros-args', '-p',
+                                               'wait_for_subscribers:=2'])
         observer.spin_until(
             lambda: diag_values(observer.last('diagnostics')).get('state') == 'paused',
             timeout=120.0, what='the crane paused', children=[crane, controller, recorder])
         observer.spin_until(lambda: 'storing the parameters of /crane_dynamics'
                             in recorder.output, what='the parameters asked',
+                            children=[recorder])
+        observer.spin_until(idle(recorder.proc.pid), what='the recorder to take every message',
                             children=[recorder])
         assert recorder.stop() == 0
     steps = round(stop_s * NS / STEP_NS)
