@@ -46,16 +46,17 @@ def _fail(code: float) -> None:
         numba.njit(lambda x: x + 1)('not a number')
 
 
-def _faulty_step(self: CraneSimulator, rates_end: Any) -> None:
+def _faulty_step(self: CraneSimulator, rates_end: Any) -> Any:
     code = round(float(rates_end[2]), 6)
     if code in FAULTS and code != 0.015:
         _fail(code)
-    _real_step(self, rates_end)
+    reached = _real_step(self, rates_end)
     if code == 0.015:
         self.y[:] = np.nan
+    return reached
 
-
-CraneSimulator.step = _faulty_step  # type: ignore[method-assign]
 
 if __name__ == '__main__':
+    # Only in the node's own process: the tests that import FAULTS keep the real stepper.
+    CraneSimulator.step = _faulty_step  # type: ignore[method-assign]
     sys.exit(dynamics.main())
