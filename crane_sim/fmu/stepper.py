@@ -1,0 +1,200 @@
+"""The FMU's communication steps on the core: what fmi2DoStep does, without pythonfmu.
+
+Each step integrates from the last communication point to the next exactly. integrator.method
+picks how: ``fixed_step`` is RK4 with n equal substeps, n the fewest that keep a substep no
+longer than the node's (1 / (rate_hz substeps)), split at the duty cycle's breakpoints as the
+offline run splits them, so that at the node's own step the FMU repeats ``crane-sim simulate
+--method fixed_step``; ``adaptive`` is DOP853 from the point to the next, started afresh.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from crane_sim.errors import CraneSimError
+from crane_sim.fmu.variables import COMMAND_INPUTS
+from crane_sim.model import kernels as kn
+from crane_sim.model.params import DynamicsParams
+from crane_sim.model.profiles import (
+    NS,
+    SegmentTable,
+    command_segment,
+    cycle_segments,
+    limit_violation,
+    to_ns,
+)
+from crane_sim.model.scenario import Scenario
+from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS, max_rates
+from crane_sim.model.system import initial_state, integrate, output_table, parameter_vector
+
+Vec = npt.NDArray[np.float64]
+
+TIME_SLACK_NS = 1000
+"""A step's start may differ from the last communication point by this much (ns): masters
+add step sizes in floating point."""
+
+
+class StepRefused(CraneSimError):
+    """A communication step the FMU does not take: its state stays at the step's start."""
+
+
+def substeps_for(params: DynamicsParams, step_ns: int) -> int:
+    """RK4 substeps of a communication step of step_ns: the fewest that keep each no longer
+    than the node's substep 1 / (rate_hz substeps)."""
+    node_ns = params.step_ns / params.substeps
+    return max(1, math.ceil(step_ns / node_ns - 1e-9))
+
+
+class CoSimCrane:
+    """The crane of a scenario stepped from communication point to communication point.
+
+    Args:
+        scenario: the checked parameters and duty cycle.
+        commander: 'duty_cycle' (the scenario's cycle) or 'inputs' (rates given to step).
+        stop_s: the master's stop time (s), or None: the duty cycle's segments reach it.
+    """
+
+    def __init__(self, scenario: Scenario, commander: str, stop_s: float | None = None) -> None:
+        self.scenario = scenario
+        self.params = scenario.dynamics
+        self.commander = commander
+        self.limits = max_rates(scenario.parameters)
+        self._by_substeps: dict[int, DynamicsParams] = {}
+        self._p = parameter_vector(self.params)
+        self._cycle_end_ns = max(to_ns(scenario.cycle.duration_s),
+                                 to_ns(stop_s) if stop_s is not None else 0)
+        self._cycle = cycle_segments(scenario.cycle, self.params.q0, self._cycle_end_ns)
+        self.t_ns = 0
+        self.y = initial_state(self.params)
+        self.q = np.array(self.params.q0, dtype=float)
+        self.rates = np.zeros(4)
+        self.failed = ''
+        self._segs = self._cycle if commander == 'duty_cycle' else command_segment(
+            self.q, self.rates, self.rates, 0, self.params.step_ns)
+        _, _, _, auxes, _ = integrate(self.params, self._p, self.y,
+                                      np.array([0], dtype=np.int64), self._segs, 'fixed_step')
+        self.aux = auxes[0]
+
+    def set_wind(self, mean_speed_m_per_s: float, direction_deg: float) -> None:
+        """The mean wind from now on (the wind inputs): speed m/s, direction deg."""
+        wind = dataclasses.replace(self.params.wind, mean_speed_m_per_s=mean_speed_m_per_s,
+                                   direction_rad=math.radians(direction_deg))
+        if wind != self.params.wind:
+            self.params = dataclasses.replace(self.params, wind=wind)
+            self._by_substeps.clear()
+            self._p = parameter_vector(self.params)
+
+    def step(self, t_s: float, h_s: float, rates: Vec | None = None) -> None:
+        """Integrate from the communication point t_s over h_s (s).
+
+        Args:
+            rates: the rate inputs (4,), rad/s or m/s, held over the step (commander inputs).
+        Raises:
+            StepRefused: an earlier step failed, a step size not > 0, a step that does not start
+                at the last communication point, a rate input that is not finite or beyond its
+                max_rate.*, an actuator driven past its limit, or a model failure (NaN, ...).
+                The state stays at t_s, and every later step is refused until restore() (or a
+                new CoSimCrane: fmi2Reset).
+        """
+        if self.failed:
+            raise StepRefused(f'an earlier step was refused ({self.failed}); fmi2Reset or '
+                              'fmi2SetFMUstate brings the FMU back')
+        try:
+            self._step(t_s, h_s, rates)
+        except StepRefused as err:
+            self.failed = str(err)
+            raise
+
+    def _step(self, t_s: float, h_s: float, rates: Vec | None) -> None:
+        step_ns = to_ns(h_s) if math.isfinite(h_s) else 0
+        if step_ns <= 0:
+            raise StepRefused(f'communication step size = {h_s!r} s: allowed: > 0 s (at '
+                              'least 1 ns)')
+        if not (math.isfinite(t_s) and abs(to_ns(t_s) - self.t_ns) <= TIME_SLACK_NS):
+            raise StepRefused(f'communication point = {t_s!r} s: allowed: the last one, '
+                              f'{self.t_ns / NS!r} s')
+        if self.commander == 'inputs':
+            segs = self._held(rates, step_ns)
+        else:
+            segs = self._cycle_until(self.t_ns + step_ns)
+        params = self._substepped(step_ns)
+        t_ns = np.array([self.t_ns, self.t_ns + step_ns], dtype=np.int64)
+        status, _, states, auxes, _ = integrate(params, self._p, self.y, t_ns, segs,
+                                                params.method)
+        if status != kn.OK:
+            raise StepRefused(f'{kn.STATUS_TEXT[status]} in the step from t = '
+                              f'{self.t_ns / NS!r} s')
+        self.y, self.aux, self._segs = states[-1], auxes[-1], segs
+        self.t_ns += step_ns
+        if self.commander == 'inputs':
+            self.q = segs.q[0] + segs.v[0] * (step_ns / NS)
+            assert rates is not None
+            self.rates = np.array(rates, dtype=float)
+        else:
+            self.q, self.rates, _ = segs.state_at(self.t_ns / NS)
+
+    def _held(self, rates: Vec | None, step_ns: int) -> SegmentTable:
+        """The step's motion under held rates, checked."""
+        if rates is None or len(rates) != 4:
+            raise StepRefused('commander inputs: four rate inputs are needed')
+        for i, (name, value) in enumerate(zip(COMMAND_INPUTS, rates)):
+            unit = ACTUATOR_UNITS[ACTUATORS[i]]
+            if not math.isfinite(value):
+                raise StepRefused(f'input {name} = {value!r} {unit}: allowed: a finite rate')
+            limit_name, largest = self.limits[i]
+            if abs(value) > largest:
+                raise StepRefused(f'input {name} = {value!r} {unit}: beyond the actuator'"'"'s '
+                                  f'largest rate; allowed: |rate| <= {limit_name} = {largest:g}')
+        rates = np.array(rates, dtype=float)
+        segs = command_segment(self.q, rates, rates, self.t_ns, step_ns)
+        hit = limit_violation(segs, self.params.q_low, self.params.q_high)
+        if hit is not None:
+            i, t, x, limit = hit
+            raise StepRefused(f'input {COMMAND_INPUTS[i]} = {rates[i]!r} drives '
+                              f'{ACTUATORS[i]} past its limit {limit:g} m at t = {t:.6f} s (to '
+                              f'{x:.6g} m by the end of the step); allowed: within '
+                              f'crane.{ACTUATORS[i]}_limits_m')
+        return segs
+
+    def _cycle_until(self, end_ns: int) -> SegmentTable:
+        """The duty cycle's segments, reaching at least end_ns (longer when a master runs on
+        past the stop time it gave)."""
+        if end_ns > self._cycle_end_ns:
+            self._cycle_end_ns = max(end_ns, 2 * self._cycle_end_ns)
+            self._cycle = cycle_segments(self.scenario.cycle, self.params.q0,
+                                         self._cycle_end_ns)
+        return self._cycle
+
+    def _substepped(self, step_ns: int) -> DynamicsParams:
+        n = substeps_for(self.params, step_ns)
+        if n not in self._by_substeps:
+            self._by_substeps[n] = dataclasses.replace(self.params, substeps=n)
+        return self._by_substeps[n]
+
+    def outputs(self) -> Vec:
+        """The output table's row (kernels.N_OUT,) at the last communication point."""
+        table = output_table(np.array([self.t_ns], dtype=np.int64), self.y[None, :],
+                             self.aux[None, :], self._segs, self._p, unwrap=False)
+        return table[0]
+
+    def snapshot(self) -> dict[str, Any]:
+        """The whole stepping state, for fmi2GetFMUstate (copies)."""
+        return {'t_ns': self.t_ns, 'y': self.y.copy(), 'aux': self.aux.copy(),
+                'q': self.q.copy(), 'rates': self.rates.copy(), 'segs': self._segs,
+                'failed': self.failed, 'params': self.params, 'p': self._p.copy()}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Back to a snapshot (fmi2SetFMUstate)."""
+        self.t_ns = int(state['t_ns'])
+        self.y, self.aux = state['y'].copy(), state['aux'].copy()
+        self.q, self.rates = state['q'].copy(), state['rates'].copy()
+        self._segs, self.failed = state['segs'], state['failed']
+        if state['params'] != self.params:
+            self.params = state['params']
+            self._by_substeps.clear()
+        self._p = state['p'].copy()
+
