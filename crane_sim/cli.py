@@ -9,6 +9,9 @@
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
     crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N] [--batch RUNS]
+    crane-sim simulate PARAMS.yaml --commands RATES.csv [--hold] --output DIR
+    crane-sim fmu PARAMS.yaml [...] --output crane.fmu [-p NAME:=VALUE]
+    crane-sim cosim config/cosim/OspSystemStructure.xml --output DIR
 
 A run that failed (a model failure: NaN, a rigid rope that would push...) leaves a bag and CSV
 ending at its last good step, the failure's time and reason in the bag's metadata; simulate,
@@ -116,8 +119,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param),
                              control_overrides=_shaper(args))
-    run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
-                   method=args.method, progress=_progress('simulate'))
+    if args.commands is not None:
+        run = _commanded(scenario, args)
+    else:
+        run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
+                       method=args.method, progress=_progress('simulate'))
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
@@ -133,6 +139,33 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if run.status != 0:
         print(f'crane-sim: the run stopped early: {run.message}', file=sys.stderr)
         return 1
+    return 0
+
+
+def _commanded(scenario: Any, args: argparse.Namespace) -> Any:
+    """simulate --commands: the crane driven by a rate table instead of the duty cycle."""
+    from crane_sim.model.commanded import check_rates, read_commands, simulate_commands
+    from crane_sim.model.schema import max_rates
+    t_ns, rates = read_commands(args.commands)
+    check_rates(rates, max_rates(scenario.parameters), f'--commands = {str(args.commands)!r}')
+    return simulate_commands(scenario.dynamics, t_ns, rates, hold=args.hold,
+                             duration_s=_duration(args.duration))
+
+
+def cmd_fmu(args: argparse.Namespace) -> int:
+    """The crane FMU of params files (docs/fmu.md)."""
+    from crane_sim.fmu.build import build_crane_fmu
+    print(f'fmu: {build_crane_fmu(args.params, args.output, overrides=_overrides(args.param))}')
+    return 0
+
+
+def cmd_cosim(args: argparse.Namespace) -> int:
+    """An OSP system structure run with libcosimpy: CSV and figures (docs/fmu.md)."""
+    from crane_sim.fmu.cosim import run_cosim
+    result = run_cosim(args.structure, _output_dir(args.output), params=args.params,
+                       duration_s=_duration(args.duration))
+    for path in result.files:
+        print(f'{path.suffix[1:]}: {path}')
     return 0
 
 
@@ -339,6 +372,12 @@ def parser() -> argparse.ArgumentParser:
                      help='simulated time, s (default: the cycle)')
     sim.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
                      help='override a crane_dynamics parameter')
+    sim.add_argument('--commands', type=Path, metavar='RATES.csv',
+                     help='drive the crane by a rate table (t_s and a rate per actuator) '
+                     'instead of the duty cycle; fixed-step RK4')
+    sim.add_argument('--hold', action='store_true',
+                     help='with --commands: hold each row until the next (as an FMU holds its '
+                     'inputs), instead of ramping to it')
     _add_shaper(sim)
     sim.set_defaults(func=cmd_simulate)
 
@@ -420,6 +459,22 @@ def parser() -> argparse.ArgumentParser:
                        help='runs per Dask task (default: sized to take about 0.5 s)')
     sweep.add_argument('--no-progress', action='store_true', help='no progress bar')
     sweep.set_defaults(func=cmd_sweep)
+
+    fmu = sub.add_parser('fmu', help='the crane as an FMI 2.0 co-simulation FMU (docs/fmu.md)')
+    fmu.add_argument('params', nargs='+', type=Path, help='ROS 2 params files, in order')
+    fmu.add_argument('--output', '-o', type=Path, required=True, help='the .fmu file')
+    fmu.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
+                     help='override a crane_dynamics parameter')
+    fmu.set_defaults(func=cmd_fmu)
+
+    cosim = sub.add_parser('cosim', help='run an OSP system structure with libcosimpy')
+    cosim.add_argument('structure', type=Path, help='OspSystemStructure.xml')
+    cosim.add_argument('--output', '-o', type=Path, required=True, help='results folder')
+    cosim.add_argument('--params', nargs='+', type=Path,
+                       help="the crane FMU's params files (default: the shipped "
+                       'config/paper_cycle.yaml)')
+    cosim.add_argument('--duration', help='simulated time, s (default: the commander cycle)')
+    cosim.set_defaults(func=cmd_cosim)
     return top
 
 

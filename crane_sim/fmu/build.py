@@ -20,13 +20,9 @@ from xml.etree import ElementTree as ET
 from pythonfmu import FmuBuilder  # type: ignore[import-untyped]
 
 from crane_sim.errors import ParameterError
-from crane_sim.fmu import slave
+from crane_sim.fmu import commander, slave
 from crane_sim.fmu.variables import UNITS, variables
 from crane_sim.model.scenario import load_scenario
-
-SCRIPT = 'crane_sim_crane.py'
-"""The script pythonfmu packs; its name is the module name the FMU imports (two FMUs with the
-same module name in one process share the first one's module: the commander's differs)."""
 
 
 def build_crane_fmu(params: Sequence[str | Path], output: str | Path, *,
@@ -44,27 +40,45 @@ def build_crane_fmu(params: Sequence[str | Path], output: str | Path, *,
         raise ParameterError(f'--output = {str(output)!r}: allowed: a file name ending in .fmu')
     scenario = load_scenario(list(params), overrides=overrides)
     wind_drag = scenario.dynamics.wind.drag
-    commander = 'duty_cycle' if any(scenario.cycle.pulses) else 'inputs'
-    with tempfile.TemporaryDirectory(prefix='crane_sim_fmu_') as tmp:
-        folder = Path(tmp)
-        names = []
-        for i, path in enumerate(params):
-            name = f'params_{i + 1}_{Path(path).name}'
-            shutil.copyfile(path, folder / name)
-            names.append(name)
-        (folder / slave.BUILD_FILE).write_text(json.dumps(
-            {'params': names, 'overrides': overrides or {}, 'commander': commander,
-             'wind_drag': wind_drag}, indent=1))
-        script = folder / SCRIPT
-        script.write_text(script_text('crane_sim.fmu.slave', 'CraneSimFmu'))
-        files = [folder / name for name in names + [slave.BUILD_FILE]]
-        built = _pythonfmu_build(script, output, files)
+    default = 'duty_cycle' if any(scenario.cycle.pulses) else 'inputs'
+    built = _pack(params, output, 'crane_sim.fmu.slave', 'CraneSimFmu', slave.BUILD_FILE,
+                  {'overrides': overrides or {}, 'commander': default,
+                   'wind_drag': wind_drag})
     describe(built, wind_drag)
     return built
 
 
+def build_commander_fmu(params: Sequence[str | Path], output: str | Path) -> Path:
+    """Build the commander FMU (fmu.commander) of params files into output (a .fmu file).
+
+    Raises:
+        ParameterError: a bad params file or value (as load_scenario).
+    """
+    load_scenario(list(params))
+    return _pack(params, Path(output), 'crane_sim.fmu.commander', 'CommanderFmu',
+                 commander.BUILD_FILE, {})
+
+
+def _pack(params: Sequence[str | Path], output: Path, module: str, name: str,
+          build_file: str, info: dict[str, Any]) -> Path:
+    """pythonfmu's FMU of the class module.name, the params files and build_file (info and
+    the params files' names) in its resources."""
+    with tempfile.TemporaryDirectory(prefix='crane_sim_fmu_') as tmp:
+        folder = Path(tmp)
+        names = []
+        for i, path in enumerate(params):
+            names.append(f'params_{i + 1}_{Path(path).name}')
+            shutil.copyfile(path, folder / names[-1])
+        (folder / build_file).write_text(json.dumps({'params': names} | info, indent=1))
+        script = folder / f'{module.replace(".", "_")}.py'
+        script.write_text(script_text(module, name))
+        return _pythonfmu_build(script, output, [folder / n for n in names + [build_file]])
+
+
 def script_text(module: str, name: str) -> str:
-    """The script pythonfmu packs: it imports the FMU's class from crane_sim.
+    """The script pythonfmu packs: it imports the FMU's class from crane_sim. Its file name is
+    the module name the FMU's binary imports, one per class (two FMUs of one module name in one
+    process share the first one's module).
 
     pythonfmu 0.7's loader runs the script on every instantiation and then releases a reference
     to the module's namespace that it does not own (its findClass decrefs the borrowed

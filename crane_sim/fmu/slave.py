@@ -142,7 +142,7 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
         scenario = load_scenario(self._files, overrides=self._overrides_now())
         commander = str(self._values['commander'])
         if commander == 'duty_cycle' and not any(scenario.cycle.pulses):
-            raise ParameterError('parameter commander = \'duty_cycle\': the params files hold '
+            raise ParameterError("parameter commander = 'duty_cycle': the params files hold "
                                  "no pulses; allowed: 'inputs'")
         crane = CoSimCrane(scenario, commander, self._stop)
         self._out = crane.outputs()
