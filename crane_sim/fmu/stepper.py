@@ -141,7 +141,7 @@ class CoSimCrane:
         """The step's motion under held rates, checked."""
         if rates is None or len(rates) != 4:
             raise StepRefused('commander inputs: four rate inputs are needed')
-        for i, (name, value) in enumerate(zip(COMMAND_INPUTS, rates)):
+        for i, (name, value) in enumerate(zip(COMMAND_INPUTS, map(float, rates))):
             unit = ACTUATOR_UNITS[ACTUATORS[i]]
             if not math.isfinite(value):
                 raise StepRefused(f'input {name} = {value!r} {unit}: allowed: a finite rate')

@@ -1,0 +1,116 @@
+"""The FMU's communication steps on the core, without an FMI master: the step rule, the held
+inputs against the offline command-table run, the state for roll-back, and the refusals."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import CONFIG
+from crane_sim.fmu.stepper import CoSimCrane, StepRefused, substeps_for
+from crane_sim.fmu.variables import COMMAND_INPUTS
+from crane_sim.model.commanded import simulate_commands
+from crane_sim.model.kernels import OUTPUT_COLUMNS
+from crane_sim.model.scenario import load_scenario
+from crane_sim.model.system import simulate
+
+HOOK = OUTPUT_COLUMNS.index('hook_x')
+FIXED = {'integrator.method': 'fixed_step'}
+
+
+def _scenario(**overrides: object):
+    return load_scenario([CONFIG / 'paper_cycle.yaml'], overrides=FIXED | overrides)
+
+
+def _hooks(crane: CoSimCrane, steps: int, h: float, rates=None) -> np.ndarray:
+    out = [crane.outputs()[HOOK:HOOK + 3]]
+    for k in range(steps):
+        crane.step(crane.t_ns / 1e9, h, None if rates is None else rates[k])
+        out.append(crane.outputs()[HOOK:HOOK + 3])
+    return np.array(out)
+
+
+def test_substep_rule() -> None:
+    """The fewest substeps that keep each no longer than the node's (1/(50 Hz 20) = 1 ms)."""
+    params = _scenario().dynamics
+    assert [substeps_for(params, int(h * 1e6)) for h in (20, 10, 25, 1.5, 0.5, 1)] == [
+        20, 10, 25, 2, 1, 1]
+
+
+def test_duty_cycle_at_the_node_step_is_the_offline_run() -> None:
+    """At 20 ms steps the FMU repeats crane-sim simulate --method fixed_step: the same RK4
+    substeps split at the same breakpoints, so the hook agrees to rounding (1e-12 m)."""
+    scenario = _scenario()
+    ref = simulate(scenario.dynamics, scenario.cycle, duration_s=12.0, method='fixed_step')
+    hooks = _hooks(CoSimCrane(scenario, 'duty_cycle', 12.0), 600, 0.02)
+    assert np.abs(hooks - ref.vector('hook')).max() < 1e-12
+
+
+def test_duty_cycle_at_other_steps_converges() -> None:
+    """At 10 ms (1 ms substeps, as the node) and 40 ms (20 substeps of 2 ms) the hook stays
+    within RK4's error of the 20 ms run: 1e-6 m at 1 ms substeps, and more at 2 ms (h^4:
+    16 times the 1 ms error), measured below 1e-5 m."""
+    scenario = _scenario()
+    ref = _hooks(CoSimCrane(scenario, 'duty_cycle'), 500, 0.02)
+    fine = _hooks(CoSimCrane(scenario, 'duty_cycle'), 1000, 0.01)[::2]
+    coarse = _hooks(CoSimCrane(scenario, 'duty_cycle'), 250, 0.04)
+    assert np.abs(fine - ref).max() < 1e-6
+    assert np.abs(coarse - ref[::2]).max() < 1e-5
+
+
+def _rates(n: int, h: float) -> np.ndarray:
+    t = np.arange(n) * h
+    return np.column_stack([0.2 * np.sin(2 * np.pi * t / 10), 0.03 * np.sin(2 * np.pi * t / 5),
+                            0.05 * np.cos(2 * np.pi * t / 4), 0.05 * np.sin(2 * np.pi * t / 3)])
+
+
+def test_held_inputs_are_the_offline_held_command_run() -> None:
+    """Rates held over each step give, step for step, the hook of simulate_commands with the
+    same rows held (the offline run splits RK4 at every row as the FMU steps): 1e-9 m."""
+    scenario = _scenario()
+    rates = _rates(300, 0.02)
+    hooks = _hooks(CoSimCrane(scenario, 'inputs'), 300, 0.02, rates)
+    t_ns = np.arange(300, dtype=np.int64) * 20_000_000
+    ref = simulate_commands(scenario.dynamics, t_ns, rates, hold=True, duration_s=6.0)
+    assert np.abs(hooks - ref.vector('hook')).max() < 1e-9
+
+
+def test_snapshot_restore_repeats_the_steps() -> None:
+    """get state, step, set state, step again: the same hook, bit for bit."""
+    crane = CoSimCrane(_scenario(), 'inputs')
+    rates = _rates(100, 0.02)
+    _hooks(crane, 50, 0.02, rates)
+    saved = crane.snapshot()
+    first = _hooks(crane, 50, 0.02, rates[50:])
+    crane.restore(saved)
+    second = _hooks(crane, 50, 0.02, rates[50:])
+    assert np.array_equal(first, second) and crane.t_ns == 2_000_000_000
+
+
+@pytest.mark.parametrize(('t', 'h', 'rates', 'said'), [
+    (0.0, 0.0, [0.0] * 4, 'communication step size = 0.0 s: allowed: > 0 s'),
+    (0.0, -0.02, [0.0] * 4, 'communication step size = -0.02 s'),
+    (0.0, math.nan, [0.0] * 4, 'communication step size = nan s'),
+    (0.5, 0.02, [0.0] * 4, 'communication point = 0.5 s: allowed: the last one, 0.0 s'),
+    (0.0, 0.02, [math.nan, 0, 0, 0], f'input {COMMAND_INPUTS[0]} = nan rad/s: allowed: a finite'),
+    (0.0, 0.02, [0, 0.25, 0, 0], f'input {COMMAND_INPUTS[1]} = 0.25 m/s: beyond the actuator'
+     "'s largest rate; allowed: |rate| <= max_rate.luff_cylinder_m_per_s = 0.2"),
+    (0.0, 4.0, [0, 0, 0.4, 0], f'input {COMMAND_INPUTS[2]} = 0.4 drives telescope past its '
+     'limit 3.2 m'),
+])
+def test_refused_steps(t: float, h: float, rates: list[float], said: str) -> None:
+    """Each bad step is refused with the variable, the value and what is allowed; the state
+    stays, and every later step is refused until restore()."""
+    crane = CoSimCrane(_scenario(), 'inputs')
+    saved = crane.snapshot()
+    y = crane.y.copy()
+    with pytest.raises(StepRefused) as err:
+        crane.step(t, h, np.array(rates, dtype=float))
+    assert said in str(err.value)
+    assert crane.t_ns == 0 and np.array_equal(crane.y, y)
+    with pytest.raises(StepRefused, match='an earlier step was refused'):
+        crane.step(0.0, 0.02, np.zeros(4))
+    crane.restore(saved)
+    crane.step(0.0, 0.02, np.zeros(4))
+    assert crane.t_ns == 20_000_000
