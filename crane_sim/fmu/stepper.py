@@ -154,7 +154,7 @@ class CoSimCrane:
         hit = limit_violation(segs, self.params.q_low, self.params.q_high)
         if hit is not None:
             i, t, x, limit = hit
-            raise StepRefused(f'input {COMMAND_INPUTS[i]} = {rates[i]!r} drives '
+            raise StepRefused(f'input {COMMAND_INPUTS[i]} = {float(rates[i])!r} drives '
                               f'{ACTUATORS[i]} past its limit {limit:g} m at t = {t:.6f} s (to '
                               f'{x:.6g} m by the end of the step); allowed: within '
                               f'crane.{ACTUATORS[i]}_limits_m')
