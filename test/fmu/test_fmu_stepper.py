@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import CONFIG
+
 from crane_sim.fmu.stepper import CoSimCrane, StepRefused, substeps_for
 from crane_sim.fmu.variables import COMMAND_INPUTS
 from crane_sim.model.commanded import simulate_commands
