@@ -116,7 +116,8 @@ def check_rates(rates: Vec, limits: tuple[tuple[str, float], ...], where: str) -
         worst = int(np.argmax(np.abs(rates[:, i])))
         if abs(rates[worst, i]) > largest:
             raise ParameterError(
-                f'{where}: {ACTUATORS[i]} rate {rates[worst, i]!r} {ACTUATOR_UNITS[ACTUATORS[i]]}'
+                f'{where}: {ACTUATORS[i]} rate {float(rates[worst, i])!r} '
+                f'{ACTUATOR_UNITS[ACTUATORS[i]]}'
                 f' at row {worst}: allowed: |rate| <= {name} = {largest:g}')
 
 
