@@ -126,7 +126,7 @@ def run_cosim(structure: str | Path, output: Path, *, params: Sequence[str | Pat
         rows[k] = [value for _, index, refs in columns
                    for value in observer.last_real_values(slave_index=index,
                                                           variable_references=refs)]
-    result = CosimResult(np.arange(1, steps + 1) * step_s,
+    result = CosimResult(np.arange(1, steps + 1, dtype=np.float64) * step_s,
                          {name: rows[:, j] for j, name in enumerate(names)})
     result.files.append(_write_csv(result, output / 'cosim.csv'))
     result.files += _figures(result, output / 'figures')

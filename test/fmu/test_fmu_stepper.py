@@ -3,10 +3,12 @@ inputs against the offline command-table run, the state for roll-back, and the r
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
-from conftest import CONFIG
+from conftest import CONFIG, REPO
 
 from crane_sim.fmu.stepper import CoSimCrane, StepRefused, substeps_for
 from crane_sim.fmu.variables import COMMAND_INPUTS
@@ -114,3 +116,15 @@ def test_refused_steps(t: float, h: float, rates: list[float], said: str) -> Non
     crane.restore(saved)
     crane.step(0.0, 0.02, np.zeros(4))
     assert crane.t_ns == 20_000_000
+
+
+def test_core_nodes_and_cli_import_no_fmu_extra() -> None:
+    """pythonfmu, fmpy and libcosimpy are the FMU extra: the core, the nodes, the stepper, the
+    variables table and the command line import none of them until an FMU command runs."""
+    code = ('import sys, crane_sim.model.system, crane_sim.model.commanded, '
+            'crane_sim.nodes.dynamics, crane_sim.nodes.control_profiles, crane_sim.cli, '
+            'crane_sim.fmu.stepper, crane_sim.fmu.variables, crane_sim.param_docs; '
+            "print(sorted(m for m in ('pythonfmu', 'fmpy', 'libcosimpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, '-c', code], cwd=REPO, capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == '[]'
