@@ -36,6 +36,9 @@
   <exec_depend>ffmpeg</exec_depend>
   <exec_depend>python3-distributed-pip</exec_depend>
   <exec_depend>python3-pyarrow-pip</exec_depend>
+  <!-- The FMU extra (requirements-fmu.txt): crane-sim fmu and cosim only. -->
+  <exec_depend>python3-pythonfmu-pip</exec_depend>
+  <exec_depend>python3-libcosimpy-pip</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>rviz2</exec_depend>

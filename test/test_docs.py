@@ -162,3 +162,14 @@ def test_interface_page_names_every_topic_and_service() -> None:
         assert f'`{joint}`' in text, joint
     for service in ('~/reset', '~/pause', '~/resume', '~/split'):
         assert service in text, service
+
+
+def test_fmu_variables_table_is_up_to_date() -> None:
+    """docs/fmu.md's variables table is crane_sim.fmu.variables' (python -m
+    crane_sim.param_docs), with a row for every FMU variable."""
+    from crane_sim.fmu.variables import inputs, outputs, parameters
+    text = param_docs.FMU_DOC.read_text()
+    assert param_docs.updated(text, param_docs.FMU_BEGIN, param_docs.FMU_END) == text, \
+        'run: python -m crane_sim.param_docs'
+    for v in parameters() + inputs(False) + outputs():
+        assert f'| `{v.name}` |' in text, v.name

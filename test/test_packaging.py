@@ -20,6 +20,8 @@ ROSDEP_KEYS = {
     'PIL': 'python3-pil', 'tqdm': 'python3-tqdm', 'imageio_ffmpeg': 'ffmpeg',
     'distributed': 'python3-distributed-pip', 'pyarrow': 'python3-pyarrow-pip',
     'dask': 'python3-distributed-pip',   # dask[distributed]: distributed brings dask
+    # The FMU extra (requirements-fmu.txt), imported by crane_sim/fmu only.
+    'pythonfmu': 'python3-pythonfmu-pip', 'libcosimpy': 'python3-libcosimpy-pip',
 }
 
 
