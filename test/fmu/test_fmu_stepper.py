@@ -128,3 +128,29 @@ def test_core_nodes_and_cli_import_no_fmu_extra() -> None:
     out = subprocess.run([sys.executable, '-c', code], cwd=REPO, capture_output=True,
                          text=True, check=True).stdout
     assert out.strip() == '[]'
+
+
+def test_wind_inputs() -> None:
+    """With wind.drag on, the mean wind's speed and direction are inputs, not parameters; fed
+    their params-file values they leave the offline run as it is (1e-12 m), and a stronger
+    wind pushes the hook further downwind (along +y, the direction 90 deg)."""
+    from crane_sim.fmu.variables import variables
+    names = {v.name: v.causality for v in variables(True)}
+    assert names['wind.mean_speed_m_per_s'] == names['wind.direction_deg'] == 'input'
+    assert 'wind.mean_speed_m_per_s' not in {v.name for v in variables(False)
+                                             if v.causality == 'input'}
+    scenario = load_scenario([CONFIG / 'scenarios' / 'crosswind_gust.yaml'], overrides=FIXED)
+    wind = scenario.dynamics.wind
+    speed, direction = wind.mean_speed_m_per_s, math.degrees(wind.direction_rad)
+    ref = simulate(scenario.dynamics, scenario.cycle, duration_s=4.0, method='fixed_step')
+    crane, strong = CoSimCrane(scenario, 'duty_cycle'), CoSimCrane(scenario, 'duty_cycle')
+    hooks, pushed = [], []
+    for k in range(200):
+        crane.set_wind(speed, direction)
+        strong.set_wind(speed + 5.0, 90.0)
+        crane.step(k * 0.02, 0.02)
+        strong.step(k * 0.02, 0.02)
+        hooks.append(crane.outputs()[HOOK:HOOK + 3])
+        pushed.append(strong.outputs()[HOOK:HOOK + 3])
+    assert np.abs(np.array(hooks) - ref.vector('hook')[1:]).max() < 1e-12
+    assert pushed[-1][1] - hooks[-1][1] > 1e-3
