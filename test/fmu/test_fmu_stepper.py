@@ -154,3 +154,13 @@ def test_wind_inputs() -> None:
         pushed.append(strong.outputs()[HOOK:HOOK + 3])
     assert np.abs(np.array(hooks) - ref.vector('hook')[1:]).max() < 1e-12
     assert pushed[-1][1] - hooks[-1][1] > 1e-3
+
+
+def test_adaptive_steps_stay_with_the_offline_adaptive_run() -> None:
+    """integrator.method adaptive: DOP853 restarted at every 20 ms point stays within 1e-8 m
+    of the offline adaptive run (one DOP853 run over the cycle, rtol 1e-9; measured 5e-10 m
+    over the paper's 50 s)."""
+    scenario = load_scenario([CONFIG / 'paper_cycle.yaml'])
+    ref = simulate(scenario.dynamics, scenario.cycle, duration_s=12.0)
+    hooks = _hooks(CoSimCrane(scenario, 'duty_cycle', 12.0), 600, 0.02)
+    assert np.abs(hooks - ref.vector('hook')).max() < 1e-8
