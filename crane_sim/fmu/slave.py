@@ -80,6 +80,8 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
         self._stop: float | None = None
         self._crane: CoSimCrane | None = None
         self._out = np.zeros(kn.N_OUT)
+        self._out_current = False
+        """Before initialization ends: whether _out is the crane of the parameters as set."""
         self.default_experiment = DefaultExperiment(
             start_time=0.0, stop_time=scenario.cycle.duration_s,
             step_size=1.0 / scenario.dynamics.rate_hz)
@@ -112,6 +114,7 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
                                  f'allowed: its value {self._values[v.name]!r} (fmi2Reset, '
                                  'then set it)')
         self._values[v.name] = value
+        self._out_current = False
         if self._crane is not None:
             self._crane.limits = self._limits()
 
@@ -149,8 +152,11 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
         return crane
 
     def _outputs(self) -> Any:
-        if self._crane is None:
+        """The output row; before initialization ends, of a crane built from the parameters
+        as set (once per change)."""
+        if self._crane is None and not self._out_current:
             self._out = self._build().outputs()
+            self._out_current = True
         return self._out
 
     def setup_experiment(self, start_time: float, stop_time: float | None,
@@ -205,6 +211,6 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
         if self._crane is None or not same:
             self._crane = self._build()
         self._crane.restore(state['crane'])
-        self._out = state['out'].copy()
+        self._out, self._out_current = state['out'].copy(), True
         if not state['initialized']:
             self._crane = None
