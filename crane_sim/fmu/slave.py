@@ -85,8 +85,13 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
         self.default_experiment = DefaultExperiment(
             start_time=0.0, stop_time=scenario.cycle.duration_s,
             step_size=1.0 / scenario.dynamics.rate_hz)
+        self._columns: dict[int, int] = {}
+        """Value reference of each output -> its column in the output row."""
         for v in self._vars:
-            self.register_variable(self._scalar(v))
+            var = self._scalar(v)
+            self.register_variable(var)
+            if v.causality == 'output':
+                self._columns[var.value_reference] = kn.OUTPUT_COLUMNS.index(v.column)
 
     def _scalar(self, v: FmuVariable) -> Any:
         """The pythonfmu variable of v, with its getter and setter."""
@@ -105,6 +110,13 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
                               variability=variability, description=v.description,
                               getter=lambda: self._values[v.name],
                               setter=lambda value: self._set_parameter(v, value))
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        """fmi2GetReal: outputs from one row, the rest by their getters."""
+        row = self._outputs().tolist()
+        columns = self._columns
+        return [row[columns[vr]] if vr in columns else super(CraneSimFmu, self).get_real([vr])[0]
+                for vr in vrs]
 
     def _set_parameter(self, v: FmuVariable, value: Any) -> None:
         """Set a parameter, checked (ParameterError: pythonfmu answers fmi2Fatal)."""
