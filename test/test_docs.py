@@ -173,3 +173,16 @@ def test_fmu_variables_table_is_up_to_date() -> None:
         'run: python -m crane_sim.param_docs'
     for v in parameters() + inputs(False) + outputs():
         assert f'| `{v.name}` |' in text, v.name
+
+
+_EXAMPLE = re.compile(r'<!-- BEGIN EXAMPLE (\S+) -->\n```python\n(.*?)```\n<!-- END EXAMPLE -->',
+                      re.DOTALL)
+
+
+def test_examples_shown_in_the_docs_are_the_files_the_tests_run() -> None:
+    """A page that shows an example file (between BEGIN EXAMPLE and END EXAMPLE markers) shows
+    it as it is; test/nodes/test_feedback_example.py runs the file."""
+    shown = {name: code for page in PAGES for name, code in _EXAMPLE.findall(page.read_text())}
+    assert 'docs/examples/feedback_controller.py' in shown
+    for name, code in shown.items():
+        assert code == (REPO / name).read_text(), f'{name}: the page shows another version'
