@@ -293,6 +293,9 @@ CONTROL_PROFILES: tuple[ParamSpec, ...] = (
        " body's two modes)", SHAPERS),
     _f('shaper_ei_tolerance', 0.05, '', "the ei shaper's residual vibration at its design"
        ' frequency (a fraction of the raw sway)', 0.0, 0.5, low_open=True),
+    _f('tuning_rope_length_factor', 1.0, '', 'the shaper is tuned for the rope length times'
+       ' this (1: the true length; else a mistuned shaper, for robustness studies)', 0.1, 10.0,
+       low_open=True),
     ParamSpec('wait_for_subscribers', 'int', 0, '', 'start the cycle only once this many'
               ' subscriptions (the crane, a recorder) have matched crane/command, so that each'
               ' of them gets the first command; offline runs ignore it', 0, 1000),
@@ -391,3 +394,47 @@ def resolve(specs: tuple[ParamSpec, ...], given: dict[str, Any], section: str) -
             + ', '.join(sorted(known)))
     return Values({name: spec.check(given.get(name, spec.default))
                    for name, spec in known.items()})
+
+
+ANTISWAY_CONTROLLER: tuple[ParamSpec, ...] = (
+    ParamSpec('controller', 'str', 'feedback', '', 'the controller run in the loop: a name of'
+              ' crane_sim.control.CONTROLLERS (profiles, feedback) or module:attribute of a'
+              " user's controller class on the Python path"),
+    _f('feedback.tuning_rope_length_factor', 1.0, '', 'feedback is designed for the rope length'
+       ' times this (1: the measured length; else mistuned, for robustness studies)', 0.1, 10.0,
+       low_open=True),
+    _s('feedback.reference_shaper', 'zv', 'the shaper feedback applies to the reference'
+       ' motion it follows (tuned as control_profiles tunes it, at feedback.'
+       'tuning_rope_length_factor); none: the reference as given (already shaped, say)',
+       SHAPERS),
+    _f('feedback.sway_damping_ratio', 0.8, '', 'closed-loop damping ratio of the sway mode',
+       0.05, 2.0),
+    _f('feedback.sway_frequency_factor', 1.0, '', 'closed-loop sway frequency over the'
+       " load's own (open-loop) sway frequency", 0.1, 10.0, low_open=True),
+    _f('feedback.tracking_frequency_factor', 0.5, '', 'closed-loop frequency of the actuator'
+       " tracking modes over the load's sway frequency", 0.01, 10.0, low_open=True),
+    _f('feedback.tracking_damping_ratio', 1.0, '', 'closed-loop damping ratio of the actuator'
+       ' tracking modes', 0.05, 2.0),
+    _f('feedback.rate_margin', 0.95, '', 'feedback commands at most this fraction of each'
+       ' max_rate.* limit', 0.0, 1.0, low_open=True),
+    ParamSpec('noise.seed', 'int', 0, '', 'seed of the measurement noise (equal seeds: equal'
+              ' noise, offline and through ROS)', 0, 2**31 - 1),
+    _f('noise.position_std', 0.0, 'rad or m', 'standard deviation of the noise on each'
+       ' actuator position', 0.0, 1e3),
+    _f('noise.rate_std', 0.0, 'rad/s or m/s', 'standard deviation of the noise on each'
+       ' actuator rate', 0.0, 1e3),
+    _f('noise.sway_std_rad', 0.0, 'rad', 'standard deviation of the noise on each sway angle',
+       0.0, 10.0),
+    _f('noise.sway_rate_std_rad_per_s', 0.0, 'rad/s', 'standard deviation of the noise on each'
+       ' sway angle rate', 0.0, 1e3),
+    _f('noise.hook_std_m', 0.0, 'm', 'standard deviation of the noise on each hook coordinate',
+       0.0, 1e3),
+    ParamSpec('delay_periods', 'int', 0, '', 'the controller sees the measurements this many'
+              ' control periods late (0: the command stamped t_k+1 comes from the measurements'
+              ' stamped t_k)', 0, 1000),
+    ParamSpec('wait_for_subscribers', 'int', 0, '', 'start commanding only once this many'
+              ' subscriptions (the crane, a recorder) have matched crane/command; offline runs'
+              ' ignore it', 0, 1000),
+)
+"""antisway_controller (and crane-sim simulate --commander): the controller in the loop, its
+design, and the sensors' realism. The reference motion is control_profiles' duty cycle."""

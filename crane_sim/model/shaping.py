@@ -167,32 +167,34 @@ def sway_modes(params: DynamicsParams, rope_length_m: float,
 
 
 def move_modes(params: DynamicsParams, cycle: DutyCycle, actuator: int,
-               pulse: Pulse) -> tuple[float, ...]:
+               pulse: Pulse, rope_length_factor: float = 1.0) -> tuple[float, ...]:
     """The sway modes (rad/s) a pulse of actuator (index in ACTUATORS) is shaped for: at the
     commanded configuration of the unshaped cycle at the pulse's start (for the winch, at its
-    middle), the swing tangential for the slew and radial for the others."""
+    middle), the swing tangential for the slew and radial for the others, on the rope length
+    there times rope_length_factor (1: the true length)."""
     t = 0.5 * (pulse.start_s + pulse.stop_s) if ACTUATORS[actuator] == 'winch' else pulse.start_s
     q, _, _ = actuator_state(cycle, params.q0, t)
     phi = float(q[0])
     radial = (math.cos(phi), math.sin(phi), 0.0)
     tangential = (-math.sin(phi), math.cos(phi), 0.0)
     # The slew swings the load tangentially, about the radial axis; the others radially.
-    return sway_modes(params, float(q[3]), radial if ACTUATORS[actuator] == 'slew'
-                      else tangential)
+    return sway_modes(params, rope_length_factor * float(q[3]),
+                      radial if ACTUATORS[actuator] == 'slew' else tangential)
 
 
-def shaper_settings(control: dict[str, Any]) -> tuple[str, float]:
-    """(shaper, EI tolerance) of control_profiles parameters (dotted names), checked.
+def shaper_settings(control: dict[str, Any]) -> tuple[str, float, float]:
+    """(shaper, EI tolerance, tuning rope length factor) of control_profiles parameters
+    (dotted names), checked.
 
     Raises:
         ParameterError: as schema.resolve.
     """
     v = schema.resolve(schema.CONTROL_PROFILES, control, CONTROL_NODE)
-    return v.text('shaper'), v.num('shaper_ei_tolerance')
+    return v.text('shaper'), v.num('shaper_ei_tolerance'), v.num('tuning_rope_length_factor')
 
 
 def shape_cycle(cycle: DutyCycle, params: DynamicsParams | None, shaper: str,
-                ei_tolerance: float) -> DutyCycle:
+                ei_tolerance: float, rope_length_factor: float = 1.0) -> DutyCycle:
     """The duty cycle with every pulse convolved with the shaper tuned to its move.
 
     A shaped pulse ends later than the raw one by the shaper's duration; the cycle is
@@ -203,6 +205,7 @@ def shape_cycle(cycle: DutyCycle, params: DynamicsParams | None, shaper: str,
         params: the crane and load the sway frequencies come from; None: not known.
         shaper: one of SHAPERS.
         ei_tolerance: the EI shaper's residual vibration at its design frequency.
+        rope_length_factor: the shaper is tuned for the rope length times this.
     Raises:
         ParameterError: a shaper without the crane's parameters, one that needs two sway modes
             on a load with one (zvd2 on the particle), or no sway to shape (zero gravity).
@@ -229,8 +232,8 @@ def shape_cycle(cycle: DutyCycle, params: DynamicsParams | None, shaper: str,
     for i, own in enumerate(cycle.pulses):
         shaped = []
         for pulse in own:
-            impulses = design(shaper, move_modes(params, cycle, i, pulse), ei_tolerance,
-                              period)
+            modes = move_modes(params, cycle, i, pulse, rope_length_factor)
+            impulses = design(shaper, modes, ei_tolerance, period)
             for a, t in zip(impulses.amplitudes, impulses.times_s):
                 shaped.append(Pulse(pulse.start_s + t, pulse.stop_s + t,
                                     a * pulse.peak_velocity, pulse.ramp_s))
@@ -247,5 +250,5 @@ def commanded_cycle(control: dict[str, Any], params: DynamicsParams | None) -> D
     Raises:
         ParameterError: as DutyCycle.from_parameters and shape_cycle.
     """
-    shaper, tolerance = shaper_settings(control)
-    return shape_cycle(DutyCycle.from_parameters(control), params, shaper, tolerance)
+    shaper, tolerance, factor = shaper_settings(control)
+    return shape_cycle(DutyCycle.from_parameters(control), params, shaper, tolerance, factor)

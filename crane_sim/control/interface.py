@@ -1,0 +1,181 @@
+"""The controller interface: what a controller is given, what it returns, and how a host checks
+it.
+
+A controller is an object built from a ControlSetup with one method, ``command(measurement)``,
+called once per control period with the Measurement stamped t_k; it returns the four actuator
+rates (rad/s, m/s, m/s, m/s, in the order of schema.ACTUATORS) that the command stamped
+t_k + period holds. Hosts (the offline loop, the antisway_controller node) call it the same way
+and check what it returns with checked_command: NaN, infinity, a wrong length, a rate beyond
+the actuator's max_rate.* limit, or an exception stop the run (the node holds and reports
+ERROR), naming the controller and what it returned. The crane is never moved by such a command.
+"""
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from crane_sim.control.measurement import CONTROLLER_NODE, Measurement, Reference
+from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model import schema
+from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.profiles import NS, actuator_state
+from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
+
+Vec = npt.NDArray[np.float64]
+
+
+class ControllerError(CraneSimError):
+    """A controller returned what the crane must not be commanded, or raised."""
+
+
+@dataclass(frozen=True)
+class ControlSetup:
+    """What a controller is built from.
+
+    Attributes:
+        params: the crane and load (the model a design may rest on).
+        cycle: the reference motion: the duty cycle of control_profiles' parameters (shaped by
+            its shaper).
+        period_ns: the control period, ns (the crane's step).
+        max_rates: the largest |rate| of each actuator (4,), rad/s or m/s (max_rate.*).
+        settings: the checked antisway_controller parameters (schema.ANTISWAY_CONTROLLER).
+    """
+
+    params: DynamicsParams
+    cycle: DutyCycle
+    period_ns: int
+    max_rates: tuple[float, ...]
+    settings: schema.Values
+
+    @property
+    def period_s(self) -> float:
+        """The control period, s."""
+        return self.period_ns / NS
+
+    def reference(self, t_ns: int, cycle: DutyCycle | None = None) -> Reference:
+        """The reference motion at t_ns (ns since the run's start): of the duty cycle, or of
+        cycle (a controller's own version of it, e.g. shaped)."""
+        cycle = cycle or self.cycle
+        tau = t_ns / NS
+        if cycle.repeat:
+            tau = math.fmod(tau, cycle.duration_s)
+        return Reference(*actuator_state(cycle, self.params.q0, tau))
+
+
+class Controller(Protocol):
+    """A controller: built from a ControlSetup, asked for a command once per period."""
+
+    def command(self, measurement: Measurement) -> Sequence[float] | Vec:
+        """The actuator rates (4,) the command stamped measurement.t_ns + period holds."""
+
+
+ControllerFactory = Callable[[ControlSetup], Controller]
+
+
+class Profiles:
+    """The reference motion itself, open loop: the rates of the duty cycle at the command's
+    stamp (what control_profiles publishes)."""
+
+    def __init__(self, setup: ControlSetup) -> None:
+        del setup
+
+    def command(self, measurement: Measurement) -> Vec:
+        """The reference rates at the command's stamp."""
+        return measurement.reference_next.rate
+
+
+def _registry() -> dict[str, ControllerFactory]:
+    from crane_sim.control.feedback import Feedback
+    return {'profiles': Profiles, 'feedback': Feedback}
+
+
+CONTROLLER_NAMES = ('profiles', 'feedback')
+"""The controllers known by name (crane_sim.control.controller_factory)."""
+
+
+def controller_factory(name: str) -> ControllerFactory:
+    """The controller class called name: one of CONTROLLER_NAMES, or module:attribute of a
+    class (or function of a ControlSetup) importable from the Python path.
+
+    Raises:
+        ParameterError: an unknown name, or one that cannot be imported.
+    """
+    known = _registry()
+    if name in known:
+        return known[name]
+    module, sep, attr = name.partition(':')
+    allowed = (f'allowed: one of {", ".join(CONTROLLER_NAMES)}, or module:attribute of a '
+               'controller class on the Python path')
+    if not sep or not module or not attr:
+        raise ParameterError(f'{CONTROLLER_NODE}: parameter controller = {name!r}: unknown '
+                             f'controller; {allowed}')
+    try:
+        found: Any = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as err:
+        raise ParameterError(f'{CONTROLLER_NODE}: parameter controller = {name!r}: cannot '
+                             f'import it ({err}); {allowed}') from err
+    if not callable(found):
+        raise ParameterError(f'{CONTROLLER_NODE}: parameter controller = {name!r}: not a '
+                             f'class or function; {allowed}')
+    return found  # type: ignore[no-any-return]
+
+
+def build_controller(name: str, setup: ControlSetup) -> Controller:
+    """The controller called name built for setup.
+
+    Raises:
+        ParameterError: as controller_factory, or a controller that refuses its settings.
+        ControllerError: one that raised anything else while being built.
+    """
+    factory = controller_factory(name)
+    try:
+        return factory(setup)
+    except CraneSimError:
+        raise
+    except Exception as err:  # a user's controller: whatever it raises stops the run
+        raise ControllerError(f'controller {name!r} raised {type(err).__name__} while being '
+                              f'built: {err}') from err
+
+
+def checked_command(name: str, controller: Controller, measurement: Measurement,
+                    max_rates: tuple[float, ...]) -> Vec:
+    """The controller's command for measurement, checked.
+
+    Returns:
+        The rates (4,), rad/s or m/s.
+    Raises:
+        ControllerError: the controller raised, or returned other than four finite rates each
+            within its max_rate.* limit; the message names the controller, the time and what
+            it returned.
+    """
+    when = f'at t = {measurement.t_s:.3f} s'
+    try:
+        raw = controller.command(measurement)
+    except Exception as err:  # a user's controller: whatever it raises stops the run
+        raise ControllerError(f'controller {name!r} raised {type(err).__name__} {when}: '
+                              f'{err}') from err
+    try:
+        rates = np.array(raw, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as err:
+        raise ControllerError(f'controller {name!r} returned {raw!r} {when}: not four '
+                              'numbers') from err
+    if rates.shape != (4,):
+        raise ControllerError(f'controller {name!r} returned {raw!r} {when}: {rates.size} '
+                              'rates; allowed: four (slew, luff_cylinder, telescope, winch)')
+    for i, (rate, limit) in enumerate(zip(rates, max_rates)):
+        unit = ACTUATOR_UNITS[ACTUATORS[i]]
+        if not math.isfinite(rate):
+            raise ControllerError(f'controller {name!r} returned {ACTUATORS[i]} rate '
+                                  f'{rate!r} {when}; allowed: a finite number')
+        if abs(rate) > limit * (1.0 + 1e-12):
+            raise ControllerError(
+                f'controller {name!r} returned {ACTUATORS[i]} rate {rate:.6g} {unit} {when}, '
+                f'beyond max_rate.{ACTUATORS[i]}_{unit.replace("/", "_per_")} = {limit:g} '
+                f'{unit}; allowed: |rate| <= {limit:g} {unit}')
+    return rates

@@ -1,0 +1,122 @@
+"""The offline host: a controller in the loop with the crane's stepper (CraneSimulator), as the
+antisway_controller node runs it against crane_dynamics in lockstep.
+
+At every control period t_k: the model's outputs at t_k become the exact Measurement, the
+sensors add their noise and delay, the controller returns the rates, checked, and the stepper
+ramps the actuators to them across [t_k, t_k+1]: the command stamped t_k+1 comes from the
+measurements stamped t_k, as through ROS.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from crane_sim.control.interface import (
+    ControllerError,
+    ControlSetup,
+    build_controller,
+    checked_command,
+)
+from crane_sim.control.measurement import CONTROLLER_NODE, Sensors, SensorSettings, measure
+from crane_sim.errors import ModelError
+from crane_sim.model import kernels as kn
+from crane_sim.model import schema
+from crane_sim.model.params import node_parameters, read_params_files
+from crane_sim.model.profiles import NS, to_ns
+from crane_sim.model.scenario import Scenario
+from crane_sim.model.system import CraneSimulator, Trajectory
+
+
+class ControllerRunError(ControllerError):
+    """A controller stopped an offline run; trajectory holds the run up to its last good
+    step."""
+
+    def __init__(self, message: str, trajectory: Trajectory) -> None:
+        super().__init__(message)
+        self.trajectory = trajectory
+
+
+def controller_settings(paths: list[str | Path] | tuple[str | Path, ...],
+                        overrides: dict[str, Any] | None = None) -> schema.Values:
+    """The checked antisway_controller parameters of params files (defaults where they have no
+    such section), overrides last.
+
+    Raises:
+        ParameterError: naming the parameter, its value and what is allowed.
+    """
+    given = node_parameters(read_params_files(paths), CONTROLLER_NODE) | (overrides or {})
+    schema.check_ros_types(schema.ANTISWAY_CONTROLLER, given, CONTROLLER_NODE)
+    return schema.resolve(schema.ANTISWAY_CONTROLLER, given, CONTROLLER_NODE)
+
+
+def control_setup(scenario: Scenario, settings: schema.Values) -> ControlSetup:
+    """The ControlSetup of a scenario: its crane, its duty cycle as the reference, its step as
+    the control period, its max_rate.* limits."""
+    rates = tuple(value for _, value in schema.max_rates(scenario.parameters))
+    return ControlSetup(scenario.dynamics, scenario.cycle, scenario.dynamics.step_ns, rates,
+                        settings)
+
+
+def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None = None,
+                duration_s: float | None = None,
+                progress: Callable[[float, float], None] | None = None) -> Trajectory:
+    """Run a controller in the loop offline (the fixed-step integrator, as the node).
+
+    Args:
+        scenario: the crane, load and reference motion.
+        settings: antisway_controller parameters (controller_settings).
+        name: the controller (default: the parameter controller).
+        duration_s: how long to run; default the duty cycle's duration.
+        progress: called with (simulated s, total s) every 5 s of simulated time.
+    Returns:
+        The trajectory at every control period, its last row the state at the end; on a
+        model failure its status and message say why, and it ends at the step that failed.
+    Raises:
+        ControllerRunError: the controller raised, or returned NaN, a wrong length or a rate
+            beyond its limit: the message names it and what it returned; the trajectory up to
+            the last good step is attached. ParameterError: as build_controller.
+    """
+    name = name or settings.text('controller')
+    setup = control_setup(scenario, settings)
+    controller = build_controller(name, setup)
+    sensors = Sensors(SensorSettings.from_values(settings))
+    sim = CraneSimulator(scenario.dynamics)
+    step = setup.period_ns
+    end_ns = to_ns(scenario.cycle.duration_s if duration_s is None else duration_s)
+    steps = -(-end_ns // step)
+    table = np.zeros((steps + 1, kn.N_OUT))
+    t_ns = np.arange(steps + 1, dtype=np.int64) * step
+    table[0] = sim.outputs()
+    start, reported = time.perf_counter(), 0.0
+    status, message = kn.OK, ''
+    for k in range(steps):
+        now = int(t_ns[k])
+        exact = measure(table[k], now, step, setup.reference(now), setup.reference(now + step))
+        try:
+            rates = checked_command(name, controller, sensors(exact), setup.max_rates)
+        except ControllerError as err:
+            run = Trajectory(t_ns[:k + 1], table[:k + 1], stats=_stats(k, start))
+            raise ControllerRunError(f'{err}; the crane was not moved by it (run stopped at '
+                                     f't = {now / NS:.3f} s)', run) from err
+        try:
+            sim.step(rates)
+        except ModelError as err:
+            status, message = kn.FAIL_NAN, str(err)
+            table[k + 1] = np.nan
+            steps = k + 1
+            break
+        table[k + 1] = sim.outputs()
+        done = (k + 1) * step / NS
+        if progress is not None and (done >= reported + 5.0 or k + 1 == steps):
+            reported = done
+            progress(done, end_ns / NS)
+    return Trajectory(t_ns[:steps + 1], table[:steps + 1], status, message,
+                      _stats(steps, start))
+
+
+def _stats(steps: int, start: float) -> dict[str, float]:
+    return {'steps': float(steps), 'rejected': 0.0, 'wall_s': time.perf_counter() - start}

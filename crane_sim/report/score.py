@@ -1,0 +1,242 @@
+"""Scores of a controller on a run: per motion of the reference motion and per disturbance
+(crane-sim score; docs/control.md).
+
+A closed-loop controller commands all along, so its commands do not delimit motions: the motions
+are the pulses of the reference motion (control_profiles' duty cycle, unshaped: what the crane
+was asked to do), and the disturbances the wind's gusts. Per motion of an actuator, from its
+reference start to the start of the next motion (or the end of the run):
+- arrival: the first time from which the actuator stays within 1 % of its travel from its
+  target, moving at under 5 % of the reference's peak rate (never before the reference
+  stops): where the motion as the controller carried it out ends (a shaper's or a
+  controller's later end included), the corrections after it being small;
+- residual sway: the mean of the rope angle's envelope (crane_sim.report.metrics.envelope, one
+  value per sway period) from arrival to the window's end; peak sway over the window;
+- settle time: from the reference's stop until the rope angle stays below 1 deg;
+- move time: from the reference's start until the actuator stays within 1 % of its travel
+  from its target and the rope angle stays below 1 deg; penalty: the move time less the raw
+  move's (the reference pulse's length);
+- the actuators' positions' error against the reference at the window's end;
+- effort: the integral of |acceleration| and the peak |rate| per actuator; the limits reached.
+Per gust, from its start to the next motion's start (or the end): the peak sway, the time from
+the gust's end until the sway stays below 1 deg, and the residual sway from
+DISTURBANCE_RESIDUAL_AFTER_S after the gust's end. Values that cannot be computed are None.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from crane_sim.errors import CraneSimError
+from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.profiles import actuator_state
+from crane_sim.model.schema import ACTUATORS, max_rates
+from crane_sim.model.shaping import sway_modes
+from crane_sim.model.system import Trajectory
+from crane_sim.report.metrics import envelope
+
+Vec = npt.NDArray[np.float64]
+
+SETTLE_DEG = 1.0
+"""The sway below which the load counts as settled, deg."""
+ARRIVAL_FRACTION = 0.01
+"""An actuator is at its target within this fraction of its travel from it."""
+ARRIVAL_RATE_FRACTION = 0.05
+"""An actuator has arrived (its motion ended) at its target under this fraction of its
+reference peak rate."""
+DISTURBANCE_RESIDUAL_AFTER_S = 10.0
+"""A gust's residual sway is measured from this long after its end, s."""
+
+
+@dataclass
+class WindowScore:
+    """The scores of one motion or disturbance (angles deg, times s; None: not computable)."""
+
+    label: str
+    kind: str
+    start_s: float
+    stop_s: float
+    end_s: float
+    arrival_s: float | None = None
+    peak_sway_deg: float | None = None
+    residual_sway_deg: float | None = None
+    settle_time_s: float | None = None
+    move_time_s: float | None = None
+    penalty_s: float | None = None
+    sway_period_s: float | None = None
+    final_error: list[float] = field(default_factory=list)
+    effort_accel_integral: list[float] = field(default_factory=list)
+    peak_rate: list[float] = field(default_factory=list)
+    limits_reached: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _stays_from(t: Vec, ok: npt.NDArray[np.bool_]) -> float | None:
+    """The first time from which ok holds to the end (None: not at the last sample)."""
+    if len(ok) == 0 or not ok[-1]:
+        return None
+    bad = np.nonzero(~ok)[0]
+    return float(t[0] if len(bad) == 0 else t[bad[-1] + 1])
+
+
+def slowest_period(params: DynamicsParams, rope_length_m: float) -> float:
+    """The period (s) of the slowest sway mode of either swing plane on the rope length."""
+    omega = min(sway_modes(params, rope_length_m, axis)[0]
+                for axis in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0)))
+    return 2.0 * math.pi / omega
+
+
+def score_run(run: Trajectory, params: DynamicsParams, reference: DutyCycle,
+              parameters: dict[str, Any] | None = None) -> list[WindowScore]:
+    """The scores of every motion of the reference and of every gust of the wind.
+
+    Args:
+        run: the run (offline, or rebuilt from a bag).
+        params: its crane and load.
+        reference: the reference motion (the duty cycle, unshaped).
+        parameters: the crane_dynamics parameters as given (for the max_rate.* limits; None:
+            the defaults).
+    """
+    t = run.t
+    q, rates, accel = (np.column_stack([run[a + suffix] for a in ACTUATORS])
+                       for suffix in ('', '_rate', '_accel'))
+    sway = np.degrees(np.abs(run['rope_angle']))
+    limits = np.array([v for _, v in max_rates(parameters or {})])
+    pulses = sorted(((p.start_s, p.stop_s, abs(p.peak_velocity), i)
+                     for i, own in enumerate(reference.pulses) for p in own))
+    starts = [p[0] for p in pulses]
+    end_run = float(t[-1])
+    scores = []
+    counts: dict[str, int] = {}
+    for start, stop, peak, i in pulses:
+        name = ACTUATORS[i]
+        counts[name] = counts.get(name, 0) + 1
+        end = min([s for s in starts if s > start] + [end_run])
+        row = WindowScore(f'{name} #{counts[name]}', 'motion', start, stop, end)
+        lo, hi = _span(t, start, end)
+        if hi - lo < 2:
+            row.notes.append('the run does not cover this motion')
+            scores.append(row)
+            continue
+        tw = t[lo:hi + 1]
+        ref_q = np.array([actuator_state(reference, params.q0, float(x))[0] for x in tw])
+        target = ref_q[-1, i]
+        travel = abs(target - actuator_state(reference, params.q0, start)[0][i])
+        near = np.abs(q[lo:hi + 1, i] - target) <= ARRIVAL_FRACTION * travel + 1e-12
+        slow = np.abs(rates[lo:hi + 1, i]) <= ARRIVAL_RATE_FRACTION * peak + 1e-12
+        arrived = _stays_from(tw, near & slow)
+        calm = sway[lo:hi + 1] < SETTLE_DEG
+        row.arrival_s = None if arrived is None else max(arrived, stop)
+        _common(row, tw, sway[lo:hi + 1], calm, stop, params, float(q[lo, 3]))
+        if row.arrival_s is not None:
+            a_lo, _ = _span(t, row.arrival_s, end)
+            row.residual_sway_deg = _residual(t[a_lo:hi + 1], sway[a_lo:hi + 1],
+                                              row.sway_period_s, row)
+        both = _stays_from(tw, near & calm)
+        if both is not None:
+            row.move_time_s = max(both, stop) - start
+            row.penalty_s = row.move_time_s - (stop - start)
+        else:
+            row.notes.append('not settled within the window (actuator within 1 % of its '
+                             'travel and sway under 1 deg)')
+        row.final_error = [float(x) for x in q[hi] - ref_q[-1]]
+        _effort(row, tw, rates[lo:hi + 1], accel[lo:hi + 1], q[lo:hi + 1], limits, params)
+        scores.append(row)
+    wind = params.wind
+    if wind.drag and wind.gust_speed_m_per_s > 0.0:
+        start, stop = wind.gust_start_s, wind.gust_start_s + wind.gust_duration_s
+        end = min([s for s in starts if s > stop] + [end_run])
+        row = WindowScore('gust #1', 'disturbance', start, stop, end)
+        lo, hi = _span(t, start, end)
+        if hi - lo >= 2:
+            tw = t[lo:hi + 1]
+            _common(row, tw, sway[lo:hi + 1], sway[lo:hi + 1] < SETTLE_DEG, stop, params,
+                    float(q[lo, 3]))
+            r_lo, _ = _span(t, stop + DISTURBANCE_RESIDUAL_AFTER_S, end)
+            row.residual_sway_deg = _residual(t[r_lo:hi + 1], sway[r_lo:hi + 1],
+                                              row.sway_period_s, row)
+            _effort(row, tw, rates[lo:hi + 1], accel[lo:hi + 1], q[lo:hi + 1], limits, params)
+        else:
+            row.notes.append('the run does not cover this gust')
+        scores.append(row)
+    return scores
+
+
+def _span(t: Vec, start: float, stop: float) -> tuple[int, int]:
+    lo = int(np.searchsorted(t, start - 1e-9, side='left'))
+    hi = int(np.searchsorted(t, stop + 1e-9, side='right')) - 1
+    return lo, hi
+
+
+def _common(row: WindowScore, tw: Vec, sway: Vec, calm: npt.NDArray[np.bool_], stop: float,
+            params: DynamicsParams, rope_length_m: float) -> None:
+    row.peak_sway_deg = float(sway.max())
+    row.sway_period_s = slowest_period(params, rope_length_m)
+    after = tw >= stop - 1e-9
+    settled = _stays_from(tw[after], calm[after]) if after.any() else None
+    row.settle_time_s = None if settled is None else settled - stop
+    if settled is None:
+        row.notes.append(f'sway still above {SETTLE_DEG:g} deg at the end of the window')
+
+
+def _residual(tw: Vec, sway: Vec, period: float | None, row: WindowScore) -> float | None:
+    values = envelope(tw, sway, period) if period else np.zeros(0)
+    if len(values) == 0:
+        row.notes.append('residual window shorter than one sway period')
+        return None
+    return float(values.mean())
+
+
+def _effort(row: WindowScore, tw: Vec, rates: Vec, accel: Vec, q: Vec, limits: Vec,
+            params: DynamicsParams) -> None:
+    dt = np.diff(tw)
+    row.effort_accel_integral = [float(np.sum(np.abs(accel[:-1, j]) * dt)) for j in range(4)]
+    row.peak_rate = [float(np.max(np.abs(rates[:, j]))) for j in range(4)]
+    for j, name in enumerate(ACTUATORS):
+        if len(limits) and row.peak_rate[j] >= limits[j] * (1.0 - 1e-9):
+            row.limits_reached.append(f'max_rate of {name}')
+        low, high = params.q_low[j], params.q_high[j]
+        if q[:, j].min() <= low + 1e-9 or q[:, j].max() >= high - 1e-9:
+            row.limits_reached.append(f'position limit of {name}')
+
+
+def format_scores(source: str, scores: list[WindowScore]) -> str:
+    """The scores as a text table, then the notes."""
+    def f(x: float | None, spec: str) -> str:
+        return 'n/a' if x is None else format(x, spec)
+
+    lines = [f'{source}: motions from the reference motion; sway = rope angle from the '
+             f'vertical, settled below {SETTLE_DEG:g} deg',
+             f'{"window":<14}{"start":>7}{"stop":>7}{"end":>7} {"peak":>7} {"resid.":>7} '
+             f'{"settle":>7} {"move":>7} {"penalty":>8} {"max |error|":>12}  limits',
+             f'{"":<14}{"s":>7}{"s":>7}{"s":>7} {"deg":>7} {"deg":>7} {"s":>7} {"s":>7} '
+             f'{"s":>8} {"rad or m":>12}']
+    for w in scores:
+        err = max((abs(e) for e in w.final_error), default=None)
+        lines.append(
+            f'{w.label:<14}{w.start_s:7.2f}{w.stop_s:7.2f}{w.end_s:7.2f} '
+            f'{f(w.peak_sway_deg, ".3f"):>7} {f(w.residual_sway_deg, ".3f"):>7} '
+            f'{f(w.settle_time_s, ".2f"):>7} {f(w.move_time_s, ".2f"):>7} '
+            f'{f(w.penalty_s, ".2f"):>8} {f(err, ".2e"):>12}  '
+            f'{", ".join(w.limits_reached) or "none"}')
+    for w in scores:
+        for note in w.notes:
+            lines.append(f'  {w.label}: {note}')
+    return '\n'.join(lines)
+
+
+def write_scores_json(reports: list[tuple[str, list[WindowScore]]], path: str | Path) -> Path:
+    """The scores as JSON, one entry per source."""
+    out = Path(path)
+    text = json.dumps([{'source': s, 'windows': [asdict(w) for w in ws]} for s, ws in reports],
+                      indent=2, allow_nan=False) + '\n'
+    try:
+        out.write_text(text)
+    except OSError as err:
+        raise CraneSimError(f'--json {out}: cannot write: {err.strerror}') from err
+    return out
