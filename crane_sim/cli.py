@@ -6,6 +6,7 @@
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG | bag repair BAG
     crane-sim plot BAG --output DIR
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
+    crane-sim score BAG_OR_RUN [--json FILE] [--params PARAMS.yaml ...]
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
     crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N] [--batch RUNS]
@@ -112,18 +113,35 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
+    from crane_sim.report.score import REFERENCE_KEY, reference_yaml
 
     output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param),
                              control_overrides=_shaper(args))
-    run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
-                   method=args.method, progress=_progress('simulate'))
+    stopped = None
+    if args.commander in (None, 'profiles'):
+        run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
+                       method=args.method, progress=_progress('simulate'))
+    else:
+        from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
+        settings = controller_settings(args.params, _overrides(args.controller_param))
+        try:
+            run = closed_loop(scenario, settings, name=args.commander,
+                              duration_s=_duration(args.duration),
+                              progress=_progress('simulate'))
+        except ControllerRunError as err:
+            run, stopped = err.trajectory, err
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
         shutil.rmtree(bag)
     write_trajectory_bag(bag, scenario.dynamics, run, custom_data={
-        PARAMETERS_KEY: parameters_yaml(scenario.parameters)})
+        PARAMETERS_KEY: parameters_yaml(scenario.parameters),
+        REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
+    if stopped is not None:
+        print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
+        print(f'crane-sim: the run stopped: {stopped}', file=sys.stderr)
+        return 1
     good = _good_steps(run)
     print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
     if args.csv:
@@ -204,6 +222,27 @@ def _add_shaper(sub: argparse.ArgumentParser) -> None:
     from crane_sim.model.schema import SHAPERS
     sub.add_argument('--shaper', choices=SHAPERS,
                      help='input shaper (default: the control_profiles parameter shaper)')
+
+
+def _add_commander(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument('--commander', metavar='NAME',
+                     help='what commands the crane: profiles (the duty cycle, the default), '
+                     'feedback (the anti-sway controller), or module:attribute of your '
+                     'controller class (docs/control.md)')
+
+
+def cmd_score(args: argparse.Namespace) -> int:
+    """A controller's scores per motion of the reference motion and per gust
+    (crane_sim.report.score)."""
+    from crane_sim.report import metrics, score
+    reports = []
+    for bag in metrics.find_bags(args.bag):
+        run, params, reference, given = score.run_from_bag(bag, args.params)
+        reports.append((str(bag), score.score_run(run, params, reference, given)))
+        print(score.format_scores(*reports[-1]))
+    if args.json:
+        print(f'json: {score.write_scores_json(reports, args.json)}')
+    return 0
 
 
 def cmd_bag(args: argparse.Namespace) -> int:
@@ -340,6 +379,9 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
                      help='override a crane_dynamics parameter')
     _add_shaper(sim)
+    _add_commander(sim)
+    sim.add_argument('-c', dest='controller_param', action='append', default=[],
+                     metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     sim.set_defaults(func=cmd_simulate)
 
     paper = sub.add_parser('paper', help="the paper's experiment: bags, figures, report")
@@ -393,6 +435,13 @@ def parser() -> argparse.ArgumentParser:
     met.add_argument('--params', nargs='+', type=Path,
                      help='params files of the run (default: those stored in the bag)')
     met.set_defaults(func=cmd_metrics)
+    sco = sub.add_parser('score', help="a controller's scores per motion and per gust")
+    sco.add_argument('bag', type=Path, metavar='BAG_OR_RUN',
+                     help='a bag, a run output folder (holding bag/), or a folder of bags')
+    sco.add_argument('--json', type=Path, help='also write the scores as JSON')
+    sco.add_argument('--params', nargs='+', type=Path,
+                     help='params files of the run (default: those stored in the bag)')
+    sco.set_defaults(func=cmd_score)
     urdf = sub.add_parser('urdf', help='print the URDF of the crane of params files')
     urdf.add_argument('params', nargs='+', type=Path, help='ROS 2 params files, in order')
     urdf.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',

@@ -31,9 +31,19 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import yaml
 
+from crane_sim.bag.errors import BagError
+from crane_sim.bag.metadata import dump_yaml
 from crane_sim.errors import CraneSimError
-from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.params import (
+    CONTROL_NODE,
+    DYNAMICS_NODE,
+    DutyCycle,
+    DynamicsParams,
+    node_parameters,
+    read_params_files,
+)
 from crane_sim.model.profiles import actuator_state
 from crane_sim.model.schema import ACTUATORS, max_rates
 from crane_sim.model.shaping import sway_modes
@@ -41,6 +51,10 @@ from crane_sim.model.system import Trajectory
 from crane_sim.report.metrics import envelope
 
 Vec = npt.NDArray[np.float64]
+
+REFERENCE_KEY = 'crane_sim.reference'
+"""metadata.yaml custom_data key holding control_profiles' parameters (the reference motion)
+as a params file."""
 
 SETTLE_DEG = 1.0
 """The sway below which the load counts as settled, deg."""
@@ -240,3 +254,38 @@ def write_scores_json(reports: list[tuple[str, list[WindowScore]]], path: str | 
     except OSError as err:
         raise CraneSimError(f'--json {out}: cannot write: {err.strerror}') from err
     return out
+
+
+def reference_yaml(paths: list[Path], overrides: dict[str, Any]) -> str:
+    """A params file of the control_profiles parameters of params files (overrides last), for
+    custom_data."""
+    given = node_parameters(read_params_files(paths), CONTROL_NODE) | overrides
+    return dump_yaml({f'/**/{CONTROL_NODE}': {'ros__parameters': given}}, sort_keys=True)
+
+
+def run_from_bag(bag: Path, params_files: list[Path] | None) -> tuple[
+        Trajectory, DynamicsParams, DutyCycle, dict[str, Any]]:
+    """A bag's run, crane and load, reference motion (unshaped) and crane_dynamics parameters:
+    from params_files, else from what the bag stores.
+
+    Raises:
+        BagError: the bag stores no reference (and no params files are given).
+    """
+    from crane_sim.bag.reader import BagReader
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, trajectory_from_bag
+    if params_files:
+        sections = read_params_files(params_files)
+    else:
+        with BagReader(bag) as reader:
+            custom = reader.metadata.custom_data
+        if REFERENCE_KEY not in custom:
+            raise BagError(f'{bag}: the bag stores no {REFERENCE_KEY} (the reference motion); '
+                           'give the params files the run used (--params)')
+        sections = {}
+        for key in (PARAMETERS_KEY, REFERENCE_KEY):
+            doc = yaml.safe_load(custom.get(key, '{}')) or {}
+            sections.update({k: v['ros__parameters'] for k, v in doc.items()})
+    given = node_parameters(sections, DYNAMICS_NODE)
+    params = DynamicsParams.from_parameters(given)
+    run, _ = trajectory_from_bag(bag, params)
+    return run, params, DutyCycle.from_parameters(node_parameters(sections, CONTROL_NODE)), given
