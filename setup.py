@@ -30,6 +30,7 @@ setup(
         'console_scripts': [
             'dynamics = crane_sim.nodes.dynamics:main',
             'control_profiles = crane_sim.nodes.control_profiles:main',
+            'antisway_controller = crane_sim.nodes.antisway_controller:main',
             'recorder = crane_sim.nodes.recorder:main',
             'replay = crane_sim.nodes.replay:main',
             'crane-sim = crane_sim.cli:main',

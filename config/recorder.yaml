@@ -8,6 +8,7 @@
     # The contract's topics (relative: they follow the node's namespace, e.g. __ns:=/crane1).
     # /tf is absolute, as tf2 has it; it is skipped with a warning where tf2_msgs is missing.
     topics: [joint_states, load/pose, load/odom, load/hook, load/bryant_angles, load/sway,
+             load/sway_rate,
              rope/wrench, boom/tip, markers, clock, diagnostics, crane/command, /tf,
              robot_description]
     # The topics of the models that have them (four slings, air drag; docs/model.md).

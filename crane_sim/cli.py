@@ -206,7 +206,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         run_graph(args.params, _output_dir(args.output),
                   real_time_factor=_real_time_factor(args.real_time_factor),
                   record=not args.no_record, plot=not args.no_record,
-                  control_overrides=_shaper(args))
+                  control_overrides=_shaper(args), commander=args.commander,
+                  controller_overrides=_overrides(args.controller_param))
     except LaunchError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 1
@@ -397,6 +398,9 @@ def parser() -> argparse.ArgumentParser:
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
     _add_shaper(run)
+    _add_commander(run)
+    run.add_argument('-c', dest='controller_param', action='append', default=[],
+                     metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     run.set_defaults(func=cmd_run)
 
     bag = sub.add_parser('bag', help='bag tools')

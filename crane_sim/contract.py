@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from crane_sim.control.measurement import sway_rates
 from crane_sim.description.kinematics import (
     ForwardKinematics,
     crane_joint_positions,
@@ -54,8 +55,10 @@ STATE_TOPICS = (
     Topic('rope/wrench', 'geometry_msgs/msg/WrenchStamped'),
     Topic('boom/tip', 'geometry_msgs/msg/PointStamped'),
     Topic('markers', 'visualization_msgs/msg/MarkerArray'),
+    Topic('load/sway_rate', 'geometry_msgs/msg/Vector3Stamped'),
 )
-"""Published every step, stamped with simulation time."""
+"""Published every step, stamped with simulation time. load/sway_rate: the rates of the three
+components of load/sway (crane_sim.control.measurement.sway_rates), rad/s."""
 SLING_TOPICS = tuple(Topic(f'load/sling_{i}/wrench', 'geometry_msgs/msg/WrenchStamped')
                      for i in range(1, 5))
 """load.suspension = four_slings: sling i's force on the load at its corner (world, N), as
@@ -193,6 +196,8 @@ class ContractMessages:
             'rope/wrench': _wrench(header, force),
             'boom/tip': {'header': header, 'point': _xyz(row, 'tip_x')},
             'markers': {'markers': self._markers(header, row, pose, corners)},
+            'load/sway_rate': {'header': header, 'vector': dict(zip('xyz', map(
+                float, sway_rates(row))))},
         }
         if self._slung:
             for topic, sling in zip(SLING_TOPICS, self._sling_forces(row, corners)):

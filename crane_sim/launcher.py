@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from crane_sim.configuration import config_file
 from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
 from crane_sim.errors import CraneSimError
@@ -149,7 +151,9 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
               record: bool = True, namespace: str = '', plot: bool = False,
               recorder_params: Path | None = None, timeout_s: float | None = None,
               log: Callable[[str], None] | None = None,
-              control_overrides: dict[str, Any] | None = None) -> RunResult:
+              control_overrides: dict[str, Any] | None = None,
+              commander: str | None = None,
+              controller_overrides: dict[str, Any] | None = None) -> RunResult:
     """Run the duty cycle of params_files through the ROS graph, one process per node.
 
     Args:
@@ -168,6 +172,10 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
             wall duration at the real-time factor, or 10 s per simulated second when free).
         log: where progress lines go (default stderr).
         control_overrides: control_profiles parameters over the params files (--shaper).
+        commander: what commands the crane: None or profiles (control_profiles), else the
+            antisway_controller node running that controller (crane_sim.control), its
+            reference the duty cycle of control_profiles' parameters.
+        controller_overrides: antisway_controller parameters over the params files.
     Returns:
         What the run did (the cycle ran to its end, and the bag is complete).
     Raises:
@@ -179,10 +187,25 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
     from crane_sim.model.scenario import load_scenario
     scenario = load_scenario(params_files, control_overrides=control_overrides)
     files = [Path(p).resolve() for p in params_files]
+    control_args = [arg for k, v in (control_overrides or {}).items()
+                    for arg in ('-p', f'{k}:={v}')]
+    node = 'control_profiles'
+    if commander not in (None, 'profiles'):
+        from crane_sim.control.interface import build_controller
+        from crane_sim.control.loop import control_setup, controller_settings
+        over = {'controller': commander} | (controller_overrides or {})
+        build_controller(commander, control_setup(scenario, controller_settings(files, over)))
+        Path(output).mkdir(parents=True, exist_ok=True)
+        if control_overrides:
+            # The reference's overrides (--shaper) as a params file read after the others.
+            extra = Path(output) / 'control_overrides.yaml'
+            extra.write_text(yaml.safe_dump({'/**/control_profiles': {
+                'ros__parameters': dict(control_overrides)}}))
+            files = files + [extra.resolve()]
+        node, control_args = 'antisway_controller', [
+            arg for k, v in over.items() for arg in ('-p', f'{k}:={v}')]
     options = dict(record=record, namespace=namespace, recorder_params=recorder_params,
-                   timeout_s=timeout_s, say=say, control_args=[
-                       arg for k, v in (control_overrides or {}).items()
-                       for arg in ('-p', f'{k}:={v}')])
+                   timeout_s=timeout_s, say=say, control_args=control_args, commander=node)
     try:
         result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
                       **options)
@@ -204,7 +227,8 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
 def _run(scenario: Any, params_files: list[Path], output: Path, *,
          real_time_factor: float, record: bool, namespace: str,
          recorder_params: Path | None, timeout_s: float | None,
-         say: Callable[[str], None], control_args: list[str]) -> RunResult:
+         say: Callable[[str], None], control_args: list[str],
+         commander: str = 'control_profiles') -> RunResult:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
@@ -308,8 +332,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
         # Recorded: the cycle starts once crane and recorder both hear its commands.
         waits = ['-p', 'wait_for_subscribers:=2'] if record else []
-        start('control_profiles', node_command('control_profiles', params_files,
-                                               *control_args, *waits, namespace=ns))
+        start(commander, node_command(commander, params_files, *control_args, *waits,
+                                      namespace=ns))
         if record:
             spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
                        'the recorder to subscribe to the commands', 60.0)

@@ -120,8 +120,8 @@ class CraneDynamics(Node):
             conversions.msg_class(contract.ROBOT_DESCRIPTION.msgtype),
             contract.ROBOT_DESCRIPTION.name, DESCRIPTION_QOS)
 
-        self.create_subscription(JointState, contract.COMMAND.name, self._on_command,
-                                 _ros.TOPIC_QOS)
+        self._command_sub = self.create_subscription(
+            JointState, contract.COMMAND.name, self._on_command, _ros.TOPIC_QOS)
         self.create_subscription(conversions.msg_class(contract.WIND.msgtype),
                                  contract.WIND.name, self._on_wind, _ros.TOPIC_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
@@ -344,6 +344,9 @@ class CraneDynamics(Node):
         now = time.perf_counter()
         waiting = self.params.lockstep and not (self._paused or self._failure)
         if waiting and now - self._last_reclock > RECLOCK_PERIOD_S:
+            if not self._state_published and self._command_sub.get_publisher_count():
+                # A feedback commander measures the state before it commands the step.
+                self._publish_state()
             self._publish_clock()
             self._last_reclock = now
         if now - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
