@@ -218,7 +218,9 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
                       real_time_factor=RECORD_FALLBACK_REAL_TIME_FACTOR, **options)
     if result.bag is not None:
         from crane_sim.bag.trajectory import store_parameters
-        store_parameters(result.bag, scenario.parameters)
+        from crane_sim.report.score import REFERENCE_KEY, reference_yaml
+        store_parameters(result.bag, scenario.parameters, {
+            REFERENCE_KEY: reference_yaml(files, control_overrides or {})})
         if plot:
             _plot(result.bag, scenario.dynamics, Path(output) / 'figures', say)
     return result

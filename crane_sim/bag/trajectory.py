@@ -31,14 +31,16 @@ def parameters_yaml(given: dict[str, object]) -> str:
                      sort_keys=True)
 
 
-def store_parameters(bag: str | Path, given: dict[str, object]) -> None:
-    """Add the run's crane_dynamics parameters to a closed bag's metadata.yaml custom_data
-    (and to its last file's `rosbag2` record), so that export and plot need no params files."""
+def store_parameters(bag: str | Path, given: dict[str, object],
+                     extra: dict[str, str] | None = None) -> None:
+    """Add the run's crane_dynamics parameters (and extra custom_data entries) to a closed
+    bag's metadata.yaml custom_data (and to its last file's `rosbag2` record), so that export
+    and plot need no params files."""
     from crane_sim.bag.repair import repair_bag
     folder = Path(bag)
     meta = read_metadata(folder)
-    write_metadata(folder, dataclasses.replace(
-        meta, custom_data={**meta.custom_data, PARAMETERS_KEY: parameters_yaml(given)}))
+    write_metadata(folder, dataclasses.replace(meta, custom_data={
+        **meta.custom_data, PARAMETERS_KEY: parameters_yaml(given), **(extra or {})}))
     repair_bag(folder, only_last=True)
 
 
