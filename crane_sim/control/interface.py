@@ -172,7 +172,7 @@ def checked_command(name: str, controller: Controller, measurement: Measurement,
         unit = ACTUATOR_UNITS[ACTUATORS[i]]
         if not math.isfinite(rate):
             raise ControllerError(f'controller {name!r} returned {ACTUATORS[i]} rate '
-                                  f'{rate!r} {when}; allowed: a finite number')
+                                  f'{float(rate)!r} {when}; allowed: a finite number')
         if abs(rate) > limit * (1.0 + 1e-12):
             raise ControllerError(
                 f'controller {name!r} returned {ACTUATORS[i]} rate {rate:.6g} {unit} {when}, '
