@@ -33,6 +33,7 @@ from typing import Any
 import yaml
 
 from crane_sim.configuration import config_file
+from crane_sim.control.measurement import CONTROLLER_NODE
 from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
 from crane_sim.errors import CraneSimError
 
@@ -347,6 +348,9 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             for msg in diagnostics:
                 if record:
                     _check_recorder(msg, sim_now[0])
+                for own in msg.status:
+                    if own.name == CONTROLLER_NODE and own.level[0] == ERROR:
+                        raise LaunchError(f'the controller failed: {own.message}')
                 status = next((s for s in msg.status if s.name == CRANE_STATUS), None)
                 if status is None:
                     continue

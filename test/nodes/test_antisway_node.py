@@ -1,0 +1,99 @@
+"""The antisway_controller node through the real ROS graph (crane-sim run --commander): the
+feedback controller and a user's controller equal their offline runs at the hook, and a
+controller that returns NaN stops the run with the reason, the crane not moved by it."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ros_helpers import REPO
+
+from crane_sim.bag.trajectory import trajectory_from_bag
+from crane_sim.control.loop import closed_loop, controller_settings
+from crane_sim.launcher import LaunchError, run_graph
+from crane_sim.model.scenario import load_scenario
+
+GUST = REPO / 'config' / 'benchmarks' / 'gust_during_slew.yaml'
+SHORT = """/**/control_profiles:
+  ros__parameters:
+    cycle_duration_s: 3.0
+    slew:
+      start_s: [0.0]
+      stop_s: [2.0]
+      peak_velocity: [0.2]
+/**/crane_dynamics:
+  ros__parameters:
+    wind:
+      gust_start_s: 1.0
+"""
+USER = '''
+import math
+
+import numpy as np
+
+
+class Damper:
+    """The reference's rates, the slew's plus gain times the tangential sway."""
+
+    def __init__(self, setup):
+        self.gain = 1.0
+
+    def command(self, m):
+        rates = np.array(m.reference_next.rate)
+        rates[0] += self.gain * m.sway[1]
+        return rates
+
+
+class Broken(Damper):
+    """Damper until t = 1 s, then NaN."""
+
+    def command(self, m):
+        return [math.nan] * 4 if m.t_s >= 1.0 else Damper.command(self, m)
+'''
+
+
+def files(tmp_path: Path) -> list[Path]:
+    short = tmp_path / 'short.yaml'
+    short.write_text(SHORT)
+    return [GUST, short]
+
+
+@pytest.fixture
+def user_module(tmp_path, monkeypatch):
+    folder = tmp_path / 'user'
+    folder.mkdir()
+    (folder / 'user_controllers.py').write_text(USER)
+    monkeypatch.syspath_prepend(str(folder))
+    monkeypatch.setenv('PYTHONPATH', str(folder))
+    return folder
+
+
+@pytest.mark.parametrize('commander', ['feedback', 'user_controllers:Damper'])
+def test_the_ros_run_of_a_controller_is_its_offline_run(in_domain, tmp_path, user_module,
+                                                        commander):
+    # No noise, no delay: the node measures from the topics the numbers the offline loop
+    # takes from the model's row (float64 all the way), so the runs agree to rounding; the
+    # requirement is 1e-9 m at the hook.
+    params = files(tmp_path)
+    out = tmp_path / 'run'
+    result = run_graph(params, out, log=print, commander=commander)
+    assert result.steps == 150
+    scenario = load_scenario(params)
+    offline = closed_loop(scenario, controller_settings(params, {'controller': commander}))
+    ros, _ = trajectory_from_bag(out / 'bag')
+    assert np.array_equal(ros.t_ns, offline.t_ns)
+    assert np.max(np.abs(ros['slew_rate'])) > 0.19            # it moved
+    assert np.max(np.abs(ros.vector('hook') - offline.vector('hook'))) < 1e-9
+
+
+def test_a_controller_returning_nan_stops_the_ros_run_with_the_reason(in_domain, tmp_path,
+                                                                      user_module):
+    with pytest.raises(LaunchError) as caught:
+        run_graph(files(tmp_path), tmp_path / 'run', log=print,
+                  commander='user_controllers:Broken', timeout_s=120.0)
+    text = str(caught.value)
+    assert "the controller failed: controller 'user_controllers:Broken' returned slew " \
+           'rate nan at t = 1.000 s' in text, text
+    log = (tmp_path / 'run' / 'logs' / 'antisway_controller.log').read_text()
+    assert 'holding: no more commands' in log
