@@ -33,8 +33,8 @@ from typing import Any
 import yaml
 
 from crane_sim.configuration import config_file
-from crane_sim.control.measurement import CONTROLLER_NODE
 from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
+from crane_sim.control.measurement import CONTROLLER_NODE
 from crane_sim.errors import CraneSimError
 
 NS = 1_000_000_000

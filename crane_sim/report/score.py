@@ -11,7 +11,8 @@ reference start to the start of the next motion (or the end of the run):
   controller's later end included), the corrections after it being small;
 - residual sway: the mean of the rope angle's envelope (crane_sim.report.metrics.envelope, one
   value per sway period) from arrival to the window's end; peak sway over the window;
-- settle time: from the reference's stop until the rope angle stays below 1 deg;
+- settle time: from the reference's stop until the rope angle stays below 1 deg (for at
+  least a sway period before the window ends; else None: not settled);
 - move time: from the reference's start until the actuator stays within 1 % of its travel
   from its target and the rope angle stays below 1 deg; penalty: the move time less the raw
   move's (the reference pulse's length);
@@ -90,12 +91,14 @@ class WindowScore:
     notes: list[str] = field(default_factory=list)
 
 
-def _stays_from(t: Vec, ok: npt.NDArray[np.bool_]) -> float | None:
-    """The first time from which ok holds to the end (None: not at the last sample)."""
+def _stays_from(t: Vec, ok: npt.NDArray[np.bool_], span_s: float = 0.0) -> float | None:
+    """The first time from which ok holds to the end, and for at least span_s before the end
+    (None: not so; e.g. a swing that only passes through zero as the window ends)."""
     if len(ok) == 0 or not ok[-1]:
         return None
     bad = np.nonzero(~ok)[0]
-    return float(t[0] if len(bad) == 0 else t[bad[-1] + 1])
+    first = float(t[0] if len(bad) == 0 else t[bad[-1] + 1])
+    return first if len(bad) == 0 or t[-1] - first >= span_s else None
 
 
 def slowest_period(params: DynamicsParams, rope_length_m: float) -> float:
@@ -151,7 +154,7 @@ def score_run(run: Trajectory, params: DynamicsParams, reference: DutyCycle,
             a_lo, _ = _span(t, row.arrival_s, end)
             row.residual_sway_deg = _residual(t[a_lo:hi + 1], sway[a_lo:hi + 1],
                                               row.sway_period_s, row)
-        both = _stays_from(tw, near & calm)
+        both = _stays_from(tw, near & calm, row.sway_period_s or 0.0)
         if both is not None:
             row.move_time_s = max(both, stop) - start
             row.penalty_s = row.move_time_s - (stop - start)
@@ -192,7 +195,8 @@ def _common(row: WindowScore, tw: Vec, sway: Vec, calm: npt.NDArray[np.bool_], s
     row.peak_sway_deg = float(sway.max())
     row.sway_period_s = slowest_period(params, rope_length_m)
     after = tw >= stop - 1e-9
-    settled = _stays_from(tw[after], calm[after]) if after.any() else None
+    settled = (_stays_from(tw[after], calm[after], row.sway_period_s or 0.0) if after.any()
+               else None)
     row.settle_time_s = None if settled is None else settled - stop
     if settled is None:
         row.notes.append(f'sway still above {SETTLE_DEG:g} deg at the end of the window')
