@@ -29,6 +29,8 @@ TITLES = {
     'DYNAMICS_NODE_ONLY': 'crane_dynamics: how a run through ROS is driven (offline runs '
                           'accept and ignore them)',
     'CONTROL_PROFILES': 'control_profiles: the duty cycle (also read by the offline runs)',
+    'ANTISWAY_CONTROLLER': 'antisway_controller: the controller in the loop, its design and '
+                           "the sensors' realism (also read by crane-sim simulate --commander)",
 }
 """Headings of the known tables; a table not named here is headed by its variable name."""
 
