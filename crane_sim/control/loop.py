@@ -74,7 +74,9 @@ def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None
         progress: called with (simulated s, total s) every 5 s of simulated time.
     Returns:
         The trajectory at every control period, its last row the state at the end; on a
-        model failure its status and message say why, and it ends at the step that failed.
+        model failure (the stepper's ModelError: NaN, a rigid rope that would push, a position
+        limit) its status is FAIL_NAN, its message says which, and it ends at the step that
+        failed (a row of NaN, which bags leave out).
     Raises:
         ControllerRunError: the controller raised, or returned NaN, a wrong length or a rate
             beyond its limit: the message names it and what it returned; the trajectory up to

@@ -69,18 +69,26 @@ def user_module(tmp_path, monkeypatch):
     return folder
 
 
-@pytest.mark.parametrize('commander', ['feedback', 'user_controllers:Damper'])
+NOISY = {'noise.seed': 3, 'noise.sway_std_rad': 1e-3, 'noise.sway_rate_std_rad_per_s': 1e-3,
+         'noise.position_std': 1e-4, 'noise.rate_std': 1e-4, 'noise.hook_std_m': 1e-3,
+         'delay_periods': 2}
+
+
+@pytest.mark.parametrize('commander, over', [
+    ('feedback', {}), ('user_controllers:Damper', {}), ('feedback', NOISY)])
 def test_the_ros_run_of_a_controller_is_its_offline_run(in_domain, tmp_path, user_module,
-                                                        commander):
-    # No noise, no delay: the node measures from the topics the numbers the offline loop
-    # takes from the model's row (float64 all the way), so the runs agree to rounding; the
-    # requirement is 1e-9 m at the hook.
+                                                        commander, over):
+    # The node measures from the topics the numbers the offline loop takes from the model's
+    # row (float64 all the way) and draws the same seeded noise in the same order, so the runs
+    # agree to rounding; the requirement (no noise, no delay) is 1e-9 m at the hook.
     params = files(tmp_path)
     out = tmp_path / 'run'
-    result = run_graph(params, out, log=print, commander=commander)
+    result = run_graph(params, out, log=print, commander=commander,
+                       controller_overrides=over)
     assert result.steps == 150
     scenario = load_scenario(params)
-    offline = closed_loop(scenario, controller_settings(params, {'controller': commander}))
+    offline = closed_loop(scenario, controller_settings(params, {'controller': commander,
+                                                                 **over}))
     ros, _ = trajectory_from_bag(out / 'bag')
     assert np.array_equal(ros.t_ns, offline.t_ns)
     assert np.max(np.abs(ros['slew_rate'])) > 0.19            # it moved
