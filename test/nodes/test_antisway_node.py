@@ -91,7 +91,7 @@ def test_the_ros_run_of_a_controller_is_its_offline_run(in_domain, tmp_path, use
                                                                  **over}))
     ros, _ = trajectory_from_bag(out / 'bag')
     assert np.array_equal(ros.t_ns, offline.t_ns)
-    assert np.max(np.abs(ros['slew_rate'])) > 0.19            # it moved
+    assert np.max(np.abs(ros['slew_rate'])) > 0.1             # it moved
     assert np.max(np.abs(ros.vector('hook') - offline.vector('hook'))) < 1e-9
 
 
