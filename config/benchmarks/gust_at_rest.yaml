@@ -1,8 +1,8 @@
-# Controller benchmark (benchmarks/bench_controllers.py, docs/control.md): the load hanging at rest, the crane standing; a
-# 1-cosine gust of 8 m/s for 4 s from t = 5 s across the boom (towards +y), air drag on, then
-# 20 s of rest.
-# A complete params file: crane-sim simulate config/benchmarks/gust_at_rest.yaml --output DIR
-# [--shaper zvd] [--commander feedback]; crane-sim score DIR scores the run. Units in the names.
+# Controller benchmark (benchmarks/bench_controllers.py, docs/control.md): the load hanging at
+# rest, the crane standing; a 1-cosine gust of 8 m/s for 4 s from t = 5 s across the boom (towards
+# +y), air drag on, then 20 s of rest. A complete params file: crane-sim simulate
+# config/benchmarks/gust_at_rest.yaml --output DIR [--shaper zvd] [--commander feedback]; crane-sim
+# score DIR scores the run. Units in the names.
 /**/crane_dynamics:
   ros__parameters:
     rate_hz: 50.0
@@ -25,7 +25,11 @@
       luff_cylinder_limits_m: [1.2, 2.0]
       telescope_limits_m: [1.8, 3.2]
       winch_limits_m: [0.3, 3.0]
-    rope: {model: elastic, stiffness_n_per_m: 1.0e5, damping_n_s_per_m: 500.0, constraint_stabilisation_rad_per_s: 50.0}
+    rope:
+      model: elastic
+      stiffness_n_per_m: 1.0e5
+      damping_n_s_per_m: 500.0
+      constraint_stabilisation_rad_per_s: 50.0
     load:
       model: rigid_body
       coupling: full
@@ -41,10 +45,21 @@
       hook_velocity_m_per_s: [0.0, 0.0, 0.0]
       bryant_angles_rad: [0.0, 0.0, 0.0]
       angular_velocity_rad_per_s: [0.0, 0.0, 0.0]
-    integrator: {method: adaptive, rtol: 1.0e-09, atol: 1.0e-10}
-    wind: {drag: true, mean_speed_m_per_s: 0.0, direction_deg: 90.0, gust_speed_m_per_s: 8.0,
-      gust_start_s: 5.0, gust_duration_s: 4.0, air_density_kg_per_m3: 1.225, drag_coefficient: 1.05,
-      live_timeout_s: 2.0}
+    integrator:
+      method: adaptive
+      rtol: 1.0e-09
+      atol: 1.0e-10
+    wind:
+      drag: true
+      mean_speed_m_per_s: 0.0
+      direction_deg: 90.0
+      gust_speed_m_per_s: 8.0
+      gust_start_s: 5.0
+      gust_duration_s: 4.0
+      air_density_kg_per_m3: 1.225
+      drag_coefficient: 1.05
+      live_timeout_s: 2.0
+
 /**/control_profiles:
   ros__parameters:
     rate_hz: 50.0
@@ -70,12 +85,23 @@
       stop_s: []
       peak_velocity: []
     tuning_rope_length_factor: 1.0
+
 /**/antisway_controller:
   ros__parameters:
     controller: feedback
-    feedback: {tuning_rope_length_factor: 1.0, reference_shaper: zv, sway_damping_ratio: 0.8,
-      sway_frequency_factor: 1.0, tracking_frequency_factor: 0.5, tracking_damping_ratio: 1.0,
-      rate_margin: 0.95}
-    noise: {seed: 0, position_std: 0.0, rate_std: 0.0, sway_std_rad: 0.0, sway_rate_std_rad_per_s: 0.0,
-      hook_std_m: 0.0}
+    feedback:
+      tuning_rope_length_factor: 1.0
+      reference_shaper: zv
+      sway_damping_ratio: 0.8
+      sway_frequency_factor: 1.0
+      tracking_frequency_factor: 0.5
+      tracking_damping_ratio: 1.0
+      rate_margin: 0.95
+    noise:
+      seed: 0
+      position_std: 0.0
+      rate_std: 0.0
+      sway_std_rad: 0.0
+      sway_rate_std_rad_per_s: 0.0
+      hook_std_m: 0.0
     delay_periods: 0
