@@ -52,10 +52,10 @@ STATE_TOPICS = (
     Topic('load/hook', 'geometry_msgs/msg/PointStamped'),
     Topic('load/bryant_angles', 'geometry_msgs/msg/Vector3Stamped'),
     Topic('load/sway', 'geometry_msgs/msg/Vector3Stamped'),
+    Topic('load/sway_rate', 'geometry_msgs/msg/Vector3Stamped'),
     Topic('rope/wrench', 'geometry_msgs/msg/WrenchStamped'),
     Topic('boom/tip', 'geometry_msgs/msg/PointStamped'),
     Topic('markers', 'visualization_msgs/msg/MarkerArray'),
-    Topic('load/sway_rate', 'geometry_msgs/msg/Vector3Stamped'),
 )
 """Published every step, stamped with simulation time. load/sway_rate: the rates of the three
 components of load/sway (crane_sim.control.measurement.sway_rates), rad/s."""
