@@ -38,6 +38,8 @@ TITLES = {
                           'accept them, and check the duty cycle against max_rate.* and '
                           'max_accel.*)',
     'CONTROL_PROFILES': 'control_profiles: the duty cycle (also read by the offline runs)',
+    'ANTISWAY_CONTROLLER': 'antisway_controller: the controller in the loop, its design and '
+                           "the sensors' realism (also read by crane-sim simulate --commander)",
 }
 """Headings of the known tables; a table not named here is headed by its variable name."""
 
