@@ -164,13 +164,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _commanded(scenario: Any, args: argparse.Namespace) -> Any:
-    """simulate --commands: the crane driven by a rate table instead of the duty cycle."""
+    """simulate --commands: the crane driven by a rate table instead of the duty cycle, within
+    the drives' max_accel.*."""
+    import numpy as np
+
     from crane_sim.model.commanded import check_rates, read_commands, simulate_commands
-    from crane_sim.model.schema import max_rates
+    from crane_sim.model.schema import max_accels, max_rates
     t_ns, rates = read_commands(args.commands)
     check_rates(rates, max_rates(scenario.parameters), f'--commands = {str(args.commands)!r}')
     return simulate_commands(scenario.dynamics, t_ns, rates, hold=args.hold,
-                             duration_s=_duration(args.duration))
+                             duration_s=_duration(args.duration), max_accel=np.array(
+                                 [value for _, value in max_accels(scenario.parameters)]))
 
 
 def cmd_fmu(args: argparse.Namespace) -> int:

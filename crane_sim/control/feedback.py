@@ -25,8 +25,10 @@ plane has two actuators for one direction: the radial combination e_R = dR/ds e_
 gets the four-state design, the combination that leaves the tip's radius unchanged a tracking
 loop of its own, both split over the two actuators in proportion to their rate limits. The
 winch follows its reference with a tracking loop. Rates are held within rate_margin times the
-max_rate.* limits. The gains are recomputed as the rope length and the boom move (the rope
-length rounded to 1 cm, the cylinder and telescope to 1 mm: a few hundred designs in a run).
+max_rate.* limits, and each period's change of rate from the last command within rate_margin
+times what max_accel.* lets a drive change in a period. The gains are recomputed as the rope
+length and the boom move (the rope length rounded to 1 cm, the cylinder and telescope to 1 mm:
+a few hundred designs in a run).
 """
 from __future__ import annotations
 
@@ -119,11 +121,14 @@ class Feedback:
         self.tracking = (v.num('feedback.tracking_frequency_factor'),
                          v.num('feedback.tracking_damping_ratio'))
         self.limits = np.array(setup.max_rates) * v.num('feedback.rate_margin')
+        self.reach = np.array(setup.max_accels) * v.num('feedback.rate_margin') * self.dt
+        """The largest change of rate a period (4,), rad/s or m/s."""
         self.cycle = shape_cycle(setup.cycle, setup.params, v.text('feedback.reference_shaper'),
                                  EI_TOLERANCE, self.length_factor)
         self._design = lru_cache(maxsize=4096)(self._gains)
         self._sway_ref = np.zeros((2, 2))     # (tangential, radial) x (theta, theta')
         self._next_ns: int | None = None
+        self._last = np.zeros(4)              # the last command's rates
 
     # -- the design ---------------------------------------------------------------------------
 
@@ -181,6 +186,7 @@ class Feedback:
         d = self._design((round(float(q[3]), 2), round(float(q[1]), 3), round(float(q[2]), 3)))
         if self._next_ns != m.t_ns:
             self._sway_ref[:] = 0.0      # the first period, or the clock jumped: at rest
+            self._last = np.array(v, dtype=float)
         self._next_ns = m.t_ns + m.period_ns
         ref = self.setup.reference(m.t_ns, self.cycle)
         nxt = self.setup.reference(m.t_ns + m.period_ns, self.cycle)
@@ -207,8 +213,11 @@ class Feedback:
             self._sway_ref[j] = a[2:, 2:] @ self._sway_ref[j] + b[2:] * accel
             if not own:
                 self._sway_ref[j] *= fade
-        # The acceleration limits of the crane, where it has them, bound u here.
-        return np.clip(v + u * self.dt, -self.limits, self.limits)
+        # The drives' acceleration limits bound the change from the last command (the rate
+        # the drive holds now), then the rate limits the rate.
+        rates = np.clip(v + u * self.dt, self._last - self.reach, self._last + self.reach)
+        self._last = np.clip(rates, -self.limits, self.limits)
+        return self._last.copy()
 
 
 class Design(NamedTuple):

@@ -45,6 +45,9 @@ class ControlSetup:
         period_ns: the control period, ns (the crane's step).
         max_rates: the largest |rate| of each actuator (4,), rad/s or m/s (max_rate.*).
         settings: the checked antisway_controller parameters (schema.ANTISWAY_CONTROLLER).
+        max_accels: the largest |acceleration| of each drive (4,), rad/s^2 or m/s^2
+            (max_accel.*; infinity: none): the crane ramps a command that asks for more at
+            that acceleration (model.drives).
     """
 
     params: DynamicsParams
@@ -52,6 +55,7 @@ class ControlSetup:
     period_ns: int
     max_rates: tuple[float, ...]
     settings: schema.Values
+    max_accels: tuple[float, ...] = (math.inf,) * 4
 
     @property
     def period_s(self) -> float:

@@ -3,8 +3,9 @@ antisway_controller node runs it against crane_dynamics in lockstep.
 
 At every control period t_k: the model's outputs at t_k become the exact Measurement, the
 sensors add their noise and delay, the controller returns the rates, checked, and the stepper
-ramps the actuators to them across [t_k, t_k+1]: the command stamped t_k+1 comes from the
-measurements stamped t_k, as through ROS.
+ramps the actuators to them across [t_k, t_k+1], within the drives' max_accel.* as the
+dynamics node does: the command stamped t_k+1 comes from the measurements stamped t_k, as
+through ROS.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from crane_sim.control.interface import (
     ControllerError,
@@ -29,6 +31,8 @@ from crane_sim.model.params import node_parameters, read_params_files
 from crane_sim.model.profiles import NS, to_ns
 from crane_sim.model.scenario import Scenario
 from crane_sim.model.system import CraneSimulator, Trajectory
+
+Vec = npt.NDArray[np.float64]
 
 
 class ControllerRunError(ControllerError):
@@ -55,10 +59,42 @@ def controller_settings(paths: list[str | Path] | tuple[str | Path, ...],
 
 def control_setup(scenario: Scenario, settings: schema.Values) -> ControlSetup:
     """The ControlSetup of a scenario: its crane, its duty cycle as the reference, its step as
-    the control period, its max_rate.* limits."""
+    the control period, its max_rate.* and max_accel.* limits."""
     rates = tuple(value for _, value in schema.max_rates(scenario.parameters))
+    accels = tuple(value for _, value in schema.max_accels(scenario.parameters))
     return ControlSetup(scenario.dynamics, scenario.cycle, scenario.dynamics.step_ns, rates,
-                        settings)
+                        settings, accels)
+
+
+class LoopCommander:
+    """A controller by name with its sensors, as every offline host runs it (closed_loop, the
+    FMU's controller commander): one command per control period from the model's output row.
+
+    Args:
+        name: the controller (controller_factory).
+        setup: what it is built from.
+        settings: antisway_controller parameters (the sensors' noise and delay).
+    Raises:
+        ParameterError: as build_controller; ControllerError: it raised while being built.
+    """
+
+    def __init__(self, name: str, setup: ControlSetup, settings: schema.Values) -> None:
+        self.name, self.setup = name, setup
+        self.controller = build_controller(name, setup)
+        self.sensors = Sensors(SensorSettings.from_values(settings))
+
+    def rates(self, row: Vec, t_ns: int) -> Vec:
+        """The checked rates (4,) of the command stamped t_ns + period, from the output row
+        (N_OUT,) at t_ns (ns since the run's start).
+
+        Raises:
+            ControllerError: as checked_command.
+        """
+        step = self.setup.period_ns
+        exact = measure(row, t_ns, step, self.setup.reference(t_ns),
+                        self.setup.reference(t_ns + step))
+        return checked_command(self.name, self.controller, self.sensors(exact),
+                               self.setup.max_rates)
 
 
 def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None = None,
@@ -84,9 +120,8 @@ def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None
     """
     name = name or settings.text('controller')
     setup = control_setup(scenario, settings)
-    controller = build_controller(name, setup)
-    sensors = Sensors(SensorSettings.from_values(settings))
-    sim = CraneSimulator(scenario.dynamics)
+    commander = LoopCommander(name, setup, settings)
+    sim = CraneSimulator(scenario.dynamics, np.array(setup.max_accels))
     step = setup.period_ns
     end_ns = to_ns(scenario.cycle.duration_s if duration_s is None else duration_s)
     steps = -(-end_ns // step)
@@ -97,9 +132,8 @@ def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None
     status, message = kn.OK, ''
     for k in range(steps):
         now = int(t_ns[k])
-        exact = measure(table[k], now, step, setup.reference(now), setup.reference(now + step))
         try:
-            rates = checked_command(name, controller, sensors(exact), setup.max_rates)
+            rates = commander.rates(table[k], now)
         except ControllerError as err:
             run = Trajectory(t_ns[:k + 1], table[:k + 1], stats=_stats(k, start))
             raise ControllerRunError(f'{err}; the crane was not moved by it (run stopped at '

@@ -26,9 +26,16 @@ from pythonfmu import (  # type: ignore[import-untyped]
 )
 from pythonfmu.enums import Fmi2Status  # type: ignore[import-untyped]
 
+from crane_sim.control.loop import controller_settings
 from crane_sim.errors import ParameterError
 from crane_sim.fmu.stepper import CoSimCrane, StepRefused
-from crane_sim.fmu.variables import COMMAND_INPUTS, WIND_INPUTS, FmuVariable, variables
+from crane_sim.fmu.variables import (
+    COMMAND_INPUTS,
+    COMMANDERS,
+    WIND_INPUTS,
+    FmuVariable,
+    variables,
+)
 from crane_sim.model import kernels as kn
 from crane_sim.model.scenario import Scenario, load_scenario
 from crane_sim.model.schema import DYNAMICS, DYNAMICS_NODE_ONLY, resolve
@@ -159,7 +166,8 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
         if commander == 'duty_cycle' and not any(scenario.cycle.pulses):
             raise ParameterError("parameter commander = 'duty_cycle': the params files hold "
                                  "no pulses; allowed: 'inputs'")
-        crane = CoSimCrane(scenario, commander, self._stop)
+        settings = None if commander in COMMANDERS else controller_settings(self._files)
+        crane = CoSimCrane(scenario, commander, self._stop, settings)
         self._out = crane.outputs()
         return crane
 

@@ -5,9 +5,15 @@ picks how: ``fixed_step`` is RK4 with n equal substeps, n the fewest that keep a
 longer than the node's (1 / (rate_hz substeps)), split at the duty cycle's breakpoints as the
 offline run splits them, so that at the node's own step the FMU repeats ``crane-sim simulate
 --method fixed_step``; ``adaptive`` is DOP853 from the point to the next, started afresh.
+
+What commands the crane (the commander): the duty cycle itself; held rate inputs; or a
+closed-loop controller by name (crane_sim.control), asked once per communication step, whose
+period is then the crane's step. Rate inputs and controller commands go through the drives'
+acceleration limit (drives.limit_rates, max_accel.*) as CraneSimulator.step's commands do.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from typing import Any
@@ -15,9 +21,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.errors import CraneSimError
+from crane_sim.control.interface import ControllerError
+from crane_sim.control.loop import LoopCommander, control_setup
+from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.fmu.variables import COMMAND_INPUTS
 from crane_sim.model import kernels as kn
+from crane_sim.model import schema
+from crane_sim.model.drives import limit_rates
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import (
     NS,
@@ -28,7 +38,7 @@ from crane_sim.model.profiles import (
     to_ns,
 )
 from crane_sim.model.scenario import Scenario
-from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS, max_rates
+from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS, max_accels, max_rates
 from crane_sim.model.system import initial_state, integrate, output_table, parameter_vector
 
 Vec = npt.NDArray[np.float64]
@@ -54,15 +64,30 @@ class CoSimCrane:
 
     Args:
         scenario: the checked parameters and duty cycle.
-        commander: 'duty_cycle' (the scenario's cycle) or 'inputs' (rates given to step).
+        commander: 'duty_cycle' (the scenario's cycle), 'inputs' (rates given to step), or a
+            controller's name (crane_sim.control.controller_factory) following the scenario's
+            duty cycle as its reference motion.
         stop_s: the master's stop time (s), or None: the duty cycle's segments reach it.
+        settings: the antisway_controller parameters of a controller commander
+            (control.loop.controller_settings).
+    Raises:
+        ParameterError: a controller commander without settings, or one that refuses them.
     """
 
-    def __init__(self, scenario: Scenario, commander: str, stop_s: float | None = None) -> None:
+    def __init__(self, scenario: Scenario, commander: str, stop_s: float | None = None,
+                 settings: schema.Values | None = None) -> None:
         self.scenario = scenario
         self.params = scenario.dynamics
         self.commander = commander
         self.limits = max_rates(scenario.parameters)
+        self.max_accel = np.array([value for _, value in max_accels(scenario.parameters)])
+        self._controller: LoopCommander | None = None
+        if commander not in ('duty_cycle', 'inputs'):
+            if settings is None:
+                raise ParameterError(f'parameter commander = {commander!r}: a controller needs '
+                                     'the antisway_controller parameters')
+            self._controller = LoopCommander(commander, control_setup(scenario, settings),
+                                             settings)
         self._by_substeps: dict[int, DynamicsParams] = {}
         self._p = parameter_vector(self.params)
         self._cycle_end_ns = max(to_ns(scenario.cycle.duration_s),
@@ -119,6 +144,8 @@ class CoSimCrane:
                               f'{self.t_ns / NS!r} s')
         if self.commander == 'inputs':
             segs = self._held(rates, step_ns)
+        elif self._controller is not None:
+            segs = self._controlled(self._controller, step_ns)
         else:
             segs = self._cycle_until(self.t_ns + step_ns)
         params = self._substepped(step_ns)
@@ -130,15 +157,34 @@ class CoSimCrane:
                               f'{self.t_ns / NS!r} s')
         self.y, self.aux, self._segs = states[-1], auxes[-1], segs
         self.t_ns += step_ns
-        if self.commander == 'inputs':
-            self.q = segs.q[0] + segs.v[0] * (step_ns / NS)
-            assert rates is not None
-            self.rates = np.array(rates, dtype=float)
-        else:
+        if self.commander == 'duty_cycle':
             self.q, self.rates, _ = segs.state_at(self.t_ns / NS)
+        else:
+            h = step_ns / NS
+            self.q = segs.q[0] + segs.v[0] * h + 0.5 * segs.a[0] * h * h
+            self.rates = segs.v[0] + segs.a[0] * h
+
+    def _controlled(self, controller: LoopCommander, step_ns: int) -> SegmentTable:
+        """The step's motion under the controller's command, as CraneSimulator.step: the rates
+        ramp from the last ones to the command's, within max_accel."""
+        period = controller.setup.period_ns
+        if step_ns != period:
+            raise StepRefused(f'communication step size = {step_ns / NS!r} s with commander '
+                              f"{self.commander!r}: allowed: the control period, the crane's "
+                              f'step 1 / rate_hz = {period / NS!r} s')
+        try:
+            command = controller.rates(self.outputs(), self.t_ns)
+        except ControllerError as err:
+            raise StepRefused(f'{err}; the crane was not moved by it') from err
+        end = limit_rates(self.rates, command, step_ns / NS, self.max_accel)
+        return self._checked(command_segment(self.q, self.rates, end, self.t_ns, step_ns),
+                             f'commander {self.commander!r}: rate {{rate!r}}')
 
     def _held(self, rates: Vec | None, step_ns: int) -> SegmentTable:
-        """The step's motion under held rates, checked."""
+        """The step's motion under held rates, checked. A change of rate that the drive makes
+        within the step at its max_accel is held from the communication point (as FMI holds an
+        input); a larger one ramps at max_accel across the step, as CraneSimulator.step
+        ramps."""
         if rates is None or len(rates) != 4:
             raise StepRefused('commander inputs: four rate inputs are needed')
         for i, (name, value) in enumerate(zip(COMMAND_INPUTS, map(float, rates))):
@@ -150,14 +196,21 @@ class CoSimCrane:
                 raise StepRefused(f'input {name} = {value!r} {unit}: beyond the actuator'"'"'s '
                                   f'largest rate; allowed: |rate| <= {limit_name} = {largest:g}')
         rates = np.array(rates, dtype=float)
-        segs = command_segment(self.q, rates, rates, self.t_ns, step_ns)
+        end = limit_rates(self.rates, rates, step_ns / NS, self.max_accel)
+        start = np.where(end == rates, rates, self.rates)
+        return self._checked(command_segment(self.q, start, end, self.t_ns, step_ns),
+                             'input {name} = {rate!r}')
+
+    def _checked(self, segs: SegmentTable, what: str) -> SegmentTable:
+        """segs, refused (StepRefused) if they drive an actuator past its limit; what names the
+        command ({name}: the input, {rate}: its value)."""
         hit = limit_violation(segs, self.params.q_low, self.params.q_high)
         if hit is not None:
             i, t, x, limit = hit
-            raise StepRefused(f'input {COMMAND_INPUTS[i]} = {float(rates[i])!r} drives '
-                              f'{ACTUATORS[i]} past its limit {limit:g} m at t = {t:.6f} s (to '
-                              f'{x:.6g} m by the end of the step); allowed: within '
-                              f'crane.{ACTUATORS[i]}_limits_m')
+            said = what.format(name=COMMAND_INPUTS[i], rate=float(segs.v[0, i]))
+            raise StepRefused(f'{said} drives {ACTUATORS[i]} past its limit {limit:g} m at '
+                              f't = {t:.6f} s (to {x:.6g} m by the end of the step); allowed: '
+                              f'within crane.{ACTUATORS[i]}_limits_m')
         return segs
 
     def _cycle_until(self, end_ns: int) -> SegmentTable:
@@ -185,7 +238,8 @@ class CoSimCrane:
         """The whole stepping state, for fmi2GetFMUstate (copies)."""
         return {'t_ns': self.t_ns, 'y': self.y.copy(), 'aux': self.aux.copy(),
                 'q': self.q.copy(), 'rates': self.rates.copy(), 'segs': self._segs,
-                'failed': self.failed, 'params': self.params, 'p': self._p.copy()}
+                'failed': self.failed, 'params': self.params, 'p': self._p.copy(),
+                'controller': copy.deepcopy(self._controller)}
 
     def restore(self, state: dict[str, Any]) -> None:
         """Back to a snapshot (fmi2SetFMUstate)."""
@@ -197,4 +251,5 @@ class CoSimCrane:
             self.params = state['params']
             self._by_substeps.clear()
         self._p = state['p'].copy()
+        self._controller = copy.deepcopy(state['controller'])
 

@@ -16,6 +16,7 @@ from crane_sim.model.schema import (
     ACTUATORS,
     DYNAMICS,
     DYNAMICS_NODE_ONLY,
+    MAX_ACCEL_PREFIX,
     MAX_RATE_PREFIX,
     ParamSpec,
 )
@@ -29,7 +30,8 @@ WIND_INPUTS = ('wind.mean_speed_m_per_s', 'wind.direction_deg')
 
 COMMANDERS = ('duty_cycle', 'inputs')
 """What drives the crane: the params files' duty cycle (shaped by its shaper), or the four
-rate inputs held over each communication step."""
+rate inputs held over each communication step; or else a closed-loop controller by name
+(crane_sim.control.controller_factory)."""
 
 COMMAND_INPUTS = tuple(f'command.{a}_{ACTUATOR_UNITS[a].replace("/", "_per_")}'
                        for a in ACTUATORS)
@@ -68,8 +70,7 @@ class FmuVariable:
         """
         if self.spec is None:
             if self.name == 'commander' and value not in COMMANDERS:
-                raise ParameterError(f'parameter commander = {value!r}: unknown value; '
-                                     f'allowed: one of {", ".join(map(repr, COMMANDERS))}')
+                _check_controller(value)
             return value
         if self.index < 0:
             return self.spec.check(value)
@@ -117,16 +118,32 @@ _OUTPUTS: tuple[tuple[str, str, str], ...] = (
     for c in 'xyz')
 
 
+def _check_controller(value: object) -> None:
+    """Refuse (ParameterError) a commander that is neither of COMMANDERS nor a controller."""
+    from crane_sim.control.interface import CONTROLLER_NAMES, controller_factory
+    allowed = (f'allowed: {", ".join(map(repr, COMMANDERS))}, a controller '
+               f'({", ".join(CONTROLLER_NAMES)}), or module:attribute of a controller class')
+    if not isinstance(value, str):
+        raise ParameterError(f'parameter commander = {value!r}: unknown value; {allowed}')
+    try:
+        controller_factory(value)
+    except ParameterError as err:
+        raise ParameterError(f'parameter commander = {value!r}: unknown value ({err}); '
+                             f'{allowed}') from err
+
+
 def parameters() -> list[FmuVariable]:
     """The FMU's parameters: the schema's crane, rope, load, initial state, integration and
     command limits (not the node's own), then commander."""
     specs = [s for s in DYNAMICS + DYNAMICS_NODE_ONLY
-             if s.name not in NODE_ONLY and (s in DYNAMICS or s.name.startswith(MAX_RATE_PREFIX))]
+             if s.name not in NODE_ONLY and (s in DYNAMICS or s.name.startswith(
+                 (MAX_RATE_PREFIX, MAX_ACCEL_PREFIX)))]
     out = [v for spec in specs for v in _parameter(spec)]
     out.append(FmuVariable('commander', 'parameter', 'str', '',
                            "what drives the crane: duty_cycle (the params files' cycle, shaped"
-                           ' by their shaper) or inputs (the command.* rates, held over each'
-                           ' communication step)'))
+                           ' by their shaper), inputs (the command.* rates, held over each'
+                           ' communication step), or a closed-loop controller by name (feedback,'
+                           ' or module:attribute) following the duty cycle'))
     return out
 
 

@@ -4,7 +4,11 @@ Row k of the table holds the four rates commanded from t_k on. Held (``hold``), 
 constant until t_{k+1}, as a co-simulation FMU holds an input over a communication step that it
 cannot interpolate; otherwise it ramps linearly to row k+1's, as the dynamics node follows its
 commands. After the last row its rates are held. The fixed-step RK4 splits its substeps at every
-row, so a table on the output grid is integrated exactly as the FMU steps it.
+row, so a table on the output grid is integrated exactly as the FMU steps it. Given the drives'
+max_accel.*, a command is followed within them as the FMU's held inputs and the dynamics node's
+commands are (drives.limit_rates): a held rate that the drive reaches within its row is held
+from the row's start, one further away ramps at max_accel across the row; a ramp steeper than
+max_accel ramps at max_accel.
 """
 from __future__ import annotations
 
@@ -17,6 +21,7 @@ import numpy.typing as npt
 
 from crane_sim.errors import ModelError, ParameterError
 from crane_sim.model import kernels as kn
+from crane_sim.model.drives import limit_rates
 from crane_sim.model.params import DynamicsParams, check_output_steps
 from crane_sim.model.profiles import NS, SegmentTable, limit_violation, to_ns
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
@@ -85,22 +90,31 @@ def write_commands(path: str | Path, t_s: Vec, rates: Vec) -> Path:
 
 
 def command_segments(q0: tuple[float, ...] | Vec, t_ns: npt.NDArray[np.int64], rates: Vec,
-                     end_ns: int, *, hold: bool) -> SegmentTable:
+                     end_ns: int, *, hold: bool, max_accel: Vec | None = None) -> SegmentTable:
     """The actuators' motion under the commands from q0 (4,) at t = 0 to end_ns.
 
     Positions are carried from row to row as the FMU carries them over its steps:
-    q_{k+1} = q_k + v_k dt + a_k dt^2 / 2.
+    q_{k+1} = q_k + v_k dt + a_k dt^2 / 2. max_accel (4,), rad/s^2 or m/s^2: the drives'
+    limits (the module docstring; held rates start from rest at t = 0); None: none.
     """
     marks = [int(t) for t in t_ns if t < end_ns] + [end_ns]
     seg_ns = np.array(marks, dtype=np.int64)
     n = len(seg_ns) - 1
     q, v, a = np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4))
     pos = np.array(q0, dtype=float)
+    reached = np.zeros(4) if hold else np.array(rates[0], dtype=float)
     for j in range(n):
         dt = (seg_ns[j + 1] - seg_ns[j]) / NS
         v[j] = rates[j]
+        aim = rates[j]
         if not hold and j + 1 < len(rates):
             a[j] = (rates[j + 1] - rates[j]) / ((t_ns[j + 1] - t_ns[j]) / NS)
+            aim = rates[j + 1]
+        if max_accel is not None:
+            end = limit_rates(reached, aim, dt, max_accel)
+            v[j] = np.where(end == aim, v[j], reached) if hold else reached
+            a[j] = (end - v[j]) / dt
+            reached = end
         q[j] = pos
         pos = pos + v[j] * dt + 0.5 * a[j] * dt ** 2
     return SegmentTable(seg_ns, seg_ns / NS, q, v, a)
@@ -122,7 +136,8 @@ def check_rates(rates: Vec, limits: tuple[tuple[str, float], ...], where: str) -
 
 
 def simulate_commands(params: DynamicsParams, t_ns: npt.NDArray[np.int64], rates: Vec, *,
-                      hold: bool, duration_s: float | None = None) -> Trajectory:
+                      hold: bool, duration_s: float | None = None,
+                      max_accel: Vec | None = None) -> Trajectory:
     """Integrate the crane under a commands table with the fixed-step RK4, outputs at rate_hz.
 
     Args:
@@ -130,6 +145,8 @@ def simulate_commands(params: DynamicsParams, t_ns: npt.NDArray[np.int64], rates
         t_ns, rates: the commands (read_commands).
         hold: hold each row's rates until the next row (else ramp to them).
         duration_s: how long to run; default the last row's time plus one output step.
+        max_accel: the drives' largest accelerations (4,), rad/s^2 or m/s^2 (command_segments);
+            None: none.
     Returns:
         The trajectory (integrator.method is not used: RK4 with the params' substeps per
         output step, split at every row); on a model failure it ends at the failing step.
@@ -143,7 +160,7 @@ def simulate_commands(params: DynamicsParams, t_ns: npt.NDArray[np.int64], rates
     out_ns = np.arange(0, end_ns + 1, step_ns, dtype=np.int64)
     if out_ns[-1] != end_ns:
         out_ns = np.append(out_ns, end_ns)
-    segs = command_segments(params.q0, t_ns, rates, end_ns, hold=hold)
+    segs = command_segments(params.q0, t_ns, rates, end_ns, hold=hold, max_accel=max_accel)
     hit = limit_violation(segs, params.q_low, params.q_high)
     if hit is not None:
         i, t, x, limit = hit

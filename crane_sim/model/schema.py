@@ -453,7 +453,8 @@ ANTISWAY_CONTROLLER: tuple[ParamSpec, ...] = (
     _f('feedback.tracking_damping_ratio', 1.0, '', 'closed-loop damping ratio of the actuator'
        ' tracking modes', 0.05, 2.0),
     _f('feedback.rate_margin', 0.95, '', 'feedback commands at most this fraction of each'
-       ' max_rate.* limit', 0.0, 1.0, low_open=True),
+       ' max_rate.* limit, and changes its rates by at most this fraction of each max_accel.*'
+       ' limit', 0.0, 1.0, low_open=True),
     ParamSpec('noise.seed', 'int', 0, '', 'seed of the measurement noise (equal seeds: equal'
               ' noise, offline and through ROS)', 0, 2**31 - 1),
     _f('noise.position_std', 0.0, 'rad or m', 'standard deviation of the noise on each'

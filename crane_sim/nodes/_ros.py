@@ -106,6 +106,19 @@ def refuse_unknown(node: Node, known: set[str]) -> None:
             f'{_override(node, unknown[0])!r}; known: ' + ', '.join(sorted(known)))
 
 
+def check_single_commander(node: Node, topic: str) -> None:
+    """Stop (CraneSimError) if another node publishes topic (crane/command, resolved in node's
+    namespace): one commander at a time, the others named."""
+    others = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                     if i.node_name != '_NODE_NAME_UNKNOWN_'
+                     else 'a node not yet discovered by name'
+                     for i in node.get_publishers_info_by_topic(node.resolve_topic_name(topic))
+                     if i.node_name != node.get_name()})
+    if others:
+        raise CraneSimError(f'another commander publishes {topic} ({", ".join(others)}): one '
+                            'commander at a time; stopping')
+
+
 _ARGV: list[str] = []
 """The command line run_main gave rclpy.init (empty: sys.argv)."""
 

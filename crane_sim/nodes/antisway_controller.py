@@ -12,6 +12,8 @@ repeated with the time of the last measurement (a lockstep crane waiting for its
 answered again with the same command. A controller that raises, or returns NaN or a rate beyond
 its max_rate.* limit, is not obeyed: the node holds (publishes no more commands, so a lockstep
 crane waits) and reports ERROR on diagnostics, naming the controller and what it returned.
+One commander at a time: if another node publishes crane/command (at the first command, and
+once a simulated second after), the node stops, naming it.
 
 Run: python -m crane_sim.nodes.antisway_controller --ros-args --params-file config/benchmarks/
 antisway_demo.yaml [-p controller:=feedback]
@@ -82,6 +84,7 @@ class AntiswayController(Node):
         self._last_ns = -1
         self._last_clock_ns = -1
         self._last_command: dict[str, Any] | None = None
+        self._commands = 0
         self.failure: str | None = None
         self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS)
         self._diag = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
@@ -153,6 +156,9 @@ class AntiswayController(Node):
                             'message': self.failure, 'hardware_id': 'crane_sim',
                             'values': []}]}))
             return
+        if self._commands % max(1, round(NS / step)) == 0:
+            _ros.check_single_commander(self, contract.COMMAND.name)
+        self._commands += 1
         self._last_command = contract.command(t + step, rates)
         self._send(self._last_command)
 

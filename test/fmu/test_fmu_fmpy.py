@@ -22,6 +22,7 @@ from conftest import CONFIG, REPO
 from crane_sim.fmu.variables import variables
 from crane_sim.model.commanded import simulate_commands, write_commands
 from crane_sim.model.scenario import load_scenario
+from crane_sim.model.schema import max_accels
 from crane_sim.model.system import simulate
 
 FIXED = {'integrator.method': 'fixed_step'}
@@ -40,7 +41,7 @@ def checks(fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any
     folder = tmp_path_factory.mktemp('fmpy')
     t = np.arange(400) * 0.02
     rates = np.column_stack([0.2 * np.sin(2 * np.pi * t / 10), 0.03 * np.sin(2 * np.pi * t / 5),
-                             0.05 * np.cos(2 * np.pi * t / 4), 0.05 * np.sin(2 * np.pi * t / 3)])
+                             0.05 * np.sin(2 * np.pi * t / 4), 0.05 * np.sin(2 * np.pi * t / 3)])
     commands = write_commands(folder / 'commands.csv', t, rates)
     child = subprocess.run([sys.executable, str(Path(__file__).with_name('fmpy_checks.py')),
                             str(fmu), str(commands), str(folder)], cwd=REPO, timeout=600,
@@ -95,9 +96,10 @@ def test_paper_cycle_in_fmpy_is_the_offline_run(checks: dict[str, Any]) -> None:
 
 def test_inputs_from_a_csv_are_the_offline_held_run(checks: dict[str, Any]) -> None:
     """fmpy sets each CSV row at its communication point; the FMU holds it over the step.
-    The rates it received (its rate outputs after each step) are the CSV's (to fmpy's
-    interpolation at float times, 1e-15), and the hook is the offline run of the rates it
-    received, held (crane-sim simulate --commands --hold), to 1e-9 m."""
+    The rates start from rest and change by less than max_accel.* allows a step, so the rates
+    it received (its rate outputs after each step) are the CSV's (to fmpy's interpolation at
+    float times, 1e-15), and the hook is the offline run of the rates it received, held
+    within the same limits (crane-sim simulate --commands --hold), to 1e-9 m."""
     received = checks['inputs_received'][1:]
     t_ns = np.round(checks['inputs_t'][:-1] * 1e9).astype(np.int64)
     csv_rates = np.loadtxt(checks['commands'], delimiter=',', skiprows=1)[:, 1:]
@@ -105,7 +107,8 @@ def test_inputs_from_a_csv_are_the_offline_held_run(checks: dict[str, Any]) -> N
     assert np.abs(received - csv_rates).max() < 1e-15
     scenario = load_scenario([CONFIG / 'paper_cycle.yaml'], overrides=FIXED)
     ref = simulate_commands(scenario.dynamics, t_ns, received, hold=True,
-                            duration_s=float(checks['inputs_t'][-1]))
+                            duration_s=float(checks['inputs_t'][-1]),
+                            max_accel=np.array([a for _, a in max_accels(scenario.parameters)]))
     assert np.abs(checks['inputs_hook'] - ref.vector('hook')).max() < 1e-9
 
 

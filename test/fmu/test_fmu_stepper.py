@@ -10,14 +10,17 @@ import numpy as np
 import pytest
 from conftest import CONFIG, REPO
 
+from crane_sim.control.loop import closed_loop, controller_settings
 from crane_sim.fmu.stepper import CoSimCrane, StepRefused, substeps_for
 from crane_sim.fmu.variables import COMMAND_INPUTS
 from crane_sim.model.commanded import simulate_commands
 from crane_sim.model.kernels import OUTPUT_COLUMNS
 from crane_sim.model.scenario import load_scenario
-from crane_sim.model.system import simulate
+from crane_sim.model.schema import max_accels
+from crane_sim.model.system import CraneSimulator, simulate
 
 HOOK = OUTPUT_COLUMNS.index('hook_x')
+RATE = OUTPUT_COLUMNS.index('slew_rate')
 FIXED = {'integrator.method': 'fixed_step'}
 
 
@@ -64,18 +67,69 @@ def test_duty_cycle_at_other_steps_converges() -> None:
 def _rates(n: int, h: float) -> np.ndarray:
     t = np.arange(n) * h
     return np.column_stack([0.2 * np.sin(2 * np.pi * t / 10), 0.03 * np.sin(2 * np.pi * t / 5),
-                            0.05 * np.cos(2 * np.pi * t / 4), 0.05 * np.sin(2 * np.pi * t / 3)])
+                            0.05 * np.sin(2 * np.pi * t / 4), 0.05 * np.sin(2 * np.pi * t / 3)])
+
+
+def _max_accel(scenario) -> np.ndarray:
+    return np.array([value for _, value in max_accels(scenario.parameters)])
 
 
 def test_held_inputs_are_the_offline_held_command_run() -> None:
     """Rates held over each step give, step for step, the hook of simulate_commands with the
-    same rows held (the offline run splits RK4 at every row as the FMU steps): 1e-9 m."""
+    same rows held within the same max_accel.* (the offline run splits RK4 at every row as the
+    FMU steps): 1e-9 m."""
     scenario = _scenario()
     rates = _rates(300, 0.02)
+    rates[100:, 2] += 0.1           # a jump of 0.1 m/s: 5 steps of telescope ramp at 1 m/s^2
     hooks = _hooks(CoSimCrane(scenario, 'inputs'), 300, 0.02, rates)
     t_ns = np.arange(300, dtype=np.int64) * 20_000_000
-    ref = simulate_commands(scenario.dynamics, t_ns, rates, hold=True, duration_s=6.0)
+    ref = simulate_commands(scenario.dynamics, t_ns, rates, hold=True, duration_s=6.0,
+                            max_accel=_max_accel(scenario))
     assert np.abs(hooks - ref.vector('hook')).max() < 1e-9
+    unlimited = simulate_commands(scenario.dynamics, t_ns, rates, hold=True, duration_s=6.0)
+    assert np.abs(hooks - unlimited.vector('hook')).max() > 1e-4
+
+
+def test_an_input_jump_ramps_at_max_accel_as_crane_simulator() -> None:
+    """Held inputs that jump by more than max_accel.* allows in a step (slew 0 -> 0.31 rad/s
+    at 1 rad/s^2, winch 0 -> 0.62 m/s at 2 m/s^2, 20 ms steps): the rates ramp at the limit,
+    step for step as CraneSimulator.step ramps the same commands (the same segments: the
+    hook to rounding, 1e-12 m), while the limit binds (15 steps); the step that ends
+    within reach holds the input from its start (the FMU's rule for held inputs)."""
+    scenario = _scenario()
+    accel = _max_accel(scenario)
+    jump = np.array([0.31, 0.0, 0.0, 0.62])
+    crane = CoSimCrane(scenario, 'inputs')
+    sim = CraneSimulator(scenario.dynamics, accel)
+    for k in range(1, 16):
+        crane.step(crane.t_ns / 1e9, 0.02, jump)
+        reached = sim.step(jump)
+        assert np.array_equal(crane.rates, reached)
+        assert np.abs(crane.outputs()[HOOK:HOOK + 3] - sim.outputs()[HOOK:HOOK + 3]).max() < 1e-12
+        expected = np.minimum(jump, accel * 0.02 * k)
+        assert np.allclose(crane.rates, expected, rtol=0, atol=1e-12)
+        assert np.allclose(crane.outputs()[RATE:RATE + 4], expected, rtol=0, atol=1e-12)
+    crane.step(crane.t_ns / 1e9, 0.02, jump)
+    assert np.array_equal(crane.rates, jump)
+    held = crane.snapshot()['segs']
+    assert np.array_equal(held.v[0], jump) and np.array_equal(held.a[0], np.zeros(4))
+
+
+def test_feedback_commander_is_the_offline_closed_loop() -> None:
+    """commander feedback at the crane's step (20 ms) repeats crane-sim simulate --commander
+    feedback (control.loop.closed_loop, fixed-step): the same measurements, commands and RK4
+    substeps, so the hook agrees to rounding (1e-12 m); a step of another size is refused."""
+    files = [CONFIG / 'benchmarks' / 'antisway_demo.yaml']
+    scenario = load_scenario(files, overrides=FIXED)
+    settings = controller_settings(files, {'controller': 'feedback'})
+    ref = closed_loop(scenario, settings, name='feedback', duration_s=16.0)
+    crane = CoSimCrane(scenario, 'feedback', settings=settings)
+    hooks = _hooks(crane, 800, 0.02)
+    assert np.abs(hooks - ref.vector('hook')).max() < 1e-12
+    assert np.abs(np.diff(hooks[:, 0])).max() > 1e-4        # it moved
+    with pytest.raises(StepRefused, match="communication step size = 0.01 s with commander "
+                       "'feedback': allowed: the control period"):
+        CoSimCrane(scenario, 'feedback', settings=settings).step(0.0, 0.01)
 
 
 def test_snapshot_restore_repeats_the_steps() -> None:
