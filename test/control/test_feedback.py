@@ -114,3 +114,22 @@ def test_feedback_holds_the_rate_margin_of_the_limits():
     run = closed_loop(scenario, controller_settings([DEMO]), name='feedback')
     peak = np.max(np.abs(run['slew_rate']))
     assert peak == pytest.approx(0.95 * 0.21, abs=1e-12)
+
+
+def test_feedback_holds_the_margin_of_the_acceleration_limits():
+    # The drives' limits at the duty cycle's own accelerations (0.4 rad/s^2, 0.08, 0.2 and
+    # 0.2 m/s^2) and margin 0.45: the ZV-shaped reference alone asks for half of each, so the
+    # margin binds on all four. The crane's drives allow up to max_accel: a controller past
+    # its margin would show between 0.45 and 1 (without the bound it reaches 0.50).
+    accels = np.array([0.4, 0.08, 0.2, 0.2])
+    scenario = load_scenario([DEMO], overrides={
+        'load.model': 'particle', 'max_accel.slew_rad_per_s2': 0.4,
+        'max_accel.luff_cylinder_m_per_s2': 0.08, 'max_accel.telescope_m_per_s2': 0.2,
+        'max_accel.winch_m_per_s2': 0.2})
+    run = closed_loop(scenario, controller_settings([DEMO], {'feedback.rate_margin': 0.45}),
+                      name='feedback')
+    actuators = ('slew', 'luff_cylinder', 'telescope', 'winch')
+    peak = np.array([np.max(np.abs(run[f'{a}_accel'])) for a in actuators]) / accels
+    assert np.all(peak <= 0.45 * (1 + 1e-9)) and np.all(peak >= 0.45 * (1 - 1e-6))
+    rates = np.array([np.max(np.abs(run[f'{a}_rate'])) for a in actuators])
+    assert np.all(rates <= 0.45 * np.array([0.5, 0.2, 0.5, 1.0]) * (1 + 1e-12))

@@ -90,7 +90,7 @@ def status_of(call: Any) -> int:
     return 0
 
 
-def main(fmu: str, commands: str, out: str) -> int:
+def main(fmu: str, commands: str, out: str, demo_fmu: str) -> int:
     folder = Path(out)
     results: dict[str, Any] = {'validation': list(validate_fmu(fmu))}
     arrays: dict[str, Any] = {}
@@ -100,6 +100,13 @@ def main(fmu: str, commands: str, out: str) -> int:
                        start_values={'integrator.method': 'fixed_step'}, output=HOOK)
     arrays['cycle_t'] = run['time']
     arrays['cycle_hook'] = np.column_stack([run[n] for n in HOOK])
+
+    # The feedback controller as the commander, following the demo's cycle, 20 ms steps.
+    run = simulate_fmu(demo_fmu, step_size=0.02, stop_time=10.0, output_interval=0.02,
+                       start_values={'commander': 'feedback', 'integrator.method': 'fixed_step'},
+                       output=HOOK)
+    arrays['feedback_t'] = run['time']
+    arrays['feedback_hook'] = np.column_stack([run[n] for n in HOOK])
 
     # Inputs from a CSV (fmpy sets each row at its communication point), held over each step.
     t_ns, rates = read_commands(commands)
@@ -186,4 +193,4 @@ def main(fmu: str, commands: str, out: str) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main(*sys.argv[1:4]))
+    sys.exit(main(*sys.argv[1:5]))

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from conftest import CONFIG, REPO
 
+from crane_sim.control.loop import closed_loop, controller_settings
 from crane_sim.fmu.variables import variables
 from crane_sim.model.commanded import simulate_commands, write_commands
 from crane_sim.model.scenario import load_scenario
@@ -26,6 +27,7 @@ from crane_sim.model.schema import max_accels
 from crane_sim.model.system import simulate
 
 FIXED = {'integrator.method': 'fixed_step'}
+DEMO = CONFIG / 'benchmarks' / 'antisway_demo.yaml'
 
 
 @pytest.fixture(scope='module')
@@ -38,14 +40,17 @@ def fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope='module')
 def checks(fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    demo = tmp_path_factory.mktemp('fmu') / 'demo.fmu'
+    subprocess.run([sys.executable, '-m', 'crane_sim.cli', 'fmu', str(DEMO), '--output',
+                    str(demo)], check=True, cwd=REPO, timeout=300)
     folder = tmp_path_factory.mktemp('fmpy')
     t = np.arange(400) * 0.02
     rates = np.column_stack([0.2 * np.sin(2 * np.pi * t / 10), 0.03 * np.sin(2 * np.pi * t / 5),
                              0.05 * np.sin(2 * np.pi * t / 4), 0.05 * np.sin(2 * np.pi * t / 3)])
     commands = write_commands(folder / 'commands.csv', t, rates)
     child = subprocess.run([sys.executable, str(Path(__file__).with_name('fmpy_checks.py')),
-                            str(fmu), str(commands), str(folder)], cwd=REPO, timeout=600,
-                           capture_output=True, text=True)
+                            str(fmu), str(commands), str(folder), str(demo)], cwd=REPO,
+                           timeout=600, capture_output=True, text=True)
     # The child's exit status 0: no crash while running, nor when the process ends (pythonfmu
     # 0.7 crashed at exit until build.script_text kept its namespace alive).
     assert child.returncode == 0, child.stdout[-2000:] + child.stderr[-4000:]
@@ -92,6 +97,17 @@ def test_paper_cycle_in_fmpy_is_the_offline_run(checks: dict[str, Any]) -> None:
     ref = simulate(scenario.dynamics, scenario.cycle, method='fixed_step')
     assert np.allclose(checks['cycle_t'], ref.t, rtol=0, atol=1e-9)
     assert np.abs(checks['cycle_hook'] - ref.vector('hook')).max() < 1e-6
+
+
+def test_feedback_commander_in_fmpy_is_the_offline_closed_loop(checks: dict[str, Any]) -> None:
+    """simulate_fmu of the demo's FMU at 20 ms steps, commander feedback: the hook of crane-sim
+    simulate --commander feedback (closed_loop, fixed-step) within 1e-9 m (the same
+    measurements, commands and RK4 substeps: rounding only)."""
+    files = [DEMO]
+    scenario = load_scenario(files, overrides=FIXED)
+    ref = closed_loop(scenario, controller_settings(files), name='feedback', duration_s=10.0)
+    assert np.allclose(checks['feedback_t'], ref.t, rtol=0, atol=1e-9)
+    assert np.abs(checks['feedback_hook'] - ref.vector('hook')).max() < 1e-9
 
 
 def test_inputs_from_a_csv_are_the_offline_held_run(checks: dict[str, Any]) -> None:
