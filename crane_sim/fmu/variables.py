@@ -93,7 +93,7 @@ _OUTPUTS: tuple[tuple[str, str, str], ...] = (
     ('telescope', 'm', 'L: telescopic boom length'),
     ('winch', 'm', 'l: unstretched rope length paid out'),
     ('slew_rate', 'rad/s', 'slew rate over the last step (the held input with commander'
-     ' inputs)'),
+     ' inputs, once max_accel.* lets the drive reach it)'),
     ('luff_cylinder_rate', 'm/s', 'luffing cylinder rate over the last step'),
     ('telescope_rate', 'm/s', 'telescope rate over the last step'),
     ('winch_rate', 'm/s', 'winch rate over the last step'),

@@ -1,13 +1,15 @@
 """The antisway_controller node through the real ROS graph (crane-sim run --commander): the
 feedback controller and a user's controller equal their offline runs at the hook, and a
-controller that returns NaN stops the run with the reason, the crane not moved by it."""
+controller that returns NaN stops the run with the reason, the crane not moved by it; another
+commander on crane/command stops the node, naming it."""
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import REPO
+from ros_helpers import REPO, Children, Observer, node_argv
+from sensor_msgs.msg import JointState
 
 from crane_sim.bag.trajectory import trajectory_from_bag
 from crane_sim.control.loop import closed_loop, controller_settings
@@ -105,3 +107,24 @@ def test_a_controller_returning_nan_stops_the_ros_run_with_the_reason(in_domain,
            'rate nan at t = 1.000 s' in text, text
     log = (tmp_path / 'run' / 'logs' / 'antisway_controller.log').read_text()
     assert 'holding: no more commands' in log
+
+
+def test_another_commander_stops_the_node_naming_it(ros_env, tmp_path):
+    # One commander at a time: a second publisher of crane/command (here the test's own node)
+    # is found at the first command, or a simulated second after, and the node stops with
+    # exit code 2 naming it. The crane is lockstep: it steps only on the node's commands.
+    observer = Observer(ros_env, 'second_commander')
+    try:
+        observer.node.create_publisher(JointState, 'crane/command', 10)
+        args = [a for f in files(tmp_path) for a in ('--params-file', str(f))]
+        with Children(ros_env, tmp_path) as kids:
+            crane = kids.start('dynamics', node_argv('dynamics', *args, '-p', 'lockstep:=true',
+                                                     '-p', 'real_time_factor:=0.0'))
+            node = kids.start('antisway', node_argv('antisway_controller', *args))
+            observer.spin_until(lambda: not node.alive(), timeout=120,
+                                what='antisway_controller to stop', children=[crane])
+            assert node.wait() == 2, node.output[-3000:]
+    finally:
+        observer.close()
+    assert 'another commander publishes crane/command (/second_commander): one commander at ' \
+        'a time; stopping' in node.stderr, node.output[-3000:]
