@@ -35,7 +35,8 @@ stamp="$venv/.crane_sim_requirements"
 want=$(cat "$root"/requirements*.txt "$root/setup.py" | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   pip_quiet install --upgrade pip
-  reqs=(-r "$root/requirements.txt" -r "$root/requirements-dev.txt")
+  reqs=(-r "$root/requirements.txt" -r "$root/requirements-dev.txt"
+        -r "$root/requirements-envs.txt")
   if [ ! -f "$venv/.crane_sim_system_ros" ]; then
     reqs+=(-r "$root/requirements-ros-wheels.txt")
   fi
