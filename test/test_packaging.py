@@ -23,9 +23,16 @@ ROSDEP_KEYS = {
 }
 
 
+EXTRAS = {'envs': 'requirements-envs.txt'}
+"""Packages of crane_sim whose imports are an extra (a requirements file), not a ROS
+dependency: nothing outside them imports it (test/envs checks the core and the nodes)."""
+
+
 def _third_party_imports() -> set[str]:
     found = set()
     for path in (REPO / 'crane_sim').rglob('*.py'):
+        if path.relative_to(REPO / 'crane_sim').parts[0] in EXTRAS:
+            continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 found |= {a.name.split('.')[0] for a in node.names}
@@ -65,3 +72,23 @@ def test_wheel_carries_the_ament_index_config_and_launch(tmp_path: Path) -> None
     entry = zipfile.ZipFile(wheel).read('crane_sim-0.1.0.dist-info/entry_points.txt').decode()
     for exe in ('dynamics', 'control_profiles', 'recorder', 'replay', 'crane-sim'):
         assert f'{exe} = crane_sim.' in entry
+
+
+def test_extras_name_their_imports() -> None:
+    for package, requirements in EXTRAS.items():
+        wanted = {line.split('>')[0].split('=')[0].split('<')[0].strip().lower()
+                  for line in (REPO / requirements).read_text().splitlines()
+                  if line.strip() and not line.startswith('#')}
+        found = set()
+        for path in (REPO / 'crane_sim' / package).rglob('*.py'):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Import):
+                    found |= {a.name.split('.')[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    found.add(node.module.split('.')[0])
+        own = {m for m in found if m not in sys.stdlib_module_names and m != 'crane_sim'}
+        root = ET.parse(REPO / 'package.xml').getroot()
+        ros = {e.text for e in root.findall('exec_depend')}
+        missing = {m for m in own if m.lower() not in wanted and ROSDEP_KEYS.get(m, m) not in ros}
+        assert 'gymnasium' in own or package != 'envs'
+        assert not missing, f'{package}: imports neither in {requirements} nor package.xml'
