@@ -57,9 +57,9 @@ class ControllerPolicy:
             raise EnvArgumentError(f'policy {name!r}: {err}') from err
         self._controller: Any = None
 
-    def reset(self, env: CraneSwayEnv) -> None:
+    def reset(self, env: Any) -> None:
         """Build the controller for env's current episode (call after env.reset)."""
-        base = env.unwrapped
+        base: Any = env.unwrapped
         episode = base.episode
         cycle = episode.reference
         controller = 'feedback' if self.name == 'feedback' else 'profiles'
