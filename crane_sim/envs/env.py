@@ -168,6 +168,12 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         return self.batch.episodes[0]
 
     @property
+    def recorded(self) -> list[Path]:
+        """The bags written so far (record=FOLDER; an episode is written when the next reset
+        or close ends it)."""
+        return list(self._recorder.written) if self._recorder is not None else []
+
+    @property
     def row(self) -> Vec:
         """The model's output row (N_OUT,) of the current state (kernels.OUTPUT_COLUMNS)."""
         return self.batch.rows[0]

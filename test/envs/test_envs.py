@@ -19,6 +19,7 @@ from conftest import CONFIG  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 import crane_sim.envs  # noqa: E402,F401 (registers the environment)
+from crane_sim import cli  # noqa: E402
 from crane_sim.control.loop import closed_loop, controller_settings  # noqa: E402
 from crane_sim.envs.batch import HOOK_ACCURACY_M  # noqa: E402
 from crane_sim.envs.env import CraneSwayEnv, EnvArgumentError  # noqa: E402
@@ -116,7 +117,8 @@ def _feedback_episode(task: str, seed: int) -> tuple[CraneSwayEnv, ControllerPol
 
 
 @pytest.mark.parametrize('task', ['slew', 'hold_in_gust'])
-def test_episode_equals_the_offline_closed_loop_bit_for_bit(task: str, tmp_path) -> None:
+def test_episode_equals_the_offline_closed_loop_bit_for_bit(task: str, tmp_path,
+                                                          capsys) -> None:
     """The feedback policy in the environment against crane_sim.control.loop.closed_loop (the
     run of `crane-sim simulate --commander feedback`) on the episode's crane and reference;
     then the episode recorded as a bag scores as the offline run."""
@@ -140,7 +142,10 @@ def test_episode_equals_the_offline_closed_loop_bit_for_bit(task: str, tmp_path)
     assert np.array_equal(offline.t_ns, np.array(t_ns))
     assert np.array_equal(offline.table, np.array(rows))
     env.close()
-    (bag,) = env._recorder.written
+    (bag,) = env.recorded
+    assert cli.main(['score', str(bag)]) == 0
+    window = 'gust #1' if task == 'hold_in_gust' else 'slew #1'
+    assert window in capsys.readouterr().out
     run, params, reference, given = run_from_bag(bag, None)
     assert params == scenario.dynamics.__class__.from_parameters(given)
     ours = score_run(run, params, reference, given)
