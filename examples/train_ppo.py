@@ -68,7 +68,10 @@ def main() -> int:
         return 2
     torch.set_num_threads(1)
     kwargs = {'task': args.task, 'action': 'normalized'}
-    venv = VecNormalize(make_vec_env(ID, n_envs=args.envs, seed=args.seed, env_kwargs=kwargs),
+    # render_mode None: make_vec_env asks for 'rgb_array' otherwise (the environment draws
+    # nothing).
+    venv = VecNormalize(make_vec_env(ID, n_envs=args.envs, seed=args.seed,
+                                     env_kwargs={**kwargs, 'render_mode': None}),
                         gamma=0.995)
     model = PPO('MlpPolicy', venv, n_steps=1024, batch_size=256, gamma=0.995,
                 gae_lambda=0.95, learning_rate=3e-4, ent_coef=0.0, seed=args.seed, verbose=0,
