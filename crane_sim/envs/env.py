@@ -50,7 +50,8 @@ class Setup:
 
     def __init__(self, params: list[str | Path] | tuple[str | Path, ...] | str | Path | None,
                  task: str, task_options: dict[str, Any] | None,
-                 overrides: dict[str, Any] | None, action: str, substeps: int | None) -> None:
+                 overrides: dict[str, Any] | None, action: str, substeps: int | None,
+                 actuators: Any = None) -> None:
         where = ENV_ID
         paths = [params] if isinstance(params, (str, Path)) else list(params or [])
         try:
@@ -63,6 +64,13 @@ class Setup:
             raise EnvArgumentError(f'{where}: action = {action!r}: unknown; allowed: one of '
                                    f'{", ".join(ACTIONS)}')
         self.action = action
+        names = list(ACTUATORS if actuators is None else actuators)
+        if not names or any(n not in ACTUATORS for n in names) or len(set(names)) < len(names):
+            raise EnvArgumentError(f'{where}: actuators = {actuators!r}; allowed: distinct '
+                                   f'names of {", ".join(ACTUATORS)}')
+        self.indices = [ACTUATORS.index(n) for n in names]
+        """The actuators the action drives, in its order; the others hold still."""
+        self.full = self.indices == list(range(4))
         if substeps is None:
             self.substeps, self.hook_error_m = choose_substeps(self.params, self.task)
         else:
@@ -74,7 +82,7 @@ class Setup:
             self.substeps, self.hook_error_m = substeps, math.nan
         self.given = given
         self.scale = self.max_rates if action == 'normalized' else np.ones(4)
-        high = np.ones(4) if action == 'normalized' else self.max_rates
+        high = (np.ones(4) if action == 'normalized' else self.max_rates)[self.indices]
         self.action_space = spaces.Box(-high.astype(np.float32), high.astype(np.float32),
                                        dtype=np.float32)
         low, high = observation_bounds(self.params, self.task, self.max_rates)
@@ -87,28 +95,36 @@ class Setup:
         return CraneBatch(n, self.params, self.task, self.substeps, self.max_rates,
                           self.scale, high)
 
-    def actions(self, actions: Any, shape: tuple[int, ...]) -> Vec:
-        """actions as float64 of shape (n, 4).
+    def actions(self, actions: Any, n: int) -> Vec:
+        """actions, of shape (k,) for a single environment (n = 0) or (n, k) (k the number of
+        actuators driven), as float64 of shape (n, 4), zero for the actuators not driven.
 
         Raises:
             gymnasium.error.InvalidAction: not numbers, or of another shape.
         """
+        k = len(self.indices)
+        shape = (k,) if n == 0 else (n, k)
         try:
             a = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError) as err:
             raise gym.error.InvalidAction(f'{ENV_ID}: action {actions!r}: not numbers') from err
         if a.shape != shape:
             raise gym.error.InvalidAction(
-                f'{ENV_ID}: action of shape {a.shape}; allowed: shape {shape} (slew, '
-                'luff_cylinder, telescope, winch)')
-        return a.reshape(-1, 4)
+                f'{ENV_ID}: action of shape {a.shape}; allowed: shape {shape} '
+                f'({", ".join(ACTUATORS[i] for i in self.indices)})')
+        if self.full:
+            return a.reshape(-1, 4)
+        out = np.zeros((max(n, 1), 4))
+        out[:, self.indices] = a.reshape(-1, k)
+        return out
 
     def refuse(self, fault: tuple[int, int, int], actions: Vec) -> None:
         """Raise the gymnasium.error.InvalidAction of a kernel.check_actions fault."""
         code, env, i = fault
         value = float(actions[env, i])
-        high = float(self.action_space.high[i])
-        where = f'{ENV_ID}: action[{i}] ({ACTUATORS[i]}) = {value!r}'
+        j = self.indices.index(i)
+        high = float(self.action_space.high[j])
+        where = f'{ENV_ID}: action[{j}] ({ACTUATORS[i]}) = {value!r}'
         if len(actions) > 1:
             where += f' of sub-environment {env}'
         if code == kernel.ACTION_NOT_FINITE:
@@ -138,6 +154,8 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         substeps: RK4 substeps per control period; None: the fewest that are stable and keep
             the hook within batch.HOOK_ACCURACY_M of the adaptive run.
         record: a folder to write every episode into as a bag (crane_sim.envs.recording).
+        actuators: the actuators the action drives, by name (default all four, in the order
+            of schema.ACTUATORS); the others hold still.
     """
 
     metadata = {'render_modes': [], 'render_fps': 50}
@@ -146,11 +164,12 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
                  task_options: dict[str, Any] | None = None,
                  overrides: dict[str, Any] | None = None, action: str = 'rate',
                  substeps: int | None = None, record: str | Path | None = None,
-                 render_mode: str | None = None) -> None:
+                 actuators: Any = None, render_mode: str | None = None) -> None:
         if render_mode is not None:
             raise EnvArgumentError(f'{ENV_ID}: render_mode = {render_mode!r}: no rendering; '
                                    'allowed: None')
-        self.setup = Setup(params, task, task_options, overrides, action, substeps)
+        self.setup = Setup(params, task, task_options, overrides, action, substeps,
+                           actuators)
         self.action_space = self.setup.action_space
         self.observation_space = self.setup.observation_space
         self.metadata = {**self.metadata, 'render_fps': self.setup.params.rate_hz}
@@ -195,7 +214,7 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         if self._needs_reset:
             raise gym.error.ResetNeeded(f'{ENV_ID}: step() before reset() or after the '
                                         'episode ended; call reset()')
-        actions = self.setup.actions(action, (4,))
+        actions = self.setup.actions(action, 0)
         fault = self.batch.step(actions, self._active)
         if fault[0] != kernel.ACTION_OK:
             self.setup.refuse(fault, actions)
@@ -224,14 +243,16 @@ class CraneSwayVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, params: Any = None, task: str = 'slew',
                  task_options: dict[str, Any] | None = None,
                  overrides: dict[str, Any] | None = None, action: str = 'rate',
-                 substeps: int | None = None, render_mode: str | None = None) -> None:
+                 substeps: int | None = None, actuators: Any = None,
+                 render_mode: str | None = None) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise EnvArgumentError(f'{ENV_ID}: num_envs = {num_envs!r}; allowed: an integer '
                                    '>= 1')
         if render_mode is not None:
             raise EnvArgumentError(f'{ENV_ID}: render_mode = {render_mode!r}: no rendering; '
                                    'allowed: None')
-        self.setup = Setup(params, task, task_options, overrides, action, substeps)
+        self.setup = Setup(params, task, task_options, overrides, action, substeps,
+                           actuators)
         self.num_envs = num_envs
         self.single_action_space = self.setup.action_space
         self.single_observation_space = self.setup.observation_space
@@ -260,7 +281,7 @@ class CraneSwayVectorEnv(VectorEnv):
                                           npt.NDArray[np.bool_], dict[str, Any]]:
         if not self._rngs:
             raise gym.error.ResetNeeded(f'{ENV_ID}: step() before reset(); call reset()')
-        a = self.setup.actions(actions, (self.num_envs, 4))
+        a = self.setup.actions(actions, self.num_envs)
         batch = self.batch
         resetting = self._autoreset.copy()
         fault = kernel.check_actions(a, batch.k, batch.commands)

@@ -20,6 +20,7 @@ from crane_sim.control.loop import controller_settings
 from crane_sim.control.measurement import Sensors, SensorSettings, measure
 from crane_sim.envs.env import CraneSwayEnv, EnvArgumentError
 from crane_sim.errors import CraneSimError
+from crane_sim.model.schema import ACTUATORS
 from crane_sim.model.shaping import SHAPERS, shape_cycle
 
 Vec = npt.NDArray[np.float64]
@@ -60,6 +61,10 @@ class ControllerPolicy:
     def reset(self, env: Any) -> None:
         """Build the controller for env's current episode (call after env.reset)."""
         base: Any = env.unwrapped
+        if not base.setup.full:
+            raise EnvArgumentError(f'policy {self.name!r}: the environment drives only '
+                                   f'{[ACTUATORS[i] for i in base.setup.indices]}; a '
+                                   'controller commands all four actuators')
         episode = base.episode
         cycle = episode.reference
         controller = 'feedback' if self.name == 'feedback' else 'profiles'

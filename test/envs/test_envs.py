@@ -252,3 +252,21 @@ def test_core_and_nodes_import_no_gymnasium() -> None:
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=600, check=True)
     assert out.stdout.strip() == 'False'
+
+
+def test_an_action_on_some_actuators_holds_the_others_still() -> None:
+    env = CraneSwayEnv(actuators=['slew'], action='normalized')
+    assert env.action_space.shape == (1,)
+    obs, _ = env.reset(seed=2)
+    start = obs[:4].copy()
+    for _ in range(25):
+        obs, *_ = env.step(np.array([0.5], dtype=np.float32))
+    assert obs[4] == pytest.approx(0.5 * 0.5)      # the slew at half its 0.5 rad/s limit
+    assert np.array_equal(obs[1:4], start[1:4]) and not np.any(obs[5:8])
+    with pytest.raises(gym.error.InvalidAction, match=r'shape \(4,\); allowed: shape \(1,\) '
+                       r'\(slew\)'):
+        env.step(np.zeros(4))
+    with pytest.raises(EnvArgumentError, match="actuators = \\['hoist'\\]"):
+        CraneSwayEnv(actuators=['hoist'])
+    with pytest.raises(EnvArgumentError, match='commands all four'):
+        ControllerPolicy('feedback').reset(env)
