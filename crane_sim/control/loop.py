@@ -86,7 +86,8 @@ def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None
     setup = control_setup(scenario, settings)
     controller = build_controller(name, setup)
     sensors = Sensors(SensorSettings.from_values(settings))
-    sim = CraneSimulator(scenario.dynamics)
+    sim = CraneSimulator(scenario.dynamics, np.array(
+        [value for _, value in schema.max_accels(scenario.parameters)]))
     step = setup.period_ns
     end_ns = to_ns(scenario.cycle.duration_s if duration_s is None else duration_s)
     steps = -(-end_ns // step)

@@ -97,14 +97,17 @@ class CraneBatch:
     together (kernel.step_batch's layout; qs, rates, targets, t_ns, ends ... are views).
 
     Args:
+        max_rates, max_accels: (4,) the drives' largest rates and accelerations (max_rate.*,
+            max_accel.*): a commanded rate ramps at max_accel, as in the stepper.
         scale, action_high: (4,) an action times scale is the rate commanded; |action| <=
             action_high.
     """
 
     def __init__(self, n: int, params: DynamicsParams, task: TaskSettings, substeps: int,
-                 max_rates: Vec, scale: Vec, action_high: Vec) -> None:
+                 max_rates: Vec, max_accels: Vec, scale: Vec, action_high: Vec) -> None:
         self.n, self.params, self.task, self.substeps = n, params, task, substeps
         self.max_rates = np.asarray(max_rates, dtype=float)
+        self.max_accels = np.asarray(max_accels, dtype=float)
         self.ys = np.zeros((n, state_size(params)))
         self.f = np.zeros((n, kernel.N_F))
         self.f[:, kernel.F_REF:kernel.F_REF + 2] = 1.0
@@ -124,7 +127,8 @@ class CraneBatch:
         tolerances = [task.position_tolerance_m, math.radians(task.sway_tolerance_deg),
                       task.rate_tolerance, 0.0]
         self.k = np.concatenate([params.q_low, params.q_high, self.max_rates, tolerances,
-                                 scale, action_high, low, high, [params.gravity_m_per_s2]])
+                                 scale, action_high, low, high, [params.gravity_m_per_s2],
+                                 self.max_accels])
         assert len(self.k) == kernel.N_K
         self.episodes: list[Episode | None] = [None] * n
         self._scratch = np.zeros(3)

@@ -58,6 +58,7 @@ class Setup:
             self.params, given = load_params(paths, overrides)
             self.task: TaskSettings = task_settings(task, task_options, self.params, where)
             self.max_rates = np.array([v for _, v in schema.max_rates(given)])
+            self.max_accels = np.array([v for _, v in schema.max_accels(given)])
         except CraneSimError as err:
             raise EnvArgumentError(f'{where}: {err}') from err
         if action not in ACTIONS:
@@ -93,7 +94,7 @@ class Setup:
         """A batch of n cranes of this setup."""
         high = np.ones(4) if self.action == 'normalized' else self.max_rates
         return CraneBatch(n, self.params, self.task, self.substeps, self.max_rates,
-                          self.scale, high)
+                          self.max_accels, self.scale, high)
 
     def actions(self, actions: Any, n: int) -> Vec:
         """actions, of shape (k,) for a single environment (n = 0) or (n, k) (k the number of

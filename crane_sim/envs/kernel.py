@@ -14,6 +14,7 @@ import numpy as np
 
 from crane_sim.model import kernels as kn
 from crane_sim.model._jit import njit
+from crane_sim.model.drives import limit_rate
 from crane_sim.model.profiles import NS
 
 _C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
@@ -106,7 +107,8 @@ I_T, I_END_T, I_DONE_FROM, I_END, N_I = 0, 1, 2, 3, 4
 K_LOW, K_HIGH, K_MAX_RATE, K_TOL, K_SCALE, K_ACTION_HIGH, K_OBS_LOW, K_OBS_HIGH = (
     0, 4, 8, 12, 16, 20, 24, 24 + N_OBS)
 K_GRAVITY = 24 + 2 * N_OBS
-N_K = K_GRAVITY + 1
+K_MAX_ACCEL = K_GRAVITY + 1
+N_K = K_MAX_ACCEL + 4
 ACTION_OK, ACTION_NOT_FINITE, ACTION_BEYOND = 0, 1, 2
 
 
@@ -141,12 +143,13 @@ def step_batch(active, ys, f, g, commands, ps, k, rows, obs, rewards, step_ns, s
         g: (N, N_I) int64 per crane: time (ns), time limit (ns), the time before which the
             task cannot be done (a gust still blowing, ns), and how the step ended (RUNNING,
             DONE, LIMIT, FAILED or TIME_UP), updated.
-        commands: (N, 4) the rates at the step's end (rad/s, m/s).
+        commands: (N, 4) the rates commanded for the step's end (rad/s, m/s); replaced by
+            the rates the drives reach (drives.limit_rate).
         ps: (N, N_P) parameter vectors.
         k: (N_K,) constants: position limits low and high (4 each), max rates (4), done
             tolerances (hook distance m, sway amplitude rad, rate fraction of max rate,
             unused), action scale and bound (4 each), observation box low and high (N_OBS
-            each), gravity (m/s^2).
+            each), gravity (m/s^2), max accelerations (4, rad/s^2 or m/s^2).
         rows: (N, N_OUT) the output rows, updated; obs: (N, N_OBS) float32, filled;
             rewards: (N,) filled.
         step_ns: the control period (ns); substeps: RK4 substeps per period.
@@ -174,6 +177,9 @@ def step_batch(active, ys, f, g, commands, ps, k, rows, obs, rewards, step_ns, s
         t_out[1] = seg_t[1]
         limit = False
         for i in range(4):
+            # The drive ramps at its max_accel towards the commanded rate, as the stepper's.
+            commands[e, i] = limit_rate(f[e, F_RATE + i], commands[e, i],
+                                        k[K_MAX_ACCEL + i] * dt)
             seg_q[0, i] = f[e, F_Q + i]
             seg_v[0, i] = f[e, F_RATE + i]
             seg_a[0, i] = (commands[e, i] - f[e, F_RATE + i]) / dt

@@ -7,8 +7,12 @@ controller that wants to predict what the crane will do calls the same function.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
+
+from crane_sim.model._jit import njit
 
 Vec = npt.NDArray[np.float64]
 
@@ -17,9 +21,24 @@ ACCEL_TOLERANCE = 1e-9
 is), so that a profile accelerating exactly at the limit is not altered by rounding."""
 
 
+@njit
+def limit_rate(previous: float, commanded: float, reach: float) -> float:
+    """The rate one drive reaches at the end of a step: commanded where |commanded - previous|
+    is within reach (to ACCEL_TOLERANCE), else previous moved by reach towards it.
+
+    Args:
+        previous, commanded: rates at the step's start and commanded for its end, rad/s or m/s.
+        reach: the largest rate change within the step, max_accel times the step (inf: none).
+    """
+    change = commanded - previous
+    if abs(change) > reach * (1.0 + ACCEL_TOLERANCE):
+        return previous + math.copysign(reach, change)
+    return commanded
+
+
 def limit_rates(previous: Vec, commanded: Vec, step_s: float, max_accel: Vec) -> Vec:
-    """The rates a drive reaches at the end of a step, ramping from previous towards commanded
-    at no more than its largest acceleration.
+    """The rates the drives reach at the end of a step, ramping from previous towards
+    commanded at no more than their largest accelerations (limit_rate of each).
 
     Args:
         previous: the rates at the start of the step (4,), rad/s or m/s.
@@ -28,14 +47,10 @@ def limit_rates(previous: Vec, commanded: Vec, step_s: float, max_accel: Vec) ->
         max_accel: the largest |acceleration| of each drive (4,), rad/s^2 or m/s^2
             (infinity: no limit).
     Returns:
-        The rates at the end of the step (4,): commanded where the change is within
-        max_accel * step_s (to ACCEL_TOLERANCE), else previous moved by max_accel * step_s
-        towards it. A new array; the inputs are not changed.
+        The rates at the end of the step (4,), a new array; the inputs are not changed.
     """
     previous = np.asarray(previous, dtype=float)
-    out = np.array(commanded, dtype=float)
+    commanded = np.asarray(commanded, dtype=float)
     reach = np.asarray(max_accel, dtype=float) * step_s
-    change = out - previous
-    over = np.abs(change) > reach * (1.0 + ACCEL_TOLERANCE)
-    out[over] = previous[over] + np.sign(change[over]) * reach[over]
-    return out
+    return np.array([limit_rate(float(p), float(c), float(r))
+                     for p, c, r in zip(previous, commanded, reach)])

@@ -186,3 +186,32 @@ def test_bad_controller_parameters_are_refused_with_the_reason(name, value, said
     with pytest.raises(ParameterError) as caught:
         controller_settings([SLEW], {name: value})
     assert name in str(caught.value) and said in str(caught.value)
+
+
+STEPPER = '''
+import numpy as np
+
+
+class Step:
+    """Commands the slew's largest rate at once, from rest."""
+
+    def __init__(self, setup):
+        self.rate = setup.max_rates[0]
+
+    def command(self, m):
+        return np.array([self.rate, 0.0, 0.0, 0.0])
+'''
+
+
+def test_the_loop_ramps_a_rate_jump_at_max_accel_as_the_node_does(tmp_path, monkeypatch):
+    # The offline host steps the core's stepper with the drives' limits, as crane_dynamics
+    # does: a jump to max_rate ramps at max_accel.slew_rad_per_s2 (1 rad/s^2 by default, so
+    # 0.02 rad/s a 20 ms step), exactly (the limiter adds max_accel * step to the rate).
+    (tmp_path / 'stepper.py').write_text(STEPPER)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sc = scenario(**{'max_accel.slew_rad_per_s2': 1.0})
+    run = closed_loop(sc, settings(controller='stepper:Step'), duration_s=1.0)
+    rates = run['slew_rate']
+    ramp = np.minimum(np.arange(len(rates)) * 0.02, 0.5)
+    assert np.max(np.abs(rates - ramp)) < 1e-12
+    assert np.max(np.abs(run['slew_accel'][1:26])) == pytest.approx(1.0, rel=1e-9)

@@ -270,3 +270,17 @@ def test_an_action_on_some_actuators_holds_the_others_still() -> None:
         CraneSwayEnv(actuators=['hoist'])
     with pytest.raises(EnvArgumentError, match='commands all four'):
         ControllerPolicy('feedback').reset(env)
+
+
+def test_a_rate_jump_ramps_at_max_accel_as_in_the_stepper() -> None:
+    # The vector kernel limits each drive as drives.limit_rate does in CraneSimulator.step:
+    # from rest, the slew's largest action (0.5 rad/s) is reached at 1 rad/s^2, 0.02 rad/s
+    # a 20 ms step; the model's slew rate then equals the observation's, to the bit.
+    env = CraneSwayEnv(overrides={'max_accel.slew_rad_per_s2': 1.0})
+    env.reset(seed=3)
+    seen = []
+    for _ in range(30):
+        obs, *_ = env.step(np.array([0.5, 0.0, 0.0, 0.0], dtype=np.float32))
+        seen.append(float(obs[4]))
+    expected = np.minimum(0.02 * np.arange(1, 31), 0.5).astype(np.float32)
+    assert np.array_equal(np.array(seen, dtype=np.float32), expected)
