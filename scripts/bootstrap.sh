@@ -2,8 +2,10 @@
 # Sets up the virtual environment crane_sim runs in, and installs crane_sim into it.
 # With ROS 2 Jazzy installed and sourced (ROS_DISTRO=jazzy and rclpy importable), the venv sees
 # the system's rclpy and messages and no ROS wheel is installed; otherwise the Jazzy wheels from
-# PyPI are, and tf2_msgs (not on PyPI) is generated from its .msg files with rosidl.
-# Re-running it is cheap: it reinstalls only when a requirements file or setup.py changed.
+# PyPI are, and tf2_msgs and control_msgs (not on PyPI) are generated from their interface files
+# with rosidl (scripts/build_msgs.sh).
+# Re-running it is cheap: it reinstalls only when a requirements file, setup.py or an interface
+# package under scripts/interfaces/ changed.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 venv=${CRANE_SIM_VENV:-$root/.venv}
@@ -32,7 +34,8 @@ pip_quiet() {
 }
 
 stamp="$venv/.crane_sim_requirements"
-want=$(cat "$root"/requirements*.txt "$root/setup.py" | sha256sum | cut -d' ' -f1)
+want=$(find "$root"/requirements*.txt "$root/setup.py" "$root/scripts/build_msgs.sh" \
+  "$root/scripts/interfaces" -type f | LC_ALL=C sort | xargs cat | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   pip_quiet install --upgrade pip
   reqs=(-r "$root/requirements.txt" -r "$root/requirements-dev.txt")
@@ -42,8 +45,8 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   pip_quiet install "${reqs[@]}"
   pip_quiet install --no-deps -e "$root"
   if [ ! -f "$venv/.crane_sim_system_ros" ]; then
-    # No tf2_msgs wheel on PyPI: generate it with rosidl into the venv (about 15 s).
-    (CRANE_SIM_VENV=$venv; . "$root/scripts/env.sh"; bash "$root/scripts/build_tf2_msgs.sh")
+    # No tf2_msgs or control_msgs wheel on PyPI: generate them with rosidl into the venv.
+    (CRANE_SIM_VENV=$venv; . "$root/scripts/env.sh"; bash "$root/scripts/build_msgs.sh")
   fi
   echo "$want" >"$stamp"
 fi

@@ -228,6 +228,17 @@ DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
        0.0, 1e3, low_open=True),
     _f('max_rate.winch_m_per_s', 1.0, 'm/s', 'largest |winch rate| a command may hold',
        0.0, 1e3, low_open=True),
+    # The largest acceleration of each actuator (a commander's stops and ramps keep within
+    # them). Defaults: each actuator's max_rate reached in 0.5 s, the paper cycle's ramp time,
+    # so the paper cycle's ramps (at most 0.4 rad/s^2 and 0.2 m/s^2) pass with a margin.
+    _f('max_accel.slew_rad_per_s2', 1.0, 'rad/s^2', 'largest |slew acceleration|',
+       0.0, 1e4, low_open=True),
+    _f('max_accel.luff_cylinder_m_per_s2', 0.4, 'm/s^2', 'largest |luffing cylinder'
+       ' acceleration|', 0.0, 1e4, low_open=True),
+    _f('max_accel.telescope_m_per_s2', 1.0, 'm/s^2', 'largest |telescope acceleration|',
+       0.0, 1e4, low_open=True),
+    _f('max_accel.winch_m_per_s2', 2.0, 'm/s^2', 'largest |winch acceleration|',
+       0.0, 1e4, low_open=True),
     _f('lockstep_warn_after_s', 5.0, 's', 'a lockstep crane that has waited this long (wall'
        ' time) for a command says so with WARN on diagnostics', 0.0, 1e6, low_open=True),
 )
@@ -391,3 +402,40 @@ def resolve(specs: tuple[ParamSpec, ...], given: dict[str, Any], section: str) -
             + ', '.join(sorted(known)))
     return Values({name: spec.check(given.get(name, spec.default))
                    for name, spec in known.items()})
+
+
+TRAJECTORY_NODE = 'crane_trajectory_controller'
+"""Node name of the trajectory controller (crane_sim.nodes.trajectory_controller)."""
+
+TRAJECTORY_CONTROLLER: tuple[ParamSpec, ...] = (
+    _f('rate_hz', 50.0, 'Hz', 'command rate: one command per crane step (the crane\'s rate_hz)',
+       MIN_RATE_HZ, 10000.0),
+    ParamSpec('joints', 'str_array', list(ACTUATORS), '', 'the joints, in the order of the'
+              ' rates of crane_velocity_controller/commands; the four actuated joints, each'
+              ' once'),
+    ParamSpec('allow_partial_joints_goal', 'bool', False, '', 'accept goals for a subset of'
+              ' the joints (the others hold), as joint_trajectory_controller'),
+    ParamSpec('allow_nonzero_velocity_at_trajectory_end', 'bool', False, '', 'accept'
+              ' trajectories whose last point has a velocity (the crane then stops within'
+              ' max_accel.* after it)'),
+    _f('constraints.stopped_velocity_tolerance', 0.01, 'rad/s or m/s', 'default goal velocity'
+       ' tolerance: at the goal every joint moves slower than this', 0.0, 1e3),
+    _f('constraints.goal_time', 0.0, 's', 'default goal_time_tolerance: how long after the'
+       ' end the joints may take to get within the goal tolerance (0: no limit)', 0.0, 1e6),
+) + tuple(
+    _f(f'constraints.{joint}.{which}', 0.0, 'rad or m', f'default {what} position tolerance'
+       f' of {joint} (0: not checked)', 0.0, 1e3)
+    for joint in ACTUATORS for which, what in (('trajectory', 'path'), ('goal', 'goal'))
+) + (
+    _s('shaper', 'none', 'input shaper convolved with every trajectory\'s velocity, each'
+       ' joint tuned to the sway it excites (as control_profiles\' shaper): the goal ends'
+       ' later by the shaper\'s duration', SHAPERS),
+    _f('shaper_ei_tolerance', 0.05, '', "the ei shaper's residual vibration at its design"
+       ' frequency (a fraction of the raw sway)', 0.0, 0.5, low_open=True),
+    ParamSpec('trajectory_file', 'str', '', '', 'a JointTrajectory in YAML followed from the'
+              ' first clock tick (crane-sim run --commander trajectory); empty: none'),
+    ParamSpec('wait_for_subscribers', 'int', 0, '', 'start trajectory_file only once this'
+              ' many subscriptions have matched crane/command (as control_profiles)', 0, 1000),
+)
+"""Parameters of the trajectory controller; names as ros2_controllers'
+joint_trajectory_controller has them where it has them."""

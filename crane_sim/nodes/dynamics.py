@@ -51,7 +51,7 @@ from crane_sim.runtime.commands import MAX_RATE_PARAMETERS, LockstepQueue, check
 from crane_sim.runtime.pacing import Pacer
 from crane_sim.runtime.stats import StepStats
 
-try:  # every real Jazzy install has it; the PyPI wheels do not (scripts/build_tf2_msgs.sh)
+try:  # every real Jazzy install has it; the PyPI wheels do not (scripts/build_msgs.sh)
     from tf2_msgs.msg import TFMessage
 except ImportError:  # pragma: no cover - depends on the machine
     TFMessage = None

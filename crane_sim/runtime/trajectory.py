@@ -1,0 +1,699 @@
+"""Joint trajectories as ros2_controllers' joint_trajectory_controller follows them (Jazzy,
+velocity command interface), without ROS: checking, interpolation, input shaping, sampling,
+tolerances, stops, forward commands.
+
+The trajectory controller node (crane_sim.nodes.trajectory_controller) turns messages into the
+plain data here (Goal, Point) and the follower's commands into crane/command messages; offline
+runs (crane-sim simulate --commander trajectory) sample the same plan.
+
+Interpolation, segment by segment, by what both of its points hold (as the controller's
+Trajectory::interpolate_between_points): positions only, linear; positions and velocities,
+cubic; positions, velocities and accelerations, quintic. Before the first point the trajectory
+starts from the crane's state when it arrives (positions, the commanded rates, zero
+acceleration). A header stamp of zero starts it at that time, a later one then; the points of a
+trajectory whose start lies in the past that are already past are skipped (the crane goes from
+where it is to the first point still ahead), and one that ends in the past is refused
+(OLD_HEADER_TIMESTAMP).
+
+Times are integer nanoseconds where they are stored; the polynomials are evaluated in seconds
+from the trajectory's start.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
+
+Vec = npt.NDArray[np.float64]
+NS = 1_000_000_000
+
+JOINTS: tuple[str, ...] = ACTUATORS
+"""The controller's joints: the crane's four actuated joints as joint_states names them."""
+
+POSITION_UNITS: tuple[str, ...] = ('rad', 'm', 'm', 'm')
+"""Units of the joints' positions, in the order of JOINTS."""
+
+MAX_POINTS = 10_000
+"""The most points a trajectory may have."""
+
+MAX_SAMPLES = 2_000_000
+"""The most command periods a trajectory may last (its duration times rate_hz, the shaper's
+delay included): at 50 Hz about 11 hours; the same bound as an offline run's output rows."""
+
+MAX_START_DELAY_S = 86_400.0
+"""The latest a header stamp may start a trajectory after now, s (a day): a later one is a
+clock mistake, not a plan."""
+
+
+class ResultCode(IntEnum):
+    """control_msgs/action/FollowJointTrajectory's result codes."""
+
+    SUCCESSFUL = 0
+    INVALID_GOAL = -1
+    INVALID_JOINTS = -2
+    OLD_HEADER_TIMESTAMP = -3
+    PATH_TOLERANCE_VIOLATED = -4
+    GOAL_TOLERANCE_VIOLATED = -5
+
+
+class TrajectoryRefused(CraneSimError):
+    """A trajectory or command that cannot be followed: its result code and why."""
+
+    def __init__(self, code: ResultCode, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+@dataclass(frozen=True)
+class Point:
+    """One trajectory_msgs/JointTrajectoryPoint: arrays in the goal's joint order (empty: not
+    given), time_from_start in ns."""
+
+    positions: tuple[float, ...]
+    velocities: tuple[float, ...] = ()
+    accelerations: tuple[float, ...] = ()
+    effort: tuple[float, ...] = ()
+    time_from_start_ns: int = 0
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """One control_msgs/JointTolerance: 0 unspecified (the default), -1 erased (no check),
+    > 0 the bound (rad or m, /s, /s^2)."""
+
+    name: str
+    position: float = 0.0
+    velocity: float = 0.0
+    acceleration: float = 0.0
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A FollowJointTrajectory goal (a bare JointTrajectory: no tolerances)."""
+
+    joint_names: tuple[str, ...]
+    points: tuple[Point, ...]
+    stamp_ns: int = 0
+    path_tolerance: tuple[Tolerance, ...] = ()
+    goal_tolerance: tuple[Tolerance, ...] = ()
+    goal_time_tolerance_ns: int = 0
+    multi_dof_joints: int = 0
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The actuators' limits (4,) in the order of JOINTS: positions (rad or m), rates (/s),
+    accelerations (/s^2)."""
+
+    q_low: Vec
+    q_high: Vec
+    max_rate: Vec
+    max_accel: Vec
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The controller's parameters (schema.TRAJECTORY_CONTROLLER) that planning needs."""
+
+    rate_hz: float = 50.0
+    allow_partial_joints_goal: bool = False
+    allow_nonzero_velocity_at_trajectory_end: bool = False
+    path_position: Vec = field(default_factory=lambda: np.zeros(4))
+    goal_position: Vec = field(default_factory=lambda: np.zeros(4))
+    stopped_velocity_tolerance: float = 0.01
+    goal_time_s: float = 0.0
+
+    @property
+    def period_ns(self) -> int:
+        """The command period, ns."""
+        return int(round(NS / self.rate_hz))
+
+
+ShaperTable = tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]
+"""Per joint, the shaper's impulse (amplitudes, times s); ((1.0,), (0.0,)) is no shaping."""
+
+NO_SHAPING: ShaperTable = (((1.0,), (0.0,)),) * 4
+
+
+def settings_from_parameters(values: Any) -> Settings:
+    """Settings of checked trajectory controller parameters (a schema.Values)."""
+    return Settings(
+        rate_hz=values.num('rate_hz'),
+        allow_partial_joints_goal=values.flag('allow_partial_joints_goal'),
+        allow_nonzero_velocity_at_trajectory_end=values.flag(
+            'allow_nonzero_velocity_at_trajectory_end'),
+        path_position=np.array([values.num(f'constraints.{j}.trajectory') for j in JOINTS]),
+        goal_position=np.array([values.num(f'constraints.{j}.goal') for j in JOINTS]),
+        stopped_velocity_tolerance=values.num('constraints.stopped_velocity_tolerance'),
+        goal_time_s=values.num('constraints.goal_time'))
+
+
+def _hermite_coefficients(dt: float, p0: Vec, v0: Vec, a0: Vec, p1: Vec, v1: Vec,
+                          a1: Vec, degree: int) -> Vec:
+    """Coefficients c (k, 6) of p(tau) = sum c_j tau^j on [0, dt] matching the ends (as
+    joint_trajectory_controller: degree 1 positions, 3 with velocities, 5 with accelerations).
+    """
+    c = np.zeros((len(p0), 6))
+    c[:, 0] = p0
+    if degree == 1:
+        c[:, 1] = (p1 - p0) / dt
+    elif degree == 3:
+        c[:, 1] = v0
+        c[:, 2] = (-3.0 * p0 + 3.0 * p1 - 2.0 * v0 * dt - v1 * dt) / dt ** 2
+        c[:, 3] = (2.0 * p0 - 2.0 * p1 + v0 * dt + v1 * dt) / dt ** 3
+    else:
+        c[:, 1] = v0
+        c[:, 2] = 0.5 * a0
+        c[:, 3] = (-20.0 * p0 + 20.0 * p1 - 3.0 * a0 * dt ** 2 + a1 * dt ** 2
+                   - 12.0 * v0 * dt - 8.0 * v1 * dt) / (2.0 * dt ** 3)
+        c[:, 4] = (30.0 * p0 - 30.0 * p1 + 3.0 * a0 * dt ** 2 - 2.0 * a1 * dt ** 2
+                   + 16.0 * v0 * dt + 14.0 * v1 * dt) / (2.0 * dt ** 4)
+        c[:, 5] = (-12.0 * p0 + 12.0 * p1 - a0 * dt ** 2 + a1 * dt ** 2
+                   - 6.0 * v0 * dt - 6.0 * v1 * dt) / (2.0 * dt ** 5)
+    return c
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A checked trajectory of the four joints, ready to sample.
+
+    knots_s (m,) are the segment ends in s from start_ns (the first is where the trajectory
+    begins, at or after 0); coefficients (m - 1, 4, 6) the segments' polynomials in the time
+    since their start; shapers the per-joint impulses convolved with it. Joints the goal does
+    not name hold where they were.
+    """
+
+    start_ns: int
+    knots_s: Vec
+    coefficients: Vec
+    shapers: ShaperTable
+    start_velocity: Vec
+    path_tolerance: Vec
+    goal_tolerance: Vec
+    goal_velocity_tolerance: Vec
+    goal_time_tolerance_s: float
+    joints_named: tuple[str, ...]
+
+    @property
+    def raw_end_s(self) -> float:
+        """The unshaped trajectory's end, s after start_ns."""
+        return float(self.knots_s[-1])
+
+    @property
+    def end_s(self) -> float:
+        """The followed (shaped) trajectory's end, s after start_ns."""
+        return self.raw_end_s + max(times[-1] for _, times in self.shapers)
+
+    @property
+    def end_ns(self) -> int:
+        """The followed trajectory's end, ns (the clock's)."""
+        return self.start_ns + int(round(self.end_s * NS))
+
+    def _raw(self, tau: Vec) -> tuple[Vec, Vec, Vec]:
+        """Unshaped q, q', q'' (n, 4) at tau (n,) s after start_ns; held outside the knots
+        (before: the first knot's position and velocity extrapolated; after: the last point)."""
+        knots = self.knots_s
+        j = np.clip(np.searchsorted(knots, tau, side='right') - 1, 0, len(knots) - 2)
+        u = np.clip(tau - knots[j], 0.0, knots[j + 1] - knots[j])[:, None]
+        c = self.coefficients[j]          # (n, 4, 6)
+        q = c[..., 5]
+        for k in (4, 3, 2, 1, 0):
+            q = q * u + c[..., k]
+        v = c[..., 5] * 5.0
+        for k in (4, 3, 2, 1):
+            v = v * u + c[..., k] * k
+        a = c[..., 5] * 20.0
+        for k in (4, 3, 2):
+            a = a * u + c[..., k] * k * (k - 1)
+        before = tau < knots[0]
+        if before.any():
+            v0 = self.start_velocity
+            q = np.where(before[:, None], self.coefficients[0, :, 0]
+                         + v0 * (tau - knots[0])[:, None], q)
+            v = np.where(before[:, None], v0, v)
+            a = np.where(before[:, None], 0.0, a)
+        after = tau >= knots[-1]
+        if after.any():
+            a = np.where(after[:, None], 0.0, a)
+        return q, v, a
+
+    def sample(self, t_ns: Sequence[int] | npt.NDArray[np.int64]) -> tuple[Vec, Vec, Vec]:
+        """The followed (shaped) q, q', q'' (n, 4) at clock times t_ns (ns), each joint's
+        profile convolved with its shaper's impulses."""
+        tau = (np.asarray(t_ns, dtype=np.int64) - self.start_ns) / NS
+        q, v, a = (np.zeros((len(tau), 4)) for _ in range(3))
+        for amps, times in {s for s in self.shapers}:
+            rq, rv, ra = None, None, None
+            joints = [i for i, s in enumerate(self.shapers) if s == (amps, times)]
+            for amp, delay in zip(amps, times):
+                rq, rv, ra = self._raw(tau - delay)
+                q[:, joints] += amp * rq[:, joints]
+                v[:, joints] += amp * rv[:, joints]
+                a[:, joints] += amp * ra[:, joints]
+        return q, v, a
+
+
+def _finite(values: Sequence[float], what: str, index: int, joints: Sequence[str]) -> None:
+    for name, value in zip(joints, values):
+        if not math.isfinite(value):
+            raise TrajectoryRefused(
+                ResultCode.INVALID_GOAL,
+                f'point {index}: {what} of {name!r} is {value!r}; allowed: finite numbers')
+
+
+def _tolerances(given: tuple[Tolerance, ...], default: Vec, kind: str) -> tuple[Vec, Vec]:
+    """Per-joint (position, velocity) tolerances (4,) of a goal's JointTolerance list over the
+    defaults: 0 keeps the default, -1 erases (0: no check), > 0 sets it."""
+    position = default.copy()
+    velocity = np.full(4, np.nan)
+    for tol in given:
+        if tol.name not in JOINTS:
+            raise TrajectoryRefused(
+                ResultCode.INVALID_JOINTS,
+                f'{kind} names joint {tol.name!r}; allowed: {", ".join(JOINTS)}')
+        i = JOINTS.index(tol.name)
+        for value, what in ((tol.position, 'position'), (tol.velocity, 'velocity'),
+                            (tol.acceleration, 'acceleration')):
+            if not math.isfinite(value) or (value < 0.0 and value != -1.0):
+                raise TrajectoryRefused(
+                    ResultCode.INVALID_GOAL,
+                    f'{kind} of {tol.name!r}: {what} = {value!r}; allowed: 0 (the default), '
+                    '-1 (no check) or a finite bound > 0')
+        if tol.position != 0.0:
+            position[i] = max(tol.position, 0.0)
+        if tol.velocity != 0.0:
+            velocity[i] = max(tol.velocity, 0.0)
+    return position, velocity
+
+
+def check_goal_shape(goal: Goal, settings: Settings) -> tuple[int, ...]:
+    """Check what a goal holds, without the crane's state: joints, points, lengths, numbers,
+    times. Returns the index in JOINTS of each of the goal's joints.
+
+    Raises:
+        TrajectoryRefused: INVALID_JOINTS (no joint, an unknown or repeated one, a missing one
+            without allow_partial_joints_goal) or INVALID_GOAL (what is wrong, which point).
+    """
+    names = goal.joint_names
+    if goal.multi_dof_joints:
+        raise TrajectoryRefused(
+            ResultCode.INVALID_JOINTS,
+            f'multi_dof_trajectory names {goal.multi_dof_joints} joints; the crane has no '
+            'multi-DOF joint: allowed: an empty multi_dof_trajectory')
+    if not names:
+        raise TrajectoryRefused(ResultCode.INVALID_JOINTS,
+                                f'no joint_names; allowed: {", ".join(JOINTS)}, each once')
+    for name in names:
+        if name not in JOINTS:
+            raise TrajectoryRefused(
+                ResultCode.INVALID_JOINTS,
+                f'unknown joint {name!r}; allowed: {", ".join(JOINTS)}, each once')
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise TrajectoryRefused(ResultCode.INVALID_JOINTS,
+                                f'joint {repeated[0]!r} named {names.count(repeated[0])} '
+                                f'times; allowed: {", ".join(JOINTS)}, each once')
+    if len(names) != len(JOINTS) and not settings.allow_partial_joints_goal:
+        missing = [j for j in JOINTS if j not in names]
+        raise TrajectoryRefused(
+            ResultCode.INVALID_JOINTS,
+            f'the goal leaves out {", ".join(missing)}; allowed: all of '
+            f'{", ".join(JOINTS)} (or allow_partial_joints_goal: true)')
+    points = goal.points
+    if not points:
+        raise TrajectoryRefused(ResultCode.INVALID_GOAL, 'the trajectory has no points')
+    if len(points) > MAX_POINTS:
+        raise TrajectoryRefused(ResultCode.INVALID_GOAL,
+                                f'{len(points)} points; allowed: at most {MAX_POINTS}')
+    previous = -1
+    for i, p in enumerate(points):
+        if len(p.positions) != len(names):
+            raise TrajectoryRefused(
+                ResultCode.INVALID_GOAL,
+                f'point {i}: {len(p.positions)} positions for {len(names)} joints; allowed: '
+                'one position per joint')
+        for values, what in ((p.velocities, 'velocities'), (p.accelerations, 'accelerations')):
+            if values and len(values) != len(names):
+                raise TrajectoryRefused(
+                    ResultCode.INVALID_GOAL,
+                    f'point {i}: {len(values)} {what} for {len(names)} joints; allowed: none '
+                    f'or one per joint')
+        if p.effort:
+            raise TrajectoryRefused(
+                ResultCode.INVALID_GOAL,
+                f'point {i}: effort given; the crane is commanded by velocity: allowed: '
+                'an empty effort')
+        if p.accelerations and not p.velocities:
+            raise TrajectoryRefused(
+                ResultCode.INVALID_GOAL,
+                f'point {i}: accelerations without velocities; allowed: velocities with them')
+        _finite(p.positions, 'position', i, names)
+        _finite(p.velocities, 'velocity', i, names)
+        _finite(p.accelerations, 'acceleration', i, names)
+        if p.time_from_start_ns < 0:
+            raise TrajectoryRefused(
+                ResultCode.INVALID_GOAL,
+                f'point {i}: time_from_start = {p.time_from_start_ns / NS:g} s; allowed: >= 0')
+        if p.time_from_start_ns <= previous:
+            raise TrajectoryRefused(
+                ResultCode.INVALID_GOAL,
+                f'points {i - 1} and {i}: time_from_start {previous / NS:g} s then '
+                f'{p.time_from_start_ns / NS:g} s; allowed: strictly increasing times')
+        previous = p.time_from_start_ns
+    if not settings.allow_nonzero_velocity_at_trajectory_end:
+        for name, v in zip(names, points[-1].velocities):
+            if abs(v) > 1.2e-7:   # as the controller: float epsilon
+                raise TrajectoryRefused(
+                    ResultCode.INVALID_GOAL,
+                    f'the last point has velocity {v!r} for {name!r}; allowed: 0 at the end '
+                    '(or allow_nonzero_velocity_at_trajectory_end: true)')
+    return tuple(JOINTS.index(n) for n in names)
+
+
+def plan(goal: Goal, now_ns: int, q_now: Vec, v_now: Vec, settings: Settings, limits: Limits,
+         shapers: ShaperTable = NO_SHAPING) -> Plan:
+    """Check a goal and build the plan the controller follows from now.
+
+    Args:
+        goal: the goal (or a JointTrajectory as a goal without tolerances).
+        now_ns: the clock now, ns: a zero stamp starts the trajectory then.
+        q_now: the joints' positions now (4,), rad or m.
+        v_now: the joints' commanded rates now (4,), /s.
+        settings: the controller's parameters.
+        limits: the actuators' position, rate and acceleration limits.
+        shapers: per joint the shaper convolved with its velocity.
+    Returns:
+        The plan; its commanded rates, sampled every command period, stay within the rate
+        limits and the positions they reach within the position limits.
+    Raises:
+        TrajectoryRefused: as check_goal_shape; OLD_HEADER_TIMESTAMP for a trajectory that
+            ends before now; INVALID_GOAL for a start too far ahead, one too long, or one that
+            drives a joint past a position or rate limit (naming the joint, the point and the
+            limit).
+    """
+    index = check_goal_shape(goal, settings)
+    start_ns = goal.stamp_ns if goal.stamp_ns > 0 else now_ns
+    end_ns = start_ns + goal.points[-1].time_from_start_ns
+    if end_ns < now_ns:
+        raise TrajectoryRefused(
+            ResultCode.OLD_HEADER_TIMESTAMP,
+            f'the trajectory starts at {start_ns / NS:.9g} s and ends at {end_ns / NS:.9g} s, '
+            f'before now ({now_ns / NS:.9g} s); allowed: a stamp of 0 (start now) or one whose '
+            'trajectory ends after now')
+    if start_ns - now_ns > MAX_START_DELAY_S * NS:
+        raise TrajectoryRefused(
+            ResultCode.INVALID_GOAL,
+            f'header stamp {start_ns / NS:.9g} s starts the trajectory '
+            f'{(start_ns - now_ns) / NS:.6g} s from now ({now_ns / NS:.9g} s); allowed: at '
+            f'most {MAX_START_DELAY_S:g} s ahead')
+    shaper_s = max(times[-1] for _, times in shapers)
+    periods = (end_ns - now_ns) / NS * settings.rate_hz + shaper_s * settings.rate_hz
+    if periods > MAX_SAMPLES:
+        raise TrajectoryRefused(
+            ResultCode.INVALID_GOAL,
+            f'the trajectory lasts {(end_ns - now_ns) / NS + shaper_s:.6g} s from now, '
+            f'{periods:.6g} command periods at rate_hz = {settings.rate_hz:g}; allowed: at most '
+            f'{MAX_SAMPLES} periods ({MAX_SAMPLES / settings.rate_hz:g} s)')
+    rows = np.array(index)
+    held = np.array([i not in index for i in range(4)])
+    # Knots: the state now, then the points still ahead (those already past are skipped).
+    now_s = (now_ns - start_ns) / NS
+    times = [now_s]
+    pos, vel, acc = [np.array(q_now, dtype=float)], [np.array(v_now, dtype=float)], [
+        np.zeros(4)]
+    has_v, has_a = [True], [True]
+    for p in goal.points:
+        t = p.time_from_start_ns / NS
+        if t <= now_s:
+            continue
+        q = np.array(q_now, dtype=float)
+        q[rows] = p.positions
+        v, a = np.zeros(4), np.zeros(4)
+        if p.velocities:
+            v[rows] = p.velocities
+        if p.accelerations:
+            a[rows] = p.accelerations
+        times.append(t)
+        pos.append(q)
+        vel.append(v)
+        acc.append(a)
+        has_v.append(bool(p.velocities))
+        has_a.append(bool(p.accelerations))
+    first_has_v, first_has_a = has_v[1], has_a[1]
+    has_v[0], has_a[0] = first_has_v, first_has_a
+    if not first_has_v:
+        vel[0] = np.zeros(4)   # linear: the first point's segment starts from rest
+    knots = np.array(times)
+    coefficients = np.zeros((len(knots) - 1, 4, 6))
+    for j in range(len(knots) - 1):
+        degree = 5 if has_a[j] and has_a[j + 1] else 3 if has_v[j] and has_v[j + 1] else 1
+        c = _hermite_coefficients(knots[j + 1] - knots[j], pos[j], vel[j], acc[j],
+                                  pos[j + 1], vel[j + 1], acc[j + 1], degree)
+        c[held] = 0.0
+        c[held, 0] = np.asarray(q_now, dtype=float)[held]
+        coefficients[j] = c
+    path_pos, _ = _tolerances(goal.path_tolerance, settings.path_position, 'path_tolerance')
+    goal_pos, goal_vel = _tolerances(goal.goal_tolerance, settings.goal_position,
+                                     'goal_tolerance')
+    goal_vel = np.where(np.isnan(goal_vel), settings.stopped_velocity_tolerance, goal_vel)
+    goal_time = (goal.goal_time_tolerance_ns / NS if goal.goal_time_tolerance_ns > 0
+                 else settings.goal_time_s)
+    result = Plan(start_ns, knots, coefficients, shapers, np.array(v_now, dtype=float),
+                  path_pos, goal_pos, goal_vel, goal_time, goal.joint_names)
+    check_limits(result, goal, now_ns, q_now, settings, limits)
+    return result
+
+
+def _point_at(goal: Goal, t_s: float) -> int:
+    """Index of the goal's point ending the segment that holds t_s (s after start)."""
+    ends = [p.time_from_start_ns / NS for p in goal.points]
+    return int(min(np.searchsorted(ends, t_s - 1e-12), len(ends) - 1))
+
+
+def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, settings: Settings,
+                 limits: Limits) -> None:
+    """Refuse a plan whose sampled commands (one per command period from now to its end)
+    exceed a rate limit or reach positions past a position limit.
+
+    The crane ramps its rates linearly between commands, so the positions it reaches are those
+    of the sampled rates integrated by the trapezoid rule.
+
+    Raises:
+        TrajectoryRefused: INVALID_GOAL naming the joint, the point and the limit.
+    """
+    dt_ns = settings.period_ns
+    count = int(math.ceil((plan_.end_ns - now_ns) / dt_ns)) + 1
+    t_ns = now_ns + dt_ns * np.arange(count, dtype=np.int64)
+    q_des, v_des, _ = plan_.sample(t_ns)
+    for i, name in enumerate(JOINTS):
+        unit = ACTUATOR_UNITS[name]
+        worst = int(np.argmax(np.abs(v_des[:, i])))
+        if abs(v_des[worst, i]) > limits.max_rate[i] * (1.0 + 1e-9):
+            t_s = (t_ns[worst] - plan_.start_ns) / NS
+            raise TrajectoryRefused(
+                ResultCode.INVALID_GOAL,
+                f'joint {name!r} would move at {v_des[worst, i]:.6g} {unit} at t = {t_s:.3f} s'
+                f' (towards point {_point_at(goal, t_s)}); allowed: |rate| <= '
+                f'{limits.max_rate[i]:g} {unit} (max_rate of {name})')
+    steps = 0.5 * (v_des[1:] + v_des[:-1]) * (dt_ns / NS)
+    reached = np.vstack([q_now, q_now + np.cumsum(steps, axis=0)])
+    reached = np.vstack([reached, q_des])
+    for i, name in enumerate(JOINTS):
+        unit = POSITION_UNITS[i]
+        low, high = limits.q_low[i], limits.q_high[i]
+        beyond = np.nonzero((reached[:, i] < low - 1e-9) | (reached[:, i] > high + 1e-9))[0]
+        if len(beyond):
+            k = int(beyond[0]) % count
+            t_s = (t_ns[k] - plan_.start_ns) / NS
+            raise TrajectoryRefused(
+                ResultCode.INVALID_GOAL,
+                f'joint {name!r} would reach {reached[beyond[0], i]:.6g} {unit} at t = '
+                f'{t_s:.3f} s (towards point {_point_at(goal, t_s)}); allowed: within '
+                f'[{low:g}, {high:g}] {unit} (crane.{name}_limits_m)')
+
+
+def limit_rates(previous: Vec, wanted: Vec, limits: Limits, dt_s: float) -> Vec:
+    """The next command: wanted rates (4,) clipped to the rate limits, reached from previous
+    (4,) with at most max_accel * dt_s change per joint."""
+    step = limits.max_accel * dt_s
+    clipped = np.clip(wanted, -limits.max_rate, limits.max_rate)
+    return np.clip(clipped, previous - step, previous + step)
+
+
+def check_forward_command(data: Sequence[float], joints: Sequence[str],
+                          limits: Limits) -> Vec:
+    """The rates (4,) in the order of JOINTS of a crane_velocity_controller/commands message.
+
+    Args:
+        data: the message's data, one rate per joint of joints.
+        joints: the controller's joints parameter.
+        limits: the rate limits.
+    Raises:
+        ValueError: a wrong length, a non-finite value or a rate beyond its limit, naming it.
+    """
+    if len(data) != len(joints):
+        raise ValueError(f'{len(data)} values; allowed: {len(joints)}, one rate per joint of '
+                         f'the joints parameter ({", ".join(joints)})')
+    rates = np.zeros(4)
+    for name, value in zip(joints, data):
+        unit = ACTUATOR_UNITS[name]
+        i = JOINTS.index(name)
+        if not math.isfinite(value):
+            raise ValueError(f'rate of {name!r} is {value!r}; allowed: a finite number')
+        if abs(value) > limits.max_rate[i]:
+            raise ValueError(f'rate of {name!r} is {value!r} {unit}; allowed: |rate| <= '
+                             f'{limits.max_rate[i]:g} {unit} (max_rate of {name})')
+        rates[i] = value
+    return rates
+
+
+def check_joints_parameter(joints: Sequence[str]) -> tuple[str, ...]:
+    """The joints parameter, checked: the four joints, each once.
+
+    Raises:
+        ParameterError: naming the value and what is allowed.
+    """
+    if sorted(joints) != sorted(JOINTS):
+        raise ParameterError(f'parameter joints = {list(joints)!r}: allowed: the four joints '
+                             f'{", ".join(JOINTS)}, each once, in any order')
+    return tuple(joints)
+
+
+class Mode(IntEnum):
+    """What the follower does."""
+
+    HOLD = 0
+    FOLLOW = 1
+    STOP = 2
+    FORWARD = 3
+
+
+@dataclass
+class Outcome:
+    """How a followed goal ended: its result code (None: canceled) and error_string."""
+
+    code: ResultCode | None
+    message: str
+
+
+@dataclass
+class Tick:
+    """One command period's output: the command for the next tick and the state now."""
+
+    rates: Vec
+    desired_q: Vec
+    desired_v: Vec
+    desired_a: Vec
+    actual_q: Vec
+    actual_v: Vec
+    outcome: Outcome | None = None
+
+
+class Follower:
+    """The controller's state machine, one command period at a time.
+
+    Each tick at t_k it takes the joints' measured state there, checks the tolerances, and
+    returns the command (rates at t_{k+1}) limited to the rate and acceleration limits: while
+    following a plan, the plan's velocity at t_{k+1}; while stopping (a cancel, a violated
+    tolerance, an empty trajectory), zero reached at max_accel; a forward command's rates;
+    holding, zero.
+    """
+
+    def __init__(self, limits: Limits, settings: Settings, q0: Vec) -> None:
+        self.limits = limits
+        self.settings = settings
+        self.mode = Mode.HOLD
+        self.plan: Plan | None = None
+        self.rates = np.zeros(4)
+        self.q_hold = np.array(q0, dtype=float)
+        self.forward = np.zeros(4)
+        self._stop_outcome: Outcome | None = None
+        self._first = False
+        self.q_commanded = np.array(q0, dtype=float)
+        """Where the commands drive the joints (4,): the measured state's stand-in until
+        joint_states arrive."""
+
+    def follow(self, new_plan: Plan) -> None:
+        """Follow a plan from the next tick (replacing whatever was followed)."""
+        self.plan, self.mode, self._first = new_plan, Mode.FOLLOW, True
+        self._stop_outcome = None
+
+    def stop(self, outcome: Outcome | None = None) -> None:
+        """Stop within the acceleration limits and hold; outcome is reported once stopped
+        (a cancel's), or None."""
+        self.mode, self.plan, self._stop_outcome = Mode.STOP, None, outcome
+
+    def command(self, rates: Vec) -> None:
+        """Follow a forward command's rates (4,) from the next tick."""
+        self.mode, self.plan, self.forward = Mode.FORWARD, None, np.array(rates, dtype=float)
+
+    def tick(self, t_ns: int, q: Vec, v: Vec) -> Tick:
+        """The command for t_k + period of the measured positions q and rates v (4,) at t_ns."""
+        dt_ns = self.settings.period_ns
+        dt = dt_ns / NS
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        outcome: Outcome | None = None
+        wanted = np.zeros(4)
+        desired_q, desired_v, desired_a = self.q_hold.copy(), np.zeros(4), np.zeros(4)
+        if self.mode == Mode.FOLLOW and self.plan is not None:
+            p = self.plan
+            sq, sv, sa = p.sample([t_ns, t_ns + dt_ns])
+            desired_q, desired_v, desired_a = sq[0], sv[0], sa[0]
+            wanted = sv[1]
+            error = desired_q - q
+            if t_ns < p.end_ns or self._first:
+                bad = (p.path_tolerance > 0) & (np.abs(error) > p.path_tolerance)
+                if bad.any():
+                    i = int(np.argmax(bad))
+                    outcome = Outcome(ResultCode.PATH_TOLERANCE_VIOLATED, (
+                        f'path tolerance violated: {JOINTS[i]!r} is {error[i]:+.6g} '
+                        f'{POSITION_UNITS[i]} off the trajectory at t = {t_ns / NS:.3f} s; '
+                        f'allowed: {p.path_tolerance[i]:g} {POSITION_UNITS[i]}'))
+                    self.stop()
+            self._first = False
+            if outcome is None and t_ns >= p.end_ns:
+                outside = ((p.goal_tolerance > 0) & (np.abs(error) > p.goal_tolerance)) | (
+                    (p.goal_velocity_tolerance > 0) & (np.abs(v) > p.goal_velocity_tolerance))
+                late = (t_ns - p.end_ns) / NS
+                if not outside.any():
+                    shaped = (f' (shaped: the trajectory ended at {p.end_s:.3f} s from its '
+                              f'start, {p.end_s - p.raw_end_s:.3f} s after its last point)'
+                              if p.end_s > p.raw_end_s else '')
+                    errors = ', '.join(f'{JOINTS[i]} {error[i]:+.3g} {POSITION_UNITS[i]}'
+                                       for i in range(4))
+                    outcome = Outcome(ResultCode.SUCCESSFUL,
+                                      f'Goal successfully reached{shaped}; joint errors: '
+                                      f'{errors}')
+                    self.mode, self.plan = Mode.HOLD, None
+                    self.q_hold = desired_q.copy()
+                elif p.goal_time_tolerance_s > 0 and late > p.goal_time_tolerance_s:
+                    i = int(np.argmax(outside))
+                    outcome = Outcome(ResultCode.GOAL_TOLERANCE_VIOLATED, (
+                        f'Aborted due to goal_time_tolerance exceeding by {late:.3f} seconds: '
+                        f'{JOINTS[i]!r} is {error[i]:+.6g} {POSITION_UNITS[i]} off the goal, '
+                        f'moving at {v[i]:+.6g} {ACTUATOR_UNITS[JOINTS[i]]}; allowed: '
+                        f'{p.goal_tolerance[i]:g} {POSITION_UNITS[i]}, '
+                        f'{p.goal_velocity_tolerance[i]:g} {ACTUATOR_UNITS[JOINTS[i]]}'))
+                    self.stop()
+        elif self.mode == Mode.FORWARD:
+            wanted = self.forward
+            desired_q, desired_v = q.copy(), self.forward.copy()
+        elif self.mode in (Mode.STOP, Mode.HOLD):
+            desired_q = q.copy() if self.mode == Mode.STOP else self.q_hold.copy()
+        previous = self.rates
+        self.rates = limit_rates(previous, wanted, self.limits, dt)
+        self.q_commanded = self.q_commanded + 0.5 * dt * (previous + self.rates)
+        if self.mode == Mode.STOP and not self.rates.any():
+            if self._stop_outcome is not None:
+                outcome, self._stop_outcome = self._stop_outcome, None
+            self.mode = Mode.HOLD
+            self.q_hold = q + 0.5 * dt * v
+        return Tick(self.rates.copy(), desired_q, desired_v, desired_a, q, v, outcome)

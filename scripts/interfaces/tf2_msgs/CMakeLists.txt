@@ -1,0 +1,20 @@
+cmake_minimum_required(VERSION 3.21)
+project(tf2_msgs)
+if(NOT CMAKE_CXX_STANDARD)
+  set(CMAKE_CXX_STANDARD 17)
+  set(CMAKE_CXX_STANDARD_REQUIRED ON)
+endif()
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/TF2Error.msg"
+  "msg/TFMessage.msg"
+  DEPENDENCIES builtin_interfaces geometry_msgs
+)
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
+include(${CRANE_SIM_INTERFACES}/wheel_include_fix.cmake)
