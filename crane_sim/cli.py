@@ -110,14 +110,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
     from crane_sim.bag.offline import write_trajectory_bag
     from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
+    from crane_sim.commanders import Request, commanded
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
 
     output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param),
                              control_overrides=_shaper(args))
-    run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
-                   method=args.method, progress=_progress('simulate'))
+    command = commanded(args.commander, Request(tuple(args.params), args.shaper,
+                                                args.trajectory, _duration(args.duration)),
+                        scenario)
+    run = simulate(scenario.dynamics, scenario.cycle, duration_s=command.duration_s,
+                   method=args.method, progress=_progress('simulate'),
+                   segments=command.segments)
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
@@ -188,7 +193,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         run_graph(args.params, _output_dir(args.output),
                   real_time_factor=_real_time_factor(args.real_time_factor),
                   record=not args.no_record, plot=not args.no_record,
-                  control_overrides=_shaper(args))
+                  control_overrides=_shaper(args), commander=args.commander,
+                  trajectory=args.trajectory)
     except LaunchError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 1
@@ -201,9 +207,16 @@ def _shaper(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _add_shaper(sub: argparse.ArgumentParser) -> None:
+    from crane_sim.commanders import COMMANDERS
     from crane_sim.model.schema import SHAPERS
     sub.add_argument('--shaper', choices=SHAPERS,
-                     help='input shaper (default: the control_profiles parameter shaper)')
+                     help="input shaper (default: the commander's parameter shaper)")
+    sub.add_argument('--commander', choices=tuple(COMMANDERS), default='profiles',
+                     help='what drives the crane: ' + '; '.join(
+                         f'{name}: {what}' for name, (what, _) in COMMANDERS.items()))
+    sub.add_argument('--trajectory', type=Path, metavar='FILE.yaml',
+                     help='the JointTrajectory the trajectory commander follows '
+                          '(config/trajectories/)')
 
 
 def cmd_bag(args: argparse.Namespace) -> int:

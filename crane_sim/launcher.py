@@ -5,7 +5,8 @@ is the launch-file equivalent):
 
     recorder          python -m crane_sim.nodes.recorder  (config/recorder.yaml, output/bag)
     crane_dynamics    python -m crane_sim.nodes.dynamics  (lockstep, stop_at_s = the cycle)
-    control_profiles  python -m crane_sim.nodes.control_profiles
+    control_profiles  python -m crane_sim.nodes.control_profiles  (or another commander of
+                      crane_sim.commanders, such as the trajectory controller)
 
 The launcher itself is a small rclpy node in the same ROS domain: it waits for the recorder to
 subscribe to the crane's topics before it starts the controller (a lockstep crane does not
@@ -149,7 +150,8 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
               record: bool = True, namespace: str = '', plot: bool = False,
               recorder_params: Path | None = None, timeout_s: float | None = None,
               log: Callable[[str], None] | None = None,
-              control_overrides: dict[str, Any] | None = None) -> RunResult:
+              control_overrides: dict[str, Any] | None = None,
+              commander: str = 'profiles', trajectory: Path | None = None) -> RunResult:
     """Run the duty cycle of params_files through the ROS graph, one process per node.
 
     Args:
@@ -168,6 +170,8 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
             wall duration at the real-time factor, or 10 s per simulated second when free).
         log: where progress lines go (default stderr).
         control_overrides: control_profiles parameters over the params files (--shaper).
+        commander: the commander node (crane_sim.commanders.COMMANDERS: profiles, trajectory).
+        trajectory: the trajectory file the trajectory commander follows.
     Returns:
         What the run did (the cycle ran to its end, and the bag is complete).
     Raises:
@@ -177,12 +181,13 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
     """
     say = log or (lambda line: print(f'crane-sim run: {line}', file=sys.stderr, flush=True))
     from crane_sim.model.scenario import load_scenario
+    from crane_sim.commanders import Request, commanded
     scenario = load_scenario(params_files, control_overrides=control_overrides)
     files = [Path(p).resolve() for p in params_files]
+    command = commanded(commander, Request(tuple(files), (control_overrides or {}).get(
+        'shaper'), trajectory), scenario)
     options = dict(record=record, namespace=namespace, recorder_params=recorder_params,
-                   timeout_s=timeout_s, say=say, control_args=[
-                       arg for k, v in (control_overrides or {}).items()
-                       for arg in ('-p', f'{k}:={v}')])
+                   timeout_s=timeout_s, say=say, commander=command)
     try:
         result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
                       **options)
@@ -204,14 +209,14 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
 def _run(scenario: Any, params_files: list[Path], output: Path, *,
          real_time_factor: float, record: bool, namespace: str,
          recorder_params: Path | None, timeout_s: float | None,
-         say: Callable[[str], None], control_args: list[str]) -> RunResult:
+         say: Callable[[str], None], commander: Any) -> RunResult:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import SetBool
 
-    duration = scenario.cycle.duration_s
+    duration = commander.duration_s
     rtf = float(real_time_factor)
     if rtf < 0:
         raise LaunchError(f'real_time_factor = {rtf!r}: allowed: 0 (free) or > 0')
@@ -308,8 +313,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
         # Recorded: the cycle starts once crane and recorder both hear its commands.
         waits = ['-p', 'wait_for_subscribers:=2'] if record else []
-        start('control_profiles', node_command('control_profiles', params_files,
-                                               *control_args, *waits, namespace=ns))
+        start(commander.node, node_command(commander.node, params_files,
+                                           *commander.node_args, *waits, namespace=ns))
         if record:
             spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
                        'the recorder to subscribe to the commands', 60.0)

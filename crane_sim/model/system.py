@@ -139,7 +139,8 @@ between pieces) stops them within a second even inside the compiled integrator."
 
 def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | None = None,
              method: str | None = None,
-             progress: Callable[[float, float], None] | None = None) -> Trajectory:
+             progress: Callable[[float, float], None] | None = None,
+             segments: SegmentTable | None = None) -> Trajectory:
     """Integrate a duty cycle offline and return the section 7 quantities at rate_hz.
 
     The run is integrated in pieces of about CHUNK_WALL_S wall time; the pieces join exactly
@@ -153,6 +154,9 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
         method: 'adaptive' or 'fixed_step'; default params.method.
         progress: called with (simulated s, total s) after every CHUNK_S of simulated time
             and at the end.
+        segments: the actuator motion to integrate instead of the cycle's (another
+            commander's, from 0 to at least the end; the cycle then gives only the default
+            duration).
     Returns:
         The trajectory; on a model failure its status and message say why and it ends at the
         last good output step.
@@ -165,7 +169,7 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
     t_ns = np.arange(0, end_ns + 1, step_ns, dtype=np.int64)
     if t_ns[-1] != end_ns:
         t_ns = np.append(t_ns, end_ns)
-    segs = cycle_segments(cycle, params.q0, end_ns)
+    segs = cycle_segments(cycle, params.q0, end_ns) if segments is None else segments
     p = parameter_vector(params)
     y = initial_state(params)
     states = np.zeros((len(t_ns), len(y)))

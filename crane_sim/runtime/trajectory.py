@@ -21,8 +21,8 @@ from the trajectory's start.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 from typing import Any
 
@@ -379,7 +379,7 @@ def check_goal_shape(goal: Goal, settings: Settings) -> tuple[int, ...]:
 
 
 def plan(goal: Goal, now_ns: int, q_now: Vec, v_now: Vec, settings: Settings, limits: Limits,
-         shapers: ShaperTable = NO_SHAPING) -> Plan:
+         shapers_for: Callable[[Vec], ShaperTable] | None = None) -> Plan:
     """Check a goal and build the plan the controller follows from now.
 
     Args:
@@ -389,7 +389,8 @@ def plan(goal: Goal, now_ns: int, q_now: Vec, v_now: Vec, settings: Settings, li
         v_now: the joints' commanded rates now (4,), /s.
         settings: the controller's parameters.
         limits: the actuators' position, rate and acceleration limits.
-        shapers: per joint the shaper convolved with its velocity.
+        shapers_for: per joint the shaper convolved with its velocity, of the joints'
+            positions at the middle of the unshaped trajectory (None: no shaping).
     Returns:
         The plan; its commanded rates, sampled every command period, stay within the rate
         limits and the positions they reach within the position limits.
@@ -414,12 +415,11 @@ def plan(goal: Goal, now_ns: int, q_now: Vec, v_now: Vec, settings: Settings, li
             f'header stamp {start_ns / NS:.9g} s starts the trajectory '
             f'{(start_ns - now_ns) / NS:.6g} s from now ({now_ns / NS:.9g} s); allowed: at '
             f'most {MAX_START_DELAY_S:g} s ahead')
-    shaper_s = max(times[-1] for _, times in shapers)
-    periods = (end_ns - now_ns) / NS * settings.rate_hz + shaper_s * settings.rate_hz
+    periods = (end_ns - now_ns) / NS * settings.rate_hz
     if periods > MAX_SAMPLES:
         raise TrajectoryRefused(
             ResultCode.INVALID_GOAL,
-            f'the trajectory lasts {(end_ns - now_ns) / NS + shaper_s:.6g} s from now, '
+            f'the trajectory lasts {(end_ns - now_ns) / NS:.6g} s from now, '
             f'{periods:.6g} command periods at rate_hz = {settings.rate_hz:g}; allowed: at most '
             f'{MAX_SAMPLES} periods ({MAX_SAMPLES / settings.rate_hz:g} s)')
     rows = np.array(index)
@@ -466,8 +466,11 @@ def plan(goal: Goal, now_ns: int, q_now: Vec, v_now: Vec, settings: Settings, li
     goal_vel = np.where(np.isnan(goal_vel), settings.stopped_velocity_tolerance, goal_vel)
     goal_time = (goal.goal_time_tolerance_ns / NS if goal.goal_time_tolerance_ns > 0
                  else settings.goal_time_s)
-    result = Plan(start_ns, knots, coefficients, shapers, np.array(v_now, dtype=float),
+    result = Plan(start_ns, knots, coefficients, NO_SHAPING, np.array(v_now, dtype=float),
                   path_pos, goal_pos, goal_vel, goal_time, goal.joint_names)
+    if shapers_for is not None:
+        middle = result.start_ns + int(0.5 * (knots[0] + knots[-1]) * NS)
+        result = replace(result, shapers=shapers_for(result.sample([middle])[0][0]))
     check_limits(result, goal, now_ns, q_now, settings, limits)
     return result
 
@@ -697,3 +700,297 @@ class Follower:
             self.mode = Mode.HOLD
             self.q_hold = q + 0.5 * dt * v
         return Tick(self.rates.copy(), desired_q, desired_v, desired_a, q, v, outcome)
+
+
+def design_shapers(params: Any, shaper: str, ei_tolerance: float, rope_length_m: float,
+                   slew_rad: float, rate_hz: float) -> ShaperTable:
+    """Per joint the shaper of control_profiles' shaper and tuning (crane_sim.model.shaping)
+    for a trajectory whose rope length is rope_length_m (its middle) at slew angle slew_rad:
+    the slew's for the tangential swing, the others' for the radial one; impulse times on the
+    command grid (1 / rate_hz).
+
+    Raises:
+        ParameterError: as shaping.shape_cycle (no sway to shape, zvd2 on the particle).
+    """
+    from crane_sim.model import shaping
+    from crane_sim.model.schema import SHAPERS
+    if shaper == 'none':
+        return NO_SHAPING
+    if params.gravity_m_per_s2 <= 0.0:
+        raise ParameterError(f'parameter shaper = {shaper!r}: without gravity the load does '
+                             'not sway; allowed: shaper none, or gravity_m_per_s2 > 0')
+    if shaper in shaping.TWO_MODE and params.load.model != 'rigid_body':
+        raise ParameterError(
+            f'parameter shaper = {shaper!r}: a two-mode shaper, and load.model = '
+            f'{params.load.model!r} sways in one mode; allowed: '
+            f'{", ".join(s for s in SHAPERS if s not in shaping.TWO_MODE)} for the particle')
+    radial = (math.cos(slew_rad), math.sin(slew_rad), 0.0)
+    tangential = (-math.sin(slew_rad), math.cos(slew_rad), 0.0)
+    table = []
+    for name in JOINTS:
+        modes = shaping.sway_modes(params, rope_length_m,
+                                   radial if name == 'slew' else tangential)
+        s = shaping.design(shaper, modes, ei_tolerance, 1.0 / rate_hz)
+        table.append((s.amplitudes, s.times_s))
+    return tuple(table)
+
+
+def _duration_ns(value: Any, where: str) -> int:
+    """A time_from_start or stamp of a trajectory file: seconds, or {sec, nanosec}."""
+    if isinstance(value, dict):
+        if set(value) - {'sec', 'nanosec'} or not all(
+                isinstance(value.get(k, 0), int) and not isinstance(value.get(k, 0), bool)
+                for k in ('sec', 'nanosec')):
+            raise ParameterError(f'{where} = {value!r}: allowed: seconds, or a mapping of '
+                                 'integer sec and nanosec')
+        return int(value.get('sec', 0)) * NS + int(value.get('nanosec', 0))
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
+            value) or abs(value) > 1e9:
+        raise ParameterError(f'{where} = {value!r}: allowed: a finite number of seconds '
+                             '(|t| <= 1e9), or a mapping of integer sec and nanosec')
+    return int(round(float(value) * NS))
+
+
+def _floats(value: Any, where: str) -> tuple[float, ...]:
+    if value is None:
+        return ()
+    if not isinstance(value, list) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        raise ParameterError(f'{where} = {value!r}: allowed: a list of numbers')
+    return tuple(float(v) for v in value)
+
+
+def _tolerance_list(value: Any, where: str) -> tuple[Tolerance, ...]:
+    if value is None:
+        return ()
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise ParameterError(f'{where} = {value!r}: allowed: a list of mappings of name, '
+                             'position, velocity, acceleration')
+    out = []
+    for i, item in enumerate(value):
+        unknown = set(item) - {'name', 'position', 'velocity', 'acceleration'}
+        if unknown or not isinstance(item.get('name'), str):
+            raise ParameterError(f'{where}[{i}] = {item!r}: allowed: a name (string) and '
+                                 'position, velocity, acceleration (numbers)')
+        nums = _floats([item.get(k, 0.0) for k in ('position', 'velocity', 'acceleration')],
+                       f'{where}[{i}]')
+        out.append(Tolerance(item['name'], *nums))
+    return tuple(out)
+
+
+def goal_from_mapping(doc: Any, where: str = 'trajectory') -> Goal:
+    """A Goal of a JointTrajectory (or FollowJointTrajectory goal) written as a mapping, the
+    way `ros2 topic pub` and `ros2 action send_goal` take it in YAML: joint_names, points
+    (positions, velocities, accelerations, time_from_start as seconds or {sec, nanosec}),
+    header.stamp; for a goal, the trajectory under `trajectory` with path_tolerance,
+    goal_tolerance and goal_time_tolerance beside it.
+
+    Raises:
+        ParameterError: a key that is not one of these, or a value of the wrong kind, named.
+    """
+    if not isinstance(doc, dict):
+        raise ParameterError(f'{where}: {type(doc).__name__}; allowed: a mapping with '
+                             'joint_names and points (or trajectory)')
+    goal_keys = {'trajectory', 'path_tolerance', 'goal_tolerance', 'goal_time_tolerance'}
+    traj_keys = {'header', 'joint_names', 'points'}
+    if 'trajectory' in doc:
+        unknown = set(doc) - goal_keys
+        traj = doc['trajectory']
+        if not isinstance(traj, dict):
+            raise ParameterError(f'{where}.trajectory = {traj!r}: allowed: a mapping')
+    else:
+        unknown = set(doc) - traj_keys
+        traj = doc
+    if unknown or set(traj) - traj_keys:
+        bad = sorted(map(str, unknown or set(traj) - traj_keys))[0]
+        raise ParameterError(f'{where}: unknown key {bad!r}; allowed: '
+                             f'{", ".join(sorted(traj_keys | goal_keys))}')
+    names = traj.get('joint_names', [])
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ParameterError(f'{where}.joint_names = {names!r}: allowed: a list of names')
+    header = traj.get('header') or {}
+    if not isinstance(header, dict) or set(header) - {'stamp', 'frame_id'}:
+        raise ParameterError(f'{where}.header = {header!r}: allowed: a mapping of stamp')
+    stamp = _duration_ns(header.get('stamp', 0), f'{where}.header.stamp')
+    raw_points = traj.get('points', [])
+    if not isinstance(raw_points, list):
+        raise ParameterError(f'{where}.points = {raw_points!r}: allowed: a list')
+    if len(raw_points) > MAX_POINTS:
+        raise ParameterError(f'{where}.points: {len(raw_points)} points; allowed: at most '
+                             f'{MAX_POINTS}')
+    point_keys = {'positions', 'velocities', 'accelerations', 'effort', 'time_from_start'}
+    points = []
+    for i, raw in enumerate(raw_points):
+        at = f'{where}.points[{i}]'
+        if not isinstance(raw, dict) or set(raw) - point_keys:
+            raise ParameterError(f'{at} = {raw!r}: allowed: a mapping of '
+                                 f'{", ".join(sorted(point_keys))}')
+        points.append(Point(*(_floats(raw.get(k), f'{at}.{k}') for k in (
+            'positions', 'velocities', 'accelerations', 'effort')),
+            time_from_start_ns=_duration_ns(raw.get('time_from_start', 0),
+                                            f'{at}.time_from_start')))
+    return Goal(tuple(names), tuple(points), stamp,
+                _tolerance_list(doc.get('path_tolerance'), f'{where}.path_tolerance'),
+                _tolerance_list(doc.get('goal_tolerance'), f'{where}.goal_tolerance'),
+                _duration_ns(doc.get('goal_time_tolerance', 0), f'{where}.goal_time_tolerance'))
+
+
+def load_trajectory_file(path: Any) -> Goal:
+    """The Goal of a trajectory YAML file (goal_from_mapping).
+
+    Raises:
+        ParameterError: the file cannot be read, is not YAML, or is not a trajectory.
+    """
+    import yaml
+    try:
+        text = open(path, encoding='utf-8').read(2_000_001)
+    except OSError as err:
+        raise ParameterError(f'trajectory file {path}: cannot be read: {err.strerror}') from err
+    if len(text) > 2_000_000:
+        raise ParameterError(f'trajectory file {path}: over 2 MB; allowed: at most '
+                             f'{MAX_POINTS} points')
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ParameterError(f'trajectory file {path}: not YAML: '
+                             f'{str(err).splitlines()[0]}') from err
+    return goal_from_mapping(doc, f'trajectory file {path}')
+
+
+def goal_mapping(goal: Goal) -> dict[str, Any]:
+    """The YAML mapping of a bare trajectory (the inverse of goal_from_mapping)."""
+    def seconds(ns: int) -> float:
+        return ns / NS
+    points = []
+    for p in goal.points:
+        point: dict[str, Any] = {'positions': [float(x) for x in p.positions]}
+        if p.velocities:
+            point['velocities'] = [float(x) for x in p.velocities]
+        if p.accelerations:
+            point['accelerations'] = [float(x) for x in p.accelerations]
+        point['time_from_start'] = seconds(p.time_from_start_ns)
+        points.append(point)
+    return {'joint_names': list(goal.joint_names), 'points': points}
+
+
+def cycle_goal(cycle: Any, q0: Sequence[float]) -> Goal:
+    """A duty cycle (model.params.DutyCycle) written as a trajectory: a point at every pulse
+    breakpoint with the positions and velocities there. Cubic interpolation reproduces the
+    trapezoid pulses exactly (positions are piecewise quadratic between breakpoints)."""
+    from crane_sim.model.profiles import actuator_state, to_ns
+    marks = {0, to_ns(cycle.duration_s)}
+    for pulses in cycle.pulses:
+        for p in pulses:
+            marks.update(to_ns(m) for m in (p.start_s, p.start_s + p.ramp_s,
+                                            p.stop_s - p.ramp_s, p.stop_s))
+    points = []
+    for t_ns in sorted(m for m in marks if 0 < m <= to_ns(cycle.duration_s)):
+        q, v, _ = actuator_state(cycle, tuple(q0), t_ns / NS)
+        points.append(Point(tuple(float(x) for x in q), tuple(float(x) for x in v),
+                            time_from_start_ns=t_ns))
+    return Goal(JOINTS, tuple(points))
+
+
+def command_segments(plan_: Plan, q0: Vec, limits: Limits, settings: Settings,
+                     end_ns: int) -> Any:
+    """The actuator motion (a model.profiles.SegmentTable from 0 to end_ns) that the crane
+    makes under the follower's commands for plan_ (started at 0 from rest at q0): the rates
+    ramp linearly between the commands of successive ticks, as crane_dynamics integrates
+    them. What offline runs integrate with --commander trajectory."""
+    from crane_sim.model.profiles import SegmentTable
+    follower = Follower(limits, settings, q0)
+    follower.follow(plan_)
+    dt_ns = settings.period_ns
+    t_ns = np.arange(0, end_ns + 1, dt_ns, dtype=np.int64)
+    if t_ns[-1] != end_ns:
+        t_ns = np.append(t_ns, end_ns)
+    rates = np.zeros((len(t_ns), 4))
+    q = np.zeros((len(t_ns), 4))
+    q[0] = q0
+    for k in range(len(t_ns) - 1):
+        if t_ns[k + 1] - t_ns[k] == dt_ns:
+            rates[k + 1] = follower.tick(int(t_ns[k]), follower.q_commanded, rates[k]).rates
+        else:   # a last, partial step: the rates held
+            rates[k + 1] = rates[k]
+        q[k + 1] = q[k] + 0.5 * (rates[k] + rates[k + 1]) * (t_ns[k + 1] - t_ns[k]) / NS
+    dt = np.diff(t_ns) / NS
+    accel = np.diff(rates, axis=0) / dt[:, None]
+    return SegmentTable(t_ns, t_ns / NS, q[:-1], rates[:-1], accel)
+
+
+def _per_actuator(prefix: str, given: dict[str, Any]) -> Vec:
+    """The crane_dynamics parameters prefix<actuator>_<unit> (4,), given over the defaults."""
+    from crane_sim.model.schema import DYNAMICS_NODE_ONLY
+    out = []
+    for name in JOINTS:
+        spec = next(s for s in DYNAMICS_NODE_ONLY if s.name.startswith(f'{prefix}{name}_'))
+        out.append(float(spec.check(given.get(spec.name, spec.default))))  # type: ignore
+    return np.array(out)
+
+
+@dataclass(frozen=True)
+class ControllerSetup:
+    """The trajectory controller's checked parameters with the crane it commands."""
+
+    dynamics: Any
+    settings: Settings
+    limits: Limits
+    joints: tuple[str, ...]
+    shaper: str
+    ei_tolerance: float
+    trajectory_file: str
+    wait_for_subscribers: int
+
+    def shapers_for(self) -> Callable[[Vec], ShaperTable] | None:
+        """The shaper table of a trajectory's middle positions (None: shaper none)."""
+        if self.shaper == 'none':
+            return None
+
+        def table(q_mid: Vec) -> ShaperTable:
+            return design_shapers(self.dynamics, self.shaper, self.ei_tolerance,
+                                  float(q_mid[3]), float(q_mid[0]), self.settings.rate_hz)
+        return table
+
+    def plan(self, goal: Goal, now_ns: int, q_now: Vec, v_now: Vec) -> Plan:
+        """plan() of a goal with this controller's settings, limits and shaper."""
+        return plan(goal, now_ns, q_now, v_now, self.settings, self.limits, self.shapers_for())
+
+
+def controller_setup(crane: dict[str, Any], controller: dict[str, Any]) -> ControllerSetup:
+    """The trajectory controller's setup of crane_dynamics parameters (dotted names) and its
+    own (schema.TRAJECTORY_CONTROLLER).
+
+    Raises:
+        ParameterError: a parameter of either that is unknown or out of range, joints not the
+            four, or a shaper the load cannot take.
+    """
+    from crane_sim.model import schema
+    from crane_sim.model.params import DynamicsParams
+    dynamics = DynamicsParams.from_parameters(crane)
+    values = schema.resolve(schema.TRAJECTORY_CONTROLLER, controller, schema.TRAJECTORY_NODE)
+    joints = check_joints_parameter(list(values.raw('joints')))  # type: ignore[arg-type]
+    limits = Limits(np.array(dynamics.q_low, dtype=float), np.array(dynamics.q_high,
+                                                                    dtype=float),
+                    _per_actuator('max_rate.', crane), _per_actuator('max_accel.', crane))
+    setup = ControllerSetup(dynamics, settings_from_parameters(values), limits, joints,
+                            values.text('shaper'), values.num('shaper_ei_tolerance'),
+                            values.text('trajectory_file'),
+                            values.integer('wait_for_subscribers'))
+    if setup.shaper != 'none':   # refuse a shaper the load cannot take at start
+        design_shapers(dynamics, setup.shaper, setup.ei_tolerance, dynamics.q0[3],
+                       dynamics.q0[0], setup.settings.rate_hz)
+    return setup
+
+
+def file_plan(setup: ControllerSetup, path: Any) -> Plan:
+    """The plan of a trajectory file started at t = 0 from rest at the crane's initial state.
+
+    Raises:
+        ParameterError: the file is not a trajectory, or the trajectory is refused (its
+            result code and why).
+    """
+    goal = load_trajectory_file(path)
+    try:
+        return setup.plan(goal, 0, np.array(setup.dynamics.q0, dtype=float), np.zeros(4))
+    except TrajectoryRefused as err:
+        raise ParameterError(f'trajectory file {path}: {err.code.name}: {err}') from err

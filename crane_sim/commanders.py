@@ -1,0 +1,93 @@
+"""The commanders that `crane-sim run` and `crane-sim simulate` can drive the crane with
+(--commander NAME): one line each in COMMANDERS.
+
+A commander is a node that publishes crane/command (one at a time per crane) and, for offline
+runs, the actuator motion it makes the crane follow. Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from crane_sim.errors import ParameterError
+from crane_sim.model.params import node_parameters, read_params_files
+from crane_sim.model.profiles import to_ns
+from crane_sim.model.schema import TRAJECTORY_NODE
+
+
+@dataclass(frozen=True)
+class Request:
+    """What a run asks of its commander: the params files, --shaper, --trajectory,
+    --duration (s; None: the commander's own)."""
+
+    params_files: tuple[Path, ...]
+    shaper: str | None = None
+    trajectory: Path | None = None
+    duration_s: float | None = None
+
+
+@dataclass(frozen=True)
+class Commanded:
+    """What a commander makes of a request, checked before anything runs.
+
+    node: the module under crane_sim.nodes; node_args: its ROS arguments (-p name:=value);
+    duration_s: how long the run lasts; segments: for offline runs, the actuator motion from 0
+    to duration_s (a model.profiles.SegmentTable; None: the scenario's duty cycle).
+    """
+
+    node: str
+    node_args: tuple[str, ...]
+    duration_s: float
+    segments: Any = None
+
+
+def _profiles(request: Request, scenario: Any) -> Commanded:
+    if request.trajectory is not None:
+        raise ParameterError('--trajectory: the profiles commander follows the duty cycle of '
+                             'the params files; allowed: --commander trajectory with it')
+    args = () if request.shaper is None else ('-p', f'shaper:={request.shaper}')
+    duration = scenario.cycle.duration_s if request.duration_s is None else request.duration_s
+    return Commanded('control_profiles', args, duration)
+
+
+def _trajectory(request: Request, scenario: Any) -> Commanded:
+    import numpy as np
+
+    from crane_sim.runtime.trajectory import command_segments, controller_setup, file_plan
+    if request.trajectory is None:
+        raise ParameterError('--commander trajectory: no --trajectory FILE.yaml given; '
+                             'allowed: a JointTrajectory in YAML (config/trajectories/)')
+    path = Path(request.trajectory).resolve()
+    own = node_parameters(read_params_files(list(request.params_files)), TRAJECTORY_NODE)
+    if request.shaper is not None:
+        own['shaper'] = request.shaper
+    own['trajectory_file'] = str(path)
+    setup = controller_setup(scenario.parameters, own)
+    plan = file_plan(setup, path)
+    duration = plan.end_ns / 1e9 if request.duration_s is None else request.duration_s
+    segments = command_segments(plan, np.array(setup.dynamics.q0, dtype=float), setup.limits,
+                                setup.settings, to_ns(duration))
+    args = ['-p', f'trajectory_file:={path}']
+    if request.shaper is not None:
+        args += ['-p', f'shaper:={request.shaper}']
+    return Commanded('trajectory_controller', tuple(args), duration, segments)
+
+
+COMMANDERS: dict[str, tuple[str, Callable[[Request, Any], Commanded]]] = {
+    'profiles': ('control_profiles: the duty cycle of the params files', _profiles),
+    'trajectory': ('the trajectory controller following --trajectory FILE.yaml', _trajectory),
+}
+"""--commander NAME: (what it is, how it answers a request for a scenario)."""
+
+
+def commanded(name: str, request: Request, scenario: Any) -> Commanded:
+    """What commander name makes of a request for a scenario (model.scenario.Scenario).
+
+    Raises:
+        ParameterError: an unknown commander, or what it refuses (a missing or bad trajectory).
+    """
+    if name not in COMMANDERS:
+        raise ParameterError(f'--commander {name!r}: allowed: {", ".join(COMMANDERS)}')
+    return COMMANDERS[name][1](request, scenario)

@@ -1,0 +1,322 @@
+"""crane_trajectory_controller: follows joint trajectories as ros2_controllers'
+joint_trajectory_controller does (Jazzy, velocity command interface), and forward commands as
+forward_command_controller does, by commanding crane_dynamics on crane/command.
+
+A commander like control_profiles: it ticks on the crane's `clock`, and on the tick t_k
+publishes the command stamped t_k + 1 / rate_hz (the rates there); a clock repeated with the
+same time (a lockstep crane waiting) is answered with the same command. Idle, it holds (zero
+rates). The logic (checks, interpolation, shaping, tolerances, stops) is
+crane_sim.runtime.trajectory's; this node converts messages and wires the executor.
+
+Offers:
+  ~/follow_joint_trajectory       control_msgs/action/FollowJointTrajectory
+  ~/joint_trajectory              trajectory_msgs/msg/JointTrajectory (empty: stop and hold)
+  ~/controller_state              control_msgs/msg/JointTrajectoryControllerState, every tick
+  crane_velocity_controller/commands  std_msgs/msg/Float64MultiArray (the rates, in the order
+                                      of the joints parameter)
+
+A goal that fails its checks is accepted and aborted at once with its result code and
+error_string (Jazzy's controller rejects it without a result). A new goal, a trajectory on the
+topic or a forward command preempts the active goal (ABORTED, INVALID_GOAL, saying by what).
+
+Run: python -m crane_sim.nodes.trajectory_controller --ros-args --params-file config/X.yaml
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from control_msgs.action import FollowJointTrajectory
+from control_msgs.msg import JointTrajectoryControllerState
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from crane_sim import contract
+from crane_sim.errors import CraneSimError
+from crane_sim.model import schema
+from crane_sim.nodes import _ros
+from crane_sim.nodes.control_profiles import crane_parameters
+from crane_sim.nodes.serialized import Template
+from crane_sim.runtime import trajectory as tr
+
+NS = tr.NS
+FORWARD_TOPIC = 'crane_velocity_controller/commands'
+"""forward_command_controller's topic (relative, like every name of the contract)."""
+
+
+def _ns(duration: Any) -> int:
+    return int(duration.sec) * NS + int(duration.nanosec)
+
+
+def goal_of(trajectory: Any, goal: Any = None) -> tr.Goal:
+    """The plain Goal of a JointTrajectory message (and of a FollowJointTrajectory goal's
+    tolerances). A trajectory of more than MAX_POINTS points keeps only its count."""
+    points = trajectory.points
+    if len(points) > tr.MAX_POINTS:
+        raise tr.TrajectoryRefused(tr.ResultCode.INVALID_GOAL,
+                                   f'{len(points)} points; allowed: at most {tr.MAX_POINTS}')
+    plain = tuple(tr.Point(tuple(p.positions), tuple(p.velocities), tuple(p.accelerations),
+                           tuple(p.effort), _ns(p.time_from_start)) for p in points)
+
+    def tolerances(items: Any) -> tuple[tr.Tolerance, ...]:
+        return tuple(tr.Tolerance(t.name, t.position, t.velocity, t.acceleration)
+                     for t in items)
+    if goal is None:
+        return tr.Goal(tuple(trajectory.joint_names), plain, _ns(trajectory.header.stamp))
+    return tr.Goal(tuple(trajectory.joint_names), plain, _ns(trajectory.header.stamp),
+                   tolerances(goal.path_tolerance), tolerances(goal.goal_tolerance),
+                   _ns(goal.goal_time_tolerance),
+                   len(goal.multi_dof_trajectory.joint_names)
+                   + len(goal.multi_dof_trajectory.points))
+
+
+def _point(q: Any, v: Any, a: Any | None = None) -> JointTrajectoryPoint:
+    point = JointTrajectoryPoint()
+    point.positions = [float(x) for x in q]
+    point.velocities = [float(x) for x in v]
+    if a is not None:
+        point.accelerations = [float(x) for x in a]
+    return point
+
+
+class TrajectoryController(Node):
+    """The crane_trajectory_controller node (see the module docstring).
+
+    Raises:
+        ParameterError: a parameter is unknown or out of range, joints not the four, a shaper
+            the load cannot take, or trajectory_file not a trajectory the crane can follow.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(schema.TRAJECTORY_NODE, **kwargs)
+        _ros.declare(self, schema.TRAJECTORY_CONTROLLER)
+        if 'use_sim_time' not in _ros._overrides(self):
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        flat = _ros.read(self, schema.TRAJECTORY_CONTROLLER)
+        crane = crane_parameters(_ros.params_files(_ros.argv()))
+        if crane is None:
+            self.get_logger().warn('no crane_dynamics section in the params files: the '
+                                   "crane's default limits and initial state are assumed")
+        self.setup = tr.controller_setup(crane or {}, flat)
+        self._file_plan = (tr.file_plan(self.setup, self.setup.trajectory_file)
+                           if self.setup.trajectory_file else None)
+        q0 = np.array(self.setup.dynamics.q0, dtype=float)
+        self.follower = tr.Follower(self.setup.limits, self.setup.settings, q0)
+        self._measured: tuple[int, Any, Any] | None = None
+        self._index: dict[str, int] | None = None
+        self._last_clock_ns = -1
+        self._last_command: bytes | None = None
+        self._started = False
+        self._ticks = 0
+        self._active: tuple[Any, Future] | None = None
+        self.commands_published = 0
+        self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS)
+        self._template: Template | None = None
+        self._state_pub = self.create_publisher(JointTrajectoryControllerState,
+                                                '~/controller_state', _ros.TOPIC_QOS)
+        self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states,
+                                 _ros.TOPIC_QOS)
+        self.create_subscription(JointTrajectory, '~/joint_trajectory', self._on_trajectory,
+                                 _ros.TOPIC_QOS)
+        self.create_subscription(Float64MultiArray, FORWARD_TOPIC, self._on_forward,
+                                 _ros.TOPIC_QOS)
+        self._server = ActionServer(
+            self, FollowJointTrajectory, '~/follow_joint_trajectory',
+            execute_callback=self._execute, goal_callback=lambda _: GoalResponse.ACCEPT,
+            cancel_callback=self._on_cancel)
+        what = (f'following {self.setup.trajectory_file} from the first clock tick'
+                if self._file_plan is not None else 'holding until a goal arrives')
+        self.get_logger().info(
+            f'joints {", ".join(self.setup.joints)}, {self.setup.settings.rate_hz:g} Hz, '
+            f'shaper {self.setup.shaper}; {what}; waiting for the clock')
+
+    # --- inputs -------------------------------------------------------------------------
+    def _on_joint_states(self, msg: JointState) -> None:
+        if self._index is None or len(msg.name) != len(self._index):
+            names = list(msg.name)
+            if not all(j in names for j in tr.JOINTS):
+                return
+            self._index = {j: names.index(j) for j in tr.JOINTS}
+        idx = [self._index[j] for j in tr.JOINTS]
+        if len(msg.position) < len(msg.name) or len(msg.velocity) < len(msg.name):
+            return
+        self._measured = (_ns(msg.header.stamp), np.array([msg.position[i] for i in idx]),
+                          np.array([msg.velocity[i] for i in idx]))
+
+    def _state_now(self) -> tuple[Any, Any]:
+        """The joints' positions and rates now: joint_states of this tick if held, else where
+        the commands drove them."""
+        if self._measured is not None and self._measured[0] == self._last_clock_ns:
+            return self._measured[1], self._measured[2]
+        return self.follower.q_commanded.copy(), self.follower.rates.copy()
+
+    def _preempt(self, by: str) -> None:
+        if self._active is not None:
+            _, future = self._active
+            self._active = None
+            if not future.done():
+                future.set_result(tr.Outcome(tr.ResultCode.INVALID_GOAL,
+                                             f'Current goal preempted by {by}.'))
+
+    async def _execute(self, goal_handle: Any) -> Any:
+        result = FollowJointTrajectory.Result()
+        try:
+            goal = goal_of(goal_handle.request.trajectory, goal_handle.request)
+            q, _ = self._state_now()
+            plan = self.setup.plan(goal, self._last_clock_ns if self._last_clock_ns > 0 else
+                                   self.get_clock().now().nanoseconds, q,
+                                   self.follower.rates)
+        except tr.TrajectoryRefused as err:
+            result.error_code, result.error_string = int(err.code), str(err)
+            self.get_logger().warn(f'goal refused: {err.code.name}: {err}',
+                                   throttle_duration_sec=1.0)
+            goal_handle.abort()
+            return result
+        self._preempt('new incoming action')
+        future = Future()
+        self._active = (goal_handle, future)
+        self.follower.follow(plan)
+        self.get_logger().info(f'goal accepted: {len(goal.points)} points, ends '
+                               f'{plan.end_s:.3f} s after its start')
+        outcome: tr.Outcome = await future
+        result.error_string = outcome.message
+        if outcome.code is None:
+            result.error_code = int(tr.ResultCode.SUCCESSFUL)
+            goal_handle.canceled()
+        else:
+            result.error_code = int(outcome.code)
+            (goal_handle.succeed if outcome.code == tr.ResultCode.SUCCESSFUL
+             else goal_handle.abort)()
+        return result
+
+    def _on_cancel(self, goal_handle: Any) -> CancelResponse:
+        if self._active is None or self._active[0] is not goal_handle:
+            return CancelResponse.REJECT
+        self.follower.stop(tr.Outcome(None, 'Goal canceled: the crane stopped within its '
+                                            'acceleration limits and holds'))
+        return CancelResponse.ACCEPT
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        if not msg.points:
+            self._preempt('an empty trajectory on ~/joint_trajectory')
+            self.follower.stop()
+            self.get_logger().info('empty trajectory: stopping and holding')
+            return
+        try:
+            q, _ = self._state_now()
+            plan = self.setup.plan(goal_of(msg), self._last_clock_ns, q, self.follower.rates)
+        except tr.TrajectoryRefused as err:
+            self.get_logger().warn(f'~/joint_trajectory refused: {err.code.name}: {err}',
+                                   throttle_duration_sec=1.0)
+            return
+        self._preempt('a trajectory on ~/joint_trajectory')
+        self.follower.follow(plan)
+
+    def _on_forward(self, msg: Float64MultiArray) -> None:
+        try:
+            rates = tr.check_forward_command(list(msg.data), self.setup.joints,
+                                             self.setup.limits)
+        except ValueError as err:
+            self.get_logger().warn(f'{FORWARD_TOPIC} refused: {err}; the last command holds',
+                                   throttle_duration_sec=1.0)
+            return
+        self._preempt('a forward command')
+        self.follower.command(rates)
+
+    # --- the tick ---------------------------------------------------------------------------
+    def _on_clock(self, msg: Clock) -> None:
+        t = int(msg.clock.sec) * NS + int(msg.clock.nanosec)
+        if t == self._last_clock_ns and self._last_command is not None:
+            self._pub.publish(self._last_command)   # a lockstep crane waiting: the same command
+            return
+        if not self._started:
+            if self._pub.get_subscription_count() < self.setup.wait_for_subscribers:
+                return
+            self._check_single_commander()
+            self._started = True
+            if self._file_plan is not None:
+                self.follower.follow(replace(self._file_plan, start_ns=t))
+        if t < self._last_clock_ns:
+            self.get_logger().info(f'clock went back to {t / NS:.3f} s (the crane was reset): '
+                                   'holding')
+            self._preempt('a reset of the crane (the clock went back)')
+            self.follower = tr.Follower(self.setup.limits, self.setup.settings,
+                                        np.array(self.setup.dynamics.q0, dtype=float))
+        self._last_clock_ns = t
+        self._ticks += 1
+        if self._ticks % max(1, int(self.setup.settings.rate_hz)) == 0:
+            self._check_single_commander(warn_only=True)
+        q, v = self._state_now()
+        tick = self.follower.tick(t, q, v)
+        self.publish_command(t + self.setup.settings.period_ns, tick.rates)
+        self._publish_state(t, tick)
+        if tick.outcome is not None:
+            self._finish(tick.outcome)
+
+    def _finish(self, outcome: tr.Outcome) -> None:
+        level = (self.get_logger().info if outcome.code in (None, tr.ResultCode.SUCCESSFUL)
+                 else self.get_logger().warn)
+        level(outcome.message)
+        if self._active is not None:
+            _, future = self._active
+            self._active = None
+            future.set_result(outcome)
+
+    def publish_command(self, stamp_ns: int, rates: Any) -> None:
+        """Publish crane/command stamped stamp_ns holding rates (4,)."""
+        fields = contract.command(stamp_ns, rates)
+        if self._template is None:
+            self._template = Template(JointState, fields)
+        self._last_command = self._template.serialize(fields)
+        self._pub.publish(self._last_command)
+        self.commands_published += 1
+
+    def _publish_state(self, t_ns: int, tick: tr.Tick) -> None:
+        desired = _point(tick.desired_q, tick.desired_v, tick.desired_a)
+        actual = _point(tick.actual_q, tick.actual_v)
+        error = _point(tick.desired_q - tick.actual_q, tick.desired_v - tick.actual_v)
+        stamp = contract.stamp(t_ns)
+        state = JointTrajectoryControllerState()
+        state.header.stamp.sec, state.header.stamp.nanosec = stamp['sec'], stamp['nanosec']
+        state.joint_names = list(tr.JOINTS)
+        state.reference, state.feedback, state.error = desired, actual, error
+        state.output.velocities = [float(x) for x in tick.rates]
+        state.speed_scaling_factor = 1.0
+        self._state_pub.publish(state)
+        if self._active is not None:
+            feedback = FollowJointTrajectory.Feedback()
+            feedback.header = state.header
+            feedback.joint_names = state.joint_names
+            feedback.desired, feedback.actual, feedback.error = desired, actual, error
+            self._active[0].publish_feedback(feedback)
+
+    def _check_single_commander(self, warn_only: bool = False) -> None:
+        others = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                         for i in self.get_publishers_info_by_topic(
+                             self.resolve_topic_name(contract.COMMAND.name))
+                         if i.node_name != self.get_name()})
+        if not others:
+            return
+        message = (f'another commander publishes {contract.COMMAND.name} ({", ".join(others)}):'
+                   ' one commander at a time')
+        if warn_only:
+            self.get_logger().error(message, throttle_duration_sec=10.0)
+            return
+        raise CraneSimError(message + '; stop it first')
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the trajectory controller (python -m crane_sim.nodes.trajectory_controller)."""
+    return _ros.run_main(TrajectoryController, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
