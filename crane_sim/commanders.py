@@ -33,7 +33,8 @@ class Commanded:
     """What a commander makes of a request, checked before anything runs.
 
     node: the module under crane_sim.nodes; node_args: its ROS arguments (-p name:=value);
-    duration_s: how long the run lasts; segments: for offline runs, the actuator motion from 0
+    node_section: (node name, parameters) of a params file written for it, after the run's
+    (a node that has no section of its own in them still gets one); duration_s: how long the run lasts; segments: for offline runs, the actuator motion from 0
     to duration_s (a model.profiles.SegmentTable; None: the scenario's duty cycle).
     """
 
@@ -41,6 +42,7 @@ class Commanded:
     node_args: tuple[str, ...]
     duration_s: float
     segments: Any = None
+    node_section: tuple[str, dict[str, Any]] | None = None
 
 
 def _profiles(request: Request, scenario: Any) -> Commanded:
@@ -69,10 +71,11 @@ def _trajectory(request: Request, scenario: Any) -> Commanded:
     duration = plan.end_ns / 1e9 if request.duration_s is None else request.duration_s
     segments = command_segments(plan, np.array(setup.dynamics.q0, dtype=float), setup.limits,
                                 setup.settings, to_ns(duration))
-    args = ['-p', f'trajectory_file:={path}']
+    section = {'trajectory_file': str(path)}
     if request.shaper is not None:
-        args += ['-p', f'shaper:={request.shaper}']
-    return Commanded('trajectory_controller', tuple(args), duration, segments)
+        section['shaper'] = request.shaper
+    return Commanded('trajectory_controller', (), duration, segments,
+                     (TRAJECTORY_NODE, section))
 
 
 COMMANDERS: dict[str, tuple[str, Callable[[Request, Any], Commanded]]] = {

@@ -313,7 +313,14 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
         # Recorded: the cycle starts once crane and recorder both hear its commands.
         waits = ['-p', 'wait_for_subscribers:=2'] if record else []
-        start(commander.node, node_command(commander.node, params_files,
+        own_files = list(params_files)
+        if commander.node_section is not None:
+            import yaml
+            name, values = commander.node_section
+            own_files.append(logs / f'{commander.node}.params.yaml')
+            own_files[-1].write_text(yaml.safe_dump({f'/**/{name}': {
+                'ros__parameters': values}}))
+        start(commander.node, node_command(commander.node, own_files,
                                            *commander.node_args, *waits, namespace=ns))
         if record:
             spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
