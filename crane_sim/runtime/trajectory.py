@@ -403,7 +403,12 @@ def plan(goal: Goal, now_ns: int, q_now: Vec, v_now: Vec, settings: Settings, li
     index = check_goal_shape(goal, settings)
     start_ns = goal.stamp_ns if goal.stamp_ns > 0 else now_ns
     end_ns = start_ns + goal.points[-1].time_from_start_ns
-    if end_ns < now_ns:
+    if end_ns <= now_ns and goal.stamp_ns <= 0:
+        raise TrajectoryRefused(
+            ResultCode.INVALID_GOAL,
+            'the last point has time_from_start 0: a velocity-commanded crane cannot be at '
+            'a position at once; allowed: a last point with time_from_start > 0')
+    if end_ns <= now_ns:
         raise TrajectoryRefused(
             ResultCode.OLD_HEADER_TIMESTAMP,
             f'the trajectory starts at {start_ns / NS:.9g} s and ends at {end_ns / NS:.9g} s, '
