@@ -1,8 +1,10 @@
 """crane-sim: offline runs, the paper's experiment, the ROS graph, and bag tools.
 
     crane-sim simulate PARAMS.yaml [PARAMS.yaml ...] --output DIR [--csv] [--plot] [--shaper S]
+        [--commander profiles|trajectory --trajectory FILE.yaml]
     crane-sim paper --output DIR
-    crane-sim run PARAMS.yaml --output DIR [--shaper S]
+    crane-sim run PARAMS.yaml --output DIR [--shaper S] [--commander C --trajectory FILE.yaml]
+    crane-sim trajectory send FILE.yaml [--namespace NS] [--timeout S]
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG | bag repair BAG
     crane-sim plot BAG --output DIR
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
@@ -219,6 +221,13 @@ def _add_shaper(sub: argparse.ArgumentParser) -> None:
                           '(config/trajectories/)')
 
 
+def cmd_trajectory(args: argparse.Namespace) -> int:
+    """crane-sim trajectory send: a FollowJointTrajectory goal from a YAML file."""
+    from crane_sim.trajectory_client import main as send_main
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return send_main(args.file, args.namespace or '', args.timeout)
+
+
 def cmd_bag(args: argparse.Namespace) -> int:
     """Bag tools: info, export, recover, repair."""
     if args.bag_command == 'info':
@@ -396,6 +405,19 @@ def parser() -> argparse.ArgumentParser:
     plot.add_argument('--output', '-o', type=Path, required=True)
     plot.add_argument('--params', nargs='+', type=Path)
     plot.set_defaults(func=cmd_plot)
+
+    traj = sub.add_parser('trajectory', help='send a joint trajectory to the trajectory '
+                          'controller (FollowJointTrajectory)')
+    traj_sub = traj.add_subparsers(dest='action', required=True)
+    send = traj_sub.add_parser('send', help='send FILE.yaml as a goal, show progress, print '
+                               'the result code and the final joint errors')
+    send.add_argument('file', type=Path, metavar='FILE.yaml',
+                      help='a JointTrajectory in YAML (config/trajectories/)')
+    send.add_argument('--namespace', help="the crane's namespace (default: the root)")
+    send.add_argument('--timeout', type=float, metavar='S',
+                      help='wall seconds to wait for the result (default: 60 plus ten times '
+                           'the trajectory)')
+    send.set_defaults(func=cmd_trajectory)
 
     met = sub.add_parser('metrics', help='sway metrics of each motion of a bag or run')
     met.add_argument('bag', type=Path, metavar='BAG_OR_RUN',

@@ -33,9 +33,10 @@ class Commanded:
     """What a commander makes of a request, checked before anything runs.
 
     node: the module under crane_sim.nodes; node_args: its ROS arguments (-p name:=value);
-    node_section: (node name, parameters) of a params file written for it, after the run's
-    (a node that has no section of its own in them still gets one); duration_s: how long the run lasts; segments: for offline runs, the actuator motion from 0
-    to duration_s (a model.profiles.SegmentTable; None: the scenario's duty cycle).
+    duration_s: how long the run lasts; segments: for offline runs, the actuator motion from 0
+    to duration_s (a model.profiles.SegmentTable; None: the scenario's duty cycle);
+    node_section: (node name, parameters) of a params file written for the node after the
+    run's (so that a node with no section of its own in them still has one).
     """
 
     node: str

@@ -180,8 +180,8 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
             or the bag misses messages; the message is one line with the reason.
     """
     say = log or (lambda line: print(f'crane-sim run: {line}', file=sys.stderr, flush=True))
-    from crane_sim.model.scenario import load_scenario
     from crane_sim.commanders import Request, commanded
+    from crane_sim.model.scenario import load_scenario
     scenario = load_scenario(params_files, control_overrides=control_overrides)
     files = [Path(p).resolve() for p in params_files]
     command = commanded(commander, Request(tuple(files), (control_overrides or {}).get(

@@ -408,7 +408,7 @@ TRAJECTORY_NODE = 'crane_trajectory_controller'
 """Node name of the trajectory controller (crane_sim.nodes.trajectory_controller)."""
 
 TRAJECTORY_CONTROLLER: tuple[ParamSpec, ...] = (
-    _f('rate_hz', 50.0, 'Hz', 'command rate: one command per crane step (the crane\'s rate_hz)',
+    _f('rate_hz', 50.0, 'Hz', "command rate: one command per crane step (the crane's rate_hz)",
        MIN_RATE_HZ, 10000.0),
     ParamSpec('joints', 'str_array', list(ACTUATORS), '', 'the joints, in the order of the'
               ' rates of crane_velocity_controller/commands; the four actuated joints, each'
@@ -426,10 +426,15 @@ TRAJECTORY_CONTROLLER: tuple[ParamSpec, ...] = (
     _f(f'constraints.{joint}.{which}', 0.0, 'rad or m', f'default {what} position tolerance'
        f' of {joint} (0: not checked)', 0.0, 1e3)
     for joint in ACTUATORS for which, what in (('trajectory', 'path'), ('goal', 'goal'))
+) + tuple(
+    _f(f'gains.{joint}.p', 0.0, '1/s', f'k_p of {joint}: the command adds k_p (desired -'
+       ' measured position) to the desired velocity (0: feed-forward only, as the'
+       " controller's default gains)", 0.0, 1e3)
+    for joint in ACTUATORS
 ) + (
-    _s('shaper', 'none', 'input shaper convolved with every trajectory\'s velocity, each'
-       ' joint tuned to the sway it excites (as control_profiles\' shaper): the goal ends'
-       ' later by the shaper\'s duration', SHAPERS),
+    _s('shaper', 'none', "input shaper convolved with every trajectory's velocity, each"
+       " joint tuned to the sway it excites (as control_profiles' shaper): the goal ends"
+       " later by the shaper's duration", SHAPERS),
     _f('shaper_ei_tolerance', 0.05, '', "the ei shaper's residual vibration at its design"
        ' frequency (a fraction of the raw sway)', 0.0, 0.5, low_open=True),
     ParamSpec('trajectory_file', 'str', '', '', 'a JointTrajectory in YAML followed from the'

@@ -130,6 +130,9 @@ class Settings:
     goal_position: Vec = field(default_factory=lambda: np.zeros(4))
     stopped_velocity_tolerance: float = 0.01
     goal_time_s: float = 0.0
+    position_gain: Vec = field(default_factory=lambda: np.zeros(4))
+    """k_p (4,), 1/s: the command adds k_p (desired - measured position) to the desired
+    velocity (0: feed-forward only)."""
 
     @property
     def period_ns(self) -> int:
@@ -153,7 +156,8 @@ def settings_from_parameters(values: Any) -> Settings:
         path_position=np.array([values.num(f'constraints.{j}.trajectory') for j in JOINTS]),
         goal_position=np.array([values.num(f'constraints.{j}.goal') for j in JOINTS]),
         stopped_velocity_tolerance=values.num('constraints.stopped_velocity_tolerance'),
-        goal_time_s=values.num('constraints.goal_time'))
+        goal_time_s=values.num('constraints.goal_time'),
+        position_gain=np.array([values.num(f'gains.{j}.p') for j in JOINTS]))
 
 
 def _hermite_coefficients(dt: float, p0: Vec, v0: Vec, a0: Vec, p1: Vec, v1: Vec,
@@ -483,7 +487,7 @@ def plan(goal: Goal, now_ns: int, q_now: Vec, v_now: Vec, settings: Settings, li
 def _point_at(goal: Goal, t_s: float) -> int:
     """Index of the goal's point ending the segment that holds t_s (s after start)."""
     ends = [p.time_from_start_ns / NS for p in goal.points]
-    return int(min(np.searchsorted(ends, t_s - 1e-12), len(ends) - 1))
+    return min(int(np.searchsorted(ends, t_s - 1e-12)), len(ends) - 1)
 
 
 def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, settings: Settings,
@@ -655,8 +659,8 @@ class Follower:
             p = self.plan
             sq, sv, sa = p.sample([t_ns, t_ns + dt_ns])
             desired_q, desired_v, desired_a = sq[0], sv[0], sa[0]
-            wanted = sv[1]
             error = desired_q - q
+            wanted = sv[1] + self.settings.position_gain * error
             if t_ns < p.end_ns or self._first:
                 bad = (p.path_tolerance > 0) & (np.abs(error) > p.path_tolerance)
                 if bad.any():
@@ -830,10 +834,10 @@ def goal_from_mapping(doc: Any, where: str = 'trajectory') -> Goal:
         if not isinstance(raw, dict) or set(raw) - point_keys:
             raise ParameterError(f'{at} = {raw!r}: allowed: a mapping of '
                                  f'{", ".join(sorted(point_keys))}')
-        points.append(Point(*(_floats(raw.get(k), f'{at}.{k}') for k in (
-            'positions', 'velocities', 'accelerations', 'effort')),
-            time_from_start_ns=_duration_ns(raw.get('time_from_start', 0),
-                                            f'{at}.time_from_start')))
+        arrays = [_floats(raw.get(k), f'{at}.{k}') for k in (
+            'positions', 'velocities', 'accelerations', 'effort')]
+        points.append(Point(arrays[0], arrays[1], arrays[2], arrays[3], _duration_ns(
+            raw.get('time_from_start', 0), f'{at}.time_from_start')))
     return Goal(tuple(names), tuple(points), stamp,
                 _tolerance_list(doc.get('path_tolerance'), f'{where}.path_tolerance'),
                 _tolerance_list(doc.get('goal_tolerance'), f'{where}.goal_tolerance'),
