@@ -176,8 +176,7 @@ class TrajectoryController(Node):
                                    self.follower.rates)
         except tr.TrajectoryRefused as err:
             result.error_code, result.error_string = int(err.code), str(err)
-            self.get_logger().warn(f'goal refused: {err.code.name}: {err}',
-                                   throttle_duration_sec=1.0)
+            self.get_logger().warn(f'goal refused: {err.code.name}: {err}')
             goal_handle.abort()
             return result
         self._preempt('new incoming action')
@@ -262,9 +261,11 @@ class TrajectoryController(Node):
             self._finish(tick.outcome)
 
     def _finish(self, outcome: tr.Outcome) -> None:
-        level = (self.get_logger().info if outcome.code in (None, tr.ResultCode.SUCCESSFUL)
-                 else self.get_logger().warn)
-        level(outcome.message)
+        # rclpy refuses two severities at one call site: one call per severity.
+        if outcome.code in (None, tr.ResultCode.SUCCESSFUL):
+            self.get_logger().info(outcome.message)
+        else:
+            self.get_logger().warn(outcome.message)
         if self._active is not None:
             _, future = self._active
             self._active = None

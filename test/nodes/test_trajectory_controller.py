@@ -1,0 +1,238 @@
+"""The trajectory controller in a process of its own, driven by rclpy's own ActionClient (this
+process) as control_msgs defines FollowJointTrajectory: goals that succeed and goals that
+earn each result code, preemption, cancel, the topic interface, forward commands; and the
+paper's duty cycle sent as a trajectory through `crane-sim run` against the offline run."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from control_msgs.action import FollowJointTrajectory
+from control_msgs.msg import JointTolerance, JointTrajectoryControllerState
+from rclpy.action import ActionClient
+from ros_helpers import CONFIG, PAPER, Children, Observer, node_argv, stamp_ns
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from crane_sim.runtime.trajectory import JOINTS, NS, ResultCode
+
+DEMO = CONFIG / 'antisway_demo.yaml'
+CONTROLLER = CONFIG / 'trajectory_controller.yaml'
+ACTION = '/crane_trajectory_controller/follow_joint_trajectory'
+Q0 = [0.0, 1.3692771582990166, 2.0, 1.5]
+MAX_ACCEL = np.array([1.0, 0.4, 1.0, 2.0])   # the schema's max_accel.* defaults
+STEP_S = 0.02
+
+
+@pytest.fixture
+def observer(ros_env):
+    obs = Observer(ros_env)
+    yield obs
+    obs.close()
+
+
+def point(q, t_s, v=None) -> JointTrajectoryPoint:
+    p = JointTrajectoryPoint()
+    p.positions = [float(x) for x in q]
+    if v is not None:
+        p.velocities = [float(x) for x in v]
+    p.time_from_start.sec, p.time_from_start.nanosec = divmod(int(round(t_s * NS)), NS)
+    return p
+
+
+def goal_of(points, names=JOINTS, **fields) -> FollowJointTrajectory.Goal:
+    g = FollowJointTrajectory.Goal()
+    g.trajectory.joint_names = list(names)
+    g.trajectory.points = list(points)
+    for key, value in fields.items():
+        setattr(g, key, value)
+    return g
+
+
+def move(by, t_s, q0=Q0):
+    return [point(np.add(q0, by), t_s, [0.0] * 4)]
+
+
+class Client:
+    """rclpy's ActionClient on the observer's node."""
+
+    def __init__(self, observer: Observer, children) -> None:
+        self.observer, self.children = observer, children
+        self.client = ActionClient(observer.node, FollowJointTrajectory, ACTION)
+        observer.spin_until(self.client.server_is_ready, what='the action server',
+                            children=children)
+        self.feedback: list = []
+
+    def send(self, goal):
+        future = self.client.send_goal_async(goal, feedback_callback=self.feedback.append)
+        self.observer.spin_until(future.done, what='the goal response', children=self.children)
+        handle = future.result()
+        assert handle.accepted   # every goal is accepted, then checked (docs/ros.md)
+        return handle
+
+    def result(self, handle, timeout=90.0):
+        future = handle.get_result_async()
+        self.observer.spin_until(future.done, timeout=timeout, what='the result',
+                                 children=self.children)
+        return future.result()
+
+
+@pytest.fixture
+def graph(ros_env, tmp_path, observer):
+    """crane_dynamics (lockstep, paced at twice real time) and the trajectory controller."""
+    observer.subscribe('joint_states', JointState, depth=10000)
+    observer.subscribe('crane/command', JointState, depth=10000)
+    observer.subscribe('/crane_trajectory_controller/controller_state',
+                       JointTrajectoryControllerState, depth=10000)
+    with Children(ros_env, tmp_path) as kids:
+        dyn = kids.start('dynamics', node_argv(
+            'dynamics', '--params-file', str(DEMO), '-p', 'lockstep:=true',
+            '-p', 'real_time_factor:=2.0'))
+        ctl = kids.start('controller', node_argv(
+            'trajectory_controller', '--params-file', str(DEMO), '--params-file',
+            str(CONTROLLER)))
+        yield Client(observer, [dyn, ctl]), [dyn, ctl]
+
+
+def test_goals_earn_the_codes_control_msgs_defines(graph, observer):
+    client, children = graph
+    handle = client.send(goal_of(move([0.3, 0.05, 0.1, 0.2], 3.0)))
+    response = client.result(handle)
+    assert response.result.error_code == ResultCode.SUCCESSFUL, response.result.error_string
+    assert 'Goal successfully reached' in response.result.error_string
+    # Feedback every step; at the goal the crane is within 1e-4 of it (feed-forward only:
+    # the rates the crane ramps between, sampled at 50 Hz, integrate the cubic to O(dt^2)).
+    assert len(client.feedback) >= 3.0 / STEP_S
+    assert max(abs(e) for e in client.feedback[-1].feedback.error.positions) < 1e-4
+    observer.spin_until(lambda: observer.last('joint_states') is not None
+                        and abs(observer.last('joint_states').position[0] - 0.3) < 1e-4,
+                        what='the crane at the goal', children=children)
+    states = observer.messages['/crane_trajectory_controller/controller_state']
+    assert states and list(states[-1][1].joint_names) == list(JOINTS)
+
+    here = list(np.add(Q0, [0.3, 0.05, 0.1, 0.2]))
+    old = goal_of(move([0.1, 0, 0, 0], 1.0, here))
+    old.trajectory.header.stamp.sec = 1
+    bad = {
+        ResultCode.INVALID_JOINTS: (goal_of(move([0.1, 0, 0, 0], 1.0, here),
+                                            names=['slew', 'luff_cylinder', 'jib', 'winch']),
+                                    "unknown joint 'jib'"),
+        ResultCode.OLD_HEADER_TIMESTAMP: (old, 'before now'),
+    }
+    invalid = [
+        (goal_of([point([math.nan, *here[1:]], 1.0)]), 'nan'),
+        (goal_of([point(here, 2.0), point(here, 1.0)]), 'strictly increasing'),
+        (goal_of([point(here, 1.0 + k * 0.001) for k in range(100_000)]), 'at most 10000'),
+        (goal_of(move([0, 0, 1.5, 0], 20.0, here)), "'telescope' would reach"),
+        (goal_of(move([2.0, 0, 0, 0], 1.0, here)), "'slew' would move at"),
+    ]
+    cases = [(code, g, words) for code, (g, words) in bad.items()] + [
+        (ResultCode.INVALID_GOAL, g, words) for g, words in invalid]
+    for code, g, words in cases:
+        response = client.result(client.send(g))
+        assert response.result.error_code == code, response.result.error_string
+        assert words in response.result.error_string
+
+    tight = [JointTolerance(name='slew', position=1e-12)]
+    response = client.result(client.send(goal_of(move([0.2, 0, 0, 0], 2.0, here),
+                                                 path_tolerance=tight)))
+    assert response.result.error_code == ResultCode.PATH_TOLERANCE_VIOLATED
+    assert "'slew'" in response.result.error_string
+    # The path abort stopped the crane mid-way: a goal from where it holds now.
+    observer.spin_until(lambda: abs(observer.last('joint_states').velocity[0]) < 1e-12,
+                        what='the crane stopped', children=children)
+    now = [observer.last('joint_states').position[i] for i in (0, 1, 3, 4)]
+    g = goal_of(move([0.2, 0, 0, 0], 2.0, now), goal_tolerance=tight)
+    g.goal_time_tolerance.nanosec = 100_000_000
+    response = client.result(client.send(g))
+    assert response.result.error_code == ResultCode.GOAL_TOLERANCE_VIOLATED
+    assert 'goal_time_tolerance' in response.result.error_string
+    assert all(child.alive() for child in children)
+
+
+def test_preemption_cancel_topic_and_forward_commands(graph, observer):
+    client, children = graph
+    first = client.send(goal_of(move([1.0, 0, 0, 0], 10.0)))
+    observer.spin_until(lambda: len(client.feedback) > 10, what='feedback',
+                        children=children)
+    second = client.send(goal_of(move([-0.5, 0, 0, 0], 10.0)))
+    response = client.result(first)
+    assert response.result.error_code == ResultCode.INVALID_GOAL
+    assert 'preempted' in response.result.error_string
+    count = len(client.feedback)
+    observer.spin_until(lambda: len(client.feedback) > count + 50, what='feedback of the second',
+                        children=children)
+    seen = len(observer.messages['crane/command'])
+    cancel = second.cancel_goal_async()
+    observer.spin_until(cancel.done, what='the cancel response', children=children)
+    response = client.result(second)
+    assert response.status == 5, response   # action_msgs/GoalStatus CANCELED
+    commands = sorted((stamp_ns(m), list(m.velocity)) for _, m in
+                      observer.messages['crane/command'][seen:])
+    rates = np.array([r for _, r in dict(commands).items()])
+    assert not rates[-1].any()
+    assert np.all(np.abs(np.diff(rates, axis=0)) <= MAX_ACCEL * STEP_S * (1 + 1e-9))
+
+    # The topic: a trajectory moves the crane, an empty one stops it.
+    pub = observer.node.create_publisher(JointTrajectory,
+                                         '/crane_trajectory_controller/joint_trajectory', 10)
+    observer.spin_until(lambda: pub.get_subscription_count() > 0, what='topic match',
+                        children=children)
+    traj = JointTrajectory()
+    traj.joint_names = list(JOINTS)
+    here = [observer.last('joint_states').position[i] for i in (0, 1, 3, 4)]
+    traj.points = move([0.0, 0.0, 0.0, 0.3], 20.0, here)
+    pub.publish(traj)
+    observer.spin_until(lambda: observer.last('joint_states').velocity[4] > 0.005,
+                        what='the winch moving', children=children)
+    pub.publish(JointTrajectory())
+    observer.spin_until(lambda: observer.last('joint_states').velocity[4] == 0.0,
+                        what='the winch stopped', children=children)
+
+    # Forward commands: a good one drives the crane, every bad one is refused, the node lives.
+    fwd = observer.node.create_publisher(Float64MultiArray, 'crane_velocity_controller/commands',
+                                         10)
+    observer.spin_until(lambda: fwd.get_subscription_count() > 0, what='forward match',
+                        children=children)
+    third = client.send(goal_of(move([0.3, 0, 0, 0], 20.0, here)))
+    observer.spin_until(lambda: len(client.feedback) > count + 200, timeout=90,
+                        what='feedback of the third', children=children)
+    fwd.publish(Float64MultiArray(data=[0.0, 0.0, 0.05, 0.0]))
+    response = client.result(third)
+    assert response.result.error_code == ResultCode.INVALID_GOAL
+    assert 'forward command' in response.result.error_string
+    observer.spin_until(lambda: abs(observer.last('joint_states').velocity[3] - 0.05) < 1e-12,
+                        what='the telescope at the forward rate', children=children)
+    for data in ([0.1], [0.0] * 5, [math.nan, 0, 0, 0], [0, math.inf, 0, 0], [9.0, 0, 0, 0]):
+        fwd.publish(Float64MultiArray(data=data))
+    fwd.publish(Float64MultiArray(data=[0.0, 0.0, 0.0, 0.0]))
+    observer.spin_until(lambda: observer.last('joint_states').velocity[3] == 0.0,
+                        what='the telescope stopped by the last good command',
+                        children=children)
+    assert max(abs(m.velocity[0]) for _, m in observer.messages['crane/command']) <= 0.5
+    assert all(child.alive() for child in children)
+
+
+def test_the_paper_cycle_as_a_trajectory_runs_as_control_profiles(in_domain, tmp_path):
+    """crane-sim run --commander trajectory with the paper's cycle written as a trajectory:
+    the hook within 1e-6 m of the offline fixed-step run of the cycle."""
+    from crane_sim.bag.reader import BagReader
+    from crane_sim.launcher import run_graph
+    from crane_sim.model.scenario import load_scenario
+    from crane_sim.model.system import simulate
+    result = run_graph([PAPER], tmp_path / 'run', commander='trajectory', plot=False,
+                       trajectory=CONFIG / 'trajectories' / 'paper_cycle.yaml', log=print)
+    hooks = {}
+    with BagReader(result.bag) as reader:
+        for msg in reader.messages(topics=['/load/hook']):
+            m = reader.deserialize(msg.cdr, msg.msgtype)
+            hooks[stamp_ns(m)] = (m.point.x, m.point.y, m.point.z)
+    scenario = load_scenario([PAPER])
+    run = simulate(scenario.dynamics, scenario.cycle, method='fixed_step')
+    assert sorted(hooks) == [int(t) for t in run.t_ns]
+    ros = np.array([hooks[int(t)] for t in run.t_ns])
+    deviation = float(np.max(np.linalg.norm(ros - run.vector('hook'), axis=1)))
+    print(f'hook deviation, trajectory through ROS vs the cycle offline: {deviation:.3g} m')
+    assert deviation < 1e-6
