@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from control_msgs.action import FollowJointTrajectory
 from control_msgs.msg import JointTolerance, JointTrajectoryControllerState
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from rclpy.action import ActionClient
 from ros_helpers import CONFIG, PAPER, Children, Observer, node_argv, stamp_ns
 from sensor_msgs.msg import JointState
@@ -236,3 +238,66 @@ def test_the_paper_cycle_as_a_trajectory_runs_as_control_profiles(in_domain, tmp
     deviation = float(np.max(np.linalg.norm(ros - run.vector('hook'), axis=1)))
     print(f'hook deviation, trajectory through ROS vs the cycle offline: {deviation:.3g} m')
     assert deviation < 1e-6
+
+
+values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-0.5, 0.5),
+                   st.sampled_from([1e308, -1e308, 5e-324, 0.0]))
+arrays = st.lists(values, max_size=6)
+stamps = st.tuples(st.one_of(st.just(0), st.integers(-2 ** 31, 2 ** 31 - 1)),
+                   st.integers(0, 2 ** 32 - 1))
+
+
+@st.composite
+def trajectories(draw):
+    msg = JointTrajectory()
+    msg.joint_names = draw(st.one_of(st.just(list(JOINTS)), st.lists(st.sampled_from(
+        list(JOINTS) + ['jib', 'boom_angle', '']), max_size=6)))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = draw(st.one_of(st.just((0, 0)), stamps))
+    for _ in range(draw(st.integers(0, 5))):
+        p = JointTrajectoryPoint()
+        p.positions = draw(st.one_of(arrays, st.lists(st.floats(-0.2, 0.2), min_size=4,
+                                                      max_size=4).map(
+            lambda d: list(np.add(Q0, d)))))
+        p.velocities = draw(st.one_of(st.just([]), arrays))
+        p.accelerations = draw(st.one_of(st.just([]), arrays))
+        p.time_from_start.sec, p.time_from_start.nanosec = draw(st.one_of(
+            st.tuples(st.integers(0, 20), st.integers(0, 999_999_999)), stamps))
+        msg.points.append(p)
+    return msg
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.lists(st.tuples(st.sampled_from(['goal', 'topic', 'forward']), trajectories(),
+                          st.lists(values, max_size=6)), min_size=1, max_size=3))
+def test_generated_goals_and_messages_get_a_code_or_a_warning_and_never_pass_a_limit(
+        graph, observer, inputs):
+    """Whatever arrives on the action, the topic or the forward commands: each goal ends
+    with one of control_msgs' codes and an error_string, the node lives, and no command
+    exceeds a rate limit."""
+    client, children = graph
+    pubs = getattr(observer, 'fuzz_pubs', None)
+    if pubs is None:
+        pubs = observer.fuzz_pubs = (
+            observer.node.create_publisher(JointTrajectory,
+                                           '/crane_trajectory_controller/joint_trajectory', 10),
+            observer.node.create_publisher(Float64MultiArray,
+                                           'crane_velocity_controller/commands', 10))
+    handles = []
+    for kind, traj, data in inputs:
+        if kind == 'goal':
+            g = FollowJointTrajectory.Goal()
+            g.trajectory = traj
+            handles.append(client.send(g))
+        elif kind == 'topic':
+            pubs[0].publish(traj)
+        else:
+            pubs[1].publish(Float64MultiArray(data=data))
+    pubs[0].publish(JointTrajectory())   # an empty trajectory: preempts whatever runs, holds
+    for handle in handles:
+        response = client.result(handle)
+        assert response.result.error_code in {int(c) for c in ResultCode}
+        assert response.result.error_string
+    limits = np.array([0.5, 0.2, 0.5, 1.0])
+    assert all(np.all(np.abs(m.velocity) <= limits)
+               for _, m in observer.messages['crane/command'])
+    assert all(child.alive() for child in children)
