@@ -1,6 +1,7 @@
 """Benchmark of the ROS nodes: prints figures, asserts nothing.
 
     python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced] [--params FILE] [--repeats 3]
+        [--commanders-only] [--rounds 3]
 
 --params runs the graph on another complete params file, e.g.
 config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra topics included).
@@ -15,6 +16,11 @@ config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra top
 3. Where the time of one step goes, in this process: integration, the contract's field
    mappings, serializing them (the node's CDR templates, crane_sim.nodes.serialized),
    publishing the bytes; and, for scale, rclpy's own way (filling messages, publishing them).
+4. The commanders side by side: `crane-sim run` (crane_sim.launcher.run_graph: lockstep, free
+   running, --no-record: the recorder's load is another matter) of the paper's cycle with control_profiles and with the trajectory
+   controller following the same cycle written as a trajectory
+   (config/trajectories/paper_cycle.yaml), interleaved in --rounds rounds; each run's wall
+   time and real-time factor with the load average beside it, and the ratio of the medians.
 
 Each run gets ROS_DOMAIN_ID from the environment (scripts/env.sh sets one) and keeps DDS on
 loopback.
@@ -283,6 +289,35 @@ def hot_path(n: int = 3000) -> None:
     rclpy.try_shutdown(context=context)
 
 
+def commanders(rounds: int) -> None:
+    """crane-sim run with each commander in turn, rounds times (part 4 of the docstring)."""
+    from crane_sim.launcher import run_graph
+    trajectory = REPO / 'config' / 'trajectories' / 'paper_cycle.yaml'
+    print('4. crane-sim run --no-record of the paper cycle (lockstep, free running): '
+          'control_profiles against the trajectory controller, interleaved')
+    factors: dict[str, list[float]] = {'profiles': [], 'trajectory': []}
+    base = int(_env()['ROS_DOMAIN_ID'])
+    for k in range(rounds):
+        for name in ('profiles', 'trajectory') if k % 2 == 0 else ('trajectory', 'profiles'):
+            # A domain of its own per run: nothing of the run before can reach this one.
+            os.environ['ROS_DOMAIN_ID'] = str(base + 1 + (2 * k + (name == 'trajectory')) % 20)
+            with tempfile.TemporaryDirectory(prefix='bench_commanders_') as out:
+                load = os.getloadavg()[0]
+                result = run_graph([PAPER], Path(out), commander=name, record=False,
+                                   trajectory=trajectory if name == 'trajectory' else None,
+                                   log=lambda line: None)
+            factor = result.sim_time_s / result.wall_s
+            factors[name].append(factor)
+            print(f'   round {k + 1} {name:10s}  wall {result.wall_s:6.2f} s  real-time factor '
+                  f'{factor:6.2f}  (load average {load:.2f} before, '
+                  f'{os.getloadavg()[0]:.2f} after)')
+    medians = {name: float(np.median(f)) for name, f in factors.items()}
+    print(f'   median real-time factor: profiles {medians["profiles"]:.2f}, trajectory '
+          f'{medians["trajectory"]:.2f}; trajectory / profiles = '
+          f'{medians["trajectory"] / medians["profiles"]:.3f} (goal >= 0.9)')
+    os.environ['ROS_DOMAIN_ID'] = str(base)
+
+
 def main() -> None:
     print(f'load average before: {os.getloadavg()[0]:.2f} (2 cores; other work on the machine '
           'shows in the jitter figures)')
@@ -294,14 +329,22 @@ def main() -> None:
                         help='simulated seconds of each free-running lockstep run')
     parser.add_argument('--repeats', type=int, default=3,
                         help='free-running lockstep runs (the median is the figure)')
+    parser.add_argument('--commanders-only', action='store_true',
+                        help='only part 4: the commanders side by side')
+    parser.add_argument('--rounds', type=int, default=3,
+                        help='interleaved rounds of part 4 (each runs both commanders)')
     args = parser.parse_args()
     PARAMS[0] = args.params.resolve()
+    if args.commanders_only:
+        commanders(args.rounds)
+        return
     hot_path()
     factors = sorted(lockstep_free(args.sim_s) for _ in range(args.repeats))
     print(f'   median real-time factor of {args.repeats} runs: '
           f'{factors[len(factors) // 2]:.2f} (range {factors[0]:.2f} to {factors[-1]:.2f})')
     if not args.skip_paced:
         paced(args.paced_s)
+    commanders(args.rounds)
 
 
 if __name__ == '__main__':
