@@ -16,11 +16,12 @@ config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra top
 3. Where the time of one step goes, in this process: integration, the contract's field
    mappings, serializing them (the node's CDR templates, crane_sim.nodes.serialized),
    publishing the bytes; and, for scale, rclpy's own way (filling messages, publishing them).
-4. The commanders side by side: `crane-sim run` (crane_sim.launcher.run_graph: lockstep, free
-   running, --no-record: the recorder's load is another matter) of the paper's cycle with control_profiles and with the trajectory
-   controller following the same cycle written as a trajectory
-   (config/trajectories/paper_cycle.yaml), interleaved in --rounds rounds; each run's wall
-   time and real-time factor with the load average beside it, and the ratio of the medians.
+4. The commanders side by side: `crane-sim run --no-record` (crane_sim.launcher.run_graph:
+   lockstep, free running; the recorder's load is another matter) of the paper's cycle with
+   control_profiles and with the trajectory controller following the same cycle written as a
+   trajectory (config/trajectories/paper_cycle.yaml), interleaved in --rounds rounds; each
+   run's wall time and real-time factor with the load average beside it, and the ratio of the
+   medians.
 
 Each run gets ROS_DOMAIN_ID from the environment (scripts/env.sh sets one) and keeps DDS on
 loopback.
