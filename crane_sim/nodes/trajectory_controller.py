@@ -36,12 +36,12 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from crane_sim import contract
 from crane_sim.errors import CraneSimError
 from crane_sim.model import schema
-from crane_sim.nodes import _ros
+from crane_sim.nodes import _ros, conversions
 from crane_sim.nodes.control_profiles import crane_parameters
 from crane_sim.nodes.serialized import Template
 from crane_sim.runtime import trajectory as tr
@@ -77,15 +77,6 @@ def goal_of(trajectory: Any, goal: Any = None) -> tr.Goal:
                    + len(goal.multi_dof_trajectory.points))
 
 
-def _point(q: Any, v: Any, a: Any | None = None) -> JointTrajectoryPoint:
-    point = JointTrajectoryPoint()
-    point.positions = [float(x) for x in q]
-    point.velocities = [float(x) for x in v]
-    if a is not None:
-        point.accelerations = [float(x) for x in a]
-    return point
-
-
 class TrajectoryController(Node):
     """The crane_trajectory_controller node (see the module docstring).
 
@@ -119,6 +110,7 @@ class TrajectoryController(Node):
         self.commands_published = 0
         self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS)
         self._template: Template | None = None
+        self._state_template: Template | None = None
         self._state_pub = self.create_publisher(JointTrajectoryControllerState,
                                                 '~/controller_state', _ros.TOPIC_QOS)
         self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
@@ -281,23 +273,26 @@ class TrajectoryController(Node):
         self.commands_published += 1
 
     def _publish_state(self, t_ns: int, tick: tr.Tick) -> None:
-        desired = _point(tick.desired_q, tick.desired_v, tick.desired_a)
-        actual = _point(tick.actual_q, tick.actual_v)
-        error = _point(tick.desired_q - tick.actual_q, tick.desired_v - tick.actual_v)
-        stamp = contract.stamp(t_ns)
-        state = JointTrajectoryControllerState()
-        state.header.stamp.sec, state.header.stamp.nanosec = stamp['sec'], stamp['nanosec']
-        state.joint_names = list(tr.JOINTS)
-        state.reference, state.feedback, state.error = desired, actual, error
-        state.output.velocities = [float(x) for x in tick.rates]
-        state.speed_scaling_factor = 1.0
-        self._state_pub.publish(state)
+        """controller_state (serialized by a template, as crane_dynamics publishes its
+        state) and, while a goal is active, its feedback."""
+        def floats(values: Any) -> list[float]:
+            return [float(x) for x in values]
+        desired = {'positions': floats(tick.desired_q), 'velocities': floats(tick.desired_v),
+                   'accelerations': floats(tick.desired_a)}
+        actual = {'positions': floats(tick.actual_q), 'velocities': floats(tick.actual_v)}
+        error = {'positions': floats(tick.desired_q - tick.actual_q),
+                 'velocities': floats(tick.desired_v - tick.actual_v)}
+        header = {'stamp': contract.stamp(t_ns), 'frame_id': ''}
+        fields = {'header': header, 'joint_names': list(tr.JOINTS), 'reference': desired,
+                  'feedback': actual, 'error': error,
+                  'output': {'velocities': floats(tick.rates)}, 'speed_scaling_factor': 1.0}
+        if self._state_template is None:
+            self._state_template = Template(JointTrajectoryControllerState, fields)
+        self._state_pub.publish(self._state_template.serialize(fields))
         if self._active is not None:
-            feedback = FollowJointTrajectory.Feedback()
-            feedback.header = state.header
-            feedback.joint_names = state.joint_names
-            feedback.desired, feedback.actual, feedback.error = desired, actual, error
-            self._active[0].publish_feedback(feedback)
+            self._active[0].publish_feedback(conversions.build(FollowJointTrajectory.Feedback, {
+                'header': header, 'joint_names': list(tr.JOINTS), 'desired': desired,
+                'actual': actual, 'error': error}))
 
     def _check_single_commander(self, warn_only: bool = False) -> None:
         others = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'

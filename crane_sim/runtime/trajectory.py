@@ -20,6 +20,8 @@ from the trajectory's start.
 """
 from __future__ import annotations
 
+import bisect
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -140,6 +142,10 @@ class Settings:
         return int(round(NS / self.rate_hz))
 
 
+_DERIVATIVE = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+_SECOND = np.array([2.0, 6.0, 12.0, 20.0])
+"""d/du and d2/du2 of u^k: the factors k and k (k - 1) of the powers below them."""
+
 ShaperTable = tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]
 """Per joint, the shaper's impulse (amplitudes, times s); ((1.0,), (0.0,)) is no shaping."""
 
@@ -248,6 +254,40 @@ class Plan:
         if after.any():
             a = np.where(after[:, None], 0.0, a)
         return q, v, a
+
+    def _raw_at(self, tau: float) -> tuple[Vec, Vec, Vec]:
+        """Unshaped q, q', q'' (4,) at one tau (s after start_ns), as _raw."""
+        knots = self.knots_s
+        if tau < knots[0]:
+            v0 = self.start_velocity
+            return self.coefficients[0, :, 0] + v0 * (tau - knots[0]), v0, np.zeros(4)
+        j = min(bisect.bisect_right(self._knot_list, tau) - 1, len(knots) - 2)
+        u = min(tau - knots[j], knots[j + 1] - knots[j])
+        c = self.coefficients[j]
+        powers = np.array([1.0, u, u * u, u ** 3, u ** 4, u ** 5])
+        q = c @ powers
+        v = c[:, 1:] @ (_DERIVATIVE * powers[:5])
+        a = c[:, 2:] @ (_SECOND * powers[:4]) if tau < knots[-1] else np.zeros(4)
+        return q, v, a
+
+    def at(self, t_ns: int) -> tuple[Vec, Vec, Vec]:
+        """The followed (shaped) q, q', q'' (4,) at one clock time t_ns (ns): sample() for
+        one time, without its array overhead (the follower's every tick)."""
+        tau = (t_ns - self.start_ns) / NS
+        if self.shapers == NO_SHAPING:
+            return self._raw_at(tau)
+        q, v, a = np.zeros(4), np.zeros(4), np.zeros(4)
+        for i, (amps, times) in enumerate(self.shapers):
+            for amp, delay in zip(amps, times):
+                rq, rv, ra = self._raw_at(tau - delay)
+                q[i] += amp * rq[i]
+                v[i] += amp * rv[i]
+                a[i] += amp * ra[i]
+        return q, v, a
+
+    @functools.cached_property
+    def _knot_list(self) -> list[float]:
+        return [float(k) for k in self.knots_s]
 
     def sample(self, t_ns: Sequence[int] | npt.NDArray[np.int64]) -> tuple[Vec, Vec, Vec]:
         """The followed (shaped) q, q', q'' (n, 4) at clock times t_ns (ns), each joint's
@@ -657,10 +697,9 @@ class Follower:
         desired_q, desired_v, desired_a = self.q_hold.copy(), np.zeros(4), np.zeros(4)
         if self.mode == Mode.FOLLOW and self.plan is not None:
             p = self.plan
-            sq, sv, sa = p.sample([t_ns, t_ns + dt_ns])
-            desired_q, desired_v, desired_a = sq[0], sv[0], sa[0]
+            desired_q, desired_v, desired_a = p.at(t_ns)
             error = desired_q - q
-            wanted = sv[1] + self.settings.position_gain * error
+            wanted = p.at(t_ns + dt_ns)[1] + self.settings.position_gain * error
             if t_ns < p.end_ns or self._first:
                 bad = (p.path_tolerance > 0) & (np.abs(error) > p.path_tolerance)
                 if bad.any():

@@ -106,7 +106,9 @@ def test_goals_earn_the_codes_control_msgs_defines(graph, observer):
     assert 'Goal successfully reached' in response.result.error_string
     # Feedback every step; at the goal the crane is within 1e-4 of it (feed-forward only:
     # the rates the crane ramps between, sampled at 50 Hz, integrate the cubic to O(dt^2)).
-    assert len(client.feedback) >= 3.0 / STEP_S
+    stamps = [stamp_ns(f.feedback) for f in client.feedback]
+    assert len(stamps) >= 0.9 * 3.0 / STEP_S   # the last may come after the result
+    assert set(np.diff(stamps)) == {int(STEP_S * NS)}
     assert max(abs(e) for e in client.feedback[-1].feedback.error.positions) < 1e-4
     observer.spin_until(lambda: observer.last('joint_states') is not None
                         and abs(observer.last('joint_states').position[0] - 0.3) < 1e-4,

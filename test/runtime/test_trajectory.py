@@ -293,3 +293,21 @@ def test_trajectory_files_of_any_shape_are_read_or_refused_by_name(doc):
         assert 'allowed' in str(err)
         return
     assert isinstance(g, Goal)
+
+
+def test_one_time_evaluation_equals_the_sampled_one():
+    """Plan.at (the follower's scalar path) against Plan.sample, shaped and unshaped, before,
+    inside and after the trajectory (rounding only: 1e-12)."""
+    scenario = load_scenario([REPO / 'config' / 'antisway_demo.yaml'])
+    shapers = tr.design_shapers(scenario.dynamics, 'zvd', 0.05, 1.7, 0.3, 50.0)
+    g = goal(to(Q0 + [0.2, 0.05, 0.1, 0.2], 2.0, [0.1, 0.0, 0.05, 0.1], [0.0] * 4),
+             to(Q0 + [0.4, 0.05, 0.2, 0.4], 4.0, [0.0] * 4, [0.0] * 4))
+    for table in (None, lambda q: shapers):
+        plan = tr.plan(g, NS, Q0, np.array([0.01, 0, 0, 0]), SETTINGS, LIMITS, table)
+        times = np.arange(0, 10 * NS, 7_000_001, dtype=np.int64)
+        q, v, a = plan.sample(times)
+        for k, t in enumerate(times):
+            one = plan.at(int(t))
+            assert np.abs(one[0] - q[k]).max() < 1e-12
+            assert np.abs(one[1] - v[k]).max() < 1e-12
+            assert np.abs(one[2] - a[k]).max() < 1e-9
