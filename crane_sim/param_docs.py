@@ -29,6 +29,8 @@ TITLES = {
     'DYNAMICS_NODE_ONLY': 'crane_dynamics: how a run through ROS is driven (offline runs '
                           'accept and ignore them)',
     'CONTROL_PROFILES': 'control_profiles: the duty cycle (also read by the offline runs)',
+    'TRAJECTORY_CONTROLLER': 'crane_trajectory_controller: joint trajectories and forward '
+                             'commands (docs/ros.md)',
 }
 """Headings of the known tables; a table not named here is headed by its variable name."""
 
