@@ -244,7 +244,7 @@ class TrajectoryController(Node):
         self._last_clock_ns = t
         self._ticks += 1
         if self._ticks % max(1, int(self.setup.settings.rate_hz)) == 0:
-            self._check_single_commander(warn_only=True)
+            self._check_single_commander()
         q, v = self._state_now()
         tick = self.follower.tick(t, q, v)
         self.publish_command(t + self.setup.settings.period_ns, tick.rates)
@@ -294,19 +294,18 @@ class TrajectoryController(Node):
                 'header': header, 'joint_names': list(tr.JOINTS), 'desired': desired,
                 'actual': actual, 'error': error}))
 
-    def _check_single_commander(self, warn_only: bool = False) -> None:
+    def _check_single_commander(self) -> None:
+        """Stop (CraneSimError) if another node publishes crane/command: at the first tick
+        and once a simulated second after."""
         others = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                         if i.node_name != '_NODE_NAME_UNKNOWN_'
+                         else 'a node not yet discovered by name'
                          for i in self.get_publishers_info_by_topic(
                              self.resolve_topic_name(contract.COMMAND.name))
                          if i.node_name != self.get_name()})
-        if not others:
-            return
-        message = (f'another commander publishes {contract.COMMAND.name} ({", ".join(others)}):'
-                   ' one commander at a time')
-        if warn_only:
-            self.get_logger().error(message, throttle_duration_sec=10.0)
-            return
-        raise CraneSimError(message + '; stop it first')
+        if others:
+            raise CraneSimError(f'another commander publishes {contract.COMMAND.name} '
+                                f'({", ".join(others)}): one commander at a time; stopping')
 
 
 def main(args: list[str] | None = None) -> int:

@@ -303,3 +303,26 @@ def test_generated_goals_and_messages_get_a_code_or_a_warning_and_never_pass_a_l
     assert all(np.all(np.abs(m.velocity) <= limits)
                for _, m in observer.messages['crane/command'])
     assert all(child.alive() for child in children)
+
+
+def test_a_second_commander_is_refused_with_a_clear_error(ros_env, tmp_path, observer):
+    from rosgraph_msgs.msg import Clock
+
+    from crane_sim import contract
+    from crane_sim.nodes import conversions
+    clock = observer.node.create_publisher(Clock, 'clock', 10)
+    with Children(ros_env, tmp_path) as kids:
+        kids.start('profiles', node_argv('control_profiles', '--params-file', str(PAPER)))
+        ctl = kids.start('controller', node_argv(
+            'trajectory_controller', '--params-file', str(PAPER), '--params-file',
+            str(CONTROLLER)))
+        t = [0]
+
+        def exited() -> bool:
+            t[0] += 20_000_000
+            clock.publish(conversions.build(Clock, {'clock': contract.stamp(t[0])}))
+            return not ctl.alive()
+        observer.spin_until(exited, what='the second commander to stop')
+        assert ctl.wait() == 2
+        assert 'another commander publishes crane/command' in ctl.stderr
+        assert 'one commander at a time' in ctl.stderr
