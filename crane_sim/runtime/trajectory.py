@@ -206,6 +206,7 @@ class Plan:
     coefficients: Vec
     shapers: ShaperTable
     start_velocity: Vec
+    end_velocity: Vec
     path_tolerance: Vec
     goal_tolerance: Vec
     goal_velocity_tolerance: Vec
@@ -251,7 +252,8 @@ class Plan:
             v = np.where(before[:, None], v0, v)
             a = np.where(before[:, None], 0.0, a)
         after = tau >= knots[-1]
-        if after.any():
+        if after.any():   # the last point held: its velocities (zero if it has none)
+            v = np.where(after[:, None], self.end_velocity, v)
             a = np.where(after[:, None], 0.0, a)
         return q, v, a
 
@@ -266,8 +268,10 @@ class Plan:
         c = self.coefficients[j]
         powers = np.array([1.0, u, u * u, u ** 3, u ** 4, u ** 5])
         q = c @ powers
+        if tau >= knots[-1]:   # the last point held, as _raw
+            return q, self.end_velocity.copy(), np.zeros(4)
         v = c[:, 1:] @ (_DERIVATIVE * powers[:5])
-        a = c[:, 2:] @ (_SECOND * powers[:4]) if tau < knots[-1] else np.zeros(4)
+        a = c[:, 2:] @ (_SECOND * powers[:4])
         return q, v, a
 
     def at(self, t_ns: int) -> tuple[Vec, Vec, Vec]:
@@ -515,12 +519,15 @@ def plan(goal: Goal, now_ns: int, q_now: Vec, v_now: Vec, settings: Settings, li
     goal_vel = np.where(np.isnan(goal_vel), settings.stopped_velocity_tolerance, goal_vel)
     goal_time = (goal.goal_time_tolerance_ns / NS if goal.goal_time_tolerance_ns > 0
                  else settings.goal_time_s)
+    end_velocity = vel[-1] if has_v[-1] else np.zeros(4)
     result = Plan(start_ns, knots, coefficients, NO_SHAPING, np.array(v_now, dtype=float),
-                  path_pos, goal_pos, goal_vel, goal_time, goal.joint_names)
+                  np.where(held, 0.0, end_velocity), path_pos, goal_pos, goal_vel, goal_time,
+                  goal.joint_names)
     if shapers_for is not None:
         middle = result.start_ns + int(0.5 * (knots[0] + knots[-1]) * NS)
         result = replace(result, shapers=shapers_for(result.sample([middle])[0][0]))
-    check_limits(result, goal, now_ns, q_now, settings, limits)
+    check_limits(result, goal, now_ns, q_now, np.asarray(v_now, dtype=float), settings,
+                 limits)
     return result
 
 
@@ -530,13 +537,43 @@ def _point_at(goal: Goal, t_s: float) -> int:
     return min(int(np.searchsorted(ends, t_s - 1e-12)), len(ends) - 1)
 
 
-def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, settings: Settings,
-                 limits: Limits) -> None:
+MAX_LIMITED_SAMPLES = 250_000
+"""The most command periods a trajectory whose velocities the acceleration limits must
+smooth may last (its commands are then worked out one period at a time to check them)."""
+
+
+def commanded_rates(v_des: Vec, v_now: Vec, limits: Limits, dt_s: float) -> Vec:
+    """The rates (n + k, 4) the follower commands for the wanted rates v_des (n, 4), one a
+    command period from now, starting at the rates v_now (4,): each within the rate limits and
+    reached within max_accel; after the end, the stop to rest (k periods)."""
+    v_cmd = np.vstack([v_now, v_des[1:]])
+    step = limits.max_accel * dt_s * (1.0 + 1e-9)
+    if len(v_cmd) > 1 and not np.any(np.abs(np.diff(v_cmd, axis=0)) > step) and not np.any(
+            v_cmd[-1]):
+        return v_cmd    # the limiter never acts: the wanted rates are the commands
+    if len(v_cmd) > MAX_LIMITED_SAMPLES:
+        raise TrajectoryRefused(
+            ResultCode.INVALID_GOAL,
+            f'the trajectory needs its velocities smoothed within max_accel (a velocity step, '
+            f'as positions-only points give) and lasts {len(v_cmd)} command periods; allowed: '
+            f'at most {MAX_LIMITED_SAMPLES} then, or velocities at its points')
+    out = [np.asarray(v_now, dtype=float)]
+    for wanted in v_des[1:]:
+        out.append(limit_rates(out[-1], wanted, limits, dt_s))
+    zero = np.zeros(4)
+    while out[-1].any() and len(out) < len(v_des) + MAX_LIMITED_SAMPLES:
+        out.append(limit_rates(out[-1], zero, limits, dt_s))
+    return np.array(out)
+
+
+def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, v_now: Vec,
+                 settings: Settings, limits: Limits) -> None:
     """Refuse a plan whose sampled commands (one per command period from now to its end)
     exceed a rate limit or reach positions past a position limit.
 
     The crane ramps its rates linearly between commands, so the positions it reaches are those
-    of the sampled rates integrated by the trapezoid rule.
+    of the commanded rates (commanded_rates: the acceleration limits' smoothing and the final
+    stop included) integrated by the trapezoid rule.
 
     Raises:
         TrajectoryRefused: INVALID_GOAL naming the joint, the point and the limit.
@@ -555,7 +592,8 @@ def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, settings: Set
                 f'joint {name!r} would move at {v_des[worst, i]:.6g} {unit} at t = {t_s:.3f} s'
                 f' (towards point {_point_at(goal, t_s)}); allowed: |rate| <= '
                 f'{limits.max_rate[i]:g} {unit} (max_rate of {name})')
-    steps = 0.5 * (v_des[1:] + v_des[:-1]) * (dt_ns / NS)
+    v_cmd = commanded_rates(v_des, v_now, limits, dt_ns / NS)
+    steps = 0.5 * (v_cmd[1:] + v_cmd[:-1]) * (dt_ns / NS)
     reached = np.vstack([q_now, q_now + np.cumsum(steps, axis=0)])
     reached = np.vstack([reached, q_des])
     for i, name in enumerate(JOINTS):
@@ -563,12 +601,15 @@ def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, settings: Set
         low, high = limits.q_low[i], limits.q_high[i]
         beyond = np.nonzero((reached[:, i] < low - 1e-9) | (reached[:, i] > high + 1e-9))[0]
         if len(beyond):
-            k = int(beyond[0]) % count
-            t_s = (t_ns[k] - plan_.start_ns) / NS
+            b = int(beyond[0])   # a commanded position, or (from len(v_cmd) on) a desired one
+            at_ns = now_ns + b * dt_ns if b < len(v_cmd) else int(t_ns[b - len(v_cmd)])
+            t_s = (at_ns - plan_.start_ns) / NS
+            over = reached[beyond, i]
+            worst = over.max() if over.max() > high else over.min()
             raise TrajectoryRefused(
                 ResultCode.INVALID_GOAL,
-                f'joint {name!r} would reach {reached[beyond[0], i]:.6g} {unit} at t = '
-                f'{t_s:.3f} s (towards point {_point_at(goal, t_s)}); allowed: within '
+                f'joint {name!r} would pass its limit at t = {t_s:.3f} s (towards point '
+                f'{_point_at(goal, t_s)}) and reach {worst:.6g} {unit}; allowed: within '
                 f'[{low:g}, {high:g}] {unit} (crane.{name}_limits_m)')
 
 

@@ -129,7 +129,7 @@ def test_goals_earn_the_codes_control_msgs_defines(graph, observer):
         (goal_of([point([math.nan, *here[1:]], 1.0)]), 'nan'),
         (goal_of([point(here, 2.0), point(here, 1.0)]), 'strictly increasing'),
         (goal_of([point(here, 1.0 + k * 0.001) for k in range(100_000)]), 'at most 10000'),
-        (goal_of(move([0, 0, 1.5, 0], 20.0, here)), "'telescope' would reach"),
+        (goal_of(move([0, 0, 1.5, 0], 20.0, here)), "'telescope' would pass its limit"),
         (goal_of(move([2.0, 0, 0, 0], 1.0, here)), "'slew' would move at"),
     ]
     cases = [(code, g, words) for code, (g, words) in bad.items()] + [

@@ -125,7 +125,8 @@ BAD = [
     (goal(to(Q0, 1.0), stamp_ns=1), ResultCode.OLD_HEADER_TIMESTAMP, 'before now'),
     (goal(to(Q0, 1.0), stamp_ns=10 ** 18), ResultCode.INVALID_GOAL, 'at most 86400 s ahead'),
     (goal(to(Q0 + [3.0, 0, 0, 0], 1.0)), ResultCode.INVALID_GOAL, "'slew' would move at"),
-    (goal(to(Q0 + [0, 0, 0, 2.0], 60.0)), ResultCode.INVALID_GOAL, "'winch' would reach"),
+    (goal(to(Q0 + [0, 0, 0, 2.0], 60.0)), ResultCode.INVALID_GOAL,
+     "'winch' would pass its limit"),
     (goal(to(Q0, 1e7)), ResultCode.INVALID_GOAL, 'command periods'),
 ]
 
@@ -311,3 +312,20 @@ def test_one_time_evaluation_equals_the_sampled_one():
             assert np.abs(one[0] - q[k]).max() < 1e-12
             assert np.abs(one[1] - v[k]).max() < 1e-12
             assert np.abs(one[2] - a[k]).max() < 1e-9
+
+
+def test_a_goal_to_a_limit_is_refused_for_the_stop_the_acceleration_limits_add():
+    """Linear interpolation steps the velocity; the acceleration limit ramps it. A crane
+    already moving (a goal preempting another) at the speed of a positions-only goal ending
+    at a position limit runs on past it while it stops (v^2 / 2a): refused; the same goal
+    from rest (the ramp up lags as much as the stop runs on) is accepted and ends within."""
+    rate = 0.1   # m/s of the luffing cylinder over 2 s
+    start = np.array(Q0)
+    start[1] = 2.0 - 2 * rate
+    at_limit = goal(to([start[0], 2.0, start[2], start[3]], 2.0))
+    with pytest.raises(TrajectoryRefused,
+                       match=r"'luff_cylinder' would pass its limit at t = 2.020 s .* 2\.01"):
+        tr.plan(at_limit, 0, start, np.array([0.0, rate, 0.0, 0.0]), SETTINGS, LIMITS)
+    plan = tr.plan(at_limit, 0, start, np.zeros(4), SETTINGS, LIMITS)
+    f, _, _ = follow(plan, 200, q0=start)
+    assert f.q_commanded[1] <= 2.0 + 1e-9
