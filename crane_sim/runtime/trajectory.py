@@ -621,6 +621,20 @@ def limit_rates(previous: Vec, wanted: Vec, limits: Limits, dt_s: float) -> Vec:
     return np.clip(clipped, previous - step, previous + step)
 
 
+def brake_for_limits(q: Vec, previous: Vec, rates: Vec, limits: Limits, dt_s: float) -> Vec:
+    """The next rates (4,), braked at max_accel for every joint that could not otherwise stop
+    before its position limit (from q (4,), at rates previous, the next command rates): what
+    keeps a forward command, or a crane off its planned path, from driving a joint past it."""
+    step = limits.max_accel * dt_s
+    q_next = q + 0.5 * dt_s * (previous + rates)
+    # The stop at max_accel, on the command grid: v^2 / 2a and half a step more.
+    stop = rates * np.abs(rates) / (2.0 * limits.max_accel) + 0.5 * dt_s * rates
+    high = (rates > 0) & (q_next + stop > limits.q_high)
+    low = (rates < 0) & (q_next + stop < limits.q_low)
+    braked = np.where(high, np.maximum(previous - step, 0.0), rates)
+    return np.where(low, np.minimum(previous + step, 0.0), braked)
+
+
 def check_forward_command(data: Sequence[float], joints: Sequence[str],
                           limits: Limits) -> Vec:
     """The rates (4,) in the order of JOINTS of a crane_velocity_controller/commands message.
@@ -781,7 +795,8 @@ class Follower:
         elif self.mode in (Mode.STOP, Mode.HOLD):
             desired_q = q.copy() if self.mode == Mode.STOP else self.q_hold.copy()
         previous = self.rates
-        self.rates = limit_rates(previous, wanted, self.limits, dt)
+        self.rates = brake_for_limits(q, previous, limit_rates(previous, wanted, self.limits,
+                                                               dt), self.limits, dt)
         self.q_commanded = self.q_commanded + 0.5 * dt * (previous + self.rates)
         if self.mode == Mode.STOP and not self.rates.any():
             if self._stop_outcome is not None:

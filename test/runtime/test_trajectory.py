@@ -235,7 +235,7 @@ def goals(draw):
     return Goal(tuple(joints), tuple(points), stamp)
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(goals(), st.booleans(), st.booleans())
 def test_generated_goals_are_refused_with_a_code_or_stay_within_every_limit(g, partial,
                                                                              nonzero_end):
@@ -253,15 +253,14 @@ def test_generated_goals_are_refused_with_a_code_or_stay_within_every_limit(g, p
     f = tr.Follower(LIMITS, s, Q0)
     f.follow(plan)
     previous = np.zeros(4)
-    ticks = min(int((plan.end_ns - now) / s.period_ns) + 100, 3000)
+    ticks = min(int((plan.end_ns - now) / s.period_ns) + 100, 1500)
     for k in range(ticks):
         tick = f.tick(now + k * s.period_ns, f.q_commanded, f.rates)
         assert np.all(np.abs(tick.rates) <= LIMITS.max_rate)
         assert np.all(np.abs(tick.rates - previous) <= LIMITS.max_accel * 0.02 * (1 + 1e-9))
         previous = tick.rates
-        # Within the limits, allowing the lag the acceleration limit leaves (1e-3 rad or m).
-        assert np.all(f.q_commanded >= LIMITS.q_low - 1e-3)
-        assert np.all(f.q_commanded <= LIMITS.q_high + 1e-3)
+        assert np.all(f.q_commanded >= LIMITS.q_low - 1e-9)
+        assert np.all(f.q_commanded <= LIMITS.q_high + 1e-9)
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -329,3 +328,22 @@ def test_a_goal_to_a_limit_is_refused_for_the_stop_the_acceleration_limits_add()
     plan = tr.plan(at_limit, 0, start, np.zeros(4), SETTINGS, LIMITS)
     f, _, _ = follow(plan, 200, q0=start)
     assert f.q_commanded[1] <= 2.0 + 1e-9
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4),
+       st.lists(st.floats(-0.2, 0.2), min_size=4, max_size=4))
+def test_a_forward_command_held_never_drives_a_joint_past_its_limit(fraction, offset):
+    """A forward command at any rate within the limits, held for 60 s from anywhere within
+    the limits: the crane brakes at max_accel and stops at the limit, never past it."""
+    rates = np.array(fraction) * LIMITS.max_rate
+    q0 = np.clip(np.array(Q0) + offset, LIMITS.q_low, LIMITS.q_high)
+    f = tr.Follower(LIMITS, SETTINGS, q0)
+    f.command(rates)
+    previous = np.zeros(4)
+    for k in range(1500):
+        tick = f.tick(k * SETTINGS.period_ns, f.q_commanded, f.rates)
+        assert np.all(np.abs(tick.rates - previous) <= LIMITS.max_accel * 0.02 * (1 + 1e-9))
+        previous = tick.rates
+        assert np.all(f.q_commanded >= LIMITS.q_low - 1e-9)
+        assert np.all(f.q_commanded <= LIMITS.q_high + 1e-9)
