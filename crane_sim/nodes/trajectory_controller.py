@@ -23,6 +23,7 @@ Run: python -m crane_sim.nodes.trajectory_controller --ros-args --params-file co
 """
 from __future__ import annotations
 
+import struct
 from dataclasses import replace
 from typing import Any
 
@@ -32,6 +33,7 @@ from control_msgs.msg import JointTrajectoryControllerState
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -100,8 +102,7 @@ class TrajectoryController(Node):
                            if self.setup.trajectory_file else None)
         q0 = np.array(self.setup.dynamics.q0, dtype=float)
         self.follower = tr.Follower(self.setup.limits, self.setup.settings, q0)
-        self._measured: tuple[int, Any, Any] | None = None
-        self._index: dict[str, int] | None = None
+        self._measured: tuple[int, bytes] | None = None
         self._last_clock_ns = -1
         self._last_command: bytes | None = None
         self._started = False
@@ -114,8 +115,9 @@ class TrajectoryController(Node):
         self._state_pub = self.create_publisher(JointTrajectoryControllerState,
                                                 '~/controller_state', _ros.TOPIC_QOS)
         self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
+        # Raw: a tick reads the stamp only, and decodes the state when it is this tick's.
         self.create_subscription(JointState, 'joint_states', self._on_joint_states,
-                                 _ros.TOPIC_QOS)
+                                 _ros.TOPIC_QOS, raw=True)
         self.create_subscription(JointTrajectory, '~/joint_trajectory', self._on_trajectory,
                                  _ros.TOPIC_QOS)
         self.create_subscription(Float64MultiArray, FORWARD_TOPIC, self._on_forward,
@@ -131,24 +133,34 @@ class TrajectoryController(Node):
             f'shaper {self.setup.shaper}; {what}; waiting for the clock')
 
     # --- inputs -------------------------------------------------------------------------
-    def _on_joint_states(self, msg: JointState) -> None:
-        if self._index is None or len(msg.name) != len(self._index):
-            names = list(msg.name)
-            if not all(j in names for j in tr.JOINTS):
-                return
-            self._index = {j: names.index(j) for j in tr.JOINTS}
-        idx = [self._index[j] for j in tr.JOINTS]
-        if len(msg.position) < len(msg.name) or len(msg.velocity) < len(msg.name):
-            return
-        self._measured = (_ns(msg.header.stamp), np.array([msg.position[i] for i in idx]),
-                          np.array([msg.velocity[i] for i in idx]))
+    def _on_joint_states(self, data: bytes) -> None:
+        if len(data) >= 12:   # CDR: the encapsulation, then header.stamp (int32, uint32)
+            sec, nanosec = struct.unpack_from('<iI', data, 4)
+            self._measured = (sec * NS + nanosec, data)
 
     def _state_now(self) -> tuple[Any, Any]:
         """The joints' positions and rates now: joint_states of this tick if held, else where
         the commands drove them."""
         if self._measured is not None and self._measured[0] == self._last_clock_ns:
-            return self._measured[1], self._measured[2]
+            state = self._decoded(self._measured[1])
+            if state is not None:
+                return state
         return self.follower.q_commanded.copy(), self.follower.rates.copy()
+
+    def _decoded(self, data: bytes) -> tuple[Any, Any] | None:
+        """(positions, rates) of the four joints of a serialized JointState (None: it does not
+        name them all, or its arrays are short)."""
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception:   # noqa: BLE001 (rclpy raises bare errors on bad CDR)
+            return None
+        names = list(msg.name)
+        if not all(j in names for j in tr.JOINTS) or min(len(msg.position),
+                                                          len(msg.velocity)) < len(names):
+            return None
+        idx = [names.index(j) for j in tr.JOINTS]
+        return (np.array([msg.position[i] for i in idx]),
+                np.array([msg.velocity[i] for i in idx]))
 
     def _preempt(self, by: str) -> None:
         if self._active is not None:
@@ -274,7 +286,11 @@ class TrajectoryController(Node):
 
     def _publish_state(self, t_ns: int, tick: tr.Tick) -> None:
         """controller_state (serialized by a template, as crane_dynamics publishes its
-        state) and, while a goal is active, its feedback."""
+        state) when it has subscribers and, while a goal is active, its feedback."""
+        listened = self._state_pub.get_subscription_count() > 0
+        if not listened and self._active is None:
+            return
+
         def floats(values: Any) -> list[float]:
             return [float(x) for x in values]
         desired = {'positions': floats(tick.desired_q), 'velocities': floats(tick.desired_v),
@@ -286,9 +302,10 @@ class TrajectoryController(Node):
         fields = {'header': header, 'joint_names': list(tr.JOINTS), 'reference': desired,
                   'feedback': actual, 'error': error,
                   'output': {'velocities': floats(tick.rates)}, 'speed_scaling_factor': 1.0}
-        if self._state_template is None:
-            self._state_template = Template(JointTrajectoryControllerState, fields)
-        self._state_pub.publish(self._state_template.serialize(fields))
+        if listened:
+            if self._state_template is None:
+                self._state_template = Template(JointTrajectoryControllerState, fields)
+            self._state_pub.publish(self._state_template.serialize(fields))
         if self._active is not None:
             self._active[0].publish_feedback(conversions.build(FollowJointTrajectory.Feedback, {
                 'header': header, 'joint_names': list(tr.JOINTS), 'desired': desired,

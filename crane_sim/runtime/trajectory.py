@@ -120,6 +120,26 @@ class Limits:
     max_rate: Vec
     max_accel: Vec
 
+    @functools.cached_property
+    def rate_list(self) -> list[float]:
+        """max_rate as floats (the follower's per-tick arithmetic)."""
+        return [float(x) for x in self.max_rate]
+
+    @functools.cached_property
+    def accel_list(self) -> list[float]:
+        """max_accel as floats."""
+        return [float(x) for x in self.max_accel]
+
+    @functools.cached_property
+    def low_list(self) -> list[float]:
+        """q_low as floats."""
+        return [float(x) for x in self.q_low]
+
+    @functools.cached_property
+    def high_list(self) -> list[float]:
+        """q_high as floats."""
+        return [float(x) for x in self.q_high]
+
 
 @dataclass(frozen=True)
 class Settings:
@@ -141,10 +161,6 @@ class Settings:
         """The command period, ns."""
         return int(round(NS / self.rate_hz))
 
-
-_DERIVATIVE = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
-_SECOND = np.array([2.0, 6.0, 12.0, 20.0])
-"""d/du and d2/du2 of u^k: the factors k and k (k - 1) of the powers below them."""
 
 ShaperTable = tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]
 """Per joint, the shaper's impulse (amplitudes, times s); ((1.0,), (0.0,)) is no shaping."""
@@ -218,12 +234,12 @@ class Plan:
         """The unshaped trajectory's end, s after start_ns."""
         return float(self.knots_s[-1])
 
-    @property
+    @functools.cached_property
     def end_s(self) -> float:
         """The followed (shaped) trajectory's end, s after start_ns."""
         return self.raw_end_s + max(times[-1] for _, times in self.shapers)
 
-    @property
+    @functools.cached_property
     def end_ns(self) -> int:
         """The followed trajectory's end, ns (the clock's)."""
         return self.start_ns + int(round(self.end_s * NS))
@@ -257,21 +273,23 @@ class Plan:
             a = np.where(after[:, None], 0.0, a)
         return q, v, a
 
-    def _raw_at(self, tau: float) -> tuple[Vec, Vec, Vec]:
-        """Unshaped q, q', q'' (4,) at one tau (s after start_ns), as _raw."""
-        knots = self.knots_s
+    def _raw_at(self, tau: float) -> tuple[list[float], list[float], list[float]]:
+        """Unshaped q, q', q'' (4 floats each) at one tau (s after start_ns), as _raw, in
+        plain floats: a tick's few numbers cost less so than as arrays."""
+        knots = self._knot_list
         if tau < knots[0]:
-            v0 = self.start_velocity
-            return self.coefficients[0, :, 0] + v0 * (tau - knots[0]), v0, np.zeros(4)
-        j = min(bisect.bisect_right(self._knot_list, tau) - 1, len(knots) - 2)
+            v0 = self._start_velocity_list
+            return ([c0 + v * (tau - knots[0]) for c0, v in zip(self._first_positions, v0)],
+                    list(v0), [0.0] * 4)
+        j = min(bisect.bisect_right(knots, tau) - 1, len(knots) - 2)
         u = min(tau - knots[j], knots[j + 1] - knots[j])
-        c = self.coefficients[j]
-        powers = np.array([1.0, u, u * u, u ** 3, u ** 4, u ** 5])
-        q = c @ powers
+        q, v, a = [], [], []
+        for c0, c1, c2, c3, c4, c5 in self._coefficient_list[j]:
+            q.append(c0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5)))))
+            v.append(c1 + u * (2.0 * c2 + u * (3.0 * c3 + u * (4.0 * c4 + u * 5.0 * c5))))
+            a.append(2.0 * c2 + u * (6.0 * c3 + u * (12.0 * c4 + u * 20.0 * c5)))
         if tau >= knots[-1]:   # the last point held, as _raw
-            return q, self.end_velocity.copy(), np.zeros(4)
-        v = c[:, 1:] @ (_DERIVATIVE * powers[:5])
-        a = c[:, 2:] @ (_SECOND * powers[:4])
+            return q, list(self._end_velocity_list), [0.0] * 4
         return q, v, a
 
     def at(self, t_ns: int) -> tuple[Vec, Vec, Vec]:
@@ -279,19 +297,36 @@ class Plan:
         one time, without its array overhead (the follower's every tick)."""
         tau = (t_ns - self.start_ns) / NS
         if self.shapers == NO_SHAPING:
-            return self._raw_at(tau)
-        q, v, a = np.zeros(4), np.zeros(4), np.zeros(4)
+            q, v, a = self._raw_at(tau)
+            return np.array(q), np.array(v), np.array(a)
+        q, v, a = [0.0] * 4, [0.0] * 4, [0.0] * 4
         for i, (amps, times) in enumerate(self.shapers):
             for amp, delay in zip(amps, times):
                 rq, rv, ra = self._raw_at(tau - delay)
                 q[i] += amp * rq[i]
                 v[i] += amp * rv[i]
                 a[i] += amp * ra[i]
-        return q, v, a
+        return np.array(q), np.array(v), np.array(a)
 
     @functools.cached_property
     def _knot_list(self) -> list[float]:
         return [float(k) for k in self.knots_s]
+
+    @functools.cached_property
+    def _coefficient_list(self) -> list[list[list[float]]]:
+        return self.coefficients.tolist()   # type: ignore[no-any-return]
+
+    @functools.cached_property
+    def _first_positions(self) -> list[float]:
+        return [float(x) for x in self.coefficients[0, :, 0]]
+
+    @functools.cached_property
+    def _start_velocity_list(self) -> list[float]:
+        return [float(x) for x in self.start_velocity]
+
+    @functools.cached_property
+    def _end_velocity_list(self) -> list[float]:
+        return [float(x) for x in self.end_velocity]
 
     def sample(self, t_ns: Sequence[int] | npt.NDArray[np.int64]) -> tuple[Vec, Vec, Vec]:
         """The followed (shaped) q, q', q'' (n, 4) at clock times t_ns (ns), each joint's
@@ -616,23 +651,31 @@ def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, v_now: Vec,
 def limit_rates(previous: Vec, wanted: Vec, limits: Limits, dt_s: float) -> Vec:
     """The next command: wanted rates (4,) clipped to the rate limits, reached from previous
     (4,) with at most max_accel * dt_s change per joint."""
-    step = limits.max_accel * dt_s
-    clipped = np.clip(wanted, -limits.max_rate, limits.max_rate)
-    return np.clip(clipped, previous - step, previous + step)
+    out = []
+    for p, w, top, accel in zip(previous.tolist(), np.asarray(wanted).tolist(),
+                                limits.rate_list, limits.accel_list):
+        w = min(max(w, -top), top)
+        step = accel * dt_s
+        out.append(min(max(w, p - step), p + step))
+    return np.array(out)
 
 
 def brake_for_limits(q: Vec, previous: Vec, rates: Vec, limits: Limits, dt_s: float) -> Vec:
     """The next rates (4,), braked at max_accel for every joint that could not otherwise stop
     before its position limit (from q (4,), at rates previous, the next command rates): what
     keeps a forward command, or a crane off its planned path, from driving a joint past it."""
-    step = limits.max_accel * dt_s
-    q_next = q + 0.5 * dt_s * (previous + rates)
-    # The stop at max_accel, on the command grid: v^2 / 2a and half a step more.
-    stop = rates * np.abs(rates) / (2.0 * limits.max_accel) + 0.5 * dt_s * rates
-    high = (rates > 0) & (q_next + stop > limits.q_high)
-    low = (rates < 0) & (q_next + stop < limits.q_low)
-    braked = np.where(high, np.maximum(previous - step, 0.0), rates)
-    return np.where(low, np.minimum(previous + step, 0.0), braked)
+    out = []
+    for x, p, r, low, high, accel in zip(q.tolist(), previous.tolist(), rates.tolist(),
+                                         limits.low_list, limits.high_list, limits.accel_list):
+        # Where it would come to rest after this step, braking at max_accel on the command
+        # grid: v^2 / 2a and half a step more.
+        rest = x + 0.5 * dt_s * (p + r) + r * abs(r) / (2.0 * accel) + 0.5 * dt_s * r
+        if r > 0.0 and rest > high:
+            r = max(p - accel * dt_s, 0.0)
+        elif r < 0.0 and rest < low:
+            r = min(p + accel * dt_s, 0.0)
+        out.append(r)
+    return np.array(out)
 
 
 def check_forward_command(data: Sequence[float], joints: Sequence[str],
