@@ -33,7 +33,6 @@ from control_msgs.msg import JointTrajectoryControllerState
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -49,8 +48,47 @@ from crane_sim.nodes.serialized import Template
 from crane_sim.runtime import trajectory as tr
 
 NS = tr.NS
+HISTORY_TICKS = 500
+"""How many ticks of commanded state are kept to advance a late joint_states to now."""
 FORWARD_TOPIC = 'crane_velocity_controller/commands'
 """forward_command_controller's topic (relative, like every name of the contract)."""
+
+
+def joint_state_arrays(data: bytes) -> tuple[list[str], tuple[float, ...], tuple[float, ...]]:
+    """name, position and velocity of a sensor_msgs/JointState in CDR (little endian, as rmw
+    serializes it), read directly: a tenth of rclpy's deserialization, every tick.
+
+    Raises:
+        struct.error, UnicodeDecodeError, ValueError: the bytes are not such a message.
+    """
+    if data[:2] != b'\x00\x01':
+        raise ValueError('not little-endian CDR')
+    pos = 4 + 8   # the encapsulation, header.stamp
+
+    def align(pos: int, size: int) -> int:
+        return pos + (-(pos - 4) % size)
+
+    def string(pos: int) -> tuple[str, int]:
+        pos = align(pos, 4)
+        (length,) = struct.unpack_from('<I', data, pos)
+        return data[pos + 4:pos + 3 + length].decode(), pos + 4 + length
+
+    _, pos = string(pos)   # header.frame_id
+    pos = align(pos, 4)
+    (count,) = struct.unpack_from('<I', data, pos)
+    pos += 4
+    names = []
+    for _ in range(count):
+        name, pos = string(pos)
+        names.append(name)
+    arrays = []
+    for _ in range(2):
+        pos = align(pos, 4)
+        (count,) = struct.unpack_from('<I', data, pos)
+        pos = align(pos + 4, 8) if count else pos + 4
+        arrays.append(struct.unpack_from(f'<{count}d', data, pos))
+        pos += 8 * count
+    return names, arrays[0], arrays[1]
 
 
 def _ns(duration: Any) -> int:
@@ -103,6 +141,7 @@ class TrajectoryController(Node):
         q0 = np.array(self.setup.dynamics.q0, dtype=float)
         self.follower = tr.Follower(self.setup.limits, self.setup.settings, q0)
         self._measured: tuple[int, bytes] | None = None
+        self._decoded_at: tuple[int, tuple[Any, Any] | None] | None = None
         self._last_clock_ns = -1
         self._last_command: bytes | None = None
         self._started = False
@@ -115,9 +154,14 @@ class TrajectoryController(Node):
         self._state_pub = self.create_publisher(JointTrajectoryControllerState,
                                                 '~/controller_state', _ros.TOPIC_QOS)
         self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
-        # Raw: a tick reads the stamp only, and decodes the state when it is this tick's.
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states,
-                                 _ros.TOPIC_QOS, raw=True)
+        # joint_states are taken at each tick by a reader node the executor never waits on:
+        # a wake of the executor for every state (one a step) cost about 0.4 ms of this
+        # process's CPU a step, more than the rest of the tick.
+        self._reader = Node(f'{self.get_name()}_joint_states', context=self.context,
+                            start_parameter_services=False)
+        self._states = self._reader.create_subscription(
+            JointState, 'joint_states', lambda _: None, _ros.TOPIC_QOS, raw=True)
+        self._history: dict[int, tuple[Any, Any]] = {}
         self.create_subscription(JointTrajectory, '~/joint_trajectory', self._on_trajectory,
                                  _ros.TOPIC_QOS)
         self.create_subscription(Float64MultiArray, FORWARD_TOPIC, self._on_forward,
@@ -133,34 +177,43 @@ class TrajectoryController(Node):
             f'shaper {self.setup.shaper}; {what}; waiting for the clock')
 
     # --- inputs -------------------------------------------------------------------------
-    def _on_joint_states(self, data: bytes) -> None:
-        if len(data) >= 12:   # CDR: the encapsulation, then header.stamp (int32, uint32)
-            sec, nanosec = struct.unpack_from('<iI', data, 4)
-            self._measured = (sec * NS + nanosec, data)
+    def _take_states(self) -> None:
+        """The newest joint_states waiting (its stamp, the bytes), the others dropped."""
+        with self._states.handle:
+            while (taken := self._states.handle.take_message(JointState, True)) is not None:
+                data = taken[0]
+                if len(data) >= 12:   # CDR: the encapsulation, then header.stamp
+                    sec, nanosec = struct.unpack_from('<iI', data, 4)
+                    self._measured = (sec * NS + nanosec, data)
 
     def _state_now(self) -> tuple[Any, Any]:
-        """The joints' positions and rates now: joint_states of this tick if held, else where
-        the commands drove them."""
-        if self._measured is not None and self._measured[0] == self._last_clock_ns:
-            state = self._decoded(self._measured[1])
+        """The joints' positions and rates now: the newest joint_states, advanced by what the
+        commands did since its stamp (in lockstep: the crane's state now, exactly); without
+        one, where the commands drove the joints."""
+        q, r = self.follower.q_commanded, self.follower.rates
+        self._take_states()
+        if self._measured is not None and self._measured[0] in self._history:
+            if self._decoded_at is None or self._decoded_at[0] != self._measured[0]:
+                self._decoded_at = (self._measured[0], self._decoded(self._measured[1]))
+            state = self._decoded_at[1]
             if state is not None:
-                return state
-        return self.follower.q_commanded.copy(), self.follower.rates.copy()
+                q_then, r_then = self._history[self._measured[0]]
+                return state[0] + (q - q_then), state[1] + (r - r_then)
+        return q.copy(), r.copy()
 
-    def _decoded(self, data: bytes) -> tuple[Any, Any] | None:
+    @staticmethod
+    def _decoded(data: bytes) -> tuple[Any, Any] | None:
         """(positions, rates) of the four joints of a serialized JointState (None: it does not
-        name them all, or its arrays are short)."""
+        name them all, its arrays are short, or the bytes are not a JointState)."""
         try:
-            msg = deserialize_message(data, JointState)
-        except Exception:   # noqa: BLE001 (rclpy raises bare errors on bad CDR)
+            names, position, velocity = joint_state_arrays(data)
+        except (struct.error, UnicodeDecodeError, ValueError):
             return None
-        names = list(msg.name)
-        if not all(j in names for j in tr.JOINTS) or min(len(msg.position),
-                                                          len(msg.velocity)) < len(names):
+        if not all(j in names for j in tr.JOINTS) or min(len(position),
+                                                          len(velocity)) < len(names):
             return None
         idx = [names.index(j) for j in tr.JOINTS]
-        return (np.array([msg.position[i] for i in idx]),
-                np.array([msg.velocity[i] for i in idx]))
+        return (np.array([position[i] for i in idx]), np.array([velocity[i] for i in idx]))
 
     def _preempt(self, by: str) -> None:
         if self._active is not None:
@@ -253,10 +306,14 @@ class TrajectoryController(Node):
             self._preempt('a reset of the crane (the clock went back)')
             self.follower = tr.Follower(self.setup.limits, self.setup.settings,
                                         np.array(self.setup.dynamics.q0, dtype=float))
+            self._history.clear()
         self._last_clock_ns = t
         self._ticks += 1
         if self._ticks % max(1, int(self.setup.settings.rate_hz)) == 0:
             self._check_single_commander()
+        self._history[t] = (self.follower.q_commanded.copy(), self.follower.rates.copy())
+        if len(self._history) > HISTORY_TICKS:
+            del self._history[next(iter(self._history))]   # the oldest (insertion order)
         q, v = self._state_now()
         tick = self.follower.tick(t, q, v)
         self.publish_command(t + self.setup.settings.period_ns, tick.rates)
@@ -323,6 +380,12 @@ class TrajectoryController(Node):
         if others:
             raise CraneSimError(f'another commander publishes {contract.COMMAND.name} '
                                 f'({", ".join(others)}): one commander at a time; stopping')
+
+
+    def destroy_node(self) -> None:
+        """Destroy the joint_states reader with the node."""
+        self._reader.destroy_node()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

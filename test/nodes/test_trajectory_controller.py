@@ -326,3 +326,25 @@ def test_a_second_commander_is_refused_with_a_clear_error(ros_env, tmp_path, obs
         assert ctl.wait() == 2
         assert 'another commander publishes crane/command' in ctl.stderr
         assert 'one commander at a time' in ctl.stderr
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(max_size=12), st.lists(st.text(max_size=9), max_size=7),
+       st.lists(st.floats(), max_size=7), st.lists(st.floats(), max_size=7),
+       st.binary(max_size=64))
+def test_joint_states_read_from_their_bytes_as_rclpy_reads_them(frame, names, position,
+                                                                  velocity, garbage):
+    """The controller reads joint_states' CDR itself (a tenth of rclpy's cost): it gets what
+    rclpy's deserialization gets, and bytes of anything else are refused, not raised."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from crane_sim.nodes.trajectory_controller import TrajectoryController, joint_state_arrays
+    msg = JointState(name=names, position=position, velocity=velocity)
+    msg.header.frame_id = frame
+    data = serialize_message(msg)
+    got = joint_state_arrays(data)
+    back = deserialize_message(data, JointState)
+    assert got[0] == list(back.name)
+    assert np.array_equal(got[1], back.position, equal_nan=True)
+    assert np.array_equal(got[2], back.velocity, equal_nan=True)
+    assert TrajectoryController._decoded(garbage) is None
