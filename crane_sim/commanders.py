@@ -58,7 +58,8 @@ def _profiles(request: Request, scenario: Any) -> Commanded:
 def _trajectory(request: Request, scenario: Any) -> Commanded:
     import numpy as np
 
-    from crane_sim.runtime.trajectory import command_segments, controller_setup, file_plan
+    from crane_sim.model.commanded import command_segments
+    from crane_sim.runtime.trajectory import command_table, controller_setup, file_plan
     if request.trajectory is None:
         raise ParameterError('--commander trajectory: no --trajectory FILE.yaml given; '
                              'allowed: a JointTrajectory in YAML (config/trajectories/)')
@@ -70,8 +71,9 @@ def _trajectory(request: Request, scenario: Any) -> Commanded:
     setup = controller_setup(scenario.parameters, own)
     plan = file_plan(setup, path)
     duration = plan.end_ns / 1e9 if request.duration_s is None else request.duration_s
-    segments = command_segments(plan, np.array(setup.dynamics.q0, dtype=float), setup.limits,
-                                setup.settings, to_ns(duration))
+    q0 = np.array(setup.dynamics.q0, dtype=float)
+    t_ns, rates = command_table(plan, q0, setup.limits, setup.settings, to_ns(duration))
+    segments = command_segments(q0, t_ns, rates, to_ns(duration), hold=False)
     section = {'trajectory_file': str(path)}
     if request.shaper is not None:
         section['shaper'] = request.shaper

@@ -1038,32 +1038,19 @@ def cycle_goal(cycle: Any, q0: Sequence[float]) -> Goal:
     return Goal(JOINTS, tuple(points))
 
 
-def command_segments(plan_: Plan, q0: Vec, limits: Limits, settings: Settings,
-                     end_ns: int) -> Any:
-    """The actuator motion (a model.profiles.SegmentTable from 0 to end_ns) that the crane
-    makes under the follower's commands for plan_ (started at 0 from rest at q0): the rates
-    ramp linearly between the commands of successive ticks, as crane_dynamics integrates
-    them. What offline runs integrate with --commander trajectory."""
-    from crane_sim.model.profiles import SegmentTable
+def command_table(plan_: Plan, q0: Vec, limits: Limits, settings: Settings,
+                  end_ns: int) -> tuple[npt.NDArray[np.int64], Vec]:
+    """The commands the follower sends for plan_ (started at 0 from rest at q0), one per tick
+    from 0 to end_ns: (times (n,) ns, rates (n, 4)), the table offline runs integrate with
+    --commander trajectory (model.commanded.command_segments: ramped between rows, as
+    crane_dynamics follows its commands)."""
     follower = Follower(limits, settings, q0)
     follower.follow(plan_)
-    dt_ns = settings.period_ns
-    t_ns = np.arange(0, end_ns + 1, dt_ns, dtype=np.int64)
-    if t_ns[-1] != end_ns:
-        t_ns = np.append(t_ns, end_ns)
+    t_ns = np.arange(0, end_ns + 1, settings.period_ns, dtype=np.int64)
     rates = np.zeros((len(t_ns), 4))
-    q = np.zeros((len(t_ns), 4))
-    q[0] = q0
     for k in range(len(t_ns) - 1):
-        if t_ns[k + 1] - t_ns[k] == dt_ns:
-            rates[k + 1] = follower.tick(int(t_ns[k]), follower.q_commanded, rates[k]).rates
-        else:   # a last, partial step: the rates held
-            rates[k + 1] = rates[k]
-        q[k + 1] = q[k] + 0.5 * (rates[k] + rates[k + 1]) * (t_ns[k + 1] - t_ns[k]) / NS
-    dt = np.diff(t_ns) / NS
-    accel = np.diff(rates, axis=0) / dt[:, None]
-    return SegmentTable(t_ns, t_ns / NS, q[:-1], rates[:-1], accel)
-
+        rates[k + 1] = follower.tick(int(t_ns[k]), follower.q_commanded, rates[k]).rates
+    return t_ns, rates
 
 def _per_actuator(prefix: str, given: dict[str, Any]) -> Vec:
     """The crane_dynamics parameters prefix<actuator>_<unit> (4,), given over the defaults."""

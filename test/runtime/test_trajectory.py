@@ -13,6 +13,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from crane_sim.model.commanded import command_segments
 from crane_sim.model.profiles import cycle_segments, to_ns
 from crane_sim.model.scenario import load_scenario
 from crane_sim.runtime import trajectory as tr
@@ -55,7 +56,9 @@ def test_the_paper_cycle_as_a_trajectory_is_the_cycle():
     scenario = load_scenario([PAPER])
     cycle, q0 = scenario.cycle, np.array(scenario.dynamics.q0)
     plan = tr.plan(tr.cycle_goal(cycle, q0), 0, q0, np.zeros(4), SETTINGS, LIMITS)
-    segs = tr.command_segments(plan, q0, LIMITS, SETTINGS, to_ns(cycle.duration_s))
+    end = to_ns(cycle.duration_s)
+    segs = command_segments(q0, *tr.command_table(plan, q0, LIMITS, SETTINGS, end), end,
+                            hold=False)
     ref = cycle_segments(cycle, q0, to_ns(cycle.duration_s))
     for t in np.arange(0.0, cycle.duration_s, 0.013):
         q, v, _ = segs.state_at(t)
