@@ -1,8 +1,10 @@
 """crane-sim: offline runs, the paper's experiment, the ROS graph, and bag tools.
 
     crane-sim simulate PARAMS.yaml [PARAMS.yaml ...] --output DIR [--csv] [--plot] [--shaper S]
+        [--commander profiles|trajectory --trajectory FILE.yaml]
     crane-sim paper --output DIR
-    crane-sim run PARAMS.yaml --output DIR [--shaper S]
+    crane-sim run PARAMS.yaml --output DIR [--shaper S] [--commander C --trajectory FILE.yaml]
+    crane-sim trajectory send FILE.yaml [--namespace NS] [--timeout S]
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG | bag repair BAG
     crane-sim plot BAG --output DIR [--params FILES] [-p NAME:=VALUE]
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1] [--window START:END ...]
@@ -115,6 +117,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
     from crane_sim.bag.offline import write_trajectory_bag
     from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
+    from crane_sim.commanders import Request, commanded
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
     from crane_sim.report.score import REFERENCE_KEY, reference_yaml
@@ -124,22 +127,27 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                              control_overrides=_shaper(args))
     stopped = None
     if args.commands is not None:
-        if args.commander not in (None, 'profiles'):
+        if args.commander != 'profiles' or args.trajectory is not None:
             raise ParameterError(f'--commands and --commander {args.commander}: one of them '
                                  'commands the crane; allowed: either')
         run = _commanded(scenario, args)
-    elif args.commander in (None, 'profiles'):
-        run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
-                       method=args.method, progress=_progress('simulate'))
     else:
-        from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
-        settings = controller_settings(args.params, _overrides(args.controller_param))
-        try:
-            run = closed_loop(scenario, settings, name=args.commander,
-                              duration_s=_duration(args.duration),
-                              progress=_progress('simulate'))
-        except ControllerRunError as err:
-            run, stopped = err.trajectory, err
+        command = commanded(args.commander, Request(
+            tuple(args.params), args.shaper, args.trajectory, _duration(args.duration),
+            tuple(_overrides(args.controller_param).items())), scenario)
+        if command.controller is None:
+            run = simulate(scenario.dynamics, scenario.cycle, duration_s=command.duration_s,
+                           method=args.method, progress=_progress('simulate'),
+                           segments=command.segments)
+        else:
+            from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
+            settings = controller_settings(args.params, _overrides(args.controller_param))
+            try:
+                run = closed_loop(scenario, settings, name=command.controller,
+                                  duration_s=command.duration_s,
+                                  progress=_progress('simulate'))
+            except ControllerRunError as err:
+                run, stopped = err.trajectory, err
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
@@ -243,7 +251,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                   real_time_factor=_real_time_factor(args.real_time_factor),
                   record=not args.no_record, plot=not args.no_record,
                   control_overrides=_shaper(args), commander=args.commander,
-                  controller_overrides=_overrides(args.controller_param))
+                  controller_overrides=_overrides(args.controller_param),
+                  trajectory=args.trajectory)
     except LaunchError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 1
@@ -261,16 +270,21 @@ def _add_param(sub: argparse.ArgumentParser) -> None:
 
 
 def _add_shaper(sub: argparse.ArgumentParser) -> None:
+    from crane_sim.commanders import COMMANDER_HELP
     from crane_sim.model.schema import SHAPERS
     sub.add_argument('--shaper', choices=SHAPERS,
-                     help='input shaper (default: the control_profiles parameter shaper)')
+                     help="input shaper (default: the commander's parameter shaper)")
+    sub.add_argument('--commander', metavar='NAME', default='profiles', help=COMMANDER_HELP)
+    sub.add_argument('--trajectory', type=Path, metavar='FILE.yaml',
+                     help='the JointTrajectory the trajectory commander follows '
+                          '(config/trajectories/)')
 
 
-def _add_commander(sub: argparse.ArgumentParser) -> None:
-    sub.add_argument('--commander', metavar='NAME',
-                     help='what commands the crane: profiles (the duty cycle, the default), '
-                     'feedback (the anti-sway controller), or module:attribute of your '
-                     'controller class (docs/control.md)')
+def cmd_trajectory(args: argparse.Namespace) -> int:
+    """crane-sim trajectory send: a FollowJointTrajectory goal from a YAML file."""
+    from crane_sim.trajectory_client import main as send_main
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return send_main(args.file, args.namespace or '', args.timeout)
 
 
 def cmd_score(args: argparse.Namespace) -> int:
@@ -456,7 +470,6 @@ def parser() -> argparse.ArgumentParser:
                      help='with --commands: hold each row until the next (as an FMU holds its '
                      'inputs), instead of ramping to it')
     _add_shaper(sim)
-    _add_commander(sim)
     sim.add_argument('-c', dest='controller_param', action='append', default=[],
                      metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     sim.set_defaults(func=cmd_simulate)
@@ -474,7 +487,6 @@ def parser() -> argparse.ArgumentParser:
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
     _add_shaper(run)
-    _add_commander(run)
     run.add_argument('-c', dest='controller_param', action='append', default=[],
                      metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     run.set_defaults(func=cmd_run)
@@ -508,6 +520,19 @@ def parser() -> argparse.ArgumentParser:
                       help='params files of the run (default: those stored in the bag)')
     _add_param(plot)
     plot.set_defaults(func=cmd_plot)
+
+    traj = sub.add_parser('trajectory', help='send a joint trajectory to the trajectory '
+                          'controller (FollowJointTrajectory)')
+    traj_sub = traj.add_subparsers(dest='action', required=True)
+    send = traj_sub.add_parser('send', help='send FILE.yaml as a goal, show progress, print '
+                               'the result code and the final joint errors')
+    send.add_argument('file', type=Path, metavar='FILE.yaml',
+                      help='a JointTrajectory in YAML (config/trajectories/)')
+    send.add_argument('--namespace', help="the crane's namespace (default: the root)")
+    send.add_argument('--timeout', type=float, metavar='S',
+                      help='wall seconds to wait for the result (default: 60 plus ten times '
+                           'the trajectory)')
+    send.set_defaults(func=cmd_trajectory)
 
     met = sub.add_parser('metrics', help='sway metrics of each motion of a bag or run')
     met.add_argument('bag', type=Path, metavar='BAG_OR_RUN',
