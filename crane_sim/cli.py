@@ -86,12 +86,16 @@ def _real_time_factor(text: str | None) -> float | None:
             from err
 
 
-def _output_dir(path: Path) -> Path:
-    """Refuse an --output that exists and is not a folder."""
-    if path.exists() and not path.is_dir():
-        raise ParameterError(f'--output = {str(path)!r}: exists and is not a folder; allowed: '
-                             'a folder, or a path that does not exist yet')
-    return path
+def _output_dir(path: Path, option: str = '--output') -> Path:
+    """An output folder that can be written (created with its parents), checked first."""
+    from crane_sim.output_path import check_output
+    return check_output(path, option, folder=True)
+
+
+def _output_file(path: Path, option: str) -> Path:
+    """An output file that can be written (its folder created), checked first."""
+    from crane_sim.output_path import check_output
+    return check_output(path, option, folder=False)
 
 
 def _progress(label: str) -> Callable[[float, float], None]:
@@ -109,7 +113,7 @@ def _progress(label: str) -> Callable[[float, float], None]:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
     from crane_sim.bag.offline import write_trajectory_bag
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
+    from crane_sim.bag.trajectory import parameters_custom_data, write_csv
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
 
@@ -122,8 +126,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     bag = output / 'bag'
     if bag.exists():
         shutil.rmtree(bag)
-    write_trajectory_bag(bag, scenario.dynamics, run, custom_data={
-        PARAMETERS_KEY: parameters_yaml(scenario.parameters)})
+    write_trajectory_bag(bag, scenario.dynamics, run,
+                         custom_data=parameters_custom_data(scenario.parameters))
     good = _good_steps(run)
     print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
     if args.csv:
@@ -216,6 +220,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
             print(f'crane-sim: error: {info.path}: metadata.yaml disagrees with the .mcap '
                   f'files in {len(info.problems)} place(s) (listed above)', file=sys.stderr)
             return 1
+        return _info_parameters(args.bag)
     elif args.bag_command == 'recover':
         from crane_sim.bag.recover import recover_bag
         report = recover_bag(args.bag, args.output)
@@ -238,9 +243,34 @@ def cmd_bag(args: argparse.Namespace) -> int:
               f'{len(done.unchanged)} file(s) were right already; no message was changed')
     else:
         from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
+        csv = _output_file(args.csv, '--csv')
         run, _ = trajectory_from_bag(args.bag, _bag_params(args.params))
-        print(f'csv: {write_csv(run, args.csv)} ({len(run.t_ns)} steps)')
+        csv.parent.mkdir(parents=True, exist_ok=True)
+        print(f'csv: {write_csv(run, csv)} ({len(run.t_ns)} steps)')
         return _failed_run(args.bag)
+    return 0
+
+
+def _info_parameters(bag: Path) -> int:
+    """bag info's line on the stored crane_dynamics parameters (none for a bag without them);
+    1, and one line on stderr, when they disagree with their digest."""
+    from crane_sim.bag.reader import BagReader
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, PARAMETERS_SHA256_KEY, stored_parameters
+    from crane_sim.errors import BagError
+    with BagReader(bag) as reader:
+        custom = reader.metadata.custom_data
+    if PARAMETERS_KEY not in custom and PARAMETERS_SHA256_KEY not in custom:
+        return 0
+    try:
+        stored_parameters(custom, bag)
+    except BagError as err:
+        print('Parameters:        DISAGREE with their digest (edited after the run)')
+        print(f'crane-sim: error: {err}', file=sys.stderr)
+        return 1
+    digest = custom.get(PARAMETERS_SHA256_KEY)
+    print(f'Parameters:        {PARAMETERS_KEY}, ' + (
+        f'sha256 {digest.strip()[:12]}... matches' if digest else
+        'no digest (a bag written before crane_sim stored one)'))
     return 0
 
 
@@ -260,8 +290,9 @@ def _bag_params(paths: list[Path] | None) -> Any:
 def cmd_plot(args: argparse.Namespace) -> int:
     """The report's figures of a recorded (or offline) bag."""
     from crane_sim.bag.trajectory import trajectory_from_bag
+    folder = _output_dir(args.output)
     run, params = trajectory_from_bag(args.bag, _bag_params(args.params))
-    _plot(run, params.load.size_m, args.output, Path(args.bag).name)
+    _plot(run, params.load.size_m, folder, Path(args.bag).name)
     return _failed_run(args.bag)
 
 
@@ -277,6 +308,8 @@ class _Parser(argparse.ArgumentParser):
 def cmd_metrics(args: argparse.Namespace) -> int:
     """Sway metrics of each motion and of the time after the cycle (crane_sim.report.metrics)."""
     from crane_sim.report import metrics
+    if args.json:
+        _output_file(args.json, '--json')
     reports = []
     for bag in metrics.find_bags(args.bag):
         signals = metrics.signals_from_bag(bag, _bag_params(args.params))
@@ -315,9 +348,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ParameterError(f'--workers {args.workers}: allowed: an integer >= 1')
     if args.batch is not None and args.batch < 1:
         raise ParameterError(f'--batch {args.batch}: allowed: an integer >= 1 (runs per task)')
+    output = _output_dir(args.output)
     study = load_study(args.study)
     print(f'study {study.name}: {len(study.runs)} runs', file=sys.stderr, flush=True)
-    result = run_study(study, args.output, scheduler=args.scheduler, workers=args.workers,
+    result = run_study(study, output, scheduler=args.scheduler, workers=args.workers,
                        progress=not args.no_progress, batching=Batching(runs=args.batch))
     print(summary(study, result))
     return 130 if result.interrupted else 0
@@ -427,8 +461,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the crane-sim console script (argv None: sys.argv).
 
     Returns:
-        0; 1 for a run that failed (a model failure) or a bag of a failed run; 2 for bad
-        input (one line on stderr); 130 after Ctrl-C.
+        0; 1 for a run that failed (a model failure), a bag of a failed run, or a write the
+        file system refused; 2 for bad input or an output that cannot be written (one line on
+        stderr); 130 after Ctrl-C.
     """
     args = parser().parse_args(argv)
     if argv is None:
@@ -442,6 +477,12 @@ def main(argv: list[str] | None = None) -> int:
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 2
+    except OSError as err:
+        # The output was checked first; this is a write the file system refused later (a
+        # full disk, an I/O error): one line, as for a failed run.
+        where = f'{err.filename}: ' if err.filename else ''
+        print(f'crane-sim: error: {where}cannot write: {err.strerror or err}', file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print('crane-sim: interrupted', file=sys.stderr, flush=True)
         if argv is None:

@@ -15,3 +15,7 @@ class ModelError(CraneSimError):
 
 class BagError(CraneSimError):
     """A bag cannot be written or read: missing, truncated, corrupt, unknown type."""
+
+
+class OutputError(CraneSimError):
+    """A command or node cannot write where it was told to (its output, a file to write)."""

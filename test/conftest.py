@@ -7,7 +7,9 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -83,3 +85,20 @@ def processes() -> Iterator[list[subprocess.Popen[str]]]:
         if child.poll() is None:
             child.kill()
             child.wait()
+
+
+@contextmanager
+def small_tmpfs(parent: Path, size_kib: int) -> Iterator[Path]:
+    """A tmpfs of size_kib mounted under parent; skips the test if mounting is not allowed."""
+    mount = parent / f'tmpfs_{uuid.uuid4().hex[:8]}'
+    mount.mkdir()
+    result = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size_kib}k', 'tmpfs',
+                             str(mount)], capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        mount.rmdir()
+        pytest.skip(f'cannot mount a tmpfs here: {result.stderr.strip() or result.returncode}')
+    try:
+        yield mount
+    finally:
+        subprocess.run(['umount', '-l', str(mount)], check=False)
+        mount.rmdir()

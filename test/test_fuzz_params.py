@@ -58,7 +58,8 @@ def out_of_range(spec: ParamSpec) -> st.SearchStrategy[Any]:
         options.append(st.floats(min_value=spec.high, exclude_min=True, allow_infinity=False))
     if math.isfinite(spec.low):
         options.append(st.floats(max_value=spec.low, exclude_max=not spec.low_open,
-                                 allow_infinity=False))
+                                 allow_infinity=False).filter(
+                                     lambda x: not (spec.or_zero and x == 0)))
     if spec.kind.startswith('int'):
         options.append(st.floats(allow_nan=False, allow_infinity=False).filter(
             lambda x: x != int(x)))

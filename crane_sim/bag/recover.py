@@ -38,6 +38,7 @@ from crane_sim.bag.reader import BagReader
 from crane_sim.bag.repair import topic_counts
 from crane_sim.bag.scan import Scan, scan_mcap, write_mcap
 from crane_sim.bag.writer import DEFAULT_CHUNK_SIZE_BYTES, PROFILE, library_name
+from crane_sim.output_path import check_output
 
 _INDEX = re.compile(r'_(\d+)\.mcap$')
 RECOVERED_SUFFIX = '_recovered'
@@ -142,6 +143,7 @@ def recover_bag(path: str | Path, output: str | Path | None = None) -> RecoveryR
         BagReaderError: no such folder, or it holds no .mcap file.
         BagWriterError: output exists already, or cannot be written (a full disk): then
             nothing of it is left behind and the original is untouched.
+        OutputError: output cannot be written at all (a read-only place, a file in the way).
     """
     folder = bag_folder(path, 'recover')
     files = _mcap_files(folder)
@@ -164,6 +166,7 @@ def recover_bag(path: str | Path, output: str | Path | None = None) -> RecoveryR
         msg = (f'{target} exists already: not overwriting it (remove it, or give another '
                'output folder)')
         raise BagWriterError(msg)
+    check_output(target, 'the recovered bag (--output)', folder=True)
     pool = {cid: c for s in scans for cid, c in s.channels.items()}
     schemas = {sid: sc for s in scans for sid, sc in s.schemas.items()}
     kept: list[tuple[Path, Scan]] = []

@@ -4,7 +4,9 @@ gives, so recorded and offline runs are exported and plotted alike.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +23,9 @@ from crane_sim.model.system import Trajectory, output_table, parameter_vector, s
 
 PARAMETERS_KEY = 'crane_sim.parameters'
 """metadata.yaml custom_data key holding the crane_dynamics parameters as a params file."""
+PARAMETERS_SHA256_KEY = 'crane_sim.parameters_sha256'
+"""custom_data key beside PARAMETERS_KEY: the SHA-256 of its text (UTF-8), 64 lowercase hex
+digits, so that stored parameters edited after the run are told from the run's own."""
 
 _NEEDED = ('joint_states', 'load/odom', 'load/hook')
 
@@ -31,14 +36,54 @@ def parameters_yaml(given: dict[str, object]) -> str:
                      sort_keys=True)
 
 
+def parameters_digest(text: str) -> str:
+    """The PARAMETERS_SHA256_KEY value of a PARAMETERS_KEY text."""
+    return hashlib.sha256(text.encode('utf-8')).hexdigest()
+
+
+def parameters_custom_data(given: dict[str, object]) -> dict[str, str]:
+    """The custom_data pairs of a run's crane_dynamics parameters: the params file and its
+    digest. Every bag writer stores its parameters through this."""
+    text = parameters_yaml(given)
+    return {PARAMETERS_KEY: text, PARAMETERS_SHA256_KEY: parameters_digest(text)}
+
+
+def stored_parameters(custom_data: Mapping[str, str], path: str | Path) -> str | None:
+    """The PARAMETERS_KEY text of a bag's custom_data, checked against its digest (a bag
+    written before the digest existed has none, and is read as it is).
+
+    Returns:
+        The params file text; None when the bag stores no parameters.
+    Raises:
+        BagError: the digest disagrees with the text (the stored parameters were edited after
+            the run), or a digest without parameters.
+    """
+    text = custom_data.get(PARAMETERS_KEY)
+    digest = custom_data.get(PARAMETERS_SHA256_KEY)
+    if text is None:
+        if digest is not None:
+            raise BagError(f'{path}: custom_data holds {PARAMETERS_SHA256_KEY} but no '
+                           f'{PARAMETERS_KEY}: the stored parameters were removed; give the '
+                           'params files the run used (--params)')
+        return None
+    if digest is not None and digest.strip().lower() != parameters_digest(text):
+        raise BagError(
+            f'{path}: custom_data {PARAMETERS_KEY} disagrees with {PARAMETERS_SHA256_KEY} '
+            f'(stored {digest.strip()[:12]}..., the parameters hash to '
+            f'{parameters_digest(text)[:12]}...): the stored parameters were edited after the '
+            "run and may not be the run's; give the params files the run used (--params)")
+    return text
+
+
 def store_parameters(bag: str | Path, given: dict[str, object]) -> None:
-    """Add the run's crane_dynamics parameters to a closed bag's metadata.yaml custom_data
-    (and to its last file's `rosbag2` record), so that export and plot need no params files."""
+    """Add the run's crane_dynamics parameters and their digest to a closed bag's
+    metadata.yaml custom_data (and to its last file's `rosbag2` record), so that export and
+    plot need no params files."""
     from crane_sim.bag.repair import repair_bag
     folder = Path(bag)
     meta = read_metadata(folder)
     write_metadata(folder, dataclasses.replace(
-        meta, custom_data={**meta.custom_data, PARAMETERS_KEY: parameters_yaml(given)}))
+        meta, custom_data={**meta.custom_data, **parameters_custom_data(given)}))
     repair_bag(folder, only_last=True)
 
 
@@ -103,7 +148,7 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
     """
     with BagReader(path) as reader:
         if params is None:
-            text = reader.metadata.custom_data.get(PARAMETERS_KEY)
+            text = stored_parameters(reader.metadata.custom_data, path)
             if text is None:
                 raise BagError(f'{path}: the bag holds no {PARAMETERS_KEY}; give the params '
                                'files the run used (--params)')

@@ -20,7 +20,8 @@ class ParamSpec:
 
     kind is one of 'bool', 'int', 'float', 'str', 'float_array', 'int_array', 'str_array'.
     low/high bound every element of numeric kinds; choices bound 'str'; length fixes an array's
-    size (0: any size).
+    size (0: any size); or_zero allows 0 too, outside [low, high] (a value that switches a
+    feature off, such as real_time_factor 0: free running).
     """
 
     name: str
@@ -33,6 +34,7 @@ class ParamSpec:
     low_open: bool = False
     choices: tuple[str, ...] = ()
     length: int = 0
+    or_zero: bool = False
 
     def allowed(self) -> str:
         """Human-readable statement of the allowed values."""
@@ -42,6 +44,8 @@ class ParamSpec:
             return f'a {self.kind}'
         lo = '(' if self.low_open else '['
         rng = f'{lo}{self.low:g}, {self.high:g}]'
+        if self.or_zero:
+            rng = f'{rng}, or 0'
         if self.kind.endswith('_array'):
             size = f'{self.length} ' if self.length else ''
             return f'a list of {size}numbers, each in {rng}'
@@ -85,6 +89,8 @@ class ParamSpec:
             raise fail('not an integer')
         if not math.isfinite(value):
             raise fail('not finite')
+        if self.or_zero and value == 0:
+            return 0 if integer else 0.0
         below = value <= self.low if self.low_open else value < self.low
         if below or value > self.high:
             raise fail('out of range')
@@ -114,7 +120,10 @@ DYNAMICS: tuple[ParamSpec, ...] = (
     ParamSpec('substeps', 'int', 20, '', 'RK4 substeps per output step', 1, 10000),
     _f('diagnostics_rate_hz', 1.0, 'Hz', 'diagnostics publishing rate, simulation time',
        MIN_RATE_HZ, 10000.0),
-    _f('real_time_factor', 1.0, '', 'simulated seconds per wall second; 0 runs free', 0.0, 1e6),
+    # A paced step waits step / factor wall seconds; below 1e-3 that is no pace anyone waits
+    # for (1e-300 asked rclpy for a timer of 2e310 ns), and the pacer waits in short slices.
+    ParamSpec('real_time_factor', 'float', 1.0, '', 'simulated seconds per wall second; 0 runs'
+              ' free (as fast as it goes)', 1e-3, 1e6, or_zero=True),
     ParamSpec('lockstep', 'bool', False, '', 'integrate step k only once the command for step k'
               ' has arrived'),
     ParamSpec('publish_tf', 'bool', True, '', 'broadcast /tf where tf2_msgs imports'),

@@ -231,7 +231,8 @@ def declare_options(node: Node, options: type[Any], arrays: tuple[str, ...] = ('
     """Declare one parameter per field of a frozen options dataclass and build it from them.
 
     Fields named in arrays are string arrays that may be left unset (an empty tuple); every
-    other field takes its type and default from the dataclass; floats must be finite.
+    other field takes its type and default from the dataclass; floats must be finite. The
+    parameters are read-only: the options are read once, so a live change is refused.
 
     Raises:
         ParameterError: a value of the wrong type or not finite, an unknown parameter, or a
@@ -239,15 +240,18 @@ def declare_options(node: Node, options: type[Any], arrays: tuple[str, ...] = ('
     """
     values: dict[str, Any] = {}
     for name, spec in options.__dataclass_fields__.items():
+        # Read once, at start: a live change could not take effect, so rclpy refuses it.
+        fixed = ParameterDescriptor(name=name, read_only=True, additional_constraints=(
+            'read at start only: restart the node to change it'))
         if name in arrays:
-            node.declare_parameter(name, Parameter.Type.STRING_ARRAY)
+            node.declare_parameter(name, Parameter.Type.STRING_ARRAY, fixed)
             try:
                 values[name] = tuple(t for t in node.get_parameter(name).value if t)
             except ParameterUninitializedException:
                 values[name] = ()
         else:
             try:
-                values[name] = node.declare_parameter(name, spec.default).value
+                values[name] = node.declare_parameter(name, spec.default, fixed).value
             except ParameterException as err:
                 given = _override(node, name)
                 raise ParameterError(

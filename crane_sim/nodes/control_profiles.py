@@ -152,9 +152,13 @@ class ControlProfiles(Node):
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         flat = _ros.candidate(self._flat, [p for p in params if p.name != 'use_sim_time'])
         try:
-            cycle = checked_cycle(flat, self._crane)
+            cycle = checked_cycle(flat, self._crane)   # the check the same values get at start
         except ParameterError as err:
             return SetParametersResult(successful=False, reason=str(err))
+        except Exception as err:  # noqa: BLE001 - a value no check foresaw: refuse, stay up
+            names = ', '.join(sorted(p.name for p in params))
+            return SetParametersResult(successful=False, reason=(
+                f'{names}: refused: {type(err).__name__}: {err}'))
         self._flat, self.cycle = flat, cycle
         return SetParametersResult(successful=True)
 

@@ -97,8 +97,8 @@ class CraneDynamics(Node):
         super().__init__(DYNAMICS_NODE, **kwargs)
         _ros.declare(self, schema.DYNAMICS + NODE_PARAMETERS)
         self._flat = _ros.read(self, schema.DYNAMICS)
-        self.params = DynamicsParams.from_parameters(self._flat)
-        self._own = _ros.read(self, NODE_PARAMETERS)   # stop_at_s, max_rate.*, ...
+        # stop_at_s, max_rate.*, ...: checked here as on every live change (checked).
+        self.params, self._own = checked(self._flat, _ros.read(self, NODE_PARAMETERS))
         self._pending: DynamicsParams | None = None
         self._pending_names: list[str] = []
         self._executor = SingleThreadedExecutor(context=self.context)
@@ -268,15 +268,14 @@ class CraneDynamics(Node):
         return response
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        own = {spec.name: spec for spec in NODE_PARAMETERS}
+        own = {spec.name for spec in NODE_PARAMETERS}
         names = {p.name for p in params}
         later = sorted(names - LIVE_PARAMETERS)
         try:
-            checked = {p.name: own[p.name].check(_ros.plain(p.value)) for p in params
-                       if p.name in own}
             flat = _ros.candidate(self._flat, [p for p in params if p.name not in own
                                                and p.name != 'use_sim_time'])
-            new = DynamicsParams.from_parameters(flat)
+            new, own_values = checked(flat, _ros.candidate(
+                self._own, [p for p in params if p.name in own]))
             if later:
                 startable(new, later)   # what ~/reset would build
         except ParameterError as err:
@@ -292,7 +291,7 @@ class CraneDynamics(Node):
         self._flat = flat
         live = {name: getattr(new, name) for name in names & LIVE_PARAMETERS
                 if hasattr(new, name)}
-        self._own.update(checked)
+        self._own = own_values
         if later:
             self._pending = new
             self._pending_names = sorted(set(self._pending_names) | set(later))
@@ -510,6 +509,17 @@ class CraneDynamics(Node):
         hit = [name for i, name in enumerate(ACTUATORS)
                if q[i] <= self.params.q_low[i] + 1e-9 or q[i] >= self.params.q_high[i] - 1e-9]
         return ', '.join(hit) or 'none'
+
+
+def checked(flat: dict[str, Any], own: dict[str, Any]) -> tuple[DynamicsParams, dict[str, Any]]:
+    """The model's parameters and the node's own (NODE_PARAMETERS), checked: the one check
+    of a value given at start and of the same value set live.
+
+    Raises:
+        ParameterError: naming the parameter, the value, the unit and what is allowed.
+    """
+    return (DynamicsParams.from_parameters(flat),
+            {spec.name: spec.check(own[spec.name]) for spec in NODE_PARAMETERS})
 
 
 def startable(params: DynamicsParams, names: list[str] | None = None) -> CraneSimulator:

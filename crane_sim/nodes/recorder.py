@@ -46,8 +46,11 @@ from crane_sim.bag.typestore import msgdef_and_hash
 from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
 from crane_sim.errors import ParameterError
 from crane_sim.nodes import _ros, conversions
+from crane_sim.output_path import check_output
 
 NS_PER_S = 1_000_000_000
+PERIOD_RANGE_S = (1e-3, 3600.0)
+"""Allowed discovery_period_s and flush_period_s, s (wall clock)."""
 
 
 @dataclass(frozen=True)
@@ -106,8 +109,10 @@ class RecorderOptions:
                 msg = f'{name} = {getattr(self, name)!r} {unit}: must be >= {low}'
                 raise ParameterError(msg)
         for name in ('discovery_period_s', 'flush_period_s'):
-            if not getattr(self, name) > 0:
-                msg = f'{name} = {getattr(self, name)!r} s: must be > 0'
+            # A timer's period: below a millisecond it spins, beyond an hour it never comes.
+            if not PERIOD_RANGE_S[0] <= getattr(self, name) <= PERIOD_RANGE_S[1]:
+                msg = (f'{name} = {getattr(self, name)!r} s: allowed: a period in '
+                       f'[{PERIOD_RANGE_S[0]:g}, {PERIOD_RANGE_S[1]:g}] s')
                 raise ParameterError(msg)
 
 
@@ -179,7 +184,8 @@ class Recorder(Node):
         self._topics_wanted = {self.resolve_topic_name(t) for t in opts.topics}
         self._include = re.compile(opts.include_regex) if opts.include_regex else None
         self._exclude = re.compile(opts.exclude_regex) if opts.exclude_regex else None
-        output = opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+        output = check_output(opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'),
+                              'parameter output', folder=True)
         self._bag: BagWriter | None = BagWriter(
             output, compression=opts.compression, max_bag_size_bytes=opts.max_bag_size_bytes,
             max_bag_duration_ns=round(opts.max_bag_duration_s * NS_PER_S),

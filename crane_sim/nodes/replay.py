@@ -39,6 +39,14 @@ NS_PER_S = 1_000_000_000
 CLOCK_TOPIC = '/clock'
 
 
+RATE_RANGE = (1e-3, 1e6)
+"""Allowed playback rates (bag seconds per wall second)."""
+CLOCK_RATE_RANGE_HZ = (1e-3, 1e4)
+"""Allowed clock_rate_hz, Hz of wall time."""
+MAX_WAIT_S = 1.0
+"""Longest single wait for a message's time, s: a long gap is waited in slices."""
+
+
 @dataclass(frozen=True)
 class ReplayOptions:
     """Parameters of the replay node.
@@ -78,9 +86,11 @@ class ReplayOptions:
         if not self.bag:
             msg = 'bag is empty: give the bag folder to play (-p bag:=PATH)'
             raise ParameterError(msg)
-        for name, unit in (('rate', ''), ('clock_rate_hz', ' Hz')):
-            if not getattr(self, name) > 0:
-                msg = f'{name} = {getattr(self, name)!r}{unit}: must be > 0'
+        for name, unit, (low, high) in (('rate', '', RATE_RANGE),
+                                        ('clock_rate_hz', ' Hz', CLOCK_RATE_RANGE_HZ)):
+            if not low <= getattr(self, name) <= high:
+                msg = (f'{name} = {getattr(self, name)!r}{unit}: allowed: a number in '
+                       f'[{low:g}, {high:g}]')
                 raise ParameterError(msg)
         for name in ('start_offset_s', 'wait_for_subscribers_s'):
             if getattr(self, name) < 0:
@@ -206,7 +216,7 @@ class Replay(Node):
             if now >= due:
                 return base_wall
             step = due - now if self._clock_pub is None else min(due - now, clock_period_ns)
-            self._stop.wait(step / NS_PER_S)
+            self._stop.wait(min(step / NS_PER_S, MAX_WAIT_S))
         return base_wall
 
     def _publish(self, message: BagMessage) -> None:

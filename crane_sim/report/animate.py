@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +42,7 @@ from crane_sim.description.urdf import (
     crane_description,
 )
 from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.output_path import check_output
 
 Vec = npt.NDArray[np.float64]
 
@@ -100,7 +100,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
         BagError: unreadable, or not a crane_sim bag (no namespace with joint_states,
             load/pose, load/hook and markers), or neither robot_description nor parameters.
     """
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, _params_from, crane_prefix
+    from crane_sim.bag.trajectory import _params_from, crane_prefix, stored_parameters
 
     with BagReader(bag) as reader:
         names = {t.name for t in reader.topics}
@@ -126,7 +126,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
                         box = (float(cube.scale.x), float(cube.scale.y), float(cube.scale.z))
             else:
                 data[topic][_stamp(decoded)] = decoded
-        parameters = reader.metadata.custom_data.get(PARAMETERS_KEY)
+        parameters = stored_parameters(reader.metadata.custom_data, bag)
         four_slings = prefix + 'load/sling_1/wrench' in names
     params = _params_from(parameters, bag) if parameters else None
     if description_text is not None:
@@ -206,19 +206,7 @@ def _check_output(output: Path) -> None:
     if output.suffix.lower() not in ('.mp4', '.gif'):
         raise ParameterError(f'--output {output}: unknown video type {output.suffix!r}; '
                              'allowed: .mp4 or .gif')
-    if output.is_dir():
-        raise AnimationError(f'--output {output}: is a folder; give a file name')
-    folder = output.parent
-    if not folder.exists():
-        raise AnimationError(f'--output {output}: the folder {folder} does not exist')
-    if not folder.is_dir():
-        raise AnimationError(f'--output {output}: {folder} is not a folder')
-    try:
-        with tempfile.NamedTemporaryFile(dir=folder, prefix='.crane_sim_', suffix='.probe'):
-            pass
-    except OSError as err:
-        raise AnimationError(f'--output {output}: cannot write in {folder}: '
-                             f'{err.strerror}') from err
+    check_output(output, '--output', folder=False)
 
 
 def ffmpeg_path() -> str | None:
@@ -272,7 +260,7 @@ def animate_bag(bag: str | Path, output: str | Path, *, speed: float = 1.0, fps:
         The file written, its frame count and length (s), and the wall time it took (s).
     Raises:
         ParameterError: speed or fps out of range, an unknown file type.
-        AnimationError: the output cannot be written.
+        AnimationError: the output cannot be written (OutputError: checked first).
         BagError: the bag is unreadable or not crane_sim's.
     """
     if not (math.isfinite(speed) and speed > 0):
@@ -304,6 +292,7 @@ def animate_bag(bag: str | Path, output: str | Path, *, speed: float = 1.0, fps:
 
     temp = output.with_name(f'.{output.stem}.partial{output.suffix}')
     try:
+        output.parent.mkdir(parents=True, exist_ok=True)
         _render(run, rows, frame_t, temp, fps=fps, speed=speed, gif=use_gif, ffmpeg=ffmpeg,
                 figure_in=figure_in, dpi=dpi, progress=progress)
         os.replace(temp, output)

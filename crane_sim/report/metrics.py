@@ -37,7 +37,7 @@ import yaml
 
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.reader import BagReader
-from crane_sim.bag.trajectory import PARAMETERS_KEY, crane_prefix
+from crane_sim.bag.trajectory import PARAMETERS_KEY, crane_prefix, stored_parameters
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams, node_parameters
 from crane_sim.model.schema import ACTUATORS
@@ -425,7 +425,7 @@ def signals_from_bag(path: str | Path, params: DynamicsParams | None = None,
     missing = []
     with BagReader(path) as reader:
         if params is None:
-            text = reader.metadata.custom_data.get(PARAMETERS_KEY)
+            text = stored_parameters(reader.metadata.custom_data, path)
             if text is None:
                 missing.append(f'dynamic factor, hook distance from rest: the bag stores no '
                                f'{PARAMETERS_KEY} (mass, rope stiffness); give --params')

@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.bag.offline import write_trajectory_bag
-from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
+from crane_sim.bag.trajectory import parameters_custom_data
 from crane_sim.errors import ModelError
 from crane_sim.model.scenario import Scenario, load_scenario
 from crane_sim.model.system import Trajectory, simulate
@@ -109,8 +109,8 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
             bag = output / 'bags' / f'{coupling}_body{body}'
             if bag.exists():
                 shutil.rmtree(bag)
-            write_trajectory_bag(bag, sc.dynamics, run, custom_data={
-                PARAMETERS_KEY: parameters_yaml(sc.parameters)})
+            write_trajectory_bag(bag, sc.dynamics, run,
+                                 custom_data=parameters_custom_data(sc.parameters))
     made = []
     for coupling in COUPLINGS:
         group = {f'body {b}: {"x".join(f"{e:g}" for e in sizes[b])} m':

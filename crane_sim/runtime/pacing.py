@@ -19,6 +19,9 @@ BUSY_WAIT_S = 0.0003
 """... and waits out the last BUSY_WAIT_S on the clock, s."""
 CATCH_UP_STEPS = 10
 """More than this many steps behind its deadline, the pacer re-anchors at the present."""
+MAX_SERVE_S = 0.1
+"""Longest single serve or sleep of a wait, s: a long wait (a slow factor) is taken in slices,
+each ending with a look at whether the step is still due, so every wait is bounded."""
 
 
 class Pacer:
@@ -78,10 +81,10 @@ class Pacer:
         while True:
             remaining = deadline - self._clock()
             if remaining > SPIN_MARGIN_S:
-                serve(remaining - SPIN_MARGIN_S)
+                serve(min(remaining - SPIN_MARGIN_S, MAX_SERVE_S))
                 if not go_on() or self._anchor is None:
                     return False
             elif remaining > BUSY_WAIT_S:
-                self._sleep(remaining - BUSY_WAIT_S)
+                self._sleep(min(remaining - BUSY_WAIT_S, MAX_SERVE_S))
             elif remaining <= 0.0:
                 return True

@@ -115,12 +115,12 @@ def _write_bag(path: Path, params: DynamicsParams, run: Trajectory, spec: RunSpe
     import shutil
 
     from crane_sim.bag.offline import write_trajectory_bag
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
+    from crane_sim.bag.trajectory import parameters_custom_data
     if path.exists():
         shutil.rmtree(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_trajectory_bag(path, params, run,
-                         custom_data={PARAMETERS_KEY: parameters_yaml(spec.dynamics)})
+                         custom_data=parameters_custom_data(spec.dynamics))
 
 
 def warm_up(spec: RunSpec, settings: Settings) -> float:

@@ -11,13 +11,10 @@ import os
 import subprocess
 import sys
 import time
-import uuid
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
-from conftest import REPO
+from conftest import REPO, small_tmpfs
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from test_rosbag2_conformance import two_topic_bag
@@ -25,23 +22,6 @@ from test_rosbag2_conformance import two_topic_bag
 from crane_sim.bag.errors import BagWriterError
 from crane_sim.bag.recover import recover_bag
 from crane_sim.cli import main
-
-
-@contextmanager
-def small_tmpfs(parent: Path, size_kib: int) -> Iterator[Path]:
-    """A tmpfs of size_kib mounted under parent; skips the test if mounting is not allowed."""
-    mount = parent / f'tmpfs_{uuid.uuid4().hex[:8]}'
-    mount.mkdir()
-    result = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size_kib}k', 'tmpfs',
-                             str(mount)], capture_output=True, text=True, check=False)
-    if result.returncode != 0:
-        mount.rmdir()
-        pytest.skip(f'cannot mount a tmpfs here: {result.stderr.strip() or result.returncode}')
-    try:
-        yield mount
-    finally:
-        subprocess.run(['umount', '-l', str(mount)], check=False)
-        mount.rmdir()
 
 
 def fill(folder: Path, leave_bytes: int) -> None:

@@ -87,8 +87,8 @@ def _foreign_bag(path: Path) -> Path:
 @pytest.mark.parametrize('case, words', [
     ('foreign', 'not a crane_sim bag'),
     ('missing', 'does not exist'),
-    ('no folder', 'does not exist'),
-    ('file as folder', 'is not a folder'),
+    ('under /proc', 'cannot write in /proc'),
+    ('file as folder', 'is a file, and a folder is wanted'),
     ('suffix', "unknown video type '.avi'"),
     ('speed', '--speed = 0.0'),
 ])
@@ -100,8 +100,8 @@ def test_bad_input_is_one_line_and_keeps_the_old_file(bag, tmp_path, capsys, cas
         source = str(_foreign_bag(tmp_path / 'foreign'))
     elif case == 'missing':
         source = str(tmp_path / 'nothing')
-    elif case == 'no folder':
-        output = str(tmp_path / 'absent' / 'x.mp4')
+    elif case == 'under /proc':
+        output = '/proc/crane_sim_absent/x.mp4'
     elif case == 'file as folder':
         output = str(old / 'x.mp4')
     elif case == 'suffix':

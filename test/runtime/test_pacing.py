@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from crane_sim.runtime.pacing import BUSY_WAIT_S, CATCH_UP_STEPS, SPIN_MARGIN_S, Pacer
+from crane_sim.runtime.pacing import BUSY_WAIT_S, CATCH_UP_STEPS, MAX_SERVE_S, SPIN_MARGIN_S, Pacer
 
 STEP_NS = 20_000_000   # 50 Hz
 
@@ -93,3 +93,22 @@ def test_wait_gives_up_when_the_step_is_off_or_a_callback_restarts_the_pace():
 def test_a_paced_run_needs_a_positive_factor():
     with pytest.raises(ValueError, match='factor 0.0'):
         Pacer().deadline(0, STEP_NS, 0.0)
+
+
+def test_a_long_wait_is_served_in_bounded_slices_and_a_new_factor_ends_it():
+    """The slowest factor with the slowest rate: 1e6 s per step, waited in slices of at most
+    MAX_SERVE_S, each followed by a look at whether the pace changed (a live parameter)."""
+    clock = FakeClock()
+    pace = pacer(clock)
+    deadline = pace.deadline(0, 1000 * 1_000_000_000, 1e-3)
+    assert deadline == pytest.approx(clock.now + 1e6, rel=1e-9)
+    served: list[float] = []
+
+    def serve(timeout: float) -> None:
+        served.append(timeout)
+        clock.now += timeout
+        if len(served) == 50:
+            pace.restart()   # real_time_factor set meanwhile
+
+    assert not pace.wait(deadline, serve, lambda: True)
+    assert len(served) == 50 and max(served) <= MAX_SERVE_S
