@@ -50,6 +50,19 @@ def bad_values(spec: ParamSpec) -> list[tuple[str, Any]]:
     return out
 
 
+def live_values(spec: ParamSpec) -> list[tuple[str, Any]]:
+    """(label, value) pairs to set live on a running node: the bad values a ROS parameter can
+    hold (no mappings), the edges of the allowed range, and the smallest and largest floats
+    inside it; whether each must be accepted is for the start-up check to say."""
+    out = [(label, value) for label, value in bad_values(spec) if not isinstance(value, dict)]
+    if spec.kind in ('int', 'float'):
+        edges = [v for v in (spec.low, spec.high) if math.isfinite(v)]
+        out += [(f'edge {v:g}', float(v) if spec.kind == 'float' else int(v)) for v in edges]
+        if spec.kind == 'float':
+            out += [('tiny', 1e-300), ('huge in range', min(spec.high, 1e300)), ('zero', 0.0)]
+    return out
+
+
 def params_file(node: str, body: str) -> str:
     """A params file with one section for node holding the YAML body (indented for it)."""
     lines = ''.join(f'    {line}\n' for line in body.splitlines())

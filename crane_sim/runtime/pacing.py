@@ -77,11 +77,16 @@ class Pacer:
         Returns:
             True at the deadline; False as soon as go_on() is false or a callback called
             restart() (the caller decides afresh).
+
+        A step already due is still preceded by one serve(0.0): a crane that cannot keep up
+        with its factor keeps serving its services and parameters, as a free-running one does.
         """
+        served = False
         while True:
             remaining = deadline - self._clock()
-            if remaining > SPIN_MARGIN_S:
-                serve(min(remaining - SPIN_MARGIN_S, MAX_SERVE_S))
+            if remaining > SPIN_MARGIN_S or not served:
+                serve(max(0.0, min(remaining - SPIN_MARGIN_S, MAX_SERVE_S)))
+                served = True
                 if not go_on() or self._anchor is None:
                     return False
             elif remaining > BUSY_WAIT_S:

@@ -112,3 +112,16 @@ def test_a_long_wait_is_served_in_bounded_slices_and_a_new_factor_ends_it():
 
     assert not pace.wait(deadline, serve, lambda: True)
     assert len(served) == 50 and max(served) <= MAX_SERVE_S
+
+
+def test_a_late_step_still_serves_callbacks_once():
+    """A crane that cannot keep up with its factor (1e6) stays deaf to nothing: each late
+    step serves once, without waiting, and a callback that restarts the pace is heard."""
+    clock = FakeClock()
+    pace = pacer(clock)
+    deadline = pace.deadline(0, STEP_NS, 1e6)
+    clock.now += 1.0   # far behind
+    served: list[float] = []
+    assert pace.wait(deadline, served.append, lambda: True)
+    assert served == [0.0] and not clock.sleeps
+    assert not pace.wait(deadline, lambda s: pace.restart(), lambda: True)
