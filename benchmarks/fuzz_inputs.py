@@ -3,13 +3,26 @@ how many were tried and how many ended in a clear one-line error, a traceback (a
 exception, or 'Traceback' on stderr), a hang (over 1 s in-process, 60 s for a process) or a
 silent acceptance.
 
-    python benchmarks/fuzz_inputs.py [--processes N]   (N: parallel children, default 4)
+    python benchmarks/fuzz_inputs.py [--processes N] [--only CLASSES]
+        N: parallel children, default 4; CLASSES: comma-separated of params, outputs, live,
+        stored (default all)
+
+outputs: every command that writes, and the recorder, told to write where it cannot (under
+/proc, a file where a folder is wanted, a folder where a file is, a read-only file system, an
+immutable folder). live: every value of live_values set through SetParameters on running
+nodes (crane_dynamics running and paused, control_profiles, the recorder), each compared with
+what the same value at start gives. stored: bags whose stored parameters were edited, read by
+bag info, export, plot, metrics and animate.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
+import io
 import os
 import random
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -26,7 +39,7 @@ sys.path.insert(0, str(REPO / 'test'))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '87')
 
-from fuzz_cases import BAD_FILES, SPECS_BY_NODE, bad_values, is_one_line  # noqa: E402
+from fuzz_cases import BAD_FILES, SPECS_BY_NODE, bad_values, is_one_line, live_values  # noqa: E402
 from test_fuzz_executables import cases, cli, error_lines, node  # noqa: E402
 from test_fuzz_params import SCALARS, _examples, _ours, _rcl_values, _same  # noqa: E402
 
@@ -107,12 +120,350 @@ def process_outcomes(runs: list[tuple[list[str], str]], parallel: int,
     return counts
 
 
+def place_paths(folder: Path) -> dict[str, Path]:
+    """Places nothing can be written to, by kind (a read-only tmpfs and an immutable folder
+    where this machine allows them: mount and chattr need root)."""
+    (folder / 'a_file').write_text('a file')
+    places = {'under /proc': Path('/proc/crane_sim_fuzz/x'),
+              'a file where a folder is wanted': folder / 'a_file' / 'x',
+              'deep under a file': folder / 'a_file' / 'a' / 'b'}
+    ro = folder / 'ro'
+    ro.mkdir()
+    if subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=64k,ro', 'tmpfs', str(ro)],
+                      capture_output=True, check=False).returncode == 0:
+        places['read-only file system'] = ro / 'x'
+    immutable = folder / 'immutable'
+    immutable.mkdir()
+    if subprocess.run(['chattr', '+i', str(immutable)], capture_output=True,
+                      check=False).returncode == 0:
+        places['no permission (immutable folder)'] = immutable / 'x'
+    elif os.geteuid() != 0:
+        immutable.chmod(0o500)
+        places['no permission'] = immutable / 'x'
+    return places
+
+
+def release_places(folder: Path) -> None:
+    subprocess.run(['umount', '-l', str(folder / 'ro')], capture_output=True, check=False)
+    subprocess.run(['chattr', '-i', str(folder / 'immutable')], capture_output=True,
+                   check=False)
+
+
+def output_classes(folder: Path, processes: int) -> dict[str, Counter[str]]:
+    """Every command that writes, and the recorder, told to write where it cannot."""
+    from crane_sim.cli import main as crane_sim
+    base = folder / 'outputs'
+    base.mkdir()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        crane_sim(['simulate', str(PAPER), '--output', str(base / 'src'), '--duration', '1'])
+    bag = base / 'src' / 'bag'
+    damaged = base / 'damaged'
+    shutil.copytree(bag, damaged)
+    (damaged / 'metadata.yaml').unlink()
+    (base / 'a_dir').mkdir()
+    places = place_paths(base)
+    study = str(REPO / 'config' / 'studies' / 'slew_ramp.yaml')
+    recorder = str(REPO / 'config' / 'recorder.yaml')
+    folders = {'simulate': lambda p: cli('simulate', str(PAPER), '-o', p, '--duration', '1'),
+               'paper': lambda p: cli('paper', '-o', p),
+               'run': lambda p: cli('run', str(PAPER), '-o', p),
+               'plot': lambda p: cli('plot', str(bag), '-o', p),
+               'bag recover': lambda p: cli('bag', 'recover', str(damaged), '-o', p),
+               'sweep': lambda p: cli('sweep', study, '-o', p),
+               'recorder node': lambda p: node('recorder', '--params-file', recorder, '-p',
+                                               f'output:={p}')}
+    files = {'bag export --csv': lambda p: cli('bag', 'export', str(bag), '--csv', p),
+             'metrics --json': lambda p: cli('metrics', str(bag), '--json', p),
+             'animate': lambda p: cli('animate', str(bag), '-o', p + '.gif')}
+    runs = []
+    for path in places.values():
+        runs += [(make(str(path)), str(path)) for make in folders.values()]
+        runs += [(make(str(path)), str(path)) for make in files.values()]
+    runs += [(make(str(base / 'a_dir')), str(base / 'a_dir'))
+             for name, make in files.items() if name != 'animate']
+    runs.append((cli('animate', str(bag), '-o', str(base / 'a_dir.gif')),
+                 str(base / 'a_dir.gif')))
+    (base / 'a_dir.gif').mkdir()
+    try:
+        counts = process_outcomes(runs, processes, folder)
+    finally:
+        release_places(base)
+    print(f'  outputs: {len(folders) + len(files)} writers x {", ".join(places)}; and a '
+          'folder given as a file', file=sys.stderr)
+    return {f'output that cannot be written ({len(folders) + len(files)} writers x '
+            f'{len(places) + 1} kinds of place)': counts}
+
+
+def live_classes(folder: Path) -> dict[str, Counter[str]]:
+    """Values set live through SetParameters, each compared with the start check."""
+    sys.path.insert(0, str(REPO / 'test' / 'nodes'))
+    from conftest import _claim_domain
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from ros_helpers import Observer
+    from std_srvs.srv import SetBool
+
+    from crane_sim.model import schema
+    from crane_sim.model.params import DYNAMICS_NODE, node_parameters, read_params_files
+    from crane_sim.nodes.control_profiles import checked_cycle, crane_parameters
+    from crane_sim.nodes.dynamics import LIVE_PARAMETERS, checked, startable
+    from crane_sim.nodes.recorder import RecorderOptions
+
+    domain, lock = _claim_domain()
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(domain), 'PYTHONUNBUFFERED': '1'}
+    logs = folder / 'live'
+    logs.mkdir()
+    from crane_sim.cli import main as crane_sim
+    from crane_sim.nodes.replay import ReplayOptions
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        crane_sim(['simulate', str(PAPER), '--output', str(logs / 'src'), '--duration', '1'])
+    argv = {'replay': node('replay', '--params-file', str(REPO / 'config' / 'replay.yaml'),
+                           '-p', f'bag:={logs / "src" / "bag"}', '-p', 'loop:=true'),
+            'crane_dynamics': node('dynamics', '--params-file', str(PAPER), '-p',
+                                   'real_time_factor:=1.0'),
+            'control_profiles': node('control_profiles', '--params-file', str(PAPER)),
+            'recorder': node('recorder', '--params-file', str(REPO / 'config' / 'recorder.yaml'),
+                             '-p', f'output:={logs / "bag"}')}
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+
+    def start(name: str) -> None:
+        log = (logs / f'{name}.log').open('ab')
+        procs[name] = subprocess.Popen(argv[name], env=env, stdout=log, stderr=log)
+        log.close()
+
+    for name in argv:
+        start(name)
+    observer = Observer(env, 'live_fuzz')
+    file = node_parameters(read_params_files([PAPER]), DYNAMICS_NODE)
+    flat = {s.name: file.get(s.name, s.default) for s in schema.DYNAMICS}
+    own = {s.name: s.default for s in schema.DYNAMICS_NODE_ONLY}
+    crane = crane_parameters([str(PAPER)])
+    control = node_parameters(read_params_files([PAPER]), 'control_profiles')
+    control_flat = {s.name: control.get(s.name, s.default) for s in schema.CONTROL_PROFILES}
+    kinds = {'float': float, 'int': int, 'bool': bool, 'str': str}
+
+    def typed(spec: Any, value: Any) -> bool:
+        """Whether rclpy would take value for spec's declared type (else it refuses it)."""
+        if spec.kind in kinds:
+            return type(value) is kinds[spec.kind]
+        element = {'float_array': float, 'int_array': int, 'str_array': str}[spec.kind]
+        return (isinstance(value, list) and bool(value)
+                and all(type(v) is element for v in value))
+
+    def at_start(check: Callable[[], Any], spec: Any, value: Any) -> tuple[str, str]:
+        """What the start does with value: ('accept', ''), ('refuse', its one-line error;
+        '' for a type rclpy refuses), or ('raise', the exception: a start-up traceback)."""
+        if not typed(spec, value):
+            return 'refuse', ''
+        try:
+            check()
+        except ParameterError as err:
+            return 'refuse', str(err)
+        except Exception as err:  # noqa: BLE001 - the start check itself is not total
+            return 'raise', f'{type(err).__name__}: {err}'
+        return 'accept', ''
+
+    def dynamics_start(spec: Any, value: Any, model: bool) -> tuple[str, str]:
+        f, o = dict(flat), dict(own)
+        (o if spec.name in o else f)[spec.name] = value
+
+        def check() -> None:
+            new, _ = checked(f, o)
+            if model:
+                startable(new, [spec.name])
+        return at_start(check, spec, value)
+
+    def control_start(spec: Any, value: Any) -> tuple[str, str]:
+        return at_start(lambda: checked_cycle({**control_flat, spec.name: value}, crane),
+                        spec, value)
+
+    def try_set(name: str, spec_name: str, value: Any, start: tuple[str, str] | None,
+                restore: Any) -> str:
+        """Set value live; its outcome: clear when the node does what the start does (the
+        same refusal, word for word), a hang without an answer in 30 s, a traceback when the
+        node dies or answers otherwise, silent when it accepts what the start refuses (start
+        None: an option read at start only, which must be refused as read-only)."""
+        try:
+            msg = Parameter(spec_name, value=value).to_parameter_msg()
+        except (TypeError, ValueError, AttributeError):
+            return ''   # no ROS parameter can hold it: nothing to send
+        if start is not None and start[0] == 'raise':
+            print(f'  the start check raises for {name} {spec_name} = {value!r}: {start[1]}',
+                  file=sys.stderr)
+            try_set(name, spec_name, value, ('refuse', ''), restore)   # must be refused
+            return 'traceback'   # at start: counted with the start-up classes
+        req = SetParameters.Request(parameters=[msg])
+        try:
+            result = observer.call(SetParameters, f'/{name}/set_parameters', req,
+                                   timeout=30.0).results[0]
+        except AssertionError:
+            outcome = 'hang'
+        else:
+            if start is None:   # a read-only option: refused, saying so
+                outcome = 'silent acceptance' if result.successful else (
+                    'clear error' if 'read-only' in result.reason else 'traceback')
+            elif result.successful and start[0] != 'accept':
+                outcome = 'silent acceptance'
+            elif result.successful:
+                outcome = 'clear error'   # accepted, as at start: correct
+                observer.call(SetParameters, f'/{name}/set_parameters', SetParameters.Request(
+                    parameters=[Parameter(spec_name, value=restore).to_parameter_msg()]))
+            elif start[0] == 'accept':
+                print(f'  refused live, accepted at start: {name} {spec_name} = {value!r}: '
+                      f'{result.reason}', file=sys.stderr)
+                outcome = 'traceback'
+            else:
+                same = start[1] in result.reason if start[1] else 'type' in result.reason
+                outcome = 'clear error' if same and '\n' not in result.reason else 'traceback'
+                if outcome == 'traceback':
+                    print(f'  refused otherwise than at start: {name} {spec_name} = '
+                          f'{value!r}: {result.reason!r} (at start: {start[1]!r})',
+                          file=sys.stderr)
+        if procs[name].poll() is not None:
+            print(f'  {name} died after {spec_name} = {value!r}', file=sys.stderr)
+            start(name)
+            outcome = 'traceback'
+        return outcome
+
+    table: dict[str, Counter[str]] = {}
+    try:
+        observer.spin_until(lambda: observer.node.count_publishers('/clock') > 0, 120.0,
+                            'the crane')
+        counts: Counter[str] = Counter()
+        for spec in schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY:
+            if spec.name in LIVE_PARAMETERS:
+                for _, value in live_values(spec):
+                    outcome = try_set('crane_dynamics', spec.name, value,
+                                      dynamics_start(spec, value, False),
+                                      (own if spec.name in own else flat)[spec.name])
+                    counts[outcome] += bool(outcome)
+        table['live change, crane_dynamics running (SetParameters)'] = counts
+        pause = observer.call(SetBool, '/crane_dynamics/pause', SetBool.Request(data=True))
+        assert pause.success, pause.message
+        counts = Counter()
+        for spec in schema.DYNAMICS:
+            if spec.name not in LIVE_PARAMETERS:
+                for _, value in live_values(spec):
+                    outcome = try_set('crane_dynamics', spec.name, value,
+                                      dynamics_start(spec, value, True), flat[spec.name])
+                    counts[outcome] += bool(outcome)
+        table['model change, crane_dynamics paused (SetParameters)'] = counts
+        counts = Counter()
+        for spec in schema.CONTROL_PROFILES:
+            for _, value in live_values(spec):
+                outcome = try_set('control_profiles', spec.name, value,
+                                  control_start(spec, value), control_flat[spec.name])
+                counts[outcome] += bool(outcome)
+        table['live change, control_profiles (SetParameters)'] = counts
+        counts = Counter()
+        for node_name, options in (('recorder', RecorderOptions), ('replay', ReplayOptions)):
+            for name, field in options.__dataclass_fields__.items():
+                default = field.default if field.default is not dataclasses.MISSING else ['x']
+                for value in (default, 1e-300, 'x', -1):
+                    outcome = try_set(node_name, name, list(value) if isinstance(value, tuple)
+                                      else value, None, None)
+                    counts[outcome] += bool(outcome)
+        table['live change, recorder and replay (options read at start)'] = counts
+    finally:
+        observer.close()
+        for proc in procs.values():
+            stop_process(proc)
+        lock.close()
+    for name in procs:
+        if 'Traceback' in (logs / f'{name}.log').read_text(errors='replace'):
+            print(f'  Traceback in the log of {name}', file=sys.stderr)
+    return table
+
+
+def stored_classes(folder: Path) -> Counter[str]:
+    """Bags whose stored parameters were edited (each crane_dynamics number set to another
+    value in its range; the text reformatted; the digest garbled or left alone with the
+    parameters removed), read by every reader; each must refuse in one line."""
+    from crane_sim.bag.metadata import read_metadata, write_metadata
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, PARAMETERS_SHA256_KEY
+    from crane_sim.cli import main as crane_sim
+    from crane_sim.model import schema
+
+    base = folder / 'stored'
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        crane_sim(['simulate', str(PAPER), '--output', str(base / 'src'), '--duration', '1'])
+    bag = base / 'src' / 'bag'
+    meta = read_metadata(bag)
+    text = meta.custom_data[PARAMETERS_KEY]
+    doc = yaml.safe_load(text)
+    section = next(iter(doc.values()))['ros__parameters']
+    edits: list[dict[str, str]] = []
+    for spec in schema.DYNAMICS:
+        if spec.kind != 'float' or spec.name not in section:
+            continue
+        value = float(section[spec.name])
+        other = value * 1.5 if value else 1.0
+        if not spec.low <= other <= spec.high or other == value:
+            other = (max(spec.low, -1e3) + min(spec.high, 1e3)) / 2
+        if other == value:
+            continue
+        changed = yaml.safe_load(text)
+        next(iter(changed.values()))['ros__parameters'][spec.name] = other
+        edits.append({PARAMETERS_KEY: yaml.safe_dump(changed, sort_keys=True)})
+    edits += [{PARAMETERS_KEY: text + '# edited\n'}, {PARAMETERS_KEY: text.replace(': ', ':  ')},
+              {PARAMETERS_SHA256_KEY: 'abc'}, {PARAMETERS_SHA256_KEY: '0' * 64},
+              {PARAMETERS_KEY: None}]   # parameters removed, the digest left
+    readers = {'info': lambda b: ['bag', 'info', b],
+               'export': lambda b: ['bag', 'export', b, '--csv', str(base / 'x.csv')],
+               'plot': lambda b: ['plot', b, '--output', str(base / 'figures')],
+               'metrics': lambda b: ['metrics', b],
+               'animate': lambda b: ['animate', b, '--output', str(base / 'x.gif')]}
+    counts: Counter[str] = Counter()
+    for k, edit in enumerate(edits):
+        copy = base / f'edited_{k}'
+        shutil.copytree(bag, copy)
+        custom = {**meta.custom_data, **edit}
+        write_metadata(copy, dataclasses.replace(meta, custom_data={
+            key: v for key, v in custom.items() if v is not None}))
+        for argv in readers.values():
+            err = io.StringIO()
+            start = time.perf_counter()
+            try:
+                with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+                    code = crane_sim(argv(str(copy)))
+            except Exception:  # noqa: BLE001 (what the table counts)
+                counts['traceback'] += 1
+                continue
+            lines = err.getvalue().strip().splitlines()
+            if time.perf_counter() - start > 30.0:
+                counts['hang'] += 1
+            elif code == 0:
+                counts['silent acceptance'] += 1
+            elif len(lines) == 1 and ('disagrees' in lines[0] or 'removed' in lines[0]):
+                counts['clear error'] += 1
+            else:
+                counts['traceback'] += 1
+                print(f'  unclear: {argv(str(copy))[:2]} -> {lines}', file=sys.stderr)
+        shutil.rmtree(copy)
+    return counts
+
+
 def main() -> None:
     cli_args = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     cli_args.add_argument('--processes', type=int, default=4)
+    cli_args.add_argument('--only', default='params,outputs,live,stored')
     options = cli_args.parse_args()
     folder = Path(tempfile.mkdtemp(prefix='fuzz_inputs_'))
     table: dict[str, Counter[str]] = {}
+    only = set(options.only.split(','))
+    if 'params' in only:
+        parameter_classes(table, folder, options.processes)
+    if 'outputs' in only:
+        table.update(output_classes(folder, options.processes))
+    if 'live' in only:
+        table.update(live_classes(folder))
+    if 'stored' in only:
+        table['edited stored parameters (bag readers)'] = stored_classes(folder)
+    print_table(table)
+
+
+def parameter_classes(table: dict[str, Counter[str]], folder: Path, processes: int) -> None:
+    """The classes of issue 8: bad values, params files and command lines."""
 
     counts: Counter[str] = Counter()
     for node_name, specs in SPECS_BY_NODE.items():
@@ -185,7 +536,7 @@ def main() -> None:
         runs.append((cli('simulate', str(PAPER), '-o', out, '-p',
                          f'{spec.name}:={shown.strip()}'), spec.name))
     table['crane-sim simulate command line (process)'] = process_outcomes(
-        runs, options.processes, folder)
+        runs, processes, folder)
 
     runs = [(argv, expected) for label, argv, expected in cases(folder)
             if not label.startswith('simulate')]
@@ -206,8 +557,10 @@ def main() -> None:
                           ('qos_depth', '1.5'), ('compression', 'zip')):
         runs.append((node('recorder', '--params-file', recorder, '-p', f'output:={folder}/r',
                           '-p', f'{option}:={value}'), option))
-    table['node command line (process)'] = process_outcomes(runs, options.processes, folder)
+    table['node command line (process)'] = process_outcomes(runs, processes, folder)
 
+
+def print_table(table: dict[str, Counter[str]]) -> None:
     width = max(len(k) for k in table)
     print(f'{"input class":{width}}  {"tried":>6}  ' + '  '.join(f'{o:>17}' for o in OUTCOMES))
     total: Counter[str] = Counter()

@@ -42,7 +42,7 @@ def cases(folder: Path) -> list[tuple[str, list[str], str]]:
         ('simulate --duration 1e300',
          cli('simulate', str(PAPER), '-o', out, '--duration', '1e300'), "--duration = '1e300'"),
         ('simulate --output file', cli('simulate', str(PAPER), '-o', str(folder / 'file')),
-         'exists and is not a folder'),
+         'it is a file, and a folder is wanted'),
         ('simulate -p stiffness 1.0e12',
          cli('simulate', str(PAPER), '-o', out, '-p', 'rope.stiffness_n_per_m:=1.0e12'),
          'rope.stiffness_n_per_m = 1000000000000.0 N/m'),
