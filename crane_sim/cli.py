@@ -86,10 +86,10 @@ def _real_time_factor(text: str | None) -> float | None:
             from err
 
 
-def _output_dir(path: Path, option: str = '--output') -> Path:
-    """An output folder that can be written (created with its parents), checked first."""
+def _output_dir(path: Path) -> Path:
+    """An --output folder that can be written (created with its parents), checked first."""
     from crane_sim.output_path import check_output
-    return check_output(path, option, folder=True)
+    return check_output(path, '--output', folder=True)
 
 
 def _output_file(path: Path, option: str) -> Path:

@@ -88,3 +88,13 @@ def test_every_command_refuses_an_output_it_cannot_write(tmp_path: Path, read_on
                 kind, name, code, err)
             assert words in err.replace('.gif', '.csv'), (kind, name, err)
     assert not (tmp_path / 'bag_recovered').exists()
+
+
+def test_a_write_the_disk_refuses_later_is_one_line(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """/dev/full passes the check (it exists and takes writes) and fills at the first one."""
+    assert main(['simulate', PAPER, '--output', str(tmp_path), '--duration', '0.1']) == 0
+    capsys.readouterr()
+    assert main(['bag', 'export', str(tmp_path / 'bag'), '--csv', '/dev/full']) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == 'crane-sim: error: cannot write: No space left on device', err
