@@ -401,7 +401,8 @@ def fault_hour(folder: Path) -> None:
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
     try:
-        while run.proc.poll() is None and time.monotonic() - run.started < 1200:
+        # crane-sim run's own timeout ends it (ten times the cycle at its factor, and 120 s)
+        while run.proc.poll() is None:
             run.watch()
             observer.executor.spin_once(timeout_sec=0.1)
     finally:

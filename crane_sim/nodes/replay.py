@@ -37,8 +37,6 @@ from crane_sim.nodes import _ros, conversions
 
 NS_PER_S = 1_000_000_000
 CLOCK_TOPIC = '/clock'
-
-
 RATE_RANGE = (1e-3, 1e6)
 """Allowed playback rates (bag seconds per wall second)."""
 CLOCK_RATE_RANGE_HZ = (1e-3, 1e4)
