@@ -74,6 +74,10 @@ DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """QoS of robot_description, as robot_state_publisher offers it (late joiners get it)."""
 
+REJECT_WARNINGS_PER_S = 10
+"""At most this many warnings about rejected commands per second (a flood of bad commands of
+alternating reasons logged every one: 8,400 lines in 10 s); diagnostics count every one."""
+
 RECLOCK_PERIOD_S = 0.1
 """While waiting for a lockstep command, `clock` is published again this often (wall s), so a
 controller that joins late, or whose first command was lost to discovery, gets its tick."""
@@ -131,6 +135,7 @@ class CraneDynamics(Node):
         self._commands_received = 0
         self._commands_rejected = 0
         self._last_reject: tuple[str, float] = ('', -math.inf)
+        self._reject_second: tuple[float, int] = (-math.inf, 0)   # start (s), warnings in it
         self._paused = False
         self._pause_reason = ''
         self._failure = ''
@@ -196,18 +201,27 @@ class CraneDynamics(Node):
             check_rate_limits(rates, np.array([self._own[name] for name in MAX_RATE_PARAMETERS]))
         except ValueError as err:
             self._commands_rejected += 1
-            reason, last = self._last_reject
-            now = time.monotonic()
-            if str(err) != reason or now - last > 1.0:
-                self.get_logger().warning(
-                    f'{contract.COMMAND.name} rejected: {err}; the last good command stays '
-                    f'in force ({self._rates_text(self._latest)})')
-                self._last_reject = (str(err), now)
+            self._warn_rejected(str(err))
             return
         self._commands_received += 1
         self._latest = rates
         if self.params.lockstep:
             self._queue.push(_stamp_ns(msg.header.stamp), rates)
+
+    def _warn_rejected(self, reason: str) -> None:
+        """Warn of a rejected command: a reason once a second, REJECT_WARNINGS_PER_S at most."""
+        now = time.monotonic()
+        if now - self._reject_second[0] > 1.0:
+            self._reject_second = (now, 0)
+        said, last = self._last_reject
+        if self._reject_second[1] >= REJECT_WARNINGS_PER_S or (reason == said
+                                                                and now - last <= 1.0):
+            return
+        self._reject_second = (self._reject_second[0], self._reject_second[1] + 1)
+        self._last_reject = (reason, now)
+        self.get_logger().warning(
+            f'{contract.COMMAND.name} rejected: {reason}; the last good command stays in force '
+            f'({self._rates_text(self._latest)})')
 
     def _on_wind(self, msg: Any) -> None:
         try:
