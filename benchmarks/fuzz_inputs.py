@@ -170,17 +170,20 @@ def output_classes(folder: Path, processes: int) -> dict[str, Counter[str]]:
                'plot': lambda p: cli('plot', str(bag), '-o', p),
                'bag recover': lambda p: cli('bag', 'recover', str(damaged), '-o', p),
                'sweep': lambda p: cli('sweep', study, '-o', p),
+               'cosim': lambda p: cli('cosim', str(REPO / 'config' / 'cosim' /
+                                                   'OspSystemStructure.xml'), '-o', p),
                'recorder node': lambda p: node('recorder', '--params-file', recorder, '-p',
                                                f'output:={p}')}
     files = {'bag export --csv': lambda p: cli('bag', 'export', str(bag), '--csv', p),
              'metrics --json': lambda p: cli('metrics', str(bag), '--json', p),
-             'animate': lambda p: cli('animate', str(bag), '-o', p + '.gif')}
+             'animate': lambda p: cli('animate', str(bag), '-o', p + '.gif'),
+             'fmu': lambda p: cli('fmu', str(PAPER), '-o', p + '.fmu')}
     runs = []
     for path in places.values():
         runs += [(make(str(path)), str(path)) for make in folders.values()]
         runs += [(make(str(path)), str(path)) for make in files.values()]
     runs += [(make(str(base / 'a_dir')), str(base / 'a_dir'))
-             for name, make in files.items() if name != 'animate']
+             for name, make in files.items() if name not in ('animate', 'fmu')]
     runs.append((cli('animate', str(bag), '-o', str(base / 'a_dir.gif')),
                  str(base / 'a_dir.gif')))
     (base / 'a_dir.gif').mkdir()

@@ -158,15 +158,17 @@ def _commanded(scenario: Any, args: argparse.Namespace) -> Any:
 
 def cmd_fmu(args: argparse.Namespace) -> int:
     """The crane FMU of params files (docs/fmu.md)."""
+    output = _output_file(args.output, '--output')
     from crane_sim.fmu.build import build_crane_fmu
-    print(f'fmu: {build_crane_fmu(args.params, args.output, overrides=_overrides(args.param))}')
+    print(f'fmu: {build_crane_fmu(args.params, output, overrides=_overrides(args.param))}')
     return 0
 
 
 def cmd_cosim(args: argparse.Namespace) -> int:
     """An OSP system structure run with libcosimpy: CSV and figures (docs/fmu.md)."""
+    output = _output_dir(args.output)
     from crane_sim.fmu.cosim import run_cosim
-    result = run_cosim(args.structure, _output_dir(args.output), params=args.params,
+    result = run_cosim(args.structure, output, params=args.params,
                        duration_s=_duration(args.duration))
     for path in result.files:
         print(f'{path.suffix[1:]}: {path}')

@@ -69,6 +69,9 @@ def commands(folder: Path, file: Path, bag: str) -> dict[str, list[str]]:
         'metrics --json': ['metrics', bag, '--json', str(file)],
         'animate': ['animate', bag, '--output', str(file.with_suffix('.gif'))],
         'sweep': ['sweep', study, '--output', str(folder)],
+        'fmu': ['fmu', PAPER, '--output', str(file.with_suffix('.fmu'))],
+        'cosim': ['cosim', str(REPO / 'config' / 'cosim' / 'OspSystemStructure.xml'),
+                  '--output', str(folder)],
     }
 
 
@@ -86,7 +89,7 @@ def test_every_command_refuses_an_output_it_cannot_write(tmp_path: Path, read_on
             err = capsys.readouterr().err.strip()
             assert code == 2 and err.startswith('crane-sim: error: ') and '\n' not in err, (
                 kind, name, code, err)
-            assert words in err.replace('.gif', '.csv'), (kind, name, err)
+            assert words in err.replace('.gif', '.csv').replace('.fmu', '.csv'), (kind, name, err)
     assert not (tmp_path / 'bag_recovered').exists()
 
 
