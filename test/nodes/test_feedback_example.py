@@ -117,7 +117,12 @@ def test_a_hand_started_graph_records_everything_with_the_parameters(ros_env, tm
     holds the initial state and every command from the first, and the crane's parameters,
     asked by the recorder, so that metrics and export need no --params."""
     from crane_sim.bag.reader import BagReader
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, trajectory_from_bag
+    from crane_sim.bag.trajectory import (
+        PARAMETERS_KEY,
+        PARAMETERS_SHA256_KEY,
+        parameters_digest,
+        trajectory_from_bag,
+    )
     from crane_sim.report import metrics
 
     observer.subscribe('diagnostics', DiagnosticArray, depth=100)
@@ -144,12 +149,14 @@ def test_a_hand_started_graph_records_everything_with_the_parameters(ros_env, tm
     steps = round(stop_s * NS / STEP_NS)
     with BagReader(bag) as reader:
         stored = reader.metadata.custom_data[PARAMETERS_KEY]
+        digest = reader.metadata.custom_data[PARAMETERS_SHA256_KEY]   # the recorder's too
         stamps: dict[str, set[int]] = {'/joint_states': set(), '/crane/command': set()}
         for msg in reader.messages(topics=list(stamps)):
             stamps[msg.topic].add(stamp_ns(reader.deserialize(msg.cdr, msg.msgtype)))
     assert stamps['/joint_states'] >= {k * STEP_NS for k in range(steps + 1)}
     assert stamps['/crane/command'] >= {k * STEP_NS for k in range(1, steps + 1)}
     assert 'mass_kg: 60.0' in stored and 'lockstep: true' in stored
+    assert digest == parameters_digest(stored)
     run, params = trajectory_from_bag(bag)
     assert params.load.mass_kg == 60.0 and run.t_ns[0] == 0
     signals = metrics.signals_from_bag(bag)
