@@ -94,11 +94,15 @@ def _real_time_factor(text: str | None) -> float | None:
 
 
 def _output_dir(path: Path) -> Path:
-    """Refuse an --output that exists and is not a folder."""
-    if path.exists() and not path.is_dir():
-        raise ParameterError(f'--output = {str(path)!r}: exists and is not a folder; allowed: '
-                             'a folder, or a path that does not exist yet')
-    return path
+    """An --output folder that can be written (created with its parents), checked first."""
+    from crane_sim.output_path import check_output
+    return check_output(path, '--output', folder=True)
+
+
+def _output_file(path: Path, option: str) -> Path:
+    """An output file that can be written (its folder created), checked first."""
+    from crane_sim.output_path import check_output
+    return check_output(path, option, folder=False)
 
 
 def _progress(label: str) -> Callable[[float, float], None]:
@@ -116,7 +120,7 @@ def _progress(label: str) -> Callable[[float, float], None]:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
     from crane_sim.bag.offline import write_trajectory_bag
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
+    from crane_sim.bag.trajectory import parameters_custom_data, write_csv
     from crane_sim.commanders import Request, commanded
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
@@ -153,7 +157,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if bag.exists():
         shutil.rmtree(bag)
     write_trajectory_bag(bag, scenario.dynamics, run, custom_data={
-        PARAMETERS_KEY: parameters_yaml(scenario.parameters),
+        **parameters_custom_data(scenario.parameters),
         REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
     if stopped is not None:
         print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
@@ -183,15 +187,17 @@ def _commanded(scenario: Any, args: argparse.Namespace) -> Any:
 
 def cmd_fmu(args: argparse.Namespace) -> int:
     """The crane FMU of params files (docs/fmu.md)."""
+    output = _output_file(args.output, '--output')
     from crane_sim.fmu.build import build_crane_fmu
-    print(f'fmu: {build_crane_fmu(args.params, args.output, overrides=_overrides(args.param))}')
+    print(f'fmu: {build_crane_fmu(args.params, output, overrides=_overrides(args.param))}')
     return 0
 
 
 def cmd_cosim(args: argparse.Namespace) -> int:
     """An OSP system structure run with libcosimpy: CSV and figures (docs/fmu.md)."""
+    output = _output_dir(args.output)
     from crane_sim.fmu.cosim import run_cosim
-    result = run_cosim(args.structure, _output_dir(args.output), params=args.params,
+    result = run_cosim(args.structure, output, params=args.params,
                        duration_s=_duration(args.duration))
     for path in result.files:
         print(f'{path.suffix[1:]}: {path}')
@@ -311,6 +317,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
             print(f'crane-sim: error: {info.path}: metadata.yaml disagrees with the .mcap '
                   f'files in {len(info.problems)} place(s) (listed above)', file=sys.stderr)
             return 1
+        return _info_parameters(args.bag)
     elif args.bag_command == 'recover':
         from crane_sim.bag.recover import recover_bag
         report = recover_bag(args.bag, args.output)
@@ -333,9 +340,34 @@ def cmd_bag(args: argparse.Namespace) -> int:
               f'{len(done.unchanged)} file(s) were right already; no message was changed')
     else:
         from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
+        csv = _output_file(args.csv, '--csv')
         run, _ = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
-        print(f'csv: {write_csv(run, args.csv)} ({len(run.t_ns)} steps)')
+        csv.parent.mkdir(parents=True, exist_ok=True)
+        print(f'csv: {write_csv(run, csv)} ({len(run.t_ns)} steps)')
         return _failed_run(args.bag)
+    return 0
+
+
+def _info_parameters(bag: Path) -> int:
+    """bag info's line on the stored crane_dynamics parameters (none for a bag without them);
+    1, and one line on stderr, when they disagree with their digest."""
+    from crane_sim.bag.reader import BagReader
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, PARAMETERS_SHA256_KEY, stored_parameters
+    from crane_sim.errors import BagError
+    with BagReader(bag) as reader:
+        custom = reader.metadata.custom_data
+    if PARAMETERS_KEY not in custom and PARAMETERS_SHA256_KEY not in custom:
+        return 0
+    try:
+        stored_parameters(custom, bag)
+    except BagError as err:
+        print('Parameters:        DISAGREE with their digest (edited after the run)')
+        print(f'crane-sim: error: {err}', file=sys.stderr)
+        return 1
+    digest = custom.get(PARAMETERS_SHA256_KEY)
+    print(f'Parameters:        {PARAMETERS_KEY}, ' + (
+        f'sha256 {digest.strip()[:12]}... matches' if digest else
+        'no digest (a bag written before crane_sim stored one)'))
     return 0
 
 
@@ -345,7 +377,7 @@ def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> An
     if not paths and not overrides:
         return None
     from crane_sim.bag.reader import BagReader
-    from crane_sim.bag.trajectory import PARAMETERS_KEY
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, stored_parameters
     from crane_sim.model.params import (
         DYNAMICS_NODE,
         DynamicsParams,
@@ -356,7 +388,7 @@ def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> An
         given = node_parameters(read_params_files(paths), DYNAMICS_NODE)
     else:
         with BagReader(bag) as reader:
-            text = reader.metadata.custom_data.get(PARAMETERS_KEY)
+            text = stored_parameters(reader.metadata.custom_data, bag)
         if text is None:
             raise ParameterError(f'-p without --params: {bag} stores no {PARAMETERS_KEY} to '
                                  'override; give the params files the run used (--params)')
@@ -368,8 +400,9 @@ def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> An
 def cmd_plot(args: argparse.Namespace) -> int:
     """The report's figures of a recorded (or offline) bag."""
     from crane_sim.bag.trajectory import trajectory_from_bag
+    folder = _output_dir(args.output)
     run, params = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
-    _plot(run, params.load.size_m, args.output, Path(args.bag).name)
+    _plot(run, params.load.size_m, folder, Path(args.bag).name)
     return _failed_run(args.bag)
 
 
@@ -399,6 +432,8 @@ class _Parser(argparse.ArgumentParser):
 def cmd_metrics(args: argparse.Namespace) -> int:
     """Sway metrics of each motion and of the time after the cycle (crane_sim.report.metrics)."""
     from crane_sim.report import metrics
+    if args.json:
+        _output_file(args.json, '--json')
     reports = []
     windows = [_window(text) for text in args.window]
     for bag in metrics.find_bags(args.bag):
@@ -439,9 +474,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ParameterError(f'--workers {args.workers}: allowed: an integer >= 1')
     if args.batch is not None and args.batch < 1:
         raise ParameterError(f'--batch {args.batch}: allowed: an integer >= 1 (runs per task)')
+    output = _output_dir(args.output)
     study = load_study(args.study)
     print(f'study {study.name}: {len(study.runs)} runs', file=sys.stderr, flush=True)
-    result = run_study(study, args.output, scheduler=args.scheduler, workers=args.workers,
+    result = run_study(study, output, scheduler=args.scheduler, workers=args.workers,
                        progress=not args.no_progress, batching=Batching(runs=args.batch))
     print(summary(study, result))
     return 130 if result.interrupted else 0
@@ -606,8 +642,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the crane-sim console script (argv None: sys.argv).
 
     Returns:
-        0; 1 for a run that failed (a model failure) or a bag of a failed run; 2 for bad
-        input (one line on stderr); 130 after Ctrl-C.
+        0; 1 for a run that failed (a model failure), a bag of a failed run, or a write the
+        file system refused; 2 for bad input or an output that cannot be written (one line on
+        stderr); 130 after Ctrl-C.
     """
     args = parser().parse_args(argv)
     if argv is None:
@@ -621,6 +658,12 @@ def main(argv: list[str] | None = None) -> int:
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 2
+    except OSError as err:
+        # The output was checked first; this is a write the file system refused later (a
+        # full disk, an I/O error): one line, as for a failed run.
+        where = f'{err.filename}: ' if err.filename else ''
+        print(f'crane-sim: error: {where}cannot write: {err.strerror or err}', file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print('crane-sim: interrupted', file=sys.stderr, flush=True)
         if argv is None:

@@ -71,7 +71,7 @@ class EpisodeRecorder:
         if len(self.rows) < 2:
             return None
         from crane_sim.bag.offline import write_trajectory_bag
-        from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
+        from crane_sim.bag.trajectory import parameters_custom_data
         from crane_sim.report.score import REFERENCE_KEY
         episode = self.env.episode
         given = self.env.setup.given | episode.overrides
@@ -80,7 +80,7 @@ class EpisodeRecorder:
         self.folder.mkdir(parents=True, exist_ok=True)
         path = self.folder / f'episode_{self.count:04d}'
         write_trajectory_bag(path, episode.params, episode_trajectory(self.t_ns, self.rows),
-                             custom_data={PARAMETERS_KEY: parameters_yaml(given),
+                             custom_data={**parameters_custom_data(given),
                                           REFERENCE_KEY: reference})
         self.count += 1
         self.rows, self.t_ns = [], []

@@ -74,6 +74,10 @@ DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """QoS of robot_description, as robot_state_publisher offers it (late joiners get it)."""
 
+REJECT_WARNINGS_PER_S = 10
+"""At most this many warnings about rejected commands per second (a flood of bad commands of
+alternating reasons logged every one: 8,400 lines in 10 s); diagnostics count every one."""
+
 RECLOCK_PERIOD_S = 0.1
 """A lockstep crane that has waited this long (wall s) since its last `clock` without the
 command it needs publishes `clock` again (same time), and again every RECLOCK_PERIOD_S while it
@@ -103,8 +107,8 @@ class CraneDynamics(Node):
         super().__init__(DYNAMICS_NODE, **kwargs)
         _ros.declare(self, schema.DYNAMICS + NODE_PARAMETERS)
         self._flat = _ros.read(self, schema.DYNAMICS)
-        self.params = DynamicsParams.from_parameters(self._flat)
-        self._own = _ros.read(self, NODE_PARAMETERS)   # stop_at_s, max_rate.*, ...
+        # stop_at_s, max_rate.*, ...: checked here as on every live change (checked).
+        self.params, self._own = checked(self._flat, _ros.read(self, NODE_PARAMETERS))
         self._pending: DynamicsParams | None = None
         self._pending_names: list[str] = []
         self._executor = SingleThreadedExecutor(context=self.context)
@@ -138,6 +142,7 @@ class CraneDynamics(Node):
         self._commands_rejected = 0
         self._commands_limited = 0        # steps in which a drive ramped at its max_accel
         self._last_reject: tuple[str, float] = ('', -math.inf)
+        self._reject_second: tuple[float, int] = (-math.inf, 0)   # start (s), warnings in it
         self._last_limit_warning = -math.inf
         self._paused = False
         self._pause_reason = ''
@@ -206,18 +211,27 @@ class CraneDynamics(Node):
             check_rate_limits(rates, np.array([self._own[name] for name in MAX_RATE_PARAMETERS]))
         except ValueError as err:
             self._commands_rejected += 1
-            reason, last = self._last_reject
-            now = time.monotonic()
-            if str(err) != reason or now - last > 1.0:
-                self.get_logger().warning(
-                    f'{contract.COMMAND.name} rejected: {err}; the last good command stays '
-                    f'in force ({self._rates_text(self._latest)})')
-                self._last_reject = (str(err), now)
+            self._warn_rejected(str(err))
             return
         self._commands_received += 1
         self._latest = rates
         if self.params.lockstep:
             self._queue.push(_stamp_ns(msg.header.stamp), rates)
+
+    def _warn_rejected(self, reason: str) -> None:
+        """Warn of a rejected command: a reason once a second, REJECT_WARNINGS_PER_S at most."""
+        now = time.monotonic()
+        if now - self._reject_second[0] > 1.0:
+            self._reject_second = (now, 0)
+        said, last = self._last_reject
+        if self._reject_second[1] >= REJECT_WARNINGS_PER_S or (reason == said
+                                                                and now - last <= 1.0):
+            return
+        self._reject_second = (self._reject_second[0], self._reject_second[1] + 1)
+        self._last_reject = (reason, now)
+        self.get_logger().warning(
+            f'{contract.COMMAND.name} rejected: {reason}; the last good command stays in force '
+            f'({self._rates_text(self._latest)})')
 
     def _on_wind(self, msg: Any) -> None:
         try:
@@ -278,15 +292,14 @@ class CraneDynamics(Node):
         return response
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        own = {spec.name: spec for spec in NODE_PARAMETERS}
+        own = {spec.name for spec in NODE_PARAMETERS}
         names = {p.name for p in params}
         later = sorted(names - LIVE_PARAMETERS)
         try:
-            checked = {p.name: own[p.name].check(_ros.plain(p.value)) for p in params
-                       if p.name in own}
             flat = _ros.candidate(self._flat, [p for p in params if p.name not in own
                                                and p.name != 'use_sim_time'])
-            new = DynamicsParams.from_parameters(flat)
+            new, own_values = checked(flat, _ros.candidate(
+                self._own, [p for p in params if p.name in own]))
             if later:
                 startable(new, later)   # what ~/reset would build
         except ParameterError as err:
@@ -302,7 +315,7 @@ class CraneDynamics(Node):
         self._flat = flat
         live = {name: getattr(new, name) for name in names & LIVE_PARAMETERS
                 if hasattr(new, name)}
-        self._own.update(checked)
+        self._own = own_values
         self.sim.max_accel = self._max_accel()
         if later:
             self._pending = new
@@ -594,6 +607,17 @@ class CraneDynamics(Node):
         hit = [name for i, name in enumerate(ACTUATORS)
                if q[i] <= self.params.q_low[i] + 1e-9 or q[i] >= self.params.q_high[i] - 1e-9]
         return ', '.join(hit) or 'none'
+
+
+def checked(flat: dict[str, Any], own: dict[str, Any]) -> tuple[DynamicsParams, dict[str, Any]]:
+    """The model's parameters and the node's own (NODE_PARAMETERS), checked: the one check
+    of a value given at start and of the same value set live.
+
+    Raises:
+        ParameterError: naming the parameter, the value, the unit and what is allowed.
+    """
+    return (DynamicsParams.from_parameters(flat),
+            {spec.name: spec.check(own[spec.name]) for spec in NODE_PARAMETERS})
 
 
 def startable(params: DynamicsParams, names: list[str] | None = None) -> CraneSimulator:

@@ -54,14 +54,17 @@ from rclpy.subscription import Subscription
 from std_srvs.srv import Trigger
 
 from crane_sim.bag.errors import BagError, BagWriterError
-from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
+from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_custom_data
 from crane_sim.bag.typestore import msgdef_and_hash
 from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
 from crane_sim.nodes import _ros, conversions
+from crane_sim.output_path import check_output
 
 NS_PER_S = 1_000_000_000
+PERIOD_RANGE_S = (1e-3, 3600.0)
+"""Allowed discovery_period_s and flush_period_s, s (wall clock)."""
 
 
 @dataclass(frozen=True)
@@ -123,8 +126,10 @@ class RecorderOptions:
                 msg = f'{name} = {getattr(self, name)!r} {unit}: must be >= {low}'
                 raise ParameterError(msg)
         for name in ('discovery_period_s', 'flush_period_s'):
-            if not getattr(self, name) > 0:
-                msg = f'{name} = {getattr(self, name)!r} s: must be > 0'
+            # A timer's period: below a millisecond it spins, beyond an hour it never comes.
+            if not PERIOD_RANGE_S[0] <= getattr(self, name) <= PERIOD_RANGE_S[1]:
+                msg = (f'{name} = {getattr(self, name)!r} s: allowed: a period in '
+                       f'[{PERIOD_RANGE_S[0]:g}, {PERIOD_RANGE_S[1]:g}] s')
                 raise ParameterError(msg)
 
 
@@ -196,7 +201,8 @@ class Recorder(Node):
         self._topics_wanted = {self.resolve_topic_name(t) for t in opts.topics}
         self._include = re.compile(opts.include_regex) if opts.include_regex else None
         self._exclude = re.compile(opts.exclude_regex) if opts.exclude_regex else None
-        output = opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+        output = check_output(opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'),
+                              'parameter output', folder=True)
         self._bag: BagWriter | None = BagWriter(
             output, compression=opts.compression, max_bag_size_bytes=opts.max_bag_size_bytes,
             max_bag_duration_ns=round(opts.max_bag_duration_s * NS_PER_S),
@@ -341,7 +347,8 @@ class Recorder(Node):
                  if parameter_value_to_python(value) is not None}
         if not given:
             return
-        self._bag.set_custom_data(PARAMETERS_KEY, parameters_yaml(given))
+        for key, text in parameters_custom_data(given).items():   # and their digest
+            self._bag.set_custom_data(key, text)
         if not self._parameters_stored:
             self._parameters_stored = True
             self.get_logger().info(f'storing the parameters of {self._crane} in the bag '

@@ -273,10 +273,11 @@ def run_from_bag(bag: Path, params_files: list[Path] | None) -> tuple[
     from params_files, else from what the bag stores.
 
     Raises:
-        BagError: the bag stores no reference (and no params files are given).
+        BagError: the bag stores no reference (and no params files are given), or its stored
+            parameters disagree with their digest.
     """
     from crane_sim.bag.reader import BagReader
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, trajectory_from_bag
+    from crane_sim.bag.trajectory import stored_parameters, trajectory_from_bag
     if params_files:
         sections = read_params_files(params_files)
     else:
@@ -286,8 +287,8 @@ def run_from_bag(bag: Path, params_files: list[Path] | None) -> tuple[
             raise BagError(f'{bag}: the bag stores no {REFERENCE_KEY} (the reference motion); '
                            'give the params files the run used (--params)')
         sections = {}
-        for key in (PARAMETERS_KEY, REFERENCE_KEY):
-            doc = yaml.safe_load(custom.get(key, '{}')) or {}
+        for text in (stored_parameters(custom, bag), custom[REFERENCE_KEY]):
+            doc = yaml.safe_load(text or '{}') or {}
             sections.update({k: v['ros__parameters'] for k, v in doc.items()})
     given = node_parameters(sections, DYNAMICS_NODE)
     params = DynamicsParams.from_parameters(given)

@@ -19,6 +19,9 @@ BUSY_WAIT_S = 0.0003
 """... and waits out the last BUSY_WAIT_S on the clock, s."""
 CATCH_UP_STEPS = 10
 """More than this many steps behind its deadline, the pacer re-anchors at the present."""
+MAX_SERVE_S = 0.1
+"""Longest single serve or sleep of a wait, s: a long wait (a slow factor) is taken in slices,
+each ending with a look at whether the step is still due, so every wait is bounded."""
 
 
 class Pacer:
@@ -74,14 +77,19 @@ class Pacer:
         Returns:
             True at the deadline; False as soon as go_on() is false or a callback called
             restart() (the caller decides afresh).
+
+        A step already due is still preceded by one serve(0.0): a crane that cannot keep up
+        with its factor keeps serving its services and parameters, as a free-running one does.
         """
+        served = False
         while True:
             remaining = deadline - self._clock()
-            if remaining > SPIN_MARGIN_S:
-                serve(remaining - SPIN_MARGIN_S)
+            if remaining > SPIN_MARGIN_S or not served:
+                serve(max(0.0, min(remaining - SPIN_MARGIN_S, MAX_SERVE_S)))
+                served = True
                 if not go_on() or self._anchor is None:
                     return False
             elif remaining > BUSY_WAIT_S:
-                self._sleep(remaining - BUSY_WAIT_S)
+                self._sleep(min(remaining - BUSY_WAIT_S, MAX_SERVE_S))
             elif remaining <= 0.0:
                 return True
