@@ -297,6 +297,8 @@ def cmd_score(args: argparse.Namespace) -> int:
     """A controller's scores per motion of the reference motion and per gust
     (crane_sim.report.score)."""
     from crane_sim.report import metrics, score
+    if args.json:
+        _output_file(args.json, '--json')
     reports = []
     for bag in metrics.find_bags(args.bag):
         run, params, reference, given = score.run_from_bag(bag, args.params)

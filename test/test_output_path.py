@@ -67,6 +67,7 @@ def commands(folder: Path, file: Path, bag: str) -> dict[str, list[str]]:
         'bag recover': ['bag', 'recover', bag, '--output', str(folder)],
         'plot': ['plot', bag, '--output', str(folder)],
         'metrics --json': ['metrics', bag, '--json', str(file)],
+        'score --json': ['score', bag, '--json', str(file)],
         'animate': ['animate', bag, '--output', str(file.with_suffix('.gif'))],
         'sweep': ['sweep', study, '--output', str(folder)],
         'fmu': ['fmu', PAPER, '--output', str(file.with_suffix('.fmu'))],
