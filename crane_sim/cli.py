@@ -1,8 +1,10 @@
 """crane-sim: offline runs, the paper's experiment, the ROS graph, and bag tools.
 
     crane-sim simulate PARAMS.yaml [PARAMS.yaml ...] --output DIR [--csv] [--plot] [--shaper S]
+        [--commander profiles|trajectory --trajectory FILE.yaml]
     crane-sim paper --output DIR
-    crane-sim run PARAMS.yaml --output DIR [--shaper S]
+    crane-sim run PARAMS.yaml --output DIR [--shaper S] [--commander C --trajectory FILE.yaml]
+    crane-sim trajectory send FILE.yaml [--namespace NS] [--timeout S]
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG | bag repair BAG
     crane-sim plot BAG --output DIR [--params FILES] [-p NAME:=VALUE]
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1] [--window START:END ...]
@@ -92,11 +94,15 @@ def _real_time_factor(text: str | None) -> float | None:
 
 
 def _output_dir(path: Path) -> Path:
-    """Refuse an --output that exists and is not a folder."""
-    if path.exists() and not path.is_dir():
-        raise ParameterError(f'--output = {str(path)!r}: exists and is not a folder; allowed: '
-                             'a folder, or a path that does not exist yet')
-    return path
+    """An --output folder that can be written (created with its parents), checked first."""
+    from crane_sim.output_path import check_output
+    return check_output(path, '--output', folder=True)
+
+
+def _output_file(path: Path, option: str) -> Path:
+    """An output file that can be written (its folder created), checked first."""
+    from crane_sim.output_path import check_output
+    return check_output(path, option, folder=False)
 
 
 def _progress(label: str) -> Callable[[float, float], None]:
@@ -114,7 +120,8 @@ def _progress(label: str) -> Callable[[float, float], None]:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
     from crane_sim.bag.offline import write_trajectory_bag
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
+    from crane_sim.bag.trajectory import parameters_custom_data, write_csv
+    from crane_sim.commanders import Request, commanded
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
     from crane_sim.report.score import REFERENCE_KEY, reference_yaml
@@ -124,28 +131,33 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                              control_overrides=_shaper(args))
     stopped = None
     if args.commands is not None:
-        if args.commander not in (None, 'profiles'):
+        if args.commander != 'profiles' or args.trajectory is not None:
             raise ParameterError(f'--commands and --commander {args.commander}: one of them '
                                  'commands the crane; allowed: either')
         run = _commanded(scenario, args)
-    elif args.commander in (None, 'profiles'):
-        run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
-                       method=args.method, progress=_progress('simulate'))
     else:
-        from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
-        settings = controller_settings(args.params, _overrides(args.controller_param))
-        try:
-            run = closed_loop(scenario, settings, name=args.commander,
-                              duration_s=_duration(args.duration),
-                              progress=_progress('simulate'))
-        except ControllerRunError as err:
-            run, stopped = err.trajectory, err
+        command = commanded(args.commander, Request(
+            tuple(args.params), args.shaper, args.trajectory, _duration(args.duration),
+            tuple(_overrides(args.controller_param).items())), scenario)
+        if command.controller is None:
+            run = simulate(scenario.dynamics, scenario.cycle, duration_s=command.duration_s,
+                           method=args.method, progress=_progress('simulate'),
+                           segments=command.segments)
+        else:
+            from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
+            settings = controller_settings(args.params, _overrides(args.controller_param))
+            try:
+                run = closed_loop(scenario, settings, name=command.controller,
+                                  duration_s=command.duration_s,
+                                  progress=_progress('simulate'))
+            except ControllerRunError as err:
+                run, stopped = err.trajectory, err
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
         shutil.rmtree(bag)
     write_trajectory_bag(bag, scenario.dynamics, run, custom_data={
-        PARAMETERS_KEY: parameters_yaml(scenario.parameters),
+        **parameters_custom_data(scenario.parameters),
         REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
     if stopped is not None:
         print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
@@ -179,15 +191,17 @@ def _commanded(scenario: Any, args: argparse.Namespace) -> Any:
 
 def cmd_fmu(args: argparse.Namespace) -> int:
     """The crane FMU of params files (docs/fmu.md)."""
+    output = _output_file(args.output, '--output')
     from crane_sim.fmu.build import build_crane_fmu
-    print(f'fmu: {build_crane_fmu(args.params, args.output, overrides=_overrides(args.param))}')
+    print(f'fmu: {build_crane_fmu(args.params, output, overrides=_overrides(args.param))}')
     return 0
 
 
 def cmd_cosim(args: argparse.Namespace) -> int:
     """An OSP system structure run with libcosimpy: CSV and figures (docs/fmu.md)."""
+    output = _output_dir(args.output)
     from crane_sim.fmu.cosim import run_cosim
-    result = run_cosim(args.structure, _output_dir(args.output), params=args.params,
+    result = run_cosim(args.structure, output, params=args.params,
                        duration_s=_duration(args.duration))
     for path in result.files:
         print(f'{path.suffix[1:]}: {path}')
@@ -247,7 +261,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                   real_time_factor=_real_time_factor(args.real_time_factor),
                   record=not args.no_record, plot=not args.no_record,
                   control_overrides=_shaper(args), commander=args.commander,
-                  controller_overrides=_overrides(args.controller_param))
+                  controller_overrides=_overrides(args.controller_param),
+                  trajectory=args.trajectory)
     except LaunchError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 1
@@ -265,22 +280,29 @@ def _add_param(sub: argparse.ArgumentParser) -> None:
 
 
 def _add_shaper(sub: argparse.ArgumentParser) -> None:
+    from crane_sim.commanders import COMMANDER_HELP
     from crane_sim.model.schema import SHAPERS
     sub.add_argument('--shaper', choices=SHAPERS,
-                     help='input shaper (default: the control_profiles parameter shaper)')
+                     help="input shaper (default: the commander's parameter shaper)")
+    sub.add_argument('--commander', metavar='NAME', default='profiles', help=COMMANDER_HELP)
+    sub.add_argument('--trajectory', type=Path, metavar='FILE.yaml',
+                     help='the JointTrajectory the trajectory commander follows '
+                          '(config/trajectories/)')
 
 
-def _add_commander(sub: argparse.ArgumentParser) -> None:
-    sub.add_argument('--commander', metavar='NAME',
-                     help='what commands the crane: profiles (the duty cycle, the default), '
-                     'feedback (the anti-sway controller), or module:attribute of your '
-                     'controller class (docs/control.md)')
+def cmd_trajectory(args: argparse.Namespace) -> int:
+    """crane-sim trajectory send: a FollowJointTrajectory goal from a YAML file."""
+    from crane_sim.trajectory_client import main as send_main
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    return send_main(args.file, args.namespace or '', args.timeout)
 
 
 def cmd_score(args: argparse.Namespace) -> int:
     """A controller's scores per motion of the reference motion and per gust
     (crane_sim.report.score)."""
     from crane_sim.report import metrics, score
+    if args.json:
+        _output_file(args.json, '--json')
     reports = []
     for bag in metrics.find_bags(args.bag):
         run, params, reference, given = score.run_from_bag(bag, args.params)
@@ -301,6 +323,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
             print(f'crane-sim: error: {info.path}: metadata.yaml disagrees with the .mcap '
                   f'files in {len(info.problems)} place(s) (listed above)', file=sys.stderr)
             return 1
+        return _info_parameters(args.bag)
     elif args.bag_command == 'recover':
         from crane_sim.bag.recover import recover_bag
         report = recover_bag(args.bag, args.output)
@@ -323,9 +346,34 @@ def cmd_bag(args: argparse.Namespace) -> int:
               f'{len(done.unchanged)} file(s) were right already; no message was changed')
     else:
         from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
+        csv = _output_file(args.csv, '--csv')
         run, _ = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
-        print(f'csv: {write_csv(run, args.csv)} ({len(run.t_ns)} steps)')
+        csv.parent.mkdir(parents=True, exist_ok=True)
+        print(f'csv: {write_csv(run, csv)} ({len(run.t_ns)} steps)')
         return _failed_run(args.bag)
+    return 0
+
+
+def _info_parameters(bag: Path) -> int:
+    """bag info's line on the stored crane_dynamics parameters (none for a bag without them);
+    1, and one line on stderr, when they disagree with their digest."""
+    from crane_sim.bag.reader import BagReader
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, PARAMETERS_SHA256_KEY, stored_parameters
+    from crane_sim.errors import BagError
+    with BagReader(bag) as reader:
+        custom = reader.metadata.custom_data
+    if PARAMETERS_KEY not in custom and PARAMETERS_SHA256_KEY not in custom:
+        return 0
+    try:
+        stored_parameters(custom, bag)
+    except BagError as err:
+        print('Parameters:        DISAGREE with their digest (edited after the run)')
+        print(f'crane-sim: error: {err}', file=sys.stderr)
+        return 1
+    digest = custom.get(PARAMETERS_SHA256_KEY)
+    print(f'Parameters:        {PARAMETERS_KEY}, ' + (
+        f'sha256 {digest.strip()[:12]}... matches' if digest else
+        'no digest (a bag written before crane_sim stored one)'))
     return 0
 
 
@@ -335,7 +383,7 @@ def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> An
     if not paths and not overrides:
         return None
     from crane_sim.bag.reader import BagReader
-    from crane_sim.bag.trajectory import PARAMETERS_KEY
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, stored_parameters
     from crane_sim.model.params import (
         DYNAMICS_NODE,
         DynamicsParams,
@@ -346,7 +394,7 @@ def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> An
         given = node_parameters(read_params_files(paths), DYNAMICS_NODE)
     else:
         with BagReader(bag) as reader:
-            text = reader.metadata.custom_data.get(PARAMETERS_KEY)
+            text = stored_parameters(reader.metadata.custom_data, bag)
         if text is None:
             raise ParameterError(f'-p without --params: {bag} stores no {PARAMETERS_KEY} to '
                                  'override; give the params files the run used (--params)')
@@ -358,8 +406,9 @@ def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> An
 def cmd_plot(args: argparse.Namespace) -> int:
     """The report's figures of a recorded (or offline) bag."""
     from crane_sim.bag.trajectory import trajectory_from_bag
+    folder = _output_dir(args.output)
     run, params = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
-    _plot(run, params.load.size_m, args.output, Path(args.bag).name)
+    _plot(run, params.load.size_m, folder, Path(args.bag).name)
     return _failed_run(args.bag)
 
 
@@ -389,6 +438,8 @@ class _Parser(argparse.ArgumentParser):
 def cmd_metrics(args: argparse.Namespace) -> int:
     """Sway metrics of each motion and of the time after the cycle (crane_sim.report.metrics)."""
     from crane_sim.report import metrics
+    if args.json:
+        _output_file(args.json, '--json')
     reports = []
     windows = [_window(text) for text in args.window]
     for bag in metrics.find_bags(args.bag):
@@ -429,9 +480,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ParameterError(f'--workers {args.workers}: allowed: an integer >= 1')
     if args.batch is not None and args.batch < 1:
         raise ParameterError(f'--batch {args.batch}: allowed: an integer >= 1 (runs per task)')
+    output = _output_dir(args.output)
     study = load_study(args.study)
     print(f'study {study.name}: {len(study.runs)} runs', file=sys.stderr, flush=True)
-    result = run_study(study, args.output, scheduler=args.scheduler, workers=args.workers,
+    result = run_study(study, output, scheduler=args.scheduler, workers=args.workers,
                        progress=not args.no_progress, batching=Batching(runs=args.batch))
     print(summary(study, result))
     return 130 if result.interrupted else 0
@@ -460,7 +512,6 @@ def parser() -> argparse.ArgumentParser:
                      help='with --commands: hold each row until the next (as an FMU holds its '
                      'inputs), instead of ramping to it')
     _add_shaper(sim)
-    _add_commander(sim)
     sim.add_argument('-c', dest='controller_param', action='append', default=[],
                      metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     sim.set_defaults(func=cmd_simulate)
@@ -478,7 +529,6 @@ def parser() -> argparse.ArgumentParser:
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
     _add_shaper(run)
-    _add_commander(run)
     run.add_argument('-c', dest='controller_param', action='append', default=[],
                      metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     run.set_defaults(func=cmd_run)
@@ -512,6 +562,19 @@ def parser() -> argparse.ArgumentParser:
                       help='params files of the run (default: those stored in the bag)')
     _add_param(plot)
     plot.set_defaults(func=cmd_plot)
+
+    traj = sub.add_parser('trajectory', help='send a joint trajectory to the trajectory '
+                          'controller (FollowJointTrajectory)')
+    traj_sub = traj.add_subparsers(dest='action', required=True)
+    send = traj_sub.add_parser('send', help='send FILE.yaml as a goal, show progress, print '
+                               'the result code and the final joint errors')
+    send.add_argument('file', type=Path, metavar='FILE.yaml',
+                      help='a JointTrajectory in YAML (config/trajectories/)')
+    send.add_argument('--namespace', help="the crane's namespace (default: the root)")
+    send.add_argument('--timeout', type=float, metavar='S',
+                      help='wall seconds to wait for the result (default: 60 plus ten times '
+                           'the trajectory)')
+    send.set_defaults(func=cmd_trajectory)
 
     met = sub.add_parser('metrics', help='sway metrics of each motion of a bag or run')
     met.add_argument('bag', type=Path, metavar='BAG_OR_RUN',
@@ -585,8 +648,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the crane-sim console script (argv None: sys.argv).
 
     Returns:
-        0; 1 for a run that failed (a model failure) or a bag of a failed run; 2 for bad
-        input (one line on stderr); 130 after Ctrl-C.
+        0; 1 for a run that failed (a model failure), a bag of a failed run, or a write the
+        file system refused; 2 for bad input or an output that cannot be written (one line on
+        stderr); 130 after Ctrl-C.
     """
     args = parser().parse_args(argv)
     if argv is None:
@@ -600,6 +664,12 @@ def main(argv: list[str] | None = None) -> int:
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 2
+    except OSError as err:
+        # The output was checked first; this is a write the file system refused later (a
+        # full disk, an I/O error): one line, as for a failed run.
+        where = f'{err.filename}: ' if err.filename else ''
+        print(f'crane-sim: error: {where}cannot write: {err.strerror or err}', file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print('crane-sim: interrupted', file=sys.stderr, flush=True)
         if argv is None:

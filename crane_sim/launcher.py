@@ -5,7 +5,8 @@ is the launch-file equivalent):
 
     recorder          python -m crane_sim.nodes.recorder  (config/recorder.yaml, output/bag)
     crane_dynamics    python -m crane_sim.nodes.dynamics  (lockstep, stop_at_s = the cycle)
-    control_profiles  python -m crane_sim.nodes.control_profiles
+    control_profiles  python -m crane_sim.nodes.control_profiles  (or another commander of
+                      crane_sim.commanders, such as the trajectory controller)
 
 The launcher itself is a small rclpy node in the same ROS domain: it waits for the recorder to
 subscribe to the crane's topics before it starts the controller (a lockstep crane does not
@@ -29,8 +30,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import yaml
 
 from crane_sim.configuration import config_file
 from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
@@ -153,7 +152,7 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
               recorder_params: Path | None = None, timeout_s: float | None = None,
               log: Callable[[str], None] | None = None,
               control_overrides: dict[str, Any] | None = None,
-              commander: str | None = None,
+              commander: str = 'profiles', trajectory: Path | None = None,
               controller_overrides: dict[str, Any] | None = None) -> RunResult:
     """Run the duty cycle of params_files through the ROS graph, one process per node.
 
@@ -173,9 +172,10 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
             wall duration at the real-time factor, or 10 s per simulated second when free).
         log: where progress lines go (default stderr).
         control_overrides: control_profiles parameters over the params files (--shaper).
-        commander: what commands the crane: None or profiles (control_profiles), else the
-            antisway_controller node running that controller (crane_sim.control), its
-            reference the duty cycle of control_profiles' parameters.
+        commander: what commands the crane (crane_sim.commanders: profiles, trajectory, or a
+            closed-loop controller of crane_sim.control run by the antisway_controller node,
+            its reference the duty cycle of control_profiles' parameters).
+        trajectory: the trajectory file the trajectory commander follows.
         controller_overrides: antisway_controller parameters over the params files.
     Returns:
         What the run did (the cycle ran to its end, and the bag is complete).
@@ -185,28 +185,14 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
             or the bag misses messages; the message is one line with the reason.
     """
     say = log or (lambda line: print(f'crane-sim run: {line}', file=sys.stderr, flush=True))
+    from crane_sim.commanders import Request, commanded
     from crane_sim.model.scenario import load_scenario
     scenario = load_scenario(params_files, control_overrides=control_overrides)
     files = [Path(p).resolve() for p in params_files]
-    control_args = [arg for k, v in (control_overrides or {}).items()
-                    for arg in ('-p', f'{k}:={v}')]
-    node = 'control_profiles'
-    if commander not in (None, 'profiles'):
-        from crane_sim.control.interface import build_controller
-        from crane_sim.control.loop import control_setup, controller_settings
-        over = {'controller': commander} | (controller_overrides or {})
-        build_controller(commander, control_setup(scenario, controller_settings(files, over)))
-        Path(output).mkdir(parents=True, exist_ok=True)
-        if control_overrides:
-            # The reference's overrides (--shaper) as a params file read after the others.
-            extra = Path(output) / 'control_overrides.yaml'
-            extra.write_text(yaml.safe_dump({'/**/control_profiles': {
-                'ros__parameters': dict(control_overrides)}}))
-            files = files + [extra.resolve()]
-        node, control_args = 'antisway_controller', [
-            arg for k, v in over.items() for arg in ('-p', f'{k}:={v}')]
+    command = commanded(commander, Request(tuple(files), (control_overrides or {}).get(
+        'shaper'), trajectory, None, tuple((controller_overrides or {}).items())), scenario)
     options = dict(record=record, namespace=namespace, recorder_params=recorder_params,
-                   timeout_s=timeout_s, say=say, control_args=control_args, commander=node)
+                   timeout_s=timeout_s, say=say, commander=command)
     try:
         result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
                       **options)
@@ -230,15 +216,14 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
 def _run(scenario: Any, params_files: list[Path], output: Path, *,
          real_time_factor: float, record: bool, namespace: str,
          recorder_params: Path | None, timeout_s: float | None,
-         say: Callable[[str], None], control_args: list[str],
-         commander: str = 'control_profiles') -> RunResult:
+         say: Callable[[str], None], commander: Any) -> RunResult:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import SetBool
 
-    duration = scenario.cycle.duration_s
+    duration = commander.duration_s
     rtf = float(real_time_factor)
     if rtf < 0:
         raise LaunchError(f'real_time_factor = {rtf!r}: allowed: 0 (free) or > 0')
@@ -335,8 +320,15 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
         # Recorded: the cycle starts once crane and recorder both hear its commands.
         waits = ['-p', 'wait_for_subscribers:=2'] if record else []
-        start(commander, node_command(commander, params_files, *control_args, *waits,
-                                      namespace=ns))
+        own_files = list(params_files)
+        if commander.node_section is not None:
+            import yaml
+            name, values = commander.node_section
+            own_files.append(logs / f'{commander.node}.params.yaml')
+            own_files[-1].write_text(yaml.safe_dump({f'/**/{name}': {
+                'ros__parameters': values}}))
+        start(commander.node, node_command(commander.node, own_files,
+                                           *commander.node_args, *waits, namespace=ns))
         if record:
             spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
                        'the recorder to subscribe to the commands', 60.0)

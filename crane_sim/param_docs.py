@@ -40,6 +40,8 @@ TITLES = {
     'CONTROL_PROFILES': 'control_profiles: the duty cycle (also read by the offline runs)',
     'ANTISWAY_CONTROLLER': 'antisway_controller: the controller in the loop, its design and '
                            "the sensors' realism (also read by crane-sim simulate --commander)",
+    'TRAJECTORY_CONTROLLER': 'crane_trajectory_controller: joint trajectories and forward '
+                             'commands (docs/ros.md)',
 }
 """Headings of the known tables; a table not named here is headed by its variable name."""
 

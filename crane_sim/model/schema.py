@@ -20,7 +20,8 @@ class ParamSpec:
 
     kind is one of 'bool', 'int', 'float', 'str', 'float_array', 'int_array', 'str_array'.
     low/high bound every element of numeric kinds; choices bound 'str'; length fixes an array's
-    size (0: any size).
+    size (0: any size); or_zero allows 0 too, outside [low, high] (a value that switches a
+    feature off, such as real_time_factor 0: free running).
     """
 
     name: str
@@ -33,6 +34,7 @@ class ParamSpec:
     low_open: bool = False
     choices: tuple[str, ...] = ()
     length: int = 0
+    or_zero: bool = False
 
     def allowed(self) -> str:
         """Human-readable statement of the allowed values."""
@@ -42,6 +44,8 @@ class ParamSpec:
             return f'a {self.kind}'
         lo = '(' if self.low_open else '['
         rng = f'{lo}{self.low:g}, {self.high:g}]'
+        if self.or_zero:
+            rng = f'{rng}, or 0'
         if self.kind.endswith('_array'):
             size = f'{self.length} ' if self.length else ''
             return f'a list of {size}numbers, each in {rng}'
@@ -85,6 +89,8 @@ class ParamSpec:
             raise fail('not an integer')
         if not math.isfinite(value):
             raise fail('not finite')
+        if self.or_zero and value == 0:
+            return 0 if integer else 0.0
         below = value <= self.low if self.low_open else value < self.low
         if below or value > self.high:
             raise fail('out of range')
@@ -114,7 +120,10 @@ DYNAMICS: tuple[ParamSpec, ...] = (
     ParamSpec('substeps', 'int', 20, '', 'RK4 substeps per output step', 1, 10000),
     _f('diagnostics_rate_hz', 1.0, 'Hz', 'diagnostics publishing rate, simulation time',
        MIN_RATE_HZ, 10000.0),
-    _f('real_time_factor', 1.0, '', 'simulated seconds per wall second; 0 runs free', 0.0, 1e6),
+    # A paced step waits step / factor wall seconds; below 1e-3 that is no pace anyone waits
+    # for (1e-300 asked rclpy for a timer of 2e310 ns), and the pacer waits in short slices.
+    ParamSpec('real_time_factor', 'float', 1.0, '', 'simulated seconds per wall second; 0 runs'
+              ' free (as fast as it goes)', 1e-3, 1e6, or_zero=True),
     ParamSpec('lockstep', 'bool', False, '', 'integrate step k only once the command for step k'
               ' has arrived'),
     ParamSpec('publish_tf', 'bool', True, '', 'broadcast /tf where tf2_msgs imports'),
@@ -476,3 +485,43 @@ ANTISWAY_CONTROLLER: tuple[ParamSpec, ...] = (
 )
 """antisway_controller (and crane-sim simulate --commander): the controller in the loop, its
 design, and the sensors' realism. The reference motion is control_profiles' duty cycle."""
+TRAJECTORY_NODE = 'crane_trajectory_controller'
+"""Node name of the trajectory controller (crane_sim.nodes.trajectory_controller)."""
+
+TRAJECTORY_CONTROLLER: tuple[ParamSpec, ...] = (
+    _f('rate_hz', 50.0, 'Hz', "command rate: one command per crane step (the crane's rate_hz)",
+       MIN_RATE_HZ, 10000.0),
+    ParamSpec('joints', 'str_array', list(ACTUATORS), '', 'the joints, in the order of the'
+              ' rates of crane_velocity_controller/commands; the four actuated joints, each'
+              ' once'),
+    ParamSpec('allow_partial_joints_goal', 'bool', False, '', 'accept goals for a subset of'
+              ' the joints (the others hold), as joint_trajectory_controller'),
+    ParamSpec('allow_nonzero_velocity_at_trajectory_end', 'bool', False, '', 'accept'
+              ' trajectories whose last point has a velocity (the crane then stops within'
+              ' max_accel.* after it)'),
+    _f('constraints.stopped_velocity_tolerance', 0.01, 'rad/s or m/s', 'default goal velocity'
+       ' tolerance: at the goal every joint moves slower than this', 0.0, 1e3),
+    _f('constraints.goal_time', 0.0, 's', 'default goal_time_tolerance: how long after the'
+       ' end the joints may take to get within the goal tolerance (0: no limit)', 0.0, 1e6),
+) + tuple(
+    _f(f'constraints.{joint}.{which}', 0.0, 'rad or m', f'default {what} position tolerance'
+       f' of {joint} (0: not checked)', 0.0, 1e3)
+    for joint in ACTUATORS for which, what in (('trajectory', 'path'), ('goal', 'goal'))
+) + tuple(
+    _f(f'gains.{joint}.p', 0.0, '1/s', f'k_p of {joint}: the command adds k_p (desired -'
+       ' measured position) to the desired velocity (0: feed-forward only, as the'
+       " controller's default gains)", 0.0, 1e3)
+    for joint in ACTUATORS
+) + (
+    _s('shaper', 'none', "input shaper convolved with every trajectory's velocity, each"
+       " joint tuned to the sway it excites (as control_profiles' shaper): the goal ends"
+       " later by the shaper's duration", SHAPERS),
+    _f('shaper_ei_tolerance', 0.05, '', "the ei shaper's residual vibration at its design"
+       ' frequency (a fraction of the raw sway)', 0.0, 0.5, low_open=True),
+    ParamSpec('trajectory_file', 'str', '', '', 'a JointTrajectory in YAML followed from the'
+              ' first clock tick (crane-sim run --commander trajectory); empty: none'),
+    ParamSpec('wait_for_subscribers', 'int', 0, '', 'start trajectory_file only once this'
+              ' many subscriptions have matched crane/command (as control_profiles)', 0, 1000),
+)
+"""Parameters of the trajectory controller; names as ros2_controllers'
+joint_trajectory_controller has them where it has them."""
