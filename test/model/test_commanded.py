@@ -18,6 +18,7 @@ from crane_sim.model.commanded import (
 )
 from crane_sim.model.profiles import actuator_state
 from crane_sim.model.scenario import load_scenario
+from crane_sim.model.schema import max_accels
 from crane_sim.model.system import simulate
 
 FIXED = {'integrator.method': 'fixed_step'}
@@ -90,8 +91,9 @@ def test_a_table_past_a_limit_is_refused() -> None:
 
 
 def test_cli(tmp_path: Path) -> None:
-    """crane-sim simulate --commands --hold writes the run; a rate beyond max_rate.* is
-    refused with exit status 2 and the actuator, the row and the limit named."""
+    """crane-sim simulate --commands --hold writes the run (within the drives' max_accel.*); a
+    rate beyond max_rate.* is refused with exit status 2 and the actuator, the row and the limit
+    named."""
     t, rates = _table(100)
     table = write_commands(tmp_path / 'c.csv', t, rates)
     out = tmp_path / 'run'
@@ -102,7 +104,8 @@ def test_cli(tmp_path: Path) -> None:
     csv = np.genfromtxt(out / 'trajectory.csv', delimiter=',', names=True)
     scenario = load_scenario([CONFIG / 'paper_cycle.yaml'])
     ref = simulate_commands(scenario.dynamics, np.arange(100, dtype=np.int64) * 20_000_000,
-                            rates, hold=True)
+                            rates, hold=True, max_accel=np.array(
+                                [value for _, value in max_accels(scenario.parameters)]))
     assert np.abs(csv['hook_x'] - ref['hook_x']).max() < 1e-10   # the CSV's 12 digits
     rates[40, 0] = 0.7
     write_commands(table, t, rates)
