@@ -25,6 +25,7 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 
+from crane_sim.model.enums import InputShaper  # noqa: E402
 from crane_sim.model.profiles import actuator_state  # noqa: E402
 from crane_sim.model.scenario import Scenario, load_scenario  # noqa: E402
 from crane_sim.model.schema import ACTUATORS, SHAPERS  # noqa: E402
@@ -124,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         raw_rows: dict[str, dict[str, float | None]] = {}
         period: dict[str, float] = {}
         for shaper in SHAPERS:
-            if shaper in TWO_MODE and name == 'particle':
+            if InputShaper.from_text(shaper) in TWO_MODE and name == 'particle':
                 continue
             scenario, trajectory, rows = run(files, overrides, shaper)
             traces[name][shaper] = trajectory

@@ -31,11 +31,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from naive_model import make_rhs  # noqa: E402
 
 from crane_sim.model import kernels, stability  # noqa: E402
+from crane_sim.model.enums import Body, Coupling
 from crane_sim.model.scenario import load_scenario  # noqa: E402
 from crane_sim.model.system import initial_state, parameter_vector, simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = (('particle', 'one_way'), ('rigid_body', 'one_way'), ('rigid_body', 'full'))
+MODELS = ((Body.PARTICLE, Coupling.ONE_WAY), (Body.RIGID_BODY, Coupling.ONE_WAY),
+          (Body.RIGID_BODY, Coupling.FULL))
 SCENARIOS = ('four_slings_body_1', 'four_slings_body_3', 'four_slings_crosswind',
              'crosswind_gust')
 
@@ -184,7 +186,7 @@ def main() -> int:
                   'adaptive') for r in (1e-6, 1e-7, 1e-8, 1e-9)]
         cases += [(f'fixed RK4 {base.rate_hz:g} Hz x {n}',
                    dataclasses.replace(base, substeps=n), 'fixed_step') for n in (5, 10, 20)]
-        label = f'{model}/{coupling}' if model != 'particle' else 'particle'
+        label = f'{model}/{coupling}' if model is not Body.PARTICLE else 'particle'
         for name, params, method in cases:
             simulate(params, sc.cycle, method=method)  # compile outside the timing
             wall, run = best_of(args.repeat, lambda p=params, m=method: simulate(
@@ -194,7 +196,7 @@ def main() -> int:
             rows.append((label, name, wall, err))
             print(f'{label:22s} {name:24s} {wall:9.4f} {duration / wall:9.0f} {err:10.2e} '
                   f'{run.stats["steps"]:7.0f}', flush=True)
-        if model == 'rigid_body' and coupling == 'full':
+        if model is Body.RIGID_BODY and coupling is Coupling.FULL:
             full_ref = reference
             full_params = base
     rhs, hook_of = make_rhs(full_params, sc.cycle)

@@ -209,15 +209,12 @@ def hot_path(n: int = 3000) -> None:
     from rclpy.context import Context
 
     from crane_sim import contract
-    from crane_sim.model.params import (
-        DYNAMICS_NODE,
-        DynamicsParams,
-        node_parameters,
-        read_params_files,
-    )
+    from crane_sim.model.params import DynamicsParams
+    from crane_sim.model.schema import DYNAMICS_NODE
     from crane_sim.model.system import CraneSimulator
     from crane_sim.nodes import conversions
     from crane_sim.nodes.serialized import Template
+    from crane_sim.params_file import node_parameters, read_params_files
 
     params = DynamicsParams.from_parameters(
         node_parameters(read_params_files(PARAMS), DYNAMICS_NODE))

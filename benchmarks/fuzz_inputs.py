@@ -32,11 +32,13 @@ from test_fuzz_params import SCALARS, _examples, _ours, _rcl_values, _same  # no
 
 from crane_sim.errors import ParameterError  # noqa: E402
 from crane_sim.launcher import stop_process  # noqa: E402
-from crane_sim.model.params import DutyCycle, DynamicsParams, read_params_file  # noqa: E402
+from crane_sim.model.params import DutyCycle, DynamicsParams  # noqa: E402
 from crane_sim.model.scenario import load_scenario  # noqa: E402
+from crane_sim.model.stability import check_integrable  # noqa: E402
+from crane_sim.params_file import read_params_file  # noqa: E402
 
 PAPER = REPO / 'config' / 'paper_cycle.yaml'
-BUILD = {'crane_dynamics': DynamicsParams.from_parameters,
+BUILD = {'crane_dynamics': lambda given: check_integrable(DynamicsParams.from_parameters(given)),
          'control_profiles': DutyCycle.from_parameters}
 OUTCOMES = ('clear error', 'traceback', 'hang', 'silent acceptance')
 

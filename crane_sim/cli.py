@@ -23,6 +23,7 @@ import shutil
 import signal
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
@@ -30,12 +31,12 @@ from typing import Any, NoReturn
 import yaml
 
 from crane_sim.configuration import config_dir
-from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
     """`-p name:=value` pairs to a mapping, values typed as ROS 2 types them."""
-    from crane_sim.model.params import parse_value
+    from crane_sim.params_file import parse_value
     out: dict[str, Any] = {}
     for item in items:
         name, sep, value = item.partition(':=')
@@ -75,8 +76,8 @@ def _real_time_factor(text: str | None) -> float | None:
     """
     if text is None:
         return None
-    from crane_sim.model.params import parse_value
     from crane_sim.model.schema import DYNAMICS
+    from crane_sim.params_file import parse_value
     spec = next(s for s in DYNAMICS if s.name == 'real_time_factor')
     value = parse_value(text, '--real-time-factor')
     try:
@@ -122,7 +123,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     bag = output / 'bag'
     if bag.exists():
         shutil.rmtree(bag)
-    write_trajectory_bag(bag, scenario.dynamics, run, custom_data={
+    write_trajectory_bag(bag, scenario.dynamics, run, options=scenario.options, custom_data={
         PARAMETERS_KEY: parameters_yaml(scenario.parameters)})
     good = _good_steps(run)
     print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
@@ -247,12 +248,9 @@ def cmd_bag(args: argparse.Namespace) -> int:
 def _bag_params(paths: list[Path] | None) -> Any:
     if not paths:
         return None
-    from crane_sim.model.params import (
-        DYNAMICS_NODE,
-        DynamicsParams,
-        node_parameters,
-        read_params_files,
-    )
+    from crane_sim.model.params import DynamicsParams
+    from crane_sim.model.schema import DYNAMICS_NODE
+    from crane_sim.params_file import node_parameters, read_params_files
     return DynamicsParams.from_parameters(
         node_parameters(read_params_files(paths), DYNAMICS_NODE))
 
@@ -292,8 +290,8 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     """Print the crane's URDF (what crane_dynamics publishes on robot_description)."""
     from crane_sim.description.urdf import crane_urdf
     from crane_sim.model.scenario import load_scenario
-    print(crane_urdf(load_scenario(args.params, overrides=_overrides(args.param)).dynamics),
-          end='')
+    scenario = load_scenario(args.params, overrides=_overrides(args.param))
+    print(crane_urdf(scenario.dynamics, scenario.options.frame_prefix), end='')
     return 0
 
 
@@ -423,6 +421,11 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+def _warning_line(message: Warning | str, category: type[Warning], *_: Any) -> None:
+    """A warning as one line on stderr (a params file's: crane_sim.params_file)."""
+    print(f'crane-sim: warning: {message}', file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the crane-sim console script (argv None: sys.argv).
 
@@ -438,7 +441,10 @@ def main(argv: list[str] | None = None) -> int:
     # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.simplefilter('default', ParamsFileWarning)
+            warnings.showwarning = _warning_line
+            return int(args.func(args))
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 2

@@ -17,10 +17,10 @@ import numpy.typing as npt
 from crane_sim.description.kinematics import (
     ForwardKinematics,
     crane_joint_positions,
-    cylinder_tilt_rate,
 )
 from crane_sim.description.urdf import crane_description
 from crane_sim.model import kernels as kn
+from crane_sim.model.enums import Suspension
 from crane_sim.model.params import DynamicsParams
 
 Vec = npt.NDArray[np.float64]
@@ -86,7 +86,7 @@ _C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
 def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:
     """The MODEL_TOPICS this parameter set publishes."""
     extra: tuple[Topic, ...] = ()
-    if params.suspension.suspension == 'four_slings':
+    if params.suspension.kind is Suspension.FOUR_SLINGS:
         extra += SLING_TOPICS + (HOOK_BLOCK,)
     if params.wind.drag:
         extra += (DRAG,)
@@ -131,21 +131,22 @@ class ContractMessages:
     """Builds the contract's messages of one crane from output rows.
 
     Args:
-        params: the crane and load (for the markers' geometry and the frame names).
+        params: the crane and load (for the markers' geometry).
+        frame_prefix: the prefix of every frame name (the node option frame_prefix).
     """
 
-    def __init__(self, params: DynamicsParams) -> None:
-        prefix = params.frame_prefix
+    def __init__(self, params: DynamicsParams, frame_prefix: str = '') -> None:
+        prefix = frame_prefix
         self.world = prefix + 'world'
         self.load_frame = prefix + 'load'
         self.tip_frame = prefix + 'boom_tip'
         self._params = params
         self._size = params.load.size_m
-        self.description = crane_description(params)
+        self.description = crane_description(params, prefix)
         self._kinematics = ForwardKinematics(self.description)
         self.topics = STATE_TOPICS + model_topics(params)
         """The state topics of this parameter set, STATE_TOPICS first."""
-        self._slung = params.suspension.suspension == 'four_slings'
+        self._slung = params.suspension.kind is Suspension.FOUR_SLINGS
         self._corners = params.suspension.corners(params.load.size_m)
 
     def header(self, t_ns: int) -> Fields:
@@ -165,8 +166,7 @@ class ContractMessages:
         i = _C['slew']
         alpha = float(row[_C['boom_angle']])
         tilt = self._joint_positions(row)[JOINT_NAMES[5]]
-        tilt_rate = cylinder_tilt_rate(self._params.crane, alpha,
-                                       float(row[_C['boom_angle_rate']]))
+        tilt_rate = self._params.crane.cylinder_tilt_rate(alpha, float(row[_C['boom_angle_rate']]))
         messages: dict[str, Fields] = {
             'joint_states': {
                 'header': header, 'name': list(JOINT_NAMES),

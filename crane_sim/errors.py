@@ -15,3 +15,8 @@ class ModelError(CraneSimError):
 
 class BagError(CraneSimError):
     """A bag cannot be written or read: missing, truncated, corrupt, unknown type."""
+
+
+class ParamsFileWarning(UserWarning):
+    """A params file that is valid but likely not what was meant: a section that sets nothing,
+    one for no crane_sim node, an unquoted null read as the text 'null'."""

@@ -388,7 +388,7 @@ def _check_recorder(msg: Any, sim_time_s: float) -> None:
 
 
 def _recorded_topics(recorder_params: Path | None) -> list[str]:
-    from crane_sim.model.params import node_parameters, read_params_files
+    from crane_sim.params_file import node_parameters, read_params_files
     sections = read_params_files([recorder_params or config_file('recorder.yaml')])
     return list(node_parameters(sections, 'recorder').get('topics', []))
 

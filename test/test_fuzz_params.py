@@ -17,18 +17,19 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from crane_sim.errors import ParameterError
-from crane_sim.model.params import (
-    DutyCycle,
-    DynamicsParams,
-    parse_value,
-    read_params_file,
-    ros_scalar,
-)
+from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.schema import ParamSpec
+from crane_sim.model.stability import check_integrable
+from crane_sim.params_file import parse_value, read_params_file, ros_scalar
 
-BUILD = {'crane_dynamics': DynamicsParams.from_parameters,
-         'control_profiles': DutyCycle.from_parameters}
+
+def dynamics(given: dict[str, Any]) -> None:
+    """What the builders of a run or a node check: the parameters, then the RK4 step."""
+    check_integrable(DynamicsParams.from_parameters(given))
+
+
+BUILD = {'crane_dynamics': dynamics, 'control_profiles': DutyCycle.from_parameters}
 ALL = [(node, spec) for node, specs in SPECS_BY_NODE.items() for spec in specs]
 FAST = settings(max_examples=150, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow])

@@ -28,7 +28,7 @@ from crane_sim.contract import (
     ContractMessages,
     Fields,
 )
-from crane_sim.model.params import DynamicsParams
+from crane_sim.model.params import DynamicsParams, NodeOptions
 from crane_sim.model.system import Trajectory
 
 _DTYPES = {
@@ -96,7 +96,8 @@ FAILURE_KEY = 'crane_sim.failure'
 
 def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: Trajectory, *,
                          compression: str = 'zstd', namespace: str = '',
-                         custom_data: dict[str, str] | None = None) -> Path:
+                         custom_data: dict[str, str] | None = None,
+                         options: NodeOptions | None = None) -> Path:
     """Write a trajectory as the contract's topics into a new MCAP bag (rosbag2 layout).
 
     Every output row becomes one message on each state topic and the clock; diagnostics
@@ -112,13 +113,16 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
         compression: 'zstd', 'lz4' or 'none'.
         namespace: topic namespace, '' for the root.
         custom_data: string pairs for metadata.yaml (the run's parameters, for one).
+        options: the node's options the bag follows (diagnostics rate, /tf, frame prefix);
+            None: their defaults.
     Returns:
         The bag folder.
     """
-    contract = ContractMessages(params)
+    options = options or NodeOptions.from_parameters({})
+    contract = ContractMessages(params, options.frame_prefix)
     prefix = namespace.rstrip('/') + '/'
     topics = [(t.name, t.msgtype) for t in contract.topics] + [(CLOCK.name, CLOCK.msgtype)]
-    diag_period_ns = int(round(1e9 / params.diagnostics_rate_hz))
+    diag_period_ns = int(round(1e9 / options.diagnostics_rate_hz))
     rows = len(trajectory.t_ns) - (1 if trajectory.status != 0 else 0)
     if trajectory.status != 0:
         failure = {'time_s': float(trajectory.t_ns[-1]) / 1e9, 'reason': trajectory.message}
@@ -130,7 +134,7 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
         diag_id = bag.add_topic(prefix + DIAGNOSTICS.name, DIAGNOSTICS.msgtype,
                                 offered_qos_profiles=qos)
         tf_id = (bag.add_topic(TF.name, TF.msgtype, offered_qos_profiles=qos)
-                 if params.publish_tf else None)
+                 if options.publish_tf else None)
         types = dict(topics)
         # robot_description once, at the start, offered transient local as the node does.
         desc_id = bag.add_topic(prefix + ROBOT_DESCRIPTION.name, ROBOT_DESCRIPTION.msgtype,

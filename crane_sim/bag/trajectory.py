@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -15,9 +16,12 @@ from crane_sim.bag.metadata import dump_yaml, read_metadata, write_metadata
 from crane_sim.bag.reader import BagReader
 from crane_sim.contract import COMMAND_JOINTS, HOOK_BLOCK, STATE_TOPICS
 from crane_sim.model import kernels as kn
-from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams, node_parameters
+from crane_sim.model.enums import Body, Coupling, Orientation, Suspension
+from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import NS, SegmentTable
+from crane_sim.model.schema import DYNAMICS_NODE
 from crane_sim.model.system import Trajectory, output_table, parameter_vector, state_size
+from crane_sim.params_file import node_parameters
 
 PARAMETERS_KEY = 'crane_sim.parameters'
 """metadata.yaml custom_data key holding the crane_dynamics parameters as a params file."""
@@ -53,6 +57,15 @@ def crane_prefix(names: set[str], needed: tuple[str, ...],
 
 
 def _params_from(text: str, path: str | Path) -> DynamicsParams:
+    return DynamicsParams.from_parameters(stored_parameters(text, path))
+
+
+def stored_parameters(text: str, path: str | Path) -> dict[str, Any]:
+    """The crane_dynamics parameters (dotted names) of a bag's custom_data PARAMETERS_KEY.
+
+    Raises:
+        BagError: the text is not a params file.
+    """
     try:
         doc = yaml.safe_load(text)
         sections = {k: v['ros__parameters'] for k, v in doc.items()}
@@ -60,7 +73,7 @@ def _params_from(text: str, path: str | Path) -> DynamicsParams:
         msg = (f'{path}: custom_data {PARAMETERS_KEY} is not a params file '
                f'({type(err).__name__}); give the params files the run used (--params)')
         raise BagError(msg) from err
-    return DynamicsParams.from_parameters(node_parameters(sections, DYNAMICS_NODE))
+    return node_parameters(sections, DYNAMICS_NODE)
 
 
 def _check_joints(path: str | Path, topic: str, msg: object) -> None:
@@ -109,7 +122,7 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
                                'files the run used (--params)')
             params = _params_from(text, path)
         names = {t.name for t in reader.topics}
-        needed = _NEEDED + ((HOOK_BLOCK.name,) if params.suspension.suspension == 'four_slings'
+        needed = _NEEDED + ((HOOK_BLOCK.name,) if params.suspension.kind is Suspension.FOUR_SLINGS
                             else ())
         prefix = crane_prefix(names, needed, namespace)
         if prefix is None:
@@ -162,7 +175,7 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
         hook_msg = data['load/hook'][stamp].point  # type: ignore[attr-defined]
         hook = np.array([hook_msg.x, hook_msg.y, hook_msg.z])
         y = states[k]
-        if params.load.model == 'rigid_body' and params.load.coupling == 'full':
+        if params.load.model is Body.RIGID_BODY and params.load.coupling is Coupling.FULL:
             y[:3], y[3:6] = com, v_com
         else:
             y[:3], y[3:6] = hook, v_com + rot @ np.cross(w, r_h)
@@ -171,9 +184,9 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
             at = ny - 6
             y[at:at + 3] = _point(block.pose.pose.position)  # type: ignore[attr-defined]
             y[at + 3:at + 6] = _point(block.twist.twist.linear)  # type: ignore[attr-defined]
-        if params.load.model == 'particle':
+        if params.load.model is Body.PARTICLE:
             continue
-        if params.load.orientation == 'quaternion':
+        if params.load.orientation is Orientation.QUATERNION:
             y[6:10], y[10:13] = quat, w
         else:
             theta = math.asin(max(-1.0, min(1.0, rot[0, 2])))
@@ -194,7 +207,7 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
     for k in range(n):
         kn.rhs(t_ns[k] / NS, states[k], segs.t[k], q[k], v[k], accel[k], p, dy, auxes[k])
     table = output_table(t_ns, states, auxes, segs, p,
-                         unwrap=params.load.orientation == 'quaternion')
+                         unwrap=params.load.orientation is Orientation.QUATERNION)
     return Trajectory(t_ns, table)
 
 

@@ -30,32 +30,11 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
 
-def cylinder_tilt(crane: CraneGeometry, boom_angle_rad: float) -> float:
-    """Angle of the luffing cylinder above the horizontal (rad), lower pin to upper pin,
-    for the boom angle alpha (rad), in the boom plane."""
-    a, beta, d = (crane.cylinder_base_distance_m, crane.cylinder_base_angle_rad,
-                  crane.cylinder_boom_distance_m)
-    return math.atan2(d * math.sin(boom_angle_rad) + a * math.sin(beta),
-                      d * math.cos(boom_angle_rad) - a * math.cos(beta))
-
-
-def cylinder_tilt_rate(crane: CraneGeometry, boom_angle_rad: float,
-                       boom_angle_rate: float) -> float:
-    """Time derivative of cylinder_tilt (rad/s) for alpha (rad) and alpha' (rad/s)."""
-    a, beta, d = (crane.cylinder_base_distance_m, crane.cylinder_base_angle_rad,
-                  crane.cylinder_boom_distance_m)
-    dx = d * math.cos(boom_angle_rad) - a * math.cos(beta)
-    dz = d * math.sin(boom_angle_rad) + a * math.sin(beta)
-    # d/dt atan2(dz, dx) with dx' = -d sin(alpha) alpha', dz' = d cos(alpha) alpha'
-    return d * boom_angle_rate * (dx * math.cos(boom_angle_rad)
-                                  + dz * math.sin(boom_angle_rad)) / (dx * dx + dz * dz)
-
-
 def crane_joint_positions(crane: CraneGeometry, slew_rad: float, cylinder_m: float,
                           boom_angle_rad: float, telescope_m: float) -> dict[str, float]:
     """The description's joint positions (rad or m) of the crane at phi, s, alpha, L."""
     return {SLEW: slew_rad, BOOM_ANGLE: boom_angle_rad, TELESCOPE: telescope_m,
-            CYLINDER_TILT: cylinder_tilt(crane, boom_angle_rad), CYLINDER: cylinder_m}
+            CYLINDER_TILT: crane.cylinder_tilt(boom_angle_rad), CYLINDER: cylinder_m}
 
 
 def quat_multiply(q: Quat, r: Quat) -> Quat:

@@ -14,7 +14,7 @@ The rotation axes are -y so that a positive boom angle (and cylinder tilt) raise
 x along the boom, z up at zero angles (REP 103). The positions are the contract's joint_states:
 slew phi (rad), boom_angle alpha (rad), telescope L (m), luff_cylinder s (m, pin to pin), and
 luff_cylinder_tilt, the cylinder's angle above the horizontal (rad), which follows from alpha
-(crane_sim.description.kinematics.cylinder_tilt). The rope and the load are no rigid links;
+(crane_sim.model.params.CraneGeometry.cylinder_tilt). The rope and the load are no rigid links;
 the markers and the /tf frame `load` show them.
 
 The geometry (boxes and cylinders) is sized from the heel pivot, the cylinder pins and the
@@ -242,18 +242,17 @@ def _tree_order(joints: tuple[Joint, ...]) -> tuple[Joint, ...]:
     return tuple(ordered)
 
 
-def crane_description(params: DynamicsParams) -> CraneDescription:
-    """The crane of params as a robot description (links named with params.frame_prefix).
+def crane_description(params: DynamicsParams, frame_prefix: str = '') -> CraneDescription:
+    """The crane of params as a robot description (links named with frame_prefix).
 
     Args:
         params: the crane's geometry (heel pivot, cylinder pins) and actuator limits.
+        frame_prefix: the node option frame_prefix (NodeOptions).
     Returns:
         The description; its to_urdf() is what crane_dynamics publishes on robot_description.
     """
-    from crane_sim.description.kinematics import cylinder_tilt
-
     crane = params.crane
-    p = params.frame_prefix
+    p = frame_prefix
     hx, hy, hz = crane.heel_pivot_m
     a, beta, d = (crane.cylinder_base_distance_m, crane.cylinder_base_angle_rad,
                   crane.cylinder_boom_distance_m)
@@ -261,7 +260,7 @@ def crane_description(params: DynamicsParams) -> CraneDescription:
     s_low, s_high = params.q_low[1], params.q_high[1]
     l_low, l_high = params.q_low[2], params.q_high[2]
     alpha_low, alpha_high = crane.boom_angle(s_low), crane.boom_angle(s_high)
-    tilts = [cylinder_tilt(crane, alpha_low + (alpha_high - alpha_low) * k / 100)
+    tilts = [crane.cylinder_tilt(alpha_low + (alpha_high - alpha_low) * k / 100)
              for k in range(101)]
 
     def size(value: float) -> float:
@@ -319,6 +318,6 @@ def crane_description(params: DynamicsParams) -> CraneDescription:
     return CraneDescription(ROBOT_NAME, links, joints)
 
 
-def crane_urdf(params: DynamicsParams) -> str:
+def crane_urdf(params: DynamicsParams, frame_prefix: str = '') -> str:
     """The URDF text of the crane of params (what robot_description carries)."""
-    return crane_description(params).to_urdf()
+    return crane_description(params, frame_prefix).to_urdf()

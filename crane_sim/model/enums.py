@@ -1,35 +1,98 @@
 """Model choices and integration status as IntEnums (usable inside numba-compiled code).
 
-The parameter vector stores a choice as a float; kernels compare ``int(p[...])`` with the
-members. The schema's strings map to members through ``from_text``.
+Every model choice of the schema (a 'str' parameter with choices) is resolved once, by the
+parameter dataclasses' from_parameters, into its member here; nothing compares a choice as a
+string after that. The parameter vector stores a choice as a float; kernels compare
+``int(p[...])`` with the members. A member prints as the schema's spelling.
 """
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import Self
 
 
-class _Choice(IntEnum):
+class Choice(IntEnum):
     """An IntEnum whose members are named by the schema's strings, lower case."""
 
     @classmethod
-    def from_text(cls, text: str) -> _Choice:
-        """The member named by a schema value such as 'rigid_body'."""
-        return cls[text.upper()]
+    def from_text(cls, text: str) -> Self:
+        """The member named by a schema value such as 'rigid_body'.
+
+        Raises:
+            ValueError: no member of that name.
+        """
+        try:
+            return cls[text.upper()]
+        except KeyError:
+            raise ValueError(f'{text!r} is no {cls.__name__}; allowed: '
+                             + ', '.join(m.text for m in cls)) from None
 
     @property
     def text(self) -> str:
         """The schema's spelling."""
         return self.name.lower()
 
+    def __str__(self) -> str:
+        return self.text
 
-class RopeModel(_Choice):
+    def __format__(self, spec: str) -> str:
+        return format(self.text, spec)
+
+
+class Body(Choice):
+    """load.model: a point mass, or a rigid cuboid with its attitude."""
+
+    PARTICLE = 0
+    RIGID_BODY = 1
+
+
+class Coupling(Choice):
+    """load.coupling of a rigid body: full (Newton-Euler) or one_way (the hook as a particle)."""
+
+    FULL = 0
+    ONE_WAY = 1
+
+
+class Suspension(Choice):
+    """load.suspension: the rope at the top face's centre, or a hook block on four slings."""
+
+    SINGLE = 0
+    FOUR_SLINGS = 1
+
+
+class HookDepth(Choice):
+    """initial_load.hook_depth: how deep the hook starts below the tip."""
+
+    UNSTRETCHED = 0
+    STATIC = 1
+    GIVEN = 2
+
+
+class Method(Choice):
+    """integrator.method of an offline run: DOP853 (adaptive) or RK4 with substeps."""
+
+    ADAPTIVE = 0
+    FIXED_STEP = 1
+
+
+class InputShaper(Choice):
+    """control_profiles shaper: the input shaper convolved with every pulse."""
+
+    NONE = 0
+    ZV = 1
+    ZVD = 2
+    EI = 3
+    ZVD2 = 4
+
+
+class RopeModel(Choice):
     """rope.model: elastic (tension only) or rigid (inextensible constraint)."""
 
     ELASTIC = 0
     RIGID = 1
 
 
-class LoadModel(_Choice):
+class LoadModel(Choice):
     """The load model as the kernels dispatch on it (load.model with load.coupling and
     load.suspension): one member per registered load module (crane_sim.model.loads)."""
 
@@ -39,7 +102,7 @@ class LoadModel(_Choice):
     FOUR_SLINGS = 3
 
 
-class Orientation(_Choice):
+class Orientation(Choice):
     """load.orientation: the coordinates integrated for the body's attitude."""
 
     QUATERNION = 0

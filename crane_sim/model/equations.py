@@ -50,8 +50,10 @@ def rhs(t, y, seg_t0, q0, v0, acc, p, dy, aux):
         full.rhs(t, y, kin, q, qd, qdd, p, dy, aux)
     elif load == LoadModel.FOUR_SLINGS:
         four_slings.rhs(t, y, kin, q, qd, qdd, p, dy, aux)
-    else:
+    elif load == LoadModel.ONE_WAY:
         one_way.rhs(t, y, kin, q, qd, qdd, p, dy, aux)
+    else:
+        raise ValueError('rhs: p[P_LOAD] is no LoadModel')
 
 
 @njit

@@ -82,8 +82,10 @@ def load_points(p, y, rot, w, com, com_vel, hook, hook_vel):
         full.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
     elif load == LoadModel.FOUR_SLINGS:
         four_slings.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
-    else:
+    elif load == LoadModel.ONE_WAY:
         one_way.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
+    else:
+        raise ValueError('load_points: p[P_LOAD] is no LoadModel')
 
 
 @njit

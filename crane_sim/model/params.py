@@ -1,306 +1,35 @@
-"""Frozen parameter sets built from ROS 2 params files, checked on construction."""
+"""The parameter dataclasses: frozen, typed values built from dotted parameter names (a
+flattened ros__parameters mapping, crane_sim.params_file reads one) and checked on construction
+against the schema and the geometry. Every model choice is an enum (crane_sim.model.enums).
+
+Whether a fixed RK4 step integrates a set, and what a run may cost, are the builders' checks
+(crane_sim.model.stability), not a constructor's.
+"""
 from __future__ import annotations
 
 import math
-import re
-import sys
-from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import yaml
 
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
+from crane_sim.model.enums import (
+    Body,
+    Coupling,
+    HookDepth,
+    Method,
+    Orientation,
+    RopeModel,
+    Suspension,
+)
 from crane_sim.model.loads import four_slings
 from crane_sim.model.schema import ACTUATORS
 from crane_sim.model.wind import WindParams
 
-DYNAMICS_NODE = 'crane_dynamics'
-CONTROL_NODE = 'control_profiles'
-
 Vec = npt.NDArray[np.float64]
-
-
-MAX_FILE_BYTES = 1 << 20
-"""Largest params file read (bytes); ROS 2 params files are a few kB."""
-
-MAX_YAML_NODES = 100_000
-"""Most YAML nodes (scalars, lists, mappings) a params file may hold."""
-
-MAX_YAML_DEPTH = 50
-"""Deepest nesting of lists and mappings a params file may have."""
-
-_PLAIN = 'tag:crane_sim,2025:ros_scalar'
-_NO_VALUE = object()
-"""What an empty plain scalar (``key:`` with nothing after it) reads as; refused later."""
-
-_INT = re.compile(r'[ \t\n\v\f\r]*[-+]?(?:0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
-_DOUBLE = re.compile(
-    r'[ \t\n\v\f\r]*[-+]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?'
-    r'|0[xX](?:[0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)(?:[pP][-+]?[0-9]+)?'
-    r'|inf(?:inity)?|nan(?:\([0-9A-Za-z_]*\))?)', re.IGNORECASE)
-_TRUE = frozenset('Y y yes Yes YES true True TRUE on On ON'.split())
-_FALSE = frozenset('N n no No NO false False FALSE off Off OFF'.split())
-_SPECIAL = {'.nan': math.nan, '.NaN': math.nan, '.NAN': math.nan}
-_SPECIAL.update({f'{s}{inf}': (-math.inf if s == '-' else math.inf)
-                 for s in ('', '+', '-') for inf in ('.inf', '.Inf', '.INF')})
-
-
-def ros_scalar(text: str) -> bool | int | float | str:
-    """An unquoted YAML scalar as ROS 2 types it (rcl_yaml_param_parser's rules).
-
-    The first that matches the whole text: a bool word (true, yes, on, y and their capitalised
-    forms; false, no, off, n); an integer as C's strtol reads it (0x1f, 017 octal, in int64);
-    a double as strtod reads it (1.0e12, 1e5, inf, nan, .inf, .nan), not overflowing; else the
-    text itself, a string. Quoted scalars are always strings.
-    """
-    if text in _TRUE:
-        return True
-    if text in _FALSE:
-        return False
-    if _INT.fullmatch(text):
-        body = text.strip().lstrip('+')
-        sign = -1 if body.startswith('-') else 1
-        digits = body.lstrip('-')
-        if digits[:2].lower() == '0x':
-            value = sign * int(digits[2:], 16)
-        else:
-            value = sign * int(digits, 8 if digits.startswith('0') and len(digits) > 1 else 10)
-        if -(1 << 63) <= value < (1 << 63):
-            return value
-    if text in _SPECIAL:
-        return _SPECIAL[text]
-    if _DOUBLE.fullmatch(text):
-        body = text.strip()
-        word = body.lstrip('+-').lower()
-        if word.startswith(('inf', 'nan')):
-            return float(body[:len(body) - len(word)] + word[:3])
-        hexa = word.startswith('0x')
-        number = float.fromhex(body) if hexa else float(body)
-        mantissa = re.split('[pP]' if hexa else '[eE]', word[2:] if hexa else word)[0]
-        if (math.isinf(number) or 0.0 < abs(number) < sys.float_info.min
-                or (number == 0.0 and mantissa.strip('0.') != '')):
-            return text   # strtod reports ERANGE: rcl keeps the text, a string
-        return number
-    return text
-
-
-class _Refused(yaml.MarkedYAMLError):
-    """Something in a params file that ROS 2 does not accept, or a file too big to read."""
-
-
-class _ParamsLoader(yaml.SafeLoader):
-    """YAML as ROS 2 reads a params file: unquoted scalars typed by ros_scalar, quoted ones
-    strings; no aliases; no duplicate keys; at most MAX_YAML_NODES nodes."""
-
-    def __init__(self, stream: str) -> None:
-        super().__init__(stream)
-        self._nodes = 0
-        self._depth = 0
-
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            raise _Refused(None, None, f'alias *{event.anchor}: ROS 2 params files do not '
-                           'support anchors and aliases', event.start_mark)
-        self._nodes += 1
-        self._depth += 1
-        if self._nodes > MAX_YAML_NODES or self._depth > MAX_YAML_DEPTH:
-            raise _Refused(None, None, f'more than {MAX_YAML_NODES} YAML nodes or nested more '
-                           f'than {MAX_YAML_DEPTH} deep', self.peek_event().start_mark)
-        node = super().compose_node(parent, index)
-        self._depth -= 1
-        return node
-
-    def compose_scalar_node(self, anchor: Any) -> Any:
-        event = self.get_event()
-        tag = 'tag:yaml.org,2002:str' if event.style in ("'", '"') else _PLAIN
-        return yaml.ScalarNode(tag, event.value, event.start_mark, event.end_mark,
-                               style=event.style)
-
-    def construct_mapping(self, node: Any, deep: bool = False) -> dict[Any, Any]:
-        seen: dict[Any, Any] = {}
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
-            if not isinstance(key, (str, int, float, bool)):
-                raise _Refused(None, None, f'a key that is not a name: {key!r}',
-                               key_node.start_mark)
-            if key in seen:
-                raise _Refused(None, None, f'duplicate key {key!r} (first at line '
-                               f'{seen[key].line + 1})', key_node.start_mark)
-            seen[key] = key_node.start_mark
-        return super().construct_mapping(node, deep=True)
-
-
-_ParamsLoader.add_constructor(
-    _PLAIN, lambda loader, node: ros_scalar(node.value) if node.value else _NO_VALUE)
-
-
-def parse_value(text: str, name: str = 'value') -> Any:
-    """A ``-p name:=value`` value as ROS 2 reads it: a YAML scalar or list, typed by ros_scalar.
-
-    Raises:
-        ParameterError: not YAML, a mapping, an empty value, or a list ROS 2 refuses.
-    """
-    try:
-        value = yaml.load(text, Loader=_ParamsLoader)  # noqa: S506 (a SafeLoader)
-    except yaml.YAMLError as err:
-        raise ParameterError(f'parameter {name} = {text!r}: not a ROS 2 parameter value '
-                             f'({_one_line(err)})') from err
-    return _checked_value(name, _NO_VALUE if value is None else value, f'-p {name}')
-
-
-def _one_line(err: Exception) -> str:
-    return ' '.join(str(err).split())
-
-
-def _checked_value(name: str, value: Any, where: str) -> Any:
-    """value if ROS 2 accepts it as a parameter value, else a ParameterError."""
-    if value is _NO_VALUE:
-        raise ParameterError(f'{where}: parameter {name} has no value; allowed: a bool, '
-                             'number, string or list of one of them')
-    if isinstance(value, dict):
-        raise ParameterError(f'{where}: parameter {name} = {value!r}: a mapping is not a '
-                             'value; allowed: a bool, number, string or list of one of them')
-    if isinstance(value, list):
-        kinds = {type(v) for v in value}
-        if any(v is _NO_VALUE or isinstance(v, (list, dict)) for v in value) or len(kinds) > 1:
-            shown = [None if v is _NO_VALUE else v for v in value]
-            raise ParameterError(
-                f'{where}: parameter {name} = {shown!r}: ROS 2 accepts only lists of one kind'
-                ' of scalar (write every number of a list of doubles with a decimal point, '
-                'e.g. [1.0, 2.5]); allowed: a list of bools, integers, doubles or strings')
-    return value
-
-
-def read_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Read one ROS 2 params file.
-
-    Args:
-        path: a YAML file in the params-file format (``node: ros__parameters: ...``, node
-            keys optionally nested under namespaces).
-    Returns:
-        The node sections: the key as written (``crane_dynamics``, ``/**/crane_dynamics``,
-        ``/**``, ``ns/node`` for nested keys) to its flattened parameters.
-    Raises:
-        ParameterError: the file is missing, a folder, too big, binary or not UTF-8, not YAML
-            as ROS 2 reads it (aliases, duplicate keys...), empty, or not in the params-file
-            format, or a value is empty or a mapping.
-    """
-    where = f'params file {path}'
-    try:
-        with open(path, 'rb') as stream:
-            data = stream.read(MAX_FILE_BYTES + 1)
-    except OSError as err:
-        raise ParameterError(f'{where}: cannot read: {err.strerror}') from err
-    if len(data) > MAX_FILE_BYTES:
-        raise ParameterError(f'{where}: larger than {MAX_FILE_BYTES} bytes; allowed: a params '
-                             'file of at most 1 MiB')
-    if b'\0' in data:
-        raise ParameterError(f'{where}: a binary file (it holds NUL bytes); allowed: a YAML '
-                             'params file')
-    try:
-        text = data.decode('utf-8')
-    except UnicodeDecodeError as err:
-        raise ParameterError(f'{where}: not UTF-8 text (byte {err.start}); allowed: a YAML '
-                             'params file in UTF-8') from err
-    try:
-        doc = yaml.load(text, Loader=_ParamsLoader)  # noqa: S506 (a SafeLoader)
-    except yaml.YAMLError as err:
-        raise ParameterError(f'{where}: not a ROS 2 params file: {_one_line(err)}') from err
-    example = '(e.g. /**/crane_dynamics: ros__parameters: {rate_hz: 50.0})'
-    if doc is None or doc is _NO_VALUE:
-        raise ParameterError(f'{where}: empty; allowed: node sections {example}')
-    if not isinstance(doc, dict):
-        raise ParameterError(f'{where}: a {type(doc).__name__}, not a mapping of node names; '
-                             f'allowed: node sections {example}')
-    sections: dict[str, dict[str, Any]] = {}
-    _sections(doc, '', sections, where)
-    return sections
-
-
-def _sections(doc: dict[Any, Any], prefix: str, out: dict[str, dict[str, Any]],
-              where: str) -> None:
-    for key, body in doc.items():
-        name = f'{prefix}{key}'
-        if isinstance(body, dict) and 'ros__parameters' in body:
-            params = body['ros__parameters']
-            if params is _NO_VALUE:
-                params = {}
-            if not isinstance(params, dict) or set(body) != {'ros__parameters'}:
-                raise ParameterError(
-                    f'{where}: section {name!r}: expected only a ros__parameters mapping; '
-                    f'found {sorted(map(str, body))!r}')
-            flat = schema.flatten(params)
-            for param, value in flat.items():
-                _checked_value(param, value, f'{where}: section {name!r}')
-            for param, value in _empty_mappings(params):
-                raise ParameterError(
-                    f'{where}: section {name!r}: parameter {param} = {value!r}: a mapping is '
-                    'not a value; allowed: a bool, number, string or list of one of them')
-            out.setdefault(name, {}).update(flat)
-        elif isinstance(body, dict) and body and all(isinstance(b, dict) for b in body.values()):
-            _sections(body, f'{name}/', out, where)   # a namespace holding node sections
-        else:
-            found = (f'keys {sorted(map(str, body))!r}' if isinstance(body, dict)
-                     else repr(None if body is _NO_VALUE else body))
-            raise ParameterError(f'{where}: section {name!r} has no ros__parameters mapping; '
-                                 f'found {found}; allowed: {name}: ros__parameters: ...')
-
-
-def _empty_mappings(params: dict[Any, Any], prefix: str = '') -> list[tuple[str, Any]]:
-    found: list[tuple[str, Any]] = []
-    for key, value in params.items():
-        if isinstance(value, dict):
-            found += [(f'{prefix}{key}', value)] if not value else _empty_mappings(
-                value, f'{prefix}{key}.')
-    return found
-
-
-def read_params_files(paths: list[str | Path] | tuple[str | Path, ...]) -> dict[str, dict]:
-    """Read ROS 2 params files (read_params_file), later files overriding earlier ones.
-
-    Returns:
-        The sections of every file merged in order.
-    Raises:
-        ParameterError: as read_params_file.
-    """
-    sections: dict[str, dict[str, Any]] = {}
-    for path in paths:
-        for key, values in read_params_file(path).items():
-            sections.setdefault(key, {}).update(values)
-    return sections
-
-
-def section_matches(key: str, node: str) -> bool:
-    """Whether the params-file section key applies to a node named node, in any namespace."""
-    return key in ('/**', node) or key.endswith('/' + node)
-
-
-def node_parameters(sections: dict[str, dict], node: str) -> dict[str, Any]:
-    """The parameters a node named ``node`` (in any namespace) receives from these sections."""
-    merged: dict[str, Any] = {}
-    for key, values in sections.items():
-        if section_matches(key, node):
-            merged.update(values)
-    return merged
-
-
-def require_section(sections: dict[str, dict], nodes: tuple[str, ...], where: str) -> None:
-    """Refuse sections none of which is for one of nodes, listing the sections found.
-
-    Raises:
-        ParameterError: naming where the sections came from, the nodes and the sections.
-    """
-    if not any(section_matches(key, node) for key in sections for node in nodes):
-        found = ', '.join(repr(k) for k in sections) or 'none'
-        raise ParameterError(
-            f'{where}: no section for {" or ".join(nodes)}; sections found: {found}; allowed: '
-            + ' or '.join(f'{n}, /**/{n} or /**' for n in nodes))
 
 
 def _vec3(values: tuple[float, ...]) -> tuple[float, float, float]:
@@ -328,6 +57,24 @@ class CraneGeometry:
         cos_gamma = (a * a + d * d - cylinder_length_m ** 2) / (2.0 * a * d)
         return math.acos(cos_gamma) - self.cylinder_base_angle_rad
 
+    def cylinder_tilt(self, boom_angle_rad: float) -> float:
+        """Angle of the luffing cylinder above the horizontal (rad), lower pin to upper pin,
+        for the boom angle alpha (rad), in the boom plane."""
+        a, beta, d = (self.cylinder_base_distance_m, self.cylinder_base_angle_rad,
+                      self.cylinder_boom_distance_m)
+        return math.atan2(d * math.sin(boom_angle_rad) + a * math.sin(beta),
+                          d * math.cos(boom_angle_rad) - a * math.cos(beta))
+
+    def cylinder_tilt_rate(self, boom_angle_rad: float, boom_angle_rate: float) -> float:
+        """Time derivative of cylinder_tilt (rad/s) for alpha (rad) and alpha' (rad/s)."""
+        a, beta, d = (self.cylinder_base_distance_m, self.cylinder_base_angle_rad,
+                      self.cylinder_boom_distance_m)
+        dx = d * math.cos(boom_angle_rad) - a * math.cos(beta)
+        dz = d * math.sin(boom_angle_rad) + a * math.sin(beta)
+        # d/dt atan2(dz, dx) with dx' = -d sin(alpha) alpha', dz' = d cos(alpha) alpha'
+        return d * boom_angle_rate * (dx * math.cos(boom_angle_rad)
+                                      + dz * math.sin(boom_angle_rad)) / (dx * dx + dz * dz)
+
     def cylinder_range_m(self) -> tuple[float, float]:
         """Open interval of cylinder lengths the pin triangle allows (m)."""
         a, d = self.cylinder_base_distance_m, self.cylinder_boom_distance_m
@@ -338,7 +85,7 @@ class CraneGeometry:
 class RopeParams:
     """Rope model and constants (N/m, N s/m, rad/s)."""
 
-    model: str
+    model: RopeModel
     stiffness_n_per_m: float
     damping_n_s_per_m: float
     constraint_stabilisation_rad_per_s: float
@@ -348,9 +95,9 @@ class RopeParams:
 class LoadParams:
     """The load: model, coupling, orientation coordinates, mass (kg) and cuboid size (m)."""
 
-    model: str
-    coupling: str
-    orientation: str
+    model: Body
+    coupling: Coupling
+    orientation: Orientation
     mass_kg: float
     size_m: tuple[float, float, float]
     min_cos_theta: float
@@ -378,7 +125,7 @@ class InitialLoad:
 
     eta_m: float
     xi_m: float
-    hook_depth: str
+    hook_depth: HookDepth
     zeta_m: float
     hook_velocity_m_per_s: tuple[float, float, float]
     bryant_angles_rad: tuple[float, float, float]
@@ -387,15 +134,11 @@ class InitialLoad:
 
 @dataclass(frozen=True)
 class DynamicsParams:
-    """Everything crane_dynamics and the offline runs need to build and step the model."""
+    """Everything crane_dynamics and the offline runs need to build and step the model (how the
+    node is driven is NodeOptions)."""
 
     rate_hz: float
     substeps: int
-    diagnostics_rate_hz: float
-    real_time_factor: float
-    lockstep: bool
-    publish_tf: bool
-    frame_prefix: str
     gravity_m_per_s2: float
     crane: CraneGeometry
     q0: tuple[float, float, float, float]
@@ -404,7 +147,7 @@ class DynamicsParams:
     rope: RopeParams
     load: LoadParams
     initial: InitialLoad
-    method: str
+    method: Method
     rtol: float
     atol: float
     suspension: four_slings.SlingParams = four_slings.SlingParams()
@@ -423,7 +166,8 @@ class DynamicsParams:
             ParameterError: a value is of the wrong type, out of range, or geometrically
                 infeasible (cylinder triangle, limits, initial state).
         """
-        v = schema.resolve(schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY, given, DYNAMICS_NODE)
+        v = schema.resolve(schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY, given,
+                           schema.DYNAMICS_NODE)
         crane = CraneGeometry(
             heel_pivot_m=_vec3(v.vec('crane.heel_pivot_m')),
             cylinder_base_distance_m=v.num('crane.cylinder_base_distance_m'),
@@ -462,18 +206,20 @@ class DynamicsParams:
                     f'parameter {key} = {shown}: initial {name} outside its limits; allowed: '
                     f'crane.{name}_limits_m = [{low:g}, {high:g}] m')
         load = LoadParams(
-            model=v.text('load.model'), coupling=v.text('load.coupling'),
-            orientation=v.text('load.orientation'), mass_kg=v.num('load.mass_kg'),
+            model=v.choice('load.model', Body), coupling=v.choice('load.coupling', Coupling),
+            orientation=v.choice('load.orientation', Orientation),
+            mass_kg=v.num('load.mass_kg'),
             size_m=_vec3(v.vec('load.size_m')), min_cos_theta=v.num('load.min_cos_theta'))
         initial = InitialLoad(
             eta_m=v.num('initial_load.eta_m'), xi_m=v.num('initial_load.xi_m'),
-            hook_depth=v.text('initial_load.hook_depth'), zeta_m=v.num('initial_load.zeta_m'),
+            hook_depth=v.choice('initial_load.hook_depth', HookDepth),
+            zeta_m=v.num('initial_load.zeta_m'),
             hook_velocity_m_per_s=_vec3(v.vec('initial_load.hook_velocity_m_per_s')),
             bryant_angles_rad=_vec3(v.vec('initial_load.bryant_angles_rad')),
             angular_velocity_rad_per_s=_vec3(v.vec('initial_load.angular_velocity_rad_per_s')))
         l0 = q0[3]
         offset = math.hypot(initial.eta_m, initial.xi_m)
-        if initial.hook_depth != 'given' and not offset < l0:
+        if initial.hook_depth is not HookDepth.GIVEN and not offset < l0:
             raise ParameterError(
                 f'parameter initial_load.eta_m = {initial.eta_m!r} m (with xi = '
                 f'{initial.xi_m!r} m): horizontal hook offset {offset:g} m not shorter than the '
@@ -489,9 +235,6 @@ class DynamicsParams:
         params = cls(
             suspension=suspension, wind=wind,
             rate_hz=v.num('rate_hz'), substeps=v.integer('substeps'),
-            diagnostics_rate_hz=v.num('diagnostics_rate_hz'),
-            real_time_factor=v.num('real_time_factor'), lockstep=v.flag('lockstep'),
-            publish_tf=v.flag('publish_tf'), frame_prefix=v.text('frame_prefix'),
             gravity_m_per_s2=v.num('gravity_m_per_s2'),
             crane=crane, q0=q0,
             q_low=(-math.inf, limits['luff_cylinder'][0], limits['telescope'][0],
@@ -499,25 +242,65 @@ class DynamicsParams:
             q_high=(math.inf, limits['luff_cylinder'][1], limits['telescope'][1],
                     limits['winch'][1]),
             rope=RopeParams(
-                model=v.text('rope.model'), stiffness_n_per_m=v.num('rope.stiffness_n_per_m'),
+                model=v.choice('rope.model', RopeModel),
+                stiffness_n_per_m=v.num('rope.stiffness_n_per_m'),
                 damping_n_s_per_m=v.num('rope.damping_n_s_per_m'),
                 constraint_stabilisation_rad_per_s=v.num(
                     'rope.constraint_stabilisation_rad_per_s')),
             load=load, initial=initial,
-            method=v.text('integrator.method'), rtol=v.num('integrator.rtol'),
+            method=v.choice('integrator.method', Method), rtol=v.num('integrator.rtol'),
             atol=v.num('integrator.atol'))
-        check_integrable(params)
         return params
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """How a run through ROS is driven, not what it integrates: crane_dynamics' own options
+    (an offline bag follows diagnostics_rate_hz, publish_tf and frame_prefix as the node would;
+    rate_hz and substeps are the model's, DynamicsParams).
+
+    max_rates are the largest |rate| of each actuator (rad/s or m/s, in the order of ACTUATORS)
+    with the names of their parameters in max_rate_names.
+    """
+
+    diagnostics_rate_hz: float
+    real_time_factor: float
+    lockstep: bool
+    publish_tf: bool
+    frame_prefix: str
+    stop_at_s: float
+    lockstep_warn_after_s: float
+    max_rate_names: tuple[str, ...]
+    max_rates: tuple[float, ...]
+
+    @classmethod
+    def from_parameters(cls, given: dict[str, Any]) -> NodeOptions:
+        """Build from dotted crane_dynamics parameter names (the model's are checked too).
+
+        Raises:
+            ParameterError: a value of the wrong type or out of range.
+        """
+        v = schema.resolve(schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY, given,
+                           schema.DYNAMICS_NODE)
+        rates = schema.max_rates(given)
+        return cls(
+            diagnostics_rate_hz=v.num('diagnostics_rate_hz'),
+            real_time_factor=v.num('real_time_factor'), lockstep=v.flag('lockstep'),
+            publish_tf=v.flag('publish_tf'), frame_prefix=v.text('frame_prefix'),
+            stop_at_s=v.num('stop_at_s'), lockstep_warn_after_s=v.num('lockstep_warn_after_s'),
+            max_rate_names=tuple(name for name, _ in rates),
+            max_rates=tuple(value for _, value in rates))
 
 
 def _suspension_and_wind(v: schema.Values,
                          load: LoadParams) -> tuple[four_slings.SlingParams, WindParams]:
     """load.suspension, hook_block.*, slings.* and wind.*, checked (four_slings.check)."""
     slings = four_slings.SlingParams(
-        suspension=v.text('load.suspension'), hook_mass_kg=v.num('hook_block.mass_kg'),
+        kind=v.choice('load.suspension', Suspension), hook_mass_kg=v.num('hook_block.mass_kg'),
         stiffness_n_per_m=v.num('slings.stiffness_n_per_m'),
         damping_n_s_per_m=v.num('slings.damping_n_s_per_m'), length_m=v.num('slings.length_m'))
-    four_slings.check(slings, load.model, load.coupling, v.text('rope.model'), load.size_m)
+    four_slings.check(slings, load.model, load.coupling, v.choice('rope.model', RopeModel),
+                      load.size_m)
     wind = WindParams(
         drag=v.flag('wind.drag'), mean_speed_m_per_s=v.num('wind.mean_speed_m_per_s'),
         direction_rad=math.radians(v.num('wind.direction_deg')),
@@ -568,7 +351,7 @@ class DutyCycle:
             ParameterError: lists of unequal length, a pulse shorter than its two ramps, or a
                 pulse outside the cycle.
         """
-        v = schema.resolve(schema.CONTROL_PROFILES, given, CONTROL_NODE)
+        v = schema.resolve(schema.CONTROL_PROFILES, given, schema.CONTROL_NODE)
         ramp = v.num('ramp_time_s')
         duration = v.num('cycle_duration_s')
         pulses = []
@@ -613,164 +396,3 @@ class DutyCycle:
             longest = max(longest, length)
         return DutyCycle(tuple(pulses), self.duration_s + longest, self.rate_hz, self.repeat,
                          longest)
-
-
-def rk4_gain(z: complex) -> float:
-    """|R(z)| of classic RK4, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24: the factor by which one
-    step of size h multiplies the linear mode y' = lambda y, z = h lambda (stable: <= 1)."""
-    try:
-        return abs(1 + z * (1 + z / 2 * (1 + z / 3 * (1 + z / 4))))
-    except OverflowError:
-        return math.inf
-
-
-def rk4_stable_step(lams: Iterable[complex]) -> float:
-    """Largest step h (s) with |R(h lambda)| <= 1 (to 1e-12) for every lambda: along each ray
-    h lambda, bisection to the edge of RK4's region (which lies inside |z| < 2.97); 0 when a
-    lambda is infinite, inf when every lambda is zero."""
-    best = math.inf
-    for lam in lams:
-        if not (math.isfinite(lam.real) and math.isfinite(lam.imag)):
-            return 0.0
-        if abs(lam) < 1e-9:
-            continue
-        low, high = 0.0, 4.0 / abs(lam)
-        for _ in range(60):
-            mid = 0.5 * (low + high)
-            low, high = (mid, high) if rk4_gain(mid * lam) <= 1.0 + 1e-12 else (low, mid)
-        best = min(best, low)
-    return best
-
-
-def _oscillator(mass: float, damping: float, stiffness: float) -> list[complex]:
-    """Eigenvalues of m x'' + c x' + k x = 0 (1/s); infinite for a zero mass."""
-    if not (mass > 0.0 and math.isfinite(stiffness / mass) and math.isfinite(damping / mass)):
-        return [complex(math.inf, 0.0)]
-    a, b = damping / (2.0 * mass), stiffness / mass
-    disc = complex(a * a - b) ** 0.5
-    return [-a + disc, -a - disc]
-
-
-Mode = tuple[str, str, Callable[[float], list[complex]], float]
-"""(parameter to blame, what the mode is, eigenvalues (1/s) as a function of that parameter's
-value, its value)."""
-
-
-def fast_modes(params: DynamicsParams) -> list[Mode]:
-    """The fastest linear modes of the model, slowest parameter first.
-
-    The body swinging about its hook, sqrt(m g |r_h| / min eig J_H); the elastic rope's axial
-    spring-damper on the hook's effective mass (the load's mass, less for the full rigid body:
-    1/m_eff <= 1/m + |r_h|^2 / min eig J_C); the rigid rope's Baumgarte error dynamics, a
-    double root at -w; the pendulum on the shortest rope, sqrt(g / l_min).
-    """
-    load, g = params.load, params.gravity_m_per_s2
-    modes: list[Mode] = []
-    rigid_body = load.model == 'rigid_body'
-    r = load.size_m[2] / 2.0
-    inv = 1.0 / load.mass_kg
-    if rigid_body:
-        j_c = float(np.linalg.eigvalsh(load.inertia_centre()).min())
-        j_h = float(np.linalg.eigvalsh(load.inertia_hook()).min())
-        if load.coupling == 'full':
-            inv += r * r / j_c if j_c > 0.0 else math.inf
-        modes.append(('load.size_m', 'the body swinging about its hook', lambda _: [complex(
-            0.0, math.sqrt(load.mass_kg * g * r / j_h) if j_h > 0.0 else math.inf)], 0.0))
-    k, c = params.rope.stiffness_n_per_m, params.rope.damping_n_s_per_m
-    m_eff = 1.0 / inv if math.isfinite(inv) else 0.0
-    if params.rope.model == 'elastic':
-        mode = "the elastic rope's axial mode"
-        if k * inv >= (c * inv / 2.0) ** 2:
-            modes.append(('rope.stiffness_n_per_m', mode,
-                          lambda x: _oscillator(m_eff, c, x), k))
-        else:
-            modes.append(('rope.damping_n_s_per_m', mode,
-                          lambda x: _oscillator(m_eff, x, k), c))
-    else:
-        modes.append(('rope.constraint_stabilisation_rad_per_s',
-                      "the rigid rope's constraint stabilisation", lambda x: [complex(-x, 0.0)],
-                      params.rope.constraint_stabilisation_rad_per_s))
-    l_min = min(params.q_low[3], params.q0[3])
-    modes.append(('crane.winch_limits_m', 'the pendulum on the shortest rope', lambda x: [
-        complex(0.0, math.sqrt(g / x) if x > 0.0 else math.inf)], l_min))
-    return modes
-
-
-def _stable(lams: list[complex], h: float) -> float:
-    """The largest |R(h lambda)| over lams (inf for an infinite lambda)."""
-    if not all(math.isfinite(lam.real) and math.isfinite(lam.imag) for lam in lams):
-        return math.inf
-    return max(rk4_gain(h * lam) for lam in lams)
-
-
-def check_integrable(params: DynamicsParams) -> None:
-    """Refuse a parameter set the node's fixed step cannot integrate (docs/model.md).
-
-    The node steps RK4 with h = 1 / (rate_hz substeps); a linear mode of eigenvalue lambda is
-    stable only while |R(h lambda)| <= 1 (for an undamped oscillation: h omega <= 2 sqrt 2, for
-    a decaying one h |lambda| <= 2.785).
-
-    Raises:
-        ParameterError: naming the parameter behind the unstable mode, its value and unit, the
-            mode's rate, the largest (or smallest) value that is stable at this step, and the
-            substeps that would integrate the given value.
-    """
-    h = 1.0 / (params.rate_hz * params.substeps)
-    units = {'rope.stiffness_n_per_m': 'N/m', 'rope.damping_n_s_per_m': 'N s/m',
-             'rope.constraint_stabilisation_rad_per_s': 'rad/s', 'crane.winch_limits_m': 'm',
-             'load.size_m': 'm'}
-    shown = {'crane.winch_limits_m': [params.q_low[3], params.q_high[3]],
-             'load.size_m': list(params.load.size_m)}
-    for name, mode, eigen, value in fast_modes(params):
-        lams = eigen(value)
-        gain = _stable(lams, h)
-        if gain <= 1.0:
-            continue
-        unit = units[name]
-        allowed = []
-        h_max = rk4_stable_step(lams)
-        if h_max > 0.0 and 1.0 / (params.rate_hz * h_max) <= 1e4:
-            allowed.append(f'substeps >= {math.ceil(1.0 / (params.rate_hz * h_max))}')
-        if name == 'crane.winch_limits_m':
-            allowed.append(f'a shortest rope (lower winch limit and initial rope length) '
-                           f'>= {params.gravity_m_per_s2 * h * h / 8.0:.3g} m')
-        elif name == 'load.size_m':
-            allowed.append('a larger box')
-        else:
-            low, high = 0.0, value
-            for _ in range(200):
-                mid = 0.5 * (low + high)
-                low, high = (mid, high) if _stable(eigen(mid), h) <= 1.0 else (low, mid)
-            allowed.append(f'{name} <= {low:.3g} {unit}')
-        rate = max(abs(lam) for lam in lams)
-        raise ParameterError(
-            f'parameter {name} = {shown.get(name, value)!r} {unit}: {mode} (|lambda| = '
-            f'{rate:.3g} 1/s, load.mass_kg = {params.load.mass_kg:g} kg) is unstable for the '
-            f'fixed RK4 step h = 1 / (rate_hz substeps) = {h:.3g} s (rate_hz = '
-            f'{params.rate_hz:g} Hz, substeps = {params.substeps}); allowed: '
-            + ' or '.join(allowed) + ' (|R(h lambda)| <= 1, docs/model.md)')
-    if params.suspension.suspension == 'four_slings':
-        # The block between rope and slings couples their axial modes: linearise the model.
-        from crane_sim.model.stability import check_substeps
-        check_substeps(params)
-
-
-MAX_OUTPUT_STEPS = 2_000_000
-"""Most output steps of one offline run (about 1.5 GB of tables; 11 h at 50 Hz)."""
-
-
-def check_output_steps(end_ns: int, step_ns: int, duration_s: float | None) -> None:
-    """Refuse an offline run longer than MAX_OUTPUT_STEPS output steps.
-
-    Raises:
-        ParameterError: naming the duration (--duration, or cycle_duration_s), rate_hz and the
-            longest run allowed.
-    """
-    steps = end_ns // step_ns + 1
-    if steps > MAX_OUTPUT_STEPS:
-        name = '--duration' if duration_s is not None else 'cycle_duration_s'
-        longest = (MAX_OUTPUT_STEPS - 1) * step_ns / 1e9
-        raise ParameterError(
-            f'{name} = {end_ns / 1e9:g} s: {steps} output steps at rate_hz = '
-            f'{1e9 / step_ns:g} Hz, more than an offline run holds ({MAX_OUTPUT_STEPS}); '
-            f'allowed: at most {longest:g} s at this rate')

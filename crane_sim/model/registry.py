@@ -14,7 +14,14 @@ import numpy.typing as npt
 
 from crane_sim.model import vectors as v
 from crane_sim.model import wind
-from crane_sim.model.enums import LoadModel, Orientation, RopeModel
+from crane_sim.model.enums import (
+    Body,
+    Coupling,
+    HookDepth,
+    LoadModel,
+    RopeModel,
+    Suspension,
+)
 from crane_sim.model.kinematics import crane_kinematics
 from crane_sim.model.layout import Layout
 from crane_sim.model.loads import four_slings, full, one_way, particle
@@ -34,16 +41,11 @@ LOADS: dict[LoadModel, ModuleType] = {
 
 def load_model(params: DynamicsParams) -> LoadModel:
     """The LoadModel of load.model, load.coupling and load.suspension."""
-    if params.load.model == 'particle':
+    if params.load.model is Body.PARTICLE:
         return LoadModel.PARTICLE
-    if params.suspension.suspension == 'four_slings':
+    if params.suspension.kind is Suspension.FOUR_SLINGS:
         return LoadModel.FOUR_SLINGS
-    return LoadModel.FULL if params.load.coupling == 'full' else LoadModel.ONE_WAY
-
-
-def orientation_of(params: DynamicsParams) -> Orientation:
-    """The Orientation of load.orientation."""
-    return Orientation.from_text(params.load.orientation)  # type: ignore[return-value]
+    return LoadModel.FULL if params.load.coupling is Coupling.FULL else LoadModel.ONE_WAY
 
 
 def parameter_vector(params: DynamicsParams) -> Vec:
@@ -58,9 +60,9 @@ def parameter_vector(params: DynamicsParams) -> Vec:
     p[v.P_C] = params.rope.damping_n_s_per_m
     p[v.P_MASS] = params.load.mass_kg
     p[v.PARAMS.slice('hook_offset')] = params.load.hook_offset()
-    p[v.P_ROPE] = RopeModel.from_text(params.rope.model)
+    p[v.P_ROPE] = params.rope.model
     p[v.P_LOAD] = load_model(params)
-    p[v.P_ORIENT] = orientation_of(params)
+    p[v.P_ORIENT] = params.load.orientation
     p[v.P_BAUM] = params.rope.constraint_stabilisation_rad_per_s
     p[v.P_MIN_COS] = params.load.min_cos_theta
     j_c, j_h = params.load.inertia_centre(), params.load.inertia_hook()
@@ -75,7 +77,7 @@ def parameter_vector(params: DynamicsParams) -> Vec:
 
 def state_layout(params: DynamicsParams) -> Layout:
     """The state vector's layout for this load model and orientation."""
-    return LOADS[load_model(params)].state_layout(orientation_of(params))
+    return LOADS[load_model(params)].state_layout(params.load.orientation)
 
 
 def state_size(params: DynamicsParams) -> int:
@@ -97,11 +99,11 @@ def initial_hook(params: DynamicsParams, p: Vec) -> tuple[Vec, Vec]:
     init = params.initial
     l0 = params.q0[3]
     offset2 = init.eta_m ** 2 + init.xi_m ** 2
-    if init.hook_depth == 'given':
+    if init.hook_depth is HookDepth.GIVEN:
         depth = init.zeta_m
     else:
         length = l0
-        if init.hook_depth == 'static' and params.rope.model == 'elastic':
+        if init.hook_depth is HookDepth.STATIC and params.rope.model is RopeModel.ELASTIC:
             mass = params.load.mass_kg
             if load_model(params) == LoadModel.FOUR_SLINGS:
                 mass += params.suspension.hook_mass_kg
@@ -122,6 +124,6 @@ def initial_state(params: DynamicsParams) -> Vec:
     head = LOADS[kind].initial_state(params, hook, hook_vel, rot, w)
     y[:len(head)] = head
     if kind != LoadModel.PARTICLE:
-        part = orientation_state(orientation_of(params), params.initial.bryant_angles_rad, w)
+        part = orientation_state(params.load.orientation, params.initial.bryant_angles_rad, w)
         y[ORIENT_AT:ORIENT_AT + len(part)] = part
     return y

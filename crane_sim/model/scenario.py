@@ -5,41 +5,40 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from crane_sim.model.params import (
-    CONTROL_NODE,
-    DYNAMICS_NODE,
-    DutyCycle,
-    DynamicsParams,
-    node_parameters,
-    read_params_file,
-    require_section,
-)
+from crane_sim.model.params import DutyCycle, DynamicsParams, NodeOptions
 from crane_sim.model.profiles import check_cycle_limits
 from crane_sim.model.schema import (
+    CONTROL_NODE,
     CONTROL_PROFILES,
     DYNAMICS,
+    DYNAMICS_NODE,
     DYNAMICS_NODE_ONLY,
     check_ros_types,
     max_rates,
 )
 from crane_sim.model.shaping import commanded_cycle
+from crane_sim.model.stability import check_integrable
+from crane_sim.params_file import node_parameters, read_params_file, require_section
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A dynamics parameter set and the duty cycle that drives it."""
+    """A dynamics parameter set, the duty cycle that drives it and the node's options (which an
+    offline bag follows: diagnostics rate, /tf, frame prefix)."""
 
     dynamics: DynamicsParams
     cycle: DutyCycle
     parameters: dict[str, Any]
     """The crane_dynamics parameters as given (dotted names), to record beside a run."""
+    options: NodeOptions
 
 
 def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
                   overrides: dict[str, Any] | None = None,
                   control_overrides: dict[str, Any] | None = None) -> Scenario:
     """Read params files and build the checked scenario: the duty cycle as control_profiles
-    commands it (shaped by its shaper), checked on the crane.
+    commands it (shaped by its shaper), checked on the crane; the fixed RK4 step checked on the
+    model (stability.check_integrable).
 
     Args:
         paths: ROS 2 params files, later ones overriding earlier ones.
@@ -48,9 +47,9 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
     Raises:
         ParameterError: a file without a section for crane_dynamics or control_profiles, none
             for crane_dynamics at all, a value ROS 2 would type otherwise (an integer for a
-            double), as DynamicsParams, DutyCycle, or an actuator driven past its position
-            or rate limit (with repeat: in any repetition), or a shaper the load cannot take
-            (shaping.shape_cycle).
+            double), as DynamicsParams, NodeOptions, check_integrable, DutyCycle, or an
+            actuator driven past its position or rate limit (with repeat: in any repetition),
+            or a shaper the load cannot take (shaping.shape_cycle).
     """
     sections: dict[str, dict[str, Any]] = {}
     for path in paths:
@@ -64,6 +63,8 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
     check_ros_types(DYNAMICS + DYNAMICS_NODE_ONLY, given, DYNAMICS_NODE)
     check_ros_types(CONTROL_PROFILES, control, CONTROL_NODE)
     dynamics = DynamicsParams.from_parameters(given)
+    options = NodeOptions.from_parameters(given)
+    check_integrable(dynamics)
     cycle = commanded_cycle(control, dynamics)
     check_cycle_limits(dynamics, cycle, max_rates(given))
-    return Scenario(dynamics, cycle, given)
+    return Scenario(dynamics, cycle, given, options)

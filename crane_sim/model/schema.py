@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 from crane_sim.errors import ParameterError
+from crane_sim.model.enums import Choice, InputShaper
 
 ParamValue = bool | int | float | str | list[float] | list[int] | list[str]
+
+E = TypeVar('E', bound=Choice)
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,11 @@ def _v(name: str, default: list[float], unit: str, description: str, low: float 
 def _s(name: str, default: str, description: str, choices: tuple[str, ...]) -> ParamSpec:
     return ParamSpec(name, 'str', default, '', description, choices=choices)
 
+
+DYNAMICS_NODE = 'crane_dynamics'
+CONTROL_NODE = 'control_profiles'
+NODES: tuple[str, ...] = (DYNAMICS_NODE, CONTROL_NODE, 'recorder', 'replay')
+"""The names of crane_sim's nodes, as params-file sections name them."""
 
 MIN_RATE_HZ = 1e-3
 """Slowest rate of any node (Hz): one step per 1000 s; a step is stored in integer ns."""
@@ -274,7 +282,7 @@ def _pulse_specs(actuator: str) -> tuple[ParamSpec, ...]:
     )
 
 
-SHAPERS: tuple[str, ...] = ('none', 'zv', 'zvd', 'ei', 'zvd2')
+SHAPERS: tuple[str, ...] = tuple(s.text for s in InputShaper)
 """Input shapers of control_profiles (crane_sim.model.shaping; zvd2: ZVD on two modes)."""
 
 CONTROL_PROFILES: tuple[ParamSpec, ...] = (
@@ -363,6 +371,10 @@ class Values:
         value = self._values[name]
         assert isinstance(value, bool)
         return value
+
+    def choice(self, name: str, kind: type[E]) -> E:
+        """A 'str' parameter with choices, as its member of the enum kind."""
+        return kind.from_text(self.text(name))
 
     def vec(self, name: str) -> tuple[float, ...]:
         """A float-array parameter."""

@@ -33,11 +33,12 @@ import numpy.typing as npt
 
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
-from crane_sim.model.params import CONTROL_NODE, DutyCycle, DynamicsParams, Pulse
+from crane_sim.model.enums import Body, Coupling, InputShaper, RopeModel
+from crane_sim.model.params import DutyCycle, DynamicsParams, Pulse
 from crane_sim.model.profiles import actuator_state
-from crane_sim.model.schema import ACTUATORS, SHAPERS
+from crane_sim.model.schema import ACTUATORS
 
-TWO_MODE = ('zvd2',)
+TWO_MODE = (InputShaper.ZVD2,)
 """Shapers that need two sway modes (the rigid body's compound pendulum)."""
 
 
@@ -97,7 +98,7 @@ def ei(omega_rad_per_s: float, tolerance: float, grid_s: float = 0.0) -> Shaper:
                   (0.0, half, 2.0 * half))
 
 
-def design(name: str, omegas_rad_per_s: tuple[float, ...], ei_tolerance: float,
+def design(name: InputShaper, omegas_rad_per_s: tuple[float, ...], ei_tolerance: float,
            grid_s: float = 0.0) -> Shaper:
     """The shaper called name for sway modes omegas (rad/s, slowest first).
 
@@ -106,20 +107,22 @@ def design(name: str, omegas_rad_per_s: tuple[float, ...], ei_tolerance: float,
     impulse falls on the command grid and the shaper is only detuned, by under grid_s / half.
     """
     w = omegas_rad_per_s
-    if name == 'none':
+    if name is InputShaper.NONE:
         return Shaper((1.0,), (0.0,))
-    if name == 'zv':
+    if name is InputShaper.ZV:
         return zv(w[0], grid_s)
-    if name == 'zvd':
+    if name is InputShaper.ZVD:
         return zvd(w[0], grid_s)
-    if name == 'ei':
+    if name is InputShaper.EI:
         return ei(w[0], ei_tolerance, grid_s)
-    return zvd(w[0], grid_s).convolve(zvd(w[1], grid_s))
+    if name is InputShaper.ZVD2:
+        return zvd(w[0], grid_s).convolve(zvd(w[1], grid_s))
+    raise ValueError(f'no shaper {name!r}')
 
 
 def static_stretch_m(params: DynamicsParams) -> float:
     """The rope's stretch under the static load, m g / k (m; 0 for the rigid rope)."""
-    if params.rope.model != 'elastic':
+    if params.rope.model is not RopeModel.ELASTIC:
         return 0.0
     return params.load.mass_kg * params.gravity_m_per_s2 / params.rope.stiffness_n_per_m
 
@@ -152,13 +155,13 @@ def sway_modes(params: DynamicsParams, rope_length_m: float,
     g, m = params.gravity_m_per_s2, params.load.mass_kg
     rope = rope_length_m + static_stretch_m(params)
     pendulum = math.sqrt(g / rope)
-    if params.load.model == 'particle':
+    if params.load.model is Body.PARTICLE:
         return (pendulum,)
     rot = bryant_rotation(*params.initial.bryant_angles_rad)
     axis = rot.T @ np.asarray(swing_axis, dtype=float)
     inertia = float(axis @ params.load.inertia_centre() @ axis)
     a = float(np.linalg.norm(params.load.hook_offset()))
-    if params.load.coupling == 'one_way':
+    if params.load.coupling is Coupling.ONE_WAY:
         return tuple(sorted((pendulum, math.sqrt(m * g * a / (inertia + m * a * a)))))
     mass = np.array([[m * rope * rope, m * rope * a], [m * rope * a, m * a * a + inertia]])
     stiffness = np.diag([m * g * rope, m * g * a])
@@ -181,17 +184,17 @@ def move_modes(params: DynamicsParams, cycle: DutyCycle, actuator: int,
                       else tangential)
 
 
-def shaper_settings(control: dict[str, Any]) -> tuple[str, float]:
+def shaper_settings(control: dict[str, Any]) -> tuple[InputShaper, float]:
     """(shaper, EI tolerance) of control_profiles parameters (dotted names), checked.
 
     Raises:
         ParameterError: as schema.resolve.
     """
-    v = schema.resolve(schema.CONTROL_PROFILES, control, CONTROL_NODE)
-    return v.text('shaper'), v.num('shaper_ei_tolerance')
+    v = schema.resolve(schema.CONTROL_PROFILES, control, schema.CONTROL_NODE)
+    return v.choice('shaper', InputShaper), v.num('shaper_ei_tolerance')
 
 
-def shape_cycle(cycle: DutyCycle, params: DynamicsParams | None, shaper: str,
+def shape_cycle(cycle: DutyCycle, params: DynamicsParams | None, shaper: InputShaper,
                 ei_tolerance: float) -> DutyCycle:
     """The duty cycle with every pulse convolved with the shaper tuned to its move.
 
@@ -201,29 +204,29 @@ def shape_cycle(cycle: DutyCycle, params: DynamicsParams | None, shaper: str,
     Args:
         cycle: the raw duty cycle.
         params: the crane and load the sway frequencies come from; None: not known.
-        shaper: one of SHAPERS.
+        shaper: the input shaper.
         ei_tolerance: the EI shaper's residual vibration at its design frequency.
     Raises:
         ParameterError: a shaper without the crane's parameters, one that needs two sway modes
             on a load with one (zvd2 on the particle), or no sway to shape (zero gravity).
     """
-    if shaper == 'none':
+    if shaper is InputShaper.NONE:
         return cycle
     if params is None:
         raise ParameterError(
-            f'parameter shaper = {shaper!r}: the sway frequencies need the crane and load, and '
+            f"parameter shaper = '{shaper}': the sway frequencies need the crane and load, and "
             'the params files hold no crane_dynamics section; allowed: shaper none, or params '
             'files with the crane_dynamics section')
     if params.gravity_m_per_s2 <= 0.0:
         raise ParameterError(
-            f'parameter shaper = {shaper!r}: with gravity_m_per_s2 = '
+            f"parameter shaper = '{shaper}': with gravity_m_per_s2 = "
             f'{params.gravity_m_per_s2:g} m/s^2 the load does not sway, there is no frequency '
             'to shape for; allowed: shaper none, or gravity_m_per_s2 > 0')
-    if shaper in TWO_MODE and params.load.model != 'rigid_body':
+    if shaper in TWO_MODE and params.load.model is not Body.RIGID_BODY:
         raise ParameterError(
-            f'parameter shaper = {shaper!r}: a two-mode shaper for the rope-and-body double '
-            f'pendulum, and load.model = {params.load.model!r} sways in one mode; allowed: '
-            f'{", ".join(s for s in SHAPERS if s not in TWO_MODE)} for the particle')
+            f"parameter shaper = '{shaper}': a two-mode shaper for the rope-and-body double "
+            f"pendulum, and load.model = '{params.load.model}' sways in one mode; allowed: "
+            f'{", ".join(s.text for s in InputShaper if s not in TWO_MODE)} for the particle')
     period = 1.0 / cycle.rate_hz
     pulses, end = [], cycle.duration_s
     for i, own in enumerate(cycle.pulses):

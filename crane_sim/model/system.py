@@ -16,7 +16,8 @@ from scipy.integrate._ivp import dop853_coefficients as dop853
 
 from crane_sim.errors import ModelError
 from crane_sim.model import kernels as kn
-from crane_sim.model.params import DutyCycle, DynamicsParams, check_output_steps, fast_modes
+from crane_sim.model.enums import Method, Orientation
+from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import (
     NS,
     SegmentTable,
@@ -33,6 +34,7 @@ from crane_sim.model.registry import (  # noqa: F401 (the system's public names)
 )
 from crane_sim.model.rotations import bryant_matrix, bryant_quaternion  # noqa: F401
 from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.stability import check_output_steps, check_run_cost, fast_modes
 from crane_sim.model.wind import LiveWind, apply_live
 
 Vec = npt.NDArray[np.float64]
@@ -102,7 +104,7 @@ def adaptive_max_step(params: DynamicsParams) -> float:
 
 
 def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int64],
-              segs: SegmentTable, method: str) -> tuple[int, int, Vec, Vec, dict[str, float]]:
+              segs: SegmentTable, method: Method) -> tuple[int, int, Vec, Vec, dict[str, float]]:
     """Run one of the two integrators over the output times t_ns (starting at y0) in one call.
 
     Returns:
@@ -112,7 +114,7 @@ def integrate(params: DynamicsParams, p: Vec, y0: Vec, t_ns: npt.NDArray[np.int6
     states = np.zeros((len(t_out), len(y0)))
     auxes = np.zeros((len(t_out), kn.N_AUX))
     start = time.perf_counter()
-    if method == 'adaptive':
+    if method is Method.ADAPTIVE:
         counters = np.zeros(3, dtype=np.int64)
         status, rows = kn.run_adaptive(y0.copy(), t_out[0], t_out, segs.t, segs.q, segs.v,
                                        segs.a, p, params.rtol, params.atol, MAX_STEPS, 0,
@@ -138,7 +140,7 @@ between pieces) stops them within a second even inside the compiled integrator."
 
 
 def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | None = None,
-             method: str | None = None,
+             method: Method | str | None = None,
              progress: Callable[[float, float], None] | None = None) -> Trajectory:
     """Integrate a duty cycle offline and return the section 7 quantities at rate_hz.
 
@@ -150,18 +152,25 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
         params: the crane and load.
         cycle: the duty cycle (its own limits already checked on params).
         duration_s: how long to run; default the cycle's duration.
-        method: 'adaptive' or 'fixed_step'; default params.method.
+        method: a Method (or its name, 'adaptive' or 'fixed_step'); default params.method.
         progress: called with (simulated s, total s) after every CHUNK_S of simulated time
             and at the end.
     Returns:
         The trajectory; on a model failure its status and message say why and it ends at the
         last good output step.
     Raises:
-        ParameterError: the run would need more than MAX_OUTPUT_STEPS output steps.
+        ParameterError: the run would need more than MAX_OUTPUT_STEPS output steps or, fixed
+            step, more than MAX_RK4_STEPS RK4 steps (stability).
     """
     end_ns = to_ns(cycle.duration_s if duration_s is None else duration_s)
     step_ns = params.step_ns
     check_output_steps(end_ns, step_ns, duration_s)
+    if method is None:
+        method = params.method
+    elif isinstance(method, str):
+        method = Method.from_text(method)
+    if method is Method.FIXED_STEP:
+        check_run_cost(params, end_ns, duration_s)
     t_ns = np.arange(0, end_ns + 1, step_ns, dtype=np.int64)
     if t_ns[-1] != end_ns:
         t_ns = np.append(t_ns, end_ns)
@@ -170,11 +179,11 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
     y = initial_state(params)
     states = np.zeros((len(t_ns), len(y)))
     auxes = np.zeros((len(t_ns), kn.N_AUX))
-    pieces = _adaptive_pieces if (method or params.method) == 'adaptive' else _fixed_pieces
+    pieces = _adaptive_pieces if method is Method.ADAPTIVE else _fixed_pieces
     status, rows, stats = pieces(params, p, y, t_ns, segs, states, auxes, progress)
     states, auxes = states[:rows], auxes[:rows]
     table = output_table(t_ns[:rows], states, auxes, segs, p,
-                         unwrap=params.load.orientation == 'quaternion')
+                         unwrap=params.load.orientation is Orientation.QUATERNION)
     message = ''
     if status != kn.OK:
         message = (f'{kn.STATUS_TEXT[status]} at t = {t_ns[rows - 1] / NS:.6f} s '
@@ -197,7 +206,7 @@ def _fixed_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[np.i
         last = min(first + chunk, len(t_ns) - 1)
         start = time.perf_counter()
         status, filled, part, part_aux, part_stats = integrate(
-            params, p, y, t_ns[first:last + 1], segs, 'fixed_step')
+            params, p, y, t_ns[first:last + 1], segs, Method.FIXED_STEP)
         wall = time.perf_counter() - start
         # Row 0 of a piece repeats the last row of the one before, which holds the drift.
         skip = 1 if rows else 0
@@ -284,7 +293,7 @@ class CraneSimulator:
         segs = command_segment(self.q, self.rates, self.rates, 0, self.params.step_ns)
         status, _, states, auxes, _ = integrate(self.params, self._p, self.y,
                                                 np.array([0], dtype=np.int64), segs,
-                                                'fixed_step')
+                                                Method.FIXED_STEP)
         self.aux = auxes[0]
         self._segs = segs
 
@@ -308,7 +317,7 @@ class CraneSimulator:
         t_ns = np.array([self.t_ns, self.t_ns + step_ns], dtype=np.int64)
         apply_live(self._p, self.live_wind.current(self.t_ns))
         status, rows, states, auxes, _ = integrate(self.params, self._p, self.y, t_ns, segs,
-                                                   'fixed_step')
+                                                   Method.FIXED_STEP)
         if status != kn.OK:
             raise ModelError(f'{kn.STATUS_TEXT[status]} at t = {t_ns[1] / NS:.6f} s')
         self.y = states[1]

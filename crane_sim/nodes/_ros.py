@@ -11,6 +11,7 @@ import math
 import os
 import re
 import sys
+import warnings
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -23,9 +24,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from crane_sim.errors import CraneSimError, ParameterError
-from crane_sim.model.params import read_params_file
+from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning
 from crane_sim.model.schema import ParamSpec
+from crane_sim.params_file import read_params_file
 
 _TYPES = {
     'bool': (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
@@ -92,7 +93,12 @@ def refuse_unknown(node: Node, known: set[str]) -> None:
     """
     fqn = node.get_fully_qualified_name()
     files = params_files(argv())
-    found = {path: read_params_file(path) for path in files}
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter('always', ParamsFileWarning)
+        found = {path: read_params_file(path) for path in files}
+    for warning in said:
+        if issubclass(warning.category, ParamsFileWarning):
+            node.get_logger().warning(str(warning.message))
     if files and not any(section_applies(k, fqn) for sections in found.values() for k in sections):
         listed = '; '.join(f'{path}: {", ".join(repr(k) for k in sections)}'
                            for path, sections in found.items())

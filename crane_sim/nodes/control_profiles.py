@@ -34,19 +34,13 @@ from sensor_msgs.msg import JointState
 from crane_sim import contract
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
-from crane_sim.model.params import (
-    CONTROL_NODE,
-    DYNAMICS_NODE,
-    DutyCycle,
-    DynamicsParams,
-    node_parameters,
-    read_params_files,
-    section_matches,
-)
+from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import actuator_state, check_cycle_limits
+from crane_sim.model.schema import CONTROL_NODE, DYNAMICS_NODE
 from crane_sim.model.shaping import commanded_cycle
 from crane_sim.nodes import _ros
 from crane_sim.nodes.serialized import Template
+from crane_sim.params_file import node_parameters, read_params_files, section_matches
 
 NS = 1_000_000_000
 

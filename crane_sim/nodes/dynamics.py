@@ -42,12 +42,13 @@ from crane_sim import contract
 from crane_sim.errors import ModelError, ParameterError
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
-from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams
-from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.params import DynamicsParams, NodeOptions
+from crane_sim.model.schema import ACTUATORS, DYNAMICS_NODE
+from crane_sim.model.stability import check_integrable, check_node_cost
 from crane_sim.model.system import CraneSimulator
 from crane_sim.nodes import _ros, conversions
 from crane_sim.nodes.serialized import Template
-from crane_sim.runtime.commands import MAX_RATE_PARAMETERS, LockstepQueue, check_rate_limits
+from crane_sim.runtime.commands import LockstepQueue, check_rate_limits
 from crane_sim.runtime.pacing import Pacer
 from crane_sim.runtime.stats import StepStats
 
@@ -99,7 +100,8 @@ class CraneDynamics(Node):
         self._flat = _ros.read(self, schema.DYNAMICS)
         self.params = DynamicsParams.from_parameters(self._flat)
         self._own = _ros.read(self, NODE_PARAMETERS)   # stop_at_s, max_rate.*, ...
-        self._pending: DynamicsParams | None = None
+        self.options = NodeOptions.from_parameters(self._flat | self._own)
+        self._pending: tuple[DynamicsParams, NodeOptions] | None = None
         self._pending_names: list[str] = []
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
@@ -114,7 +116,7 @@ class CraneDynamics(Node):
         self._tf_pub = None
         self._counts: dict[str, int] = dict.fromkeys(
             names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name], 0)
-        self._set_tf(self.params.publish_tf)
+        self._set_tf(self.options.publish_tf)
         # robot_description: the URDF, published again by _build_model whenever it changes.
         self._description_pub = self.create_publisher(
             conversions.msg_class(contract.ROBOT_DESCRIPTION.msgtype),
@@ -137,25 +139,25 @@ class CraneDynamics(Node):
         self._pacer = Pacer()
         self._queue = LockstepQueue()   # lockstep: commands by stamp
         self._stats = StepStats()
-        self._build_model(self.params)
+        self._build_model(self.params, self.options)
         self.get_logger().info(
             f'crane {self.params.load.model} load ({self.params.load.coupling}, '
             f'{self.params.load.orientation}), {self.params.rope.model} rope, '
             f'{self.params.rate_hz:g} Hz x {self.params.substeps} RK4 substeps, '
-            f'real_time_factor {self.params.real_time_factor:g}, lockstep '
-            f'{self.params.lockstep}, /tf {"on" if self._tf_pub else "off"}')
+            f'real_time_factor {self.options.real_time_factor:g}, lockstep '
+            f'{self.options.lockstep}, /tf {"on" if self._tf_pub else "off"}')
 
     # -- set-up ----------------------------------------------------------------------------
 
-    def _build_model(self, params: DynamicsParams) -> None:
+    def _build_model(self, params: DynamicsParams, options: NodeOptions) -> None:
         """(Re)build the simulator and the message templates; back to t = 0.
 
         Raises:
             ParameterError: the model cannot start from params (see startable).
         """
         self.sim = startable(params)
-        self.params = params
-        self._contract = contract.ContractMessages(params)
+        self.params, self.options = params, options
+        self._contract = contract.ContractMessages(params, options.frame_prefix)
         self._description_pub.publish(conversions.build(
             self._description_pub.msg_type, self._contract.robot_description()))
         self._add_publishers(self._contract.topics)  # a model's own (four slings, drag)
@@ -193,7 +195,7 @@ class CraneDynamics(Node):
     def _on_command(self, msg: JointState) -> None:
         try:
             rates = contract.parse_command(list(msg.name), list(msg.velocity))
-            check_rate_limits(rates, np.array([self._own[name] for name in MAX_RATE_PARAMETERS]))
+            check_rate_limits(rates, np.array(self.options.max_rates))
         except ValueError as err:
             self._commands_rejected += 1
             reason, last = self._last_reject
@@ -206,7 +208,7 @@ class CraneDynamics(Node):
             return
         self._commands_received += 1
         self._latest = rates
-        if self.params.lockstep:
+        if self.options.lockstep:
             self._queue.push(_stamp_ns(msg.header.stamp), rates)
 
     def _on_wind(self, msg: Any) -> None:
@@ -226,20 +228,20 @@ class CraneDynamics(Node):
     def _on_reset(self, _request: Trigger.Request,
                   response: Trigger.Response) -> Trigger.Response:
         applied = ''
-        params = self.params
+        params, options = self.params, self.options
         if self._pending is not None:
-            params = self._pending
+            params, options = self._pending
             applied = '; applied ' + ', '.join(self._pending_names)
             self._pending, self._pending_names = None, []
         try:
-            self._build_model(params)
+            self._build_model(params, options)
         except ParameterError as err:   # refused when set: not expected, but never fatal
             response.success = False
             response.message = f'cannot reset: {err}'
             self.get_logger().error(response.message)
             return response
         self._failure = ''
-        self._set_tf(self.params.publish_tf)
+        self._set_tf(self.options.publish_tf)
         self.get_logger().info(f'reset to t = 0{applied}')
         if not self._paused:
             self._start()
@@ -277,6 +279,7 @@ class CraneDynamics(Node):
             flat = _ros.candidate(self._flat, [p for p in params if p.name not in own
                                                and p.name != 'use_sim_time'])
             new = DynamicsParams.from_parameters(flat)
+            options = NodeOptions.from_parameters(flat | self._own | checked)
             if later:
                 startable(new, later)   # what ~/reset would build
         except ParameterError as err:
@@ -290,19 +293,19 @@ class CraneDynamics(Node):
                 ', '.join(later) + ' needs a reset (the model is rebuilt from t = 0): pause '
                 'with ~/pause, set it, then call ~/reset'))
         self._flat = flat
-        live = {name: getattr(new, name) for name in names & LIVE_PARAMETERS
-                if hasattr(new, name)}
+        live = names & LIVE_PARAMETERS
         self._own.update(checked)
         if later:
-            self._pending = new
+            self._pending = (new, options)
             self._pending_names = sorted(set(self._pending_names) | set(later))
         elif self._pending is not None:
-            self._pending = new
+            self._pending = (new, options)
         if live:
-            # Take effect at once: the running model keeps its other parameters.
-            self.params = dataclasses.replace(self.params, **live)
+            # Take effect at once: the running model keeps its parameters, the frames their
+            # prefix (frame_prefix takes effect at the next ~/reset).
+            self.options = dataclasses.replace(options, frame_prefix=self.options.frame_prefix)
             if 'publish_tf' in live:
-                self._set_tf(self.params.publish_tf)
+                self._set_tf(self.options.publish_tf)
             if 'real_time_factor' in live or 'lockstep' in live:
                 self._pacer.restart()
                 self._queue.clear()
@@ -327,14 +330,14 @@ class CraneDynamics(Node):
     def _start(self) -> None:
         """Publish the state at the current time (without lockstep) and the clock."""
         self._publish_clock()
-        if not self.params.lockstep:
+        if not self.options.lockstep:
             self._publish_state()
         self._publish_diagnostics()
 
     def _can_step(self) -> bool:
         if self._paused or self._failure:
             return False
-        if self.params.lockstep:
+        if self.options.lockstep:
             return self._queue.ready(self.sim.t_ns + self._step_ns)
         return True
 
@@ -342,11 +345,11 @@ class CraneDynamics(Node):
         """Not stepping: serve callbacks, keep the clock and the diagnostics alive."""
         self._executor.spin_once(timeout_sec=0.01)
         now = time.perf_counter()
-        waiting = self.params.lockstep and not (self._paused or self._failure)
+        waiting = self.options.lockstep and not (self._paused or self._failure)
         if waiting and now - self._last_reclock > RECLOCK_PERIOD_S:
             self._publish_clock()
             self._last_reclock = now
-        if now - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
+        if now - self._last_idle_diag > 1.0 / self.options.diagnostics_rate_hz:
             self._publish_diagnostics()
         if not waiting:
             # Paused or failed: pace afresh, and leave the pause out of the period figures.
@@ -358,11 +361,11 @@ class CraneDynamics(Node):
 
     def _wait_for_deadline(self) -> bool:
         """Wait for the wall-clock deadline of the next step; False if something changed."""
-        rtf = self.params.real_time_factor
+        rtf = self.options.real_time_factor
         if rtf <= 0.0:
             # Free running: still serve what is waiting (commands, services, parameters). In
             # lockstep the wait for each command serves them already, mostly.
-            if not self.params.lockstep or self._stats.steps % 10 == 0:
+            if not self.options.lockstep or self._stats.steps % 10 == 0:
                 self._executor.spin_once(timeout_sec=0.0)
             return self._can_step()
         deadline = self._pacer.deadline(self.sim.t_ns, self._step_ns, rtf)
@@ -372,7 +375,7 @@ class CraneDynamics(Node):
     def _advance(self) -> None:
         """Integrate one step under the command for its end, then publish."""
         start = self._stats.step_started()
-        if self.params.lockstep:
+        if self.options.lockstep:
             rates = self._queue.take(self.sim.t_ns + self._step_ns)
             if rates is not None:
                 self._hold = rates
@@ -405,7 +408,7 @@ class CraneDynamics(Node):
         self._stats.step_done(start, integrated)
         if self.sim.t_ns >= self._next_diag_ns:
             self._publish_diagnostics()
-        stop = int(round(self._own['stop_at_s'] * NS))
+        stop = int(round(self.options.stop_at_s * NS))
         if stop and self.sim.t_ns - self._step_ns < stop <= self.sim.t_ns:
             self._paused, self._pause_reason = True, f'reached stop_at_s = {stop / NS:g} s'
             self.get_logger().info(f'{self._pause_reason}: paused')
@@ -443,7 +446,7 @@ class CraneDynamics(Node):
 
     def _publish_diagnostics(self) -> None:
         t = self.sim.t_ns
-        period_ns = int(round(NS / self.params.diagnostics_rate_hz))
+        period_ns = int(round(NS / self.options.diagnostics_rate_hz))
         self._next_diag_ns = (t // period_ns + 1) * period_ns
         self._last_idle_diag = time.perf_counter()
         level, message = self._status()
@@ -456,14 +459,14 @@ class CraneDynamics(Node):
             return contract.DIAGNOSTIC_ERROR, f'ERROR: {self._failure}'
         if self._paused:
             return contract.DIAGNOSTIC_OK, self._pause_reason
-        if self.params.lockstep and not self._can_step():
-            waited, limit = self._waited_s(), self._own['lockstep_warn_after_s']
+        if self.options.lockstep and not self._can_step():
+            waited, limit = self._waited_s(), self.options.lockstep_warn_after_s
             if waited > limit:
                 return contract.DIAGNOSTIC_WARN, (
                     f'waiting for crane/command for {waited:.1f} s (lockstep; more than '
                     f'lockstep_warn_after_s = {limit:g} s)')
             return contract.DIAGNOSTIC_OK, 'waiting for crane/command (lockstep)'
-        rtf = self.params.real_time_factor
+        rtf = self.options.real_time_factor
         achieved = self._stats.achieved_factor
         if rtf > 0 and achieved and achieved < 0.9 * rtf:
             return contract.DIAGNOSTIC_WARN, (
@@ -476,20 +479,20 @@ class CraneDynamics(Node):
         return 0.0 if since is None else time.perf_counter() - since
 
     def _values(self) -> dict[str, float | str]:
-        figures = self._stats.figures(self.sim.t_ns, self._step_ns, self.params.real_time_factor)
+        figures = self._stats.figures(self.sim.t_ns, self._step_ns, self.options.real_time_factor)
         try:
             row = self.sim.outputs()
         except Exception:  # noqa: BLE001 - after a failure the state may be beyond outputs
             row = np.full(len(kn.OUTPUT_COLUMNS), np.nan)
         values: dict[str, float | str] = {
             'state': ('error' if self._failure else 'paused' if self._paused
-                      else 'running' if self._can_step() or not self.params.lockstep
+                      else 'running' if self._can_step() or not self.options.lockstep
                       else 'waiting for command'),
             'sim_time_s': self.sim.t_ns / NS,
             'steps': float(self._stats.steps),
             'rate_hz': self.params.rate_hz,
-            'diagnostics_rate_hz': self.params.diagnostics_rate_hz,
-            'real_time_factor_target': self.params.real_time_factor,
+            'diagnostics_rate_hz': self.options.diagnostics_rate_hz,
+            'real_time_factor_target': self.options.real_time_factor,
             **figures,
             'energy_j': float(row[_COL['energy']]),
             'rope_tension_n': float(row[_COL['tension']]),
@@ -497,7 +500,7 @@ class CraneDynamics(Node):
             'commands_received': float(self._commands_received),
             'commands_rejected': float(self._commands_rejected),
             'command_wait_s': self._waited_s(),
-            'lockstep': str(self.params.lockstep).lower(),
+            'lockstep': str(self.options.lockstep).lower(),
             'pending_reset': ', '.join(self._pending_names) or 'none',
             'error': self._failure or 'none',
         }
@@ -519,9 +522,13 @@ def startable(params: DynamicsParams, names: list[str] | None = None) -> CraneSi
         params: a checked parameter set.
         names: the parameters that changed, for the message (None: the whole set).
     Raises:
-        ParameterError: building the initial state failed (any error: a singular inertia, an
-            overflow, ...) or it is not finite; the message says which parameters and why.
+        ParameterError: the fixed RK4 step is unstable on the model or costs too much
+            (stability.check_integrable, check_node_cost), building the initial state failed
+            (any error: a singular inertia, an overflow, ...) or it is not finite; the message
+            says which parameters and why.
     """
+    check_integrable(params)
+    check_node_cost(params)
     which = ', '.join(names) if names else 'the parameters'
     try:
         sim = CraneSimulator(params)

@@ -43,6 +43,7 @@ from crane_sim.description.urdf import (
     crane_description,
 )
 from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model.params import DynamicsParams, NodeOptions
 
 Vec = npt.NDArray[np.float64]
 
@@ -100,7 +101,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
         BagError: unreadable, or not a crane_sim bag (no namespace with joint_states,
             load/pose, load/hook and markers), or neither robot_description nor parameters.
     """
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, _params_from, crane_prefix
+    from crane_sim.bag.trajectory import PARAMETERS_KEY, crane_prefix, stored_parameters
 
     with BagReader(bag) as reader:
         names = {t.name for t in reader.topics}
@@ -128,11 +129,13 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
                 data[topic][_stamp(decoded)] = decoded
         parameters = reader.metadata.custom_data.get(PARAMETERS_KEY)
         four_slings = prefix + 'load/sling_1/wrench' in names
-    params = _params_from(parameters, bag) if parameters else None
+    given = stored_parameters(parameters, bag) if parameters else None
+    params = DynamicsParams.from_parameters(given) if given is not None else None
     if description_text is not None:
         description = CraneDescription.from_urdf(description_text)
     elif params is not None:
-        description = crane_description(params)
+        description = crane_description(
+            params, NodeOptions.from_parameters(given or {}).frame_prefix)
     else:
         raise BagError(f"{bag}: holds neither robot_description nor the run's parameters: "
                        'the crane cannot be drawn')

@@ -39,9 +39,11 @@ from crane_sim.bag.errors import BagError
 from crane_sim.bag.reader import BagReader
 from crane_sim.bag.trajectory import PARAMETERS_KEY, crane_prefix
 from crane_sim.errors import CraneSimError, ParameterError
-from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams, node_parameters
-from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.enums import Body, RopeModel
+from crane_sim.model.params import DynamicsParams
+from crane_sim.model.schema import ACTUATORS, DYNAMICS_NODE
 from crane_sim.model.system import Trajectory
+from crane_sim.params_file import node_parameters
 
 Vec = npt.NDArray[np.float64]
 
@@ -65,9 +67,9 @@ class LoadInfo:
     def from_params(cls, params: DynamicsParams) -> LoadInfo:
         """From a crane_dynamics parameter set."""
         m, g = params.load.mass_kg, params.gravity_m_per_s2
-        stretch = m * g / params.rope.stiffness_n_per_m if params.rope.model == 'elastic' \
+        stretch = m * g / params.rope.stiffness_n_per_m if params.rope.model is RopeModel.ELASTIC \
             else 0.0
-        below = params.load.size_m[2] / 2 if params.load.model == 'rigid_body' else 0.0
+        below = params.load.size_m[2] / 2 if params.load.model is Body.RIGID_BODY else 0.0
         return cls(m, g, stretch, below)
 
 

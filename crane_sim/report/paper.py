@@ -16,6 +16,7 @@ import numpy.typing as npt
 from crane_sim.bag.offline import write_trajectory_bag
 from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
 from crane_sim.errors import ModelError
+from crane_sim.model.enums import Coupling
 from crane_sim.model.scenario import Scenario, load_scenario
 from crane_sim.model.system import Trajectory, simulate
 from crane_sim.report.figures import (
@@ -29,7 +30,7 @@ from crane_sim.report.figures import (
 
 Vec = npt.NDArray[np.float64]
 BODIES = (1, 2, 3)
-COUPLINGS = ('one_way', 'full')
+COUPLINGS = (Coupling.ONE_WAY, Coupling.FULL)
 ATTITUDE_TIMES_S = (10.0, 50.0)
 
 
@@ -44,12 +45,12 @@ class Comparison:
     """Per coupling: largest hook distance (m) between each pair of loads over the cycle, and
     the attitude difference (rad) of each pair at ATTITUDE_TIMES_S."""
 
-    coupling: str
+    coupling: Coupling
     hook_distance_m: dict[tuple[int, int], float]
     attitude_rad: dict[tuple[int, int], tuple[float, ...]]
 
 
-def compare(runs: dict[int, Trajectory], coupling: str) -> Comparison:
+def compare(runs: dict[int, Trajectory], coupling: Coupling) -> Comparison:
     """Compare the hook trajectories and attitudes of the loads of one coupling."""
     distance, attitude = {}, {}
     for a, b in itertools.combinations(sorted(runs), 2):
@@ -66,10 +67,11 @@ def compare(runs: dict[int, Trajectory], coupling: str) -> Comparison:
     return Comparison(coupling, distance, attitude)
 
 
-def scenario_for(params_files: list[Path], config: Path, body: int, coupling: str) -> Scenario:
+def scenario_for(params_files: list[Path], config: Path, body: int,
+                 coupling: Coupling) -> Scenario:
     """The paper's scenario for one body and coupling."""
     return load_scenario([*params_files, config / 'loads' / f'paper_body_{body}.yaml'],
-                         overrides={'load.model': 'rigid_body', 'load.coupling': coupling})
+                         overrides={'load.model': 'rigid_body', 'load.coupling': coupling.text})
 
 
 def run_paper(output: Path, *, params_files: list[Path], config: Path,
@@ -81,7 +83,7 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
     """
     output.mkdir(parents=True, exist_ok=True)
     figures = output / 'figures'
-    results: dict[str, dict[int, Trajectory]] = {c: {} for c in COUPLINGS}
+    results: dict[Coupling, dict[int, Trajectory]] = {c: {} for c in COUPLINGS}
     sizes: dict[int, tuple[float, float, float]] = {}
     timing: list[str] = []
     cases = list(itertools.product(COUPLINGS, BODIES))
@@ -109,7 +111,7 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
             bag = output / 'bags' / f'{coupling}_body{body}'
             if bag.exists():
                 shutil.rmtree(bag)
-            write_trajectory_bag(bag, sc.dynamics, run, custom_data={
+            write_trajectory_bag(bag, sc.dynamics, run, options=sc.options, custom_data={
                 PARAMETERS_KEY: parameters_yaml(sc.parameters)})
     made = []
     for coupling in COUPLINGS:
@@ -129,7 +131,7 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
                            figures / 'tension_all.png', 'rope tension, all runs',
                            TENSION_PANELS))
     comparisons = [compare(results[c], c) for c in COUPLINGS]
-    beyond = beyond_the_paper(results['full'], config, figures, output)
+    beyond = beyond_the_paper(results[Coupling.FULL], config, figures, output)
     report = output / 'report.md'
     report.write_text(_report_text(comparisons, results, timing, made, output) + beyond)
     return report
@@ -286,8 +288,8 @@ def _report_text(comparisons: list[Comparison], results: dict[str, dict[int, Tra
             att = comp.attitude_rad[pair]
             lines.append(f'| {comp.coupling} | {pair[0]}-{pair[1]} | {dist:.3e} | '
                          f'{att[0] * DEG:.1f} | {att[1] * DEG:.1f} |')
-    one_way = max(next(c for c in comparisons if c.coupling == 'one_way').hook_distance_m.values())
-    full = max(next(c for c in comparisons if c.coupling == 'full').hook_distance_m.values())
+    largest = {c.coupling: max(c.hook_distance_m.values()) for c in comparisons}
+    one_way, full = largest[Coupling.ONE_WAY], largest[Coupling.FULL]
     att_min = min(a for c in comparisons for v in c.attitude_rad.values() for a in v)
     lines += ['', '## What it shows', '',
               f"- With the paper's `one_way` coupling the hook trajectories of the three loads "

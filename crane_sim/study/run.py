@@ -17,7 +17,7 @@ from typing import Any
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from crane_sim.errors import CraneSimError
-from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.params import DutyCycle, DynamicsParams, NodeOptions
 from crane_sim.model.system import Trajectory, simulate
 from crane_sim.report import metrics as sway
 from crane_sim.study.spec import OUTPUT_STATS, RunSpec
@@ -119,7 +119,7 @@ def _write_bag(path: Path, params: DynamicsParams, run: Trajectory, spec: RunSpe
     if path.exists():
         shutil.rmtree(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_trajectory_bag(path, params, run,
+    write_trajectory_bag(path, params, run, options=NodeOptions.from_parameters(spec.dynamics),
                          custom_data={PARAMETERS_KEY: parameters_yaml(spec.dynamics)})
 
 

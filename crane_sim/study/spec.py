@@ -37,15 +37,11 @@ import yaml
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
-from crane_sim.model.params import (
-    CONTROL_NODE,
-    DYNAMICS_NODE,
-    DutyCycle,
-    DynamicsParams,
-    node_parameters,
-    read_params_files,
-)
+from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import check_cycle_limits
+from crane_sim.model.schema import CONTROL_NODE, DYNAMICS_NODE
+from crane_sim.model.stability import check_integrable
+from crane_sim.params_file import node_parameters, read_params_files
 from crane_sim.report.metrics import WindowMetrics
 
 NODES: dict[str, tuple[schema.ParamSpec, ...]] = {
@@ -323,6 +319,7 @@ def load_study(path: str | Path) -> Study:
                 dropped += 1
                 continue
             dynamics = DynamicsParams.from_parameters(dyn)
+            check_integrable(dynamics)
             cycle = DutyCycle.from_parameters(ctl)
             check_cycle_limits(dynamics, cycle)
             key = run_key(dyn, ctl, duration)

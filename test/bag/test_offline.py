@@ -10,6 +10,7 @@ from mcap_ros2.decoder import DecoderFactory
 from crane_sim.bag.trajectory import trajectory_from_bag
 from crane_sim.cli import main
 from crane_sim.contract import JOINT_NAMES, STATE_TOPICS
+from crane_sim.model.enums import Coupling
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
 
@@ -50,7 +51,7 @@ def test_bag_has_every_contract_topic_once_per_step(offline):  # type: ignore[no
         assert types['/' + topic.name] == topic.msgtype
     assert counts['/clock'] == steps
     # Diagnostics at 1 Hz of simulation time: 0, 1, 2, 3, 4 s.
-    assert counts['/diagnostics'] == int(DURATION_S * sc.dynamics.diagnostics_rate_hz) + 1
+    assert counts['/diagnostics'] == int(DURATION_S * sc.options.diagnostics_rate_hz) + 1
 
 
 def test_mcap_reader_sees_the_run_values_at_their_times(offline):  # type: ignore[no-untyped-def]
@@ -84,7 +85,7 @@ def test_bag_reads_back_into_the_same_trajectory(offline):  # type: ignore[no-un
     tension is re-evaluated from the state, so it agrees to the rounding of k e (1e-6 N)."""
     out, _, run = offline
     back, params = trajectory_from_bag(out / 'bag')
-    assert params.load.coupling == 'full'
+    assert params.load.coupling is Coupling.FULL
     np.testing.assert_array_equal(back.t_ns, run.t_ns)
     for name in ('hook_x', 'com_z', 'psi', 'theta', 'phi', 'sway_radial', 'energy', 'zeta',
                  'slew_accel', 'tip_vx'):

@@ -18,8 +18,6 @@ from crane_sim.contract import JOINT_NAMES, ContractMessages  # noqa: E402
 from crane_sim.description.kinematics import (  # noqa: E402
     ForwardKinematics,
     crane_joint_positions,
-    cylinder_tilt,
-    cylinder_tilt_rate,
 )
 from crane_sim.description.urdf import (  # noqa: E402
     MIN_SIZE_M,
@@ -70,15 +68,13 @@ def test_urdf_joints_are_the_contract_names(params):  # type: ignore[no-untyped-
 
 
 def test_frame_prefix_names_every_link(params):  # type: ignore[no-untyped-def]
-    import dataclasses
-    prefixed = dataclasses.replace(params, frame_prefix='crane1/')
-    desc = crane_description(prefixed)
+    desc = crane_description(params, 'crane1/')
     assert all(link.name.startswith('crane1/') for link in desc.links)
     assert [j.name for j in desc.joints] == [j.name for j in crane_description(params).joints]
     urdf = load_urdf(desc.to_urdf())
     assert urdf.base_link == 'crane1/world'
-    contract = ContractMessages(prefixed)
-    row = simulate(prefixed, load_scenario([PAPER]).cycle, duration_s=0.1).table[-1]
+    contract = ContractMessages(params, 'crane1/')
+    row = simulate(params, load_scenario([PAPER]).cycle, duration_s=0.1).table[-1]
     frames = {tr['child_frame_id'] for tr in contract.transforms(0, row)['transforms']}
     assert frames == {link.name for link in desc.links} - {'crane1/world'} | {'crane1/load'}
 
@@ -95,8 +91,8 @@ def test_cylinder_joints_follow_the_pin_triangle(params):  # type: ignore[no-unt
         pin = poses['boom'] @ np.array([crane.cylinder_boom_distance_m, 0, 0, 1.0])
         assert np.abs(poses['luff_cylinder_rod'][:3, 3] - pin[:3]).max() < 1e-12
         h = 1e-6
-        numeric = (cylinder_tilt(crane, alpha + h) - cylinder_tilt(crane, alpha - h)) / (2 * h)
-        assert cylinder_tilt_rate(crane, alpha, 1.0) == pytest.approx(numeric, rel=1e-8)
+        numeric = (crane.cylinder_tilt(alpha + h) - crane.cylinder_tilt(alpha - h)) / (2 * h)
+        assert crane.cylinder_tilt_rate(alpha, 1.0) == pytest.approx(numeric, rel=1e-8)
 
 
 def test_urdf_round_trips_and_sizes_are_valid(params):  # type: ignore[no-untyped-def]

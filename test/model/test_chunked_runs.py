@@ -9,6 +9,7 @@ from model_helpers import PAPER
 
 from crane_sim.model import kernels as kn
 from crane_sim.model import system
+from crane_sim.model.enums import Method, Orientation
 from crane_sim.model.profiles import cycle_segments, to_ns
 from crane_sim.model.scenario import load_scenario
 
@@ -24,10 +25,10 @@ def one_call(method: str, load_model: str) -> system.Trajectory:
     segs = cycle_segments(sc.cycle, params.q0, end_ns)
     p = system.parameter_vector(params)
     status, rows, states, auxes, _ = system.integrate(
-        params, p, system.initial_state(params), t_ns, segs, method)
+        params, p, system.initial_state(params), t_ns, segs, Method.from_text(method))
     assert status == kn.OK and rows == len(t_ns)
     table = system.output_table(t_ns, states, auxes, segs, p,
-                                unwrap=params.load.orientation == 'quaternion')
+                                unwrap=params.load.orientation is Orientation.QUATERNION)
     return system.Trajectory(t_ns, table)
 
 

@@ -13,6 +13,7 @@ from model_helpers import BODIES, PAPER, at_rest, dynamics
 
 from crane_sim.model import kernels as kn
 from crane_sim.model import system
+from crane_sim.model.enums import Body
 from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import cycle_segments, to_ns
 from crane_sim.model.rotations import ORIENT_AT
@@ -236,7 +237,7 @@ def test_no_output_is_interpolated_across_a_slack_rope_tightening() -> None:
                                     paper('rigid_body', 'full', 1e-6)[0]], ids=['slack', 'full'])
 def test_pieces_join_bit_for_bit(params: DynamicsParams,
                                  monkeypatch: pytest.MonkeyPatch) -> None:
-    cycle = at_rest() if params.load.model == 'particle' else paper('rigid_body', 'full',
+    cycle = at_rest() if params.load.model is Body.PARTICLE else paper('rigid_body', 'full',
                                                                     1e-6)[1]
     whole = system.simulate(params, cycle, duration_s=6.0)
     monkeypatch.setattr(system, 'CHUNK_WALL_S', 0.0)   # every piece one step long

@@ -22,6 +22,7 @@ from scipy.optimize import least_squares
 from scipy.signal import find_peaks
 
 from crane_sim.model import kernels as kn
+from crane_sim.model.enums import Body, Coupling, Orientation, RopeModel
 from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import Trajectory, simulate
@@ -225,7 +226,8 @@ def paper_run(body: int, coupling: str, orientation: str = 'quaternion',
               **changes: object) -> Trajectory:
     scenario = load_scenario([PAPER, BODIES[body]])
     params = scenario.dynamics
-    load = dataclasses.replace(params.load, coupling=coupling, orientation=orientation)
+    load = dataclasses.replace(params.load, coupling=Coupling.from_text(coupling),
+                               orientation=Orientation.from_text(orientation))
     params = dataclasses.replace(params, load=load, **changes)  # type: ignore[arg-type]
     tr = simulate(params, scenario.cycle)
     assert tr.status == kn.OK, tr.message
@@ -267,7 +269,8 @@ def test_one_way_hook_is_the_same_for_every_body_and_full_is_not() -> None:
 
 
 def rigid(params: DynamicsParams) -> DynamicsParams:
-    return dataclasses.replace(params, rope=dataclasses.replace(params.rope, model='rigid'))
+    rope = dataclasses.replace(params.rope, model=RopeModel.RIGID)
+    return dataclasses.replace(params, rope=rope)
 
 
 @pytest.mark.parametrize('load', ['particle', 'full', 'one_way'])
@@ -276,8 +279,8 @@ def test_rigid_rope_constraint_drift(load: str, method: str) -> None:
     scenario = load_scenario([PAPER])
     params = rigid(scenario.dynamics)
     params = dataclasses.replace(params, load=dataclasses.replace(
-        params.load, model='particle' if load == 'particle' else 'rigid_body',
-        coupling='full' if load == 'particle' else load))
+        params.load, model=Body.PARTICLE if load == 'particle' else Body.RIGID_BODY,
+        coupling=Coupling.FULL if load == 'particle' else Coupling.from_text(load)))
     tr = simulate(params, scenario.cycle, method=method)
     assert tr.status == kn.OK, tr.message
     # Section 4: drift below 1e-6 m. Both the projection's own record (largest correction

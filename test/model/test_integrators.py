@@ -14,6 +14,7 @@ import pytest
 from model_helpers import MASS, PAPER, REPO, TIGHT, dynamics
 
 from crane_sim.model import kernels as kn
+from crane_sim.model.enums import Body, Coupling, RopeModel
 from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import actuator_state
 from crane_sim.model.scenario import load_scenario
@@ -24,8 +25,9 @@ def paper(coupling: str = 'one_way', rope: str = 'elastic', model: str = 'rigid_
     scenario = load_scenario([PAPER])
     params = scenario.dynamics
     params = dataclasses.replace(
-        params, load=dataclasses.replace(params.load, coupling=coupling, model=model),
-        rope=dataclasses.replace(params.rope, model=rope))
+        params, load=dataclasses.replace(params.load, coupling=Coupling.from_text(coupling),
+                                         model=Body.from_text(model)),
+        rope=dataclasses.replace(params.rope, model=RopeModel.from_text(rope)))
     return params, scenario.cycle
 
 

@@ -11,9 +11,11 @@ import pytest
 from model_helpers import CONFIG, K_ROPE, MASS, PAPER, G
 
 from crane_sim.errors import CraneSimError, ParameterError
-from crane_sim.model.params import DutyCycle, DynamicsParams, read_params_files
+from crane_sim.model.enums import HookDepth
+from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
+from crane_sim.params_file import read_params_files
 
 # (given, regexes the message must contain: the parameter, the value, the allowed range).
 BAD_DYNAMICS = [
@@ -147,7 +149,7 @@ def test_params_files_merge_and_refuse(tmp_path: Path) -> None:
 def test_paper_literal_initial_condition() -> None:
     scenario = load_scenario([PAPER, CONFIG / 'paper_literal_start.yaml'])
     params = scenario.dynamics
-    assert params.initial.hook_depth == 'given' and params.initial.zeta_m == 1.5
+    assert params.initial.hook_depth is HookDepth.GIVEN and params.initial.zeta_m == 1.5
     tr = simulate(params, scenario.cycle, duration_s=5.0)
     assert tr.status == 0, tr.message
     # Hook 0.5 m out, 1.5 m down: the rope is stretched by sqrt(1.5^2 + 0.5^2) - 1.5 m.
@@ -177,11 +179,12 @@ def test_stability_bound_is_the_integrators() -> None:
     import dataclasses
 
     from crane_sim.model import kernels as kn
-    from crane_sim.model.params import DutyCycle, check_integrable
+    from crane_sim.model.params import DutyCycle
+    from crane_sim.model.stability import check_integrable
 
     k_crit = MASS * (2.0 * math.sqrt(2.0) / 1e-3) ** 2
     with pytest.raises(ParameterError, match=r'rope.stiffness_n_per_m <= 4\.0\de\+08 N/m'):
-        DynamicsParams.from_parameters({'rope.stiffness_n_per_m': 1.01 * k_crit})
+        check_integrable(DynamicsParams.from_parameters({'rope.stiffness_n_per_m': 1.01 * k_crit}))
     base = {'load.model': 'particle', 'rope.damping_n_s_per_m': 0.0, 'initial_load.eta_m': 0.0,
             'initial_load.hook_depth': 'static',
             'initial_load.hook_velocity_m_per_s': [0.0, 0.0, 1e-4]}

@@ -8,13 +8,7 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from crane_sim.errors import ParameterError
-from crane_sim.model.params import (
-    CONTROL_NODE,
-    DutyCycle,
-    Pulse,
-    node_parameters,
-    read_params_files,
-)
+from crane_sim.model.params import DutyCycle, Pulse
 from crane_sim.model.profiles import (
     actuator_state,
     check_cycle_limits,
@@ -22,7 +16,8 @@ from crane_sim.model.profiles import (
     pulse_state,
     to_ns,
 )
-from crane_sim.model.schema import max_rates
+from crane_sim.model.schema import CONTROL_NODE, max_rates
+from crane_sim.params_file import node_parameters, read_params_files
 
 PULSES = [Pulse(0.0, 10.0, 0.2, 0.5), Pulse(10.0, 20.0, 0.04, 0.5),
           Pulse(3.25, 4.5, -0.7, 0.5), Pulse(1.0, 2.0, 0.1, 0.5),  # shortest: two ramps only

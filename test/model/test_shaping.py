@@ -10,6 +10,7 @@ from model_helpers import CONFIG, L_STATIC, dynamics, zero_crossings
 from scipy.integrate import solve_ivp
 
 from crane_sim.errors import ParameterError
+from crane_sim.model.enums import Coupling, HookDepth, InputShaper
 from crane_sim.model.params import DutyCycle
 from crane_sim.model.profiles import actuator_state, check_cycle_limits
 from crane_sim.model.scenario import load_scenario
@@ -40,7 +41,8 @@ SLEW = {'slew.start_s': [0.0], 'slew.stop_s': [4.0], 'slew.peak_velocity': [0.2]
 def test_impulses_are_positive_sum_to_one_and_start_at_zero(name, omegas):
     if name == 'zvd2' and len(omegas) < 2:
         return
-    for shaper in (design(name, omegas, 0.05), design(name, omegas, 0.05, 0.02)):
+    kind = InputShaper.from_text(name)
+    for shaper in (design(kind, omegas, 0.05), design(kind, omegas, 0.05, 0.02)):
         assert math.isclose(sum(shaper.amplitudes), 1.0, abs_tol=1e-12)
         assert all(a > 0 for a in shaper.amplitudes)
         assert shaper.times_s[0] == 0.0
@@ -74,7 +76,7 @@ def test_ei_holds_its_tolerance_at_the_design_frequency_and_is_more_robust():
 
 
 def test_zvd2_cancels_both_modes_and_convolution_multiplies_residuals():
-    shaper = design('zvd2', (2.3, 8.3), 0.05)
+    shaper = design(InputShaper.ZVD2, (2.3, 8.3), 0.05)
     # Merged impulse times are rounded to 1e-12 s: V(w) at a zero is then below w * 1e-12.
     assert shaper.residual_vibration(2.3) < 1e-10
     assert shaper.residual_vibration(8.3) < 1e-10
@@ -91,7 +93,7 @@ def test_shaped_pulse_leaves_an_oscillator_with_v_times_the_raw_residual(ratio):
     the raw amplitude (V of the grid-rounded impulses; the closed form to the rounding)."""
     params = dynamics(load__model='particle', initial_load__eta_m=0.0)
     raw = DutyCycle.from_parameters(SLEW)
-    shaped = shape_cycle(raw, params, 'zvd', 0.05)
+    shaped = shape_cycle(raw, params, InputShaper.ZVD, 0.05)
     omega_d = sway_modes(params, params.q0[3], (1.0, 0.0, 0.0))[0]
     assert omega_d == pytest.approx(math.sqrt(9.81 / L_STATIC), rel=1e-12)
     w = ratio * omega_d
@@ -106,7 +108,7 @@ def test_shaped_pulse_leaves_an_oscillator_with_v_times_the_raw_residual(ratio):
             y = solve_ivp(rhs, (a, b), y, rtol=1e-12, atol=1e-14).y[:, -1]
         return math.hypot(y[0], y[1] / w)
 
-    impulses = design('zvd', (omega_d,), 0.05, 1.0 / raw.rate_hz)
+    impulses = design(InputShaper.ZVD, (omega_d,), 0.05, 1.0 / raw.rate_hz)
     ratio_seen = amplitude(shaped) / amplitude(raw)
     assert ratio_seen == pytest.approx(impulses.residual_vibration(w), abs=1e-6)
     # The half period is rounded down to the 20 ms grid: ZVD of the frequency it stands for,
@@ -186,7 +188,8 @@ def test_each_move_is_tuned_at_its_start_and_the_winch_at_its_middle():
 
 
 def _control() -> dict:
-    from crane_sim.model.params import CONTROL_NODE, node_parameters, read_params_files
+    from crane_sim.model.schema import CONTROL_NODE
+    from crane_sim.params_file import node_parameters, read_params_files
     return node_parameters(read_params_files([DEMO]), CONTROL_NODE)
 
 
@@ -244,10 +247,11 @@ def test_demo_file_runs_offline_with_every_shaper_and_the_cli_overrides_it(tmp_p
     for name in SHAPERS:
         overrides = {'load.model': 'particle'} if name != 'zvd2' else {}
         scenario = load_scenario([DEMO], overrides=overrides, control_overrides={'shaper': name})
-        assert len(scenario.cycle.pulses[0]) == len(design(name, (2.3, 8.3), 0.05).amplitudes)
+        impulses = design(InputShaper.from_text(name), (2.3, 8.3), 0.05)
+        assert len(scenario.cycle.pulses[0]) == len(impulses.amplitudes)
     # The demo: the load at rest below the tip, the rope at its static stretch, body 1 full.
     assert (scenario.dynamics.initial.eta_m, scenario.dynamics.initial.hook_depth,
-            scenario.dynamics.load.coupling) == (0.0, 'static', 'full')
+            scenario.dynamics.load.coupling) == (0.0, HookDepth.STATIC, Coupling.FULL)
     assert main(['simulate', str(DEMO), '--output', str(tmp_path), '--shaper', 'zvd2',
                  '-p', 'load.model:=particle', '--duration', '1.0']) == 2
     assert main(['simulate', str(DEMO), '--output', str(tmp_path), '--shaper', 'zvd',

@@ -11,8 +11,9 @@ from model_helpers import CONFIG, K_ROPE, MASS, G, at_rest, dynamics
 from crane_sim.errors import ParameterError
 from crane_sim.model import kernels as kn
 from crane_sim.model import stability
-from crane_sim.model.params import rk4_gain
+from crane_sim.model.enums import Orientation
 from crane_sim.model.scenario import load_scenario
+from crane_sim.model.stability import rk4_gain
 from crane_sim.model.system import simulate
 
 
@@ -65,10 +66,10 @@ def test_required_substeps_for_the_shipped_four_slings() -> None:
 
 
 def test_unstable_substeps_are_refused_with_the_reason() -> None:
-    """The parameters refuse four slings at substeps the node's RK4 cannot integrate."""
+    """The builders' check refuses four slings at substeps the node's RK4 cannot integrate."""
     slung = {'load__coupling': 'full', 'load__suspension': 'four_slings'}
     with pytest.raises(ParameterError) as err:
-        dynamics(**slung, substeps=2)
+        stability.check_integrable(dynamics(**slung, substeps=2))
     message = str(err.value)
     assert 'substeps = 2' in message and 'allowed: substeps >= 3' in message
     stability.check_substeps(dynamics(**slung, substeps=3))
@@ -77,7 +78,7 @@ def test_unstable_substeps_are_refused_with_the_reason() -> None:
 def test_bryant_and_quaternion_agree_on_four_slings() -> None:
     sc = load_scenario([CONFIG / 'scenarios' / 'four_slings_body_1.yaml'])
     bryant = dataclasses.replace(sc.dynamics, load=dataclasses.replace(
-        sc.dynamics.load, orientation='bryant'))
+        sc.dynamics.load, orientation=Orientation.BRYANT))
     a = simulate(sc.dynamics, sc.cycle, duration_s=20.0)
     b = simulate(bryant, sc.cycle, duration_s=20.0)
     assert a.status == b.status == kn.OK

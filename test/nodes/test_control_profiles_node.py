@@ -10,17 +10,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from crane_sim import contract
-from crane_sim.model.params import (
-    CONTROL_NODE,
-    DYNAMICS_NODE,
-    DutyCycle,
-    DynamicsParams,
-    node_parameters,
-    read_params_files,
-)
+from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import actuator_state
+from crane_sim.model.schema import CONTROL_NODE, DYNAMICS_NODE
 from crane_sim.model.system import simulate
 from crane_sim.nodes import conversions
+from crane_sim.params_file import node_parameters, read_params_files
 
 NS = 1_000_000_000
 STEP_NS = 20_000_000

@@ -15,15 +15,12 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
 from crane_sim import contract
-from crane_sim.model.params import (
-    DYNAMICS_NODE,
-    DynamicsParams,
-    node_parameters,
-    read_params_files,
-)
+from crane_sim.model.params import DynamicsParams
+from crane_sim.model.schema import DYNAMICS_NODE
 from crane_sim.model.system import CraneSimulator
 from crane_sim.nodes import conversions
 from crane_sim.nodes.serialized import Template
+from crane_sim.params_file import node_parameters, read_params_files
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config'
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)

@@ -20,7 +20,15 @@ import numpy.typing as npt
 
 from crane_sim.errors import ParameterError
 from crane_sim.model._jit import local, local_matrix, njit
-from crane_sim.model.enums import LoadModel, Orientation
+from crane_sim.model.enums import (
+    Body,
+    Coupling,
+    HookDepth,
+    LoadModel,
+    Orientation,
+    RopeModel,
+    Suspension,
+)
 from crane_sim.model.forces import add_block_drag, add_box_drag, point_mass_rates, rope_pull
 from crane_sim.model.layout import Layout
 from crane_sim.model.loads.full import CENTRE
@@ -58,7 +66,7 @@ CORNER_SIGNS = ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0))
 class SlingParams:
     """load.suspension and the hook block's and slings' constants (kg, N/m, N s/m, m)."""
 
-    suspension: str = 'single'
+    kind: Suspension = Suspension.SINGLE
     hook_mass_kg: float = 5.0
     stiffness_n_per_m: float = 1.0e5
     damping_n_s_per_m: float = 200.0
@@ -86,7 +94,7 @@ class SlingParams:
         return length
 
 
-def check(slings: SlingParams, model: str, coupling: str, rope: str,
+def check(slings: SlingParams, model: Body, coupling: Coupling, rope: RopeModel,
           size_m: tuple[float, float, float]) -> None:
     """Refuse a four-sling set-up that the model cannot take, saying why.
 
@@ -94,14 +102,14 @@ def check(slings: SlingParams, model: str, coupling: str, rope: str,
         ParameterError: not rigid_body/full, a rigid rope, or slings that cannot reach the
             corners from a point above the face's centre.
     """
-    if slings.suspension != 'four_slings':
+    if slings.kind is not Suspension.FOUR_SLINGS:
         return
-    if model != 'rigid_body' or coupling != 'full':
+    if model is not Body.RIGID_BODY or coupling is not Coupling.FULL:
         raise ParameterError(
             f'parameter load.suspension = four_slings with load.model = {model}, load.coupling '
             f'= {coupling}: the slings need a body with corners and the exact coupling; '
             'allowed: load.model = rigid_body with load.coupling = full')
-    if rope != 'elastic':
+    if rope is not RopeModel.ELASTIC:
         raise ParameterError(
             f'parameter rope.model = {rope} with load.suspension = four_slings: the hook block '
             'on slings is modelled with the elastic rope only; allowed: elastic')
@@ -137,12 +145,12 @@ def initial_state(params: object, hook: np.ndarray, hook_vel: np.ndarray, rot: n
     load = params.load  # type: ignore[attr-defined]
     slings = params.suspension  # type: ignore[attr-defined]
     length = slings.length_m
-    if params.initial.hook_depth == 'static':  # type: ignore[attr-defined]
+    if params.initial.hook_depth is HookDepth.STATIC:  # type: ignore[attr-defined]
         weight = load.mass_kg * params.gravity_m_per_s2  # type: ignore[attr-defined]
         length = slings.static_length(load.size_m, weight)
     com = hook - rot @ np.array([0.0, 0.0, slings.hang_depth(load.size_m, length)])
     head = np.concatenate([com, hook_vel])
-    width = 7 if params.load.orientation == 'quaternion' else 6  # type: ignore[attr-defined]
+    width = params.load.orientation.width()  # type: ignore[attr-defined]
     return np.concatenate([head, np.zeros(width), hook, hook_vel])
 
 
