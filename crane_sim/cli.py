@@ -109,10 +109,10 @@ def _progress(label: str) -> Callable[[float, float], None]:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
-    from crane_sim.bag.offline import write_trajectory_bag
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
+    from crane_sim.runs.offline import write_trajectory_bag
+    from crane_sim.runs.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
 
     output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param),
@@ -147,8 +147,8 @@ def _good_steps(run: Any) -> Any:
 
 def _failed_run(bag: Path) -> int:
     """Say on stderr that a bag holds a failed run (custom_data crane_sim.failure); 1 if so."""
-    from crane_sim.bag.offline import FAILURE_KEY
     from crane_sim.bag.reader import BagReader
+    from crane_sim.runs.offline import FAILURE_KEY
     with BagReader(bag) as reader:
         text = reader.metadata.custom_data.get(FAILURE_KEY)
     if text is None:
@@ -238,7 +238,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
               f'{", ".join(done.rewritten) or "no file"}; '
               f'{len(done.unchanged)} file(s) were right already; no message was changed')
     else:
-        from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
+        from crane_sim.runs.trajectory import trajectory_from_bag, write_csv
         run, _ = trajectory_from_bag(args.bag, _bag_params(args.params))
         print(f'csv: {write_csv(run, args.csv)} ({len(run.t_ns)} steps)')
         return _failed_run(args.bag)
@@ -257,7 +257,7 @@ def _bag_params(paths: list[Path] | None) -> Any:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """The report's figures of a recorded (or offline) bag."""
-    from crane_sim.bag.trajectory import trajectory_from_bag
+    from crane_sim.runs.trajectory import trajectory_from_bag
     run, params = trajectory_from_bag(args.bag, _bag_params(args.params))
     _plot(run, params.load.size_m, args.output, Path(args.bag).name)
     return _failed_run(args.bag)

@@ -2,7 +2,7 @@
 
 Each function here turns the model's output row (kernels.OUTPUT_COLUMNS) into the fields of one
 contract message: ``{'header': {'stamp': {...}, 'frame_id': 'world'}, 'pose': {...}}``. The
-mappings are serialized twice: by rosbags for offline bags (crane_sim.bag.offline) and by
+mappings are serialized twice: by rosbags for offline bags (crane_sim.runs.offline) and by
 rclpy in the nodes (crane_sim.nodes.conversions). Nothing here imports rclpy.
 """
 from __future__ import annotations

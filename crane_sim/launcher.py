@@ -194,7 +194,7 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
         result = _run(scenario, files, Path(output),
                       real_time_factor=RECORD_FALLBACK_REAL_TIME_FACTOR, **options)
     if result.bag is not None:
-        from crane_sim.bag.trajectory import store_parameters
+        from crane_sim.runs.trajectory import store_parameters
         store_parameters(result.bag, scenario.parameters)
         if plot:
             _plot(result.bag, scenario.dynamics, Path(output) / 'figures', say)
@@ -484,8 +484,8 @@ def _stamp(msg: Any) -> int:
 
 
 def _plot(bag: Path, params: Any, folder: Path, say: Callable[[str], None]) -> None:
-    from crane_sim.bag.trajectory import trajectory_from_bag
     from crane_sim.report.figures import run_figures
+    from crane_sim.runs.trajectory import trajectory_from_bag
     run, _ = trajectory_from_bag(bag, params)
     for path in run_figures({'ROS run': (run, params.load.size_m)}, folder, 'run', 'ROS run'):
         say(f'figure: {path}')

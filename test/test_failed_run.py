@@ -10,9 +10,9 @@ import pytest
 import yaml
 from conftest import CONFIG
 
-from crane_sim.bag.offline import FAILURE_KEY
 from crane_sim.bag.reader import BagReader
 from crane_sim.cli import main
+from crane_sim.runs.offline import FAILURE_KEY
 
 # l'' = 1.0 m/s / 0.05 s = 20 m/s^2 > g from t = 0.5 s: the rigid rope would push at 0.5 s.
 PUSHING = """/**/crane_dynamics:

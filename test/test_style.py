@@ -23,7 +23,7 @@ def test_mypy_is_clean_on_the_core() -> None:
 
 def test_core_imports_no_rclpy() -> None:
     code = ('import sys, crane_sim.model.system, crane_sim.model.scenario, crane_sim.contract, '
-            'crane_sim.bag.offline, crane_sim.bag.trajectory, crane_sim.report.paper; '
+            'crane_sim.runs.offline, crane_sim.runs.trajectory, crane_sim.report.paper; '
             "print('rclpy' in sys.modules)")
     out = subprocess.run([sys.executable, '-c', code], cwd=REPO, capture_output=True,
                          text=True, check=True).stdout

@@ -101,7 +101,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
         BagError: unreadable, or not a crane_sim bag (no namespace with joint_states,
             load/pose, load/hook and markers), or neither robot_description nor parameters.
     """
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, crane_prefix, stored_parameters
+    from crane_sim.runs.trajectory import PARAMETERS_KEY, crane_prefix, stored_parameters
 
     with BagReader(bag) as reader:
         names = {t.name for t in reader.topics}

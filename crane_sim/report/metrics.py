@@ -37,13 +37,13 @@ import yaml
 
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.reader import BagReader
-from crane_sim.bag.trajectory import PARAMETERS_KEY, crane_prefix
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.model.enums import Body, RopeModel
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.schema import ACTUATORS, DYNAMICS_NODE
 from crane_sim.model.system import Trajectory
 from crane_sim.params_file import node_parameters
+from crane_sim.runs.trajectory import PARAMETERS_KEY, crane_prefix
 
 Vec = npt.NDArray[np.float64]
 

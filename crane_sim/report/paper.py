@@ -13,8 +13,6 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.bag.offline import write_trajectory_bag
-from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
 from crane_sim.errors import ModelError
 from crane_sim.model.enums import Coupling
 from crane_sim.model.scenario import Scenario, load_scenario
@@ -27,6 +25,8 @@ from crane_sim.report.figures import (
     series_plot,
     time_plots,
 )
+from crane_sim.runs.offline import write_trajectory_bag
+from crane_sim.runs.trajectory import PARAMETERS_KEY, parameters_yaml
 
 Vec = npt.NDArray[np.float64]
 BODIES = (1, 2, 3)

@@ -114,8 +114,8 @@ def execute_batch(specs: list[RunSpec], settings: Settings) -> list[dict[str, An
 def _write_bag(path: Path, params: DynamicsParams, run: Trajectory, spec: RunSpec) -> None:
     import shutil
 
-    from crane_sim.bag.offline import write_trajectory_bag
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
+    from crane_sim.runs.offline import write_trajectory_bag
+    from crane_sim.runs.trajectory import PARAMETERS_KEY, parameters_yaml
     if path.exists():
         shutil.rmtree(path)
     path.parent.mkdir(parents=True, exist_ok=True)

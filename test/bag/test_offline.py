@@ -7,12 +7,12 @@ from conftest import CONFIG
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from crane_sim.bag.trajectory import trajectory_from_bag
 from crane_sim.cli import main
 from crane_sim.contract import JOINT_NAMES, STATE_TOPICS
 from crane_sim.model.enums import Coupling
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
+from crane_sim.runs.trajectory import trajectory_from_bag
 
 DURATION_S = 4.0
 

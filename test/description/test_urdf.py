@@ -12,7 +12,6 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from urdf_check import compare_bag, load_urdf  # noqa: E402
 
-from crane_sim.bag.offline import write_trajectory_bag  # noqa: E402
 from crane_sim.cli import main  # noqa: E402
 from crane_sim.contract import JOINT_NAMES, ContractMessages  # noqa: E402
 from crane_sim.description.kinematics import (  # noqa: E402
@@ -28,6 +27,7 @@ from crane_sim.description.urdf import (  # noqa: E402
 )
 from crane_sim.model.scenario import load_scenario  # noqa: E402
 from crane_sim.model.system import simulate  # noqa: E402
+from crane_sim.runs.offline import write_trajectory_bag  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 PAPER = REPO / 'config' / 'paper_cycle.yaml'

@@ -15,11 +15,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from ros_helpers import PAPER, REPO, Observer, diag_values, short_cycle
 
 from crane_sim.bag.reader import BagReader
-from crane_sim.bag.trajectory import trajectory_from_bag
 from crane_sim.errors import ParameterError
 from crane_sim.launcher import LaunchError, check_bag, node_command, run_graph, stop_process
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
+from crane_sim.runs.trajectory import trajectory_from_bag
 
 
 def test_run_records_every_message_of_the_crane(in_domain, tmp_path):

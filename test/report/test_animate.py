@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from crane_sim.bag.offline import serialize, write_trajectory_bag
-from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
 from crane_sim.bag.writer import BagWriter
 from crane_sim.cli import main
 from crane_sim.report import animate
 from crane_sim.report.animate import animate_bag
+from crane_sim.runs.offline import serialize, write_trajectory_bag
+from crane_sim.runs.trajectory import PARAMETERS_KEY, parameters_yaml
 
 REPO = Path(__file__).resolve().parents[2]
 DURATION_S = 3.0

@@ -17,9 +17,7 @@ import numpy as np
 import pytest
 from conftest import CONFIG, REPO
 
-from crane_sim.bag.offline import write_trajectory_bag
 from crane_sim.bag.reader import BagReader
-from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_yaml
 from crane_sim.bag.writer import BagWriter
 from crane_sim.cli import main
 from crane_sim.errors import ParameterError
@@ -27,6 +25,8 @@ from crane_sim.model.params import DutyCycle
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import simulate
 from crane_sim.report import metrics
+from crane_sim.runs.offline import write_trajectory_bag
+from crane_sim.runs.trajectory import PARAMETERS_KEY, parameters_yaml
 
 L0 = 1.5
 ETA = 0.3
