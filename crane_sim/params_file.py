@@ -1,6 +1,6 @@
 """The ROS 2 params-file reader: YAML as rcl reads it (scalars typed by its rules, no aliases, no
 duplicate keys, limits on size and nesting), node sections, and the warnings a params file
-deserves (a section that sets nothing, a section for no crane_sim node, an unquoted null).
+deserves (a section that sets nothing, a section for no crane_sim node, an unquoted null or ~).
 
 The numerical core (crane_sim.model) never reads a file: the scenario loader, the nodes, the
 command line and the launcher read params files here and hand the parameters (dotted names to
@@ -133,8 +133,8 @@ class _ParamsLoader(yaml.SafeLoader):
 
 
 class _NullText(str):
-    """An unquoted null or ~: rcl reads it as the text 'null' (so does crane_sim), with a
-    warning; a str subclass only until the section is read."""
+    """An unquoted null or ~ (YAML's no value): rcl reads it as that text, and so does
+    crane_sim, with a warning; a str subclass only until the section is read."""
 
 
 _NULLS = frozenset(('null', 'Null', 'NULL', '~'))
@@ -285,10 +285,10 @@ def _warn_section(name: str, flat: dict[str, Any], where: str) -> None:
                       'null): the node runs on its defaults', ParamsFileWarning, stacklevel=4)
     for param, value in flat.items():
         values = value if isinstance(value, list) else [value]
-        if any(isinstance(v, _NullText) for v in values):
-            warnings.warn(f"{where}: section {name!r}: parameter {param} = {value!r}: an "
-                          "unquoted null, read as the text 'null' as ROS 2 reads it; quote it "
-                          "('null') if that text is meant, or give a value",
+        for word in {str(v) for v in values if isinstance(v, _NullText)}:
+            warnings.warn(f'{where}: section {name!r}: parameter {param} = {_plain(value)!r}: '
+                          f'an unquoted {word}, which ROS 2 reads as the text {word!r}, not as '
+                          f"no value; quote it ('{word}') if that text is meant, or give a value",
                           ParamsFileWarning, stacklevel=4)
 
 

@@ -102,3 +102,43 @@ simulate must refuse when given as its only file."""
 def is_one_line(message: str) -> bool:
     """A message of exactly one non-empty line."""
     return len([line for line in message.splitlines() if line.strip()]) == 1
+
+
+# Issue 18: values in range that a check must still handle (any finite value either passes or
+# is refused), a run's cost, and params files that are valid but likely not what was meant.
+
+NUMERIC_BY_NODE: dict[str, tuple[ParamSpec, ...]] = {
+    node: tuple(s for s in specs if s.kind in ('int', 'float', 'float_array'))
+    for node, specs in SPECS_BY_NODE.items()}
+"""The numeric parameters of each node, whose every finite value in range must be handled."""
+
+
+def in_range(spec: ParamSpec) -> Any:
+    """A hypothesis strategy of the finite values spec accepts (its extremes, subnormals and
+    huge values included: hypothesis draws those first)."""
+    from hypothesis import strategies as st
+    low, high = max(spec.low, -1e308), min(spec.high, 1e308)
+    if spec.kind == 'int':
+        return st.integers(int(max(low, -2 ** 63)), int(min(high, 2 ** 63 - 1)))
+    element = st.floats(low, high, exclude_min=spec.low_open, allow_nan=False,
+                        allow_infinity=False)
+    if spec.kind == 'float_array':
+        size = spec.length or 2
+        return st.lists(element, min_size=size, max_size=size)
+    return element
+
+
+def names_a_parameter(message: str) -> bool:
+    """A refusal as the issue asks: one line naming a parameter (or option) with its value and
+    what is allowed."""
+    names = {s.name for specs in SPECS_BY_NODE.values() for s in specs} | {
+        '--duration', 'cycle_duration_s'}
+    return (is_one_line(message) and 'allowed' in message and '=' in message
+            and any(name in message for name in names))
+
+
+def misspelt(name: str, cut: int, letter: str) -> str:
+    """name with the character at cut (mod its length) replaced by letter: a section key a
+    hand could write for a node."""
+    at = cut % len(name)
+    return name[:at] + letter + name[at + 1:]

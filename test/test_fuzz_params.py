@@ -4,23 +4,36 @@ parameter, or the file), never another exception, and quickly; `-p` values are t
 itself (rcl) types them."""
 from __future__ import annotations
 
+import difflib
 import math
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 from conftest import CONFIG
-from fuzz_cases import BAD_FILES, SPECS_BY_NODE, bad_values, is_one_line
+from fuzz_cases import (
+    BAD_FILES,
+    NUMERIC_BY_NODE,
+    SPECS_BY_NODE,
+    bad_values,
+    in_range,
+    is_one_line,
+    misspelt,
+    names_a_parameter,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from crane_sim.errors import ParameterError
+from crane_sim.errors import ParameterError, ParamsFileWarning
 from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.scenario import load_scenario
-from crane_sim.model.schema import ParamSpec
-from crane_sim.model.stability import check_integrable
+from crane_sim.model.schema import NODES, ParamSpec
+from crane_sim.model.stability import check_integrable, check_node_cost
+from crane_sim.model.system import CraneSimulator, simulate
 from crane_sim.params_file import parse_value, read_params_file, ros_scalar
 
 
@@ -268,3 +281,107 @@ def test_ros_scalar_examples_from_rcl() -> None:
     assert ros_scalar('true') is True and ros_scalar('Off') is False
     assert ros_scalar('0x10') == 16 and ros_scalar('010') == 8 and ros_scalar('08') == 8.0
     assert ros_scalar('1e999') == '1e999' and ros_scalar('null') == 'null'
+
+
+# Issue 18, every check total: any finite value in range either passes (the run and the node's
+# stepper start) or is refused with one line naming the parameter, its value and what is
+# allowed (a load of 1e-300 kg overflowed the stability analysis).
+
+@st.composite
+def in_range_set(draw: st.DrawFn) -> tuple[str, dict[str, Any]]:
+    """One to three numeric parameters of one node, each set to a finite value in its range."""
+    node = draw(st.sampled_from(sorted(NUMERIC_BY_NODE)))
+    specs = draw(st.lists(st.sampled_from(NUMERIC_BY_NODE[node]), min_size=1, max_size=3,
+                          unique_by=lambda s: s.name))
+    return node, {s.name: draw(in_range(s)) for s in specs}
+
+
+@settings(max_examples=150, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(in_range_set())
+def test_every_finite_value_in_range_passes_or_is_refused_clearly(
+        case: tuple[str, dict[str, Any]]) -> None:
+    node, values = case
+    dynamics = values if node == 'crane_dynamics' else {}
+    control = values if node == 'control_profiles' else {}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', ParamsFileWarning)
+            sc = load_scenario([CONFIG / 'paper_cycle.yaml'], overrides=dynamics,
+                               control_overrides=control)
+        check_node_cost(sc.dynamics)
+        CraneSimulator(sc.dynamics).step(np.zeros(4))
+        for method in ('fixed_step', 'adaptive'):
+            simulate(sc.dynamics, sc.cycle, duration_s=2 * sc.dynamics.step_ns / 1e9,
+                     method=method)
+    except ParameterError as err:
+        assert names_a_parameter(str(err)), str(err)
+
+
+def test_a_load_of_1e_300_kg_is_refused_naming_its_mass() -> None:
+    """The issue's case: the stability analysis overflowed (OverflowError in fast_modes)."""
+    with pytest.raises(ParameterError) as info:
+        load_scenario([CONFIG / 'paper_cycle.yaml'], overrides={'load.mass_kg': 1e-300})
+    message = str(info.value)
+    assert 'load.mass_kg = 1e-300 kg' in message and 'allowed: load.mass_kg >= 0.167 kg' in message
+
+
+# Issue 18, params files that are valid but likely not what was meant draw one warning each.
+
+def warnings_of(text: str, tmp_path: Path) -> list[str]:
+    """The ParamsFileWarning messages of reading a params file holding text."""
+    path = tmp_path / 'p.yaml'
+    path.write_text(text)
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter('always')
+        read_params_file(path)
+    return [str(w.message) for w in said if issubclass(w.category, ParamsFileWarning)]
+
+
+def test_sections_that_set_nothing_warn(tmp_path: Path) -> None:
+    for body in ('null', '~', '{}', ''):
+        said = warnings_of(f'crane_dynamics:\n  ros__parameters: {body}\n', tmp_path)
+        assert len(said) == 1 and "section 'crane_dynamics' sets nothing" in said[0], (body, said)
+    assert warnings_of(PAPER_TEXT, tmp_path) == []
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(node=st.sampled_from(NODES), cut=st.integers(0, 40),
+       letter=st.sampled_from('abcdefghijklmnopqrstuvwxyz_'), prefix=st.sampled_from(
+           ['', '/**/', '/ns/']))
+def test_a_section_for_no_crane_sim_node_warns_with_the_nearest_name(
+        node: str, cut: int, letter: str, prefix: str, tmp_path_factory: Any) -> None:
+    """ROS ignores other nodes' sections: a misspelt node name is no error, but it is said,
+    with the node name difflib finds nearest."""
+    name = misspelt(node, cut, letter)
+    said = warnings_of(f'{prefix}{name}:\n  ros__parameters:\n    rate_hz: 50.0\n',
+                       tmp_path_factory.mktemp('s'))
+    if name in NODES:
+        assert said == []
+        return
+    near = difflib.get_close_matches(name, NODES, n=1)
+    assert len(said) == 1 and f"section '{prefix}{name}' is for no crane_sim node" in said[0]
+    assert (f'did you mean {near[0]}?' if near else 'crane_sim nodes:') in said[0], said
+    if near == [node]:
+        assert f'did you mean {node}?' in said[0]
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(spec=st.sampled_from([s for s in SPECS_BY_NODE['crane_dynamics'] if s.kind == 'str']),
+       word=st.sampled_from(['null', '~', 'Null', 'NULL']))
+def test_an_unquoted_null_is_the_text_null_with_a_warning(spec: ParamSpec, word: str,
+                                                          tmp_path_factory: Any) -> None:
+    """rcl types an unquoted null or ~ as that text (measured with rclpy: `~` is '~', `null`
+    'null'), not as no value; so does crane_sim, and it says so, naming the parameter; quoted,
+    the same text draws no warning."""
+    folder = tmp_path_factory.mktemp('n')
+    *path, leaf = spec.name.split('.')
+    nested = ''.join(f'{"  " * (i + 2)}{key}:\n' for i, key in enumerate(path))
+    line = f'{"  " * (len(path) + 2)}{leaf}: {word}\n'
+    said = warnings_of(f'/**/crane_dynamics:\n  ros__parameters:\n{nested}{line}', folder)
+    assert len(said) == 1 and f'parameter {spec.name} = ' in said[0] and 'quote' in said[0]
+    value = read_params_file(folder / 'p.yaml')['/**/crane_dynamics'][spec.name]
+    assert value == word and type(value) is str
+    quoted = warnings_of(f"/**/crane_dynamics:\n  ros__parameters:\n{nested}"
+                         f"{'  ' * (len(path) + 2)}{leaf}: '{word}'\n", folder)
+    assert quoted == []

@@ -1,8 +1,9 @@
-"""The RK4 stability bound (crane_sim.model.stability) against RK4 itself."""
+"""The RK4 stability bound (crane_sim.model.stability) against RK4 itself, and the cost limits."""
 from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
@@ -86,3 +87,46 @@ def test_bryant_and_quaternion_agree_on_four_slings() -> None:
     # (measured 4e-13 m at the hook, 5e-8 N in the slings over 20 s).
     assert np.abs(a.vector('hook') - b.vector('hook')).max() < 1e-9
     assert np.abs(a['sling_tension_1'] - b['sling_tension_1']).max() < 1e-5
+
+
+def test_a_run_of_absurd_cost_is_refused_before_it_runs() -> None:
+    """Issue 18: rate_hz 1e4 with 1e4 substeps asks for 5e9 RK4 steps over the 50 s cycle."""
+    sc = load_scenario([CONFIG / 'paper_cycle.yaml'],
+                       overrides={'rate_hz': 1e4, 'substeps': 10000})
+    start = time.perf_counter()
+    with pytest.raises(ParameterError) as info:
+        simulate(sc.dynamics, sc.cycle, method='fixed_step')
+    assert time.perf_counter() - start < 1.0   # refused, not started
+    message = str(info.value)
+    for said in ('cycle_duration_s = 50 s', 'rate_hz = 10000 Hz', 'substeps = 10000',
+                 '5e+09 RK4 steps', f'({stability.MAX_RK4_STEPS:.0e}', 'allowed: at most'):
+        assert said in message, message
+    with pytest.raises(ParameterError, match='--duration = 5 s'):
+        simulate(sc.dynamics, sc.cycle, duration_s=5.0, method='fixed_step')
+    # The adaptive integrator takes no RK4 steps: the same set runs (a short piece of it).
+    assert simulate(sc.dynamics, sc.cycle, duration_s=0.01).status == kn.OK
+    # The limit itself: one step fewer than the limit allows runs, one more is refused.
+    params = dataclasses.replace(sc.dynamics, substeps=20)
+    longest_ns = stability.MAX_RK4_STEPS // 20 * params.step_ns
+    stability.check_run_cost(params, longest_ns, 1.0)
+    with pytest.raises(ParameterError):
+        stability.check_run_cost(params, longest_ns + params.step_ns, 1.0)
+
+
+def test_a_node_of_absurd_cost_per_simulated_second_is_refused() -> None:
+    sc = load_scenario([CONFIG / 'paper_cycle.yaml'],
+                       overrides={'rate_hz': 1e4, 'substeps': 10000})
+    with pytest.raises(ParameterError) as info:
+        stability.check_node_cost(sc.dynamics)
+    message = str(info.value)
+    assert 'rate_hz = 10000 Hz and substeps = 10000' in message
+    assert '1e+08 RK4 steps per simulated second' in message and 'substeps <= 100' in message
+    from crane_sim.nodes.dynamics import startable  # what the node builds its stepper with
+    with pytest.raises(ParameterError, match='per simulated second'):
+        startable(sc.dynamics)
+    # The defaults: 1,000 steps per simulated second; a one-hour run at 50 Hz, offline or a
+    # paced node, fits inside both limits with room to spare.
+    default = load_scenario([CONFIG / 'paper_cycle.yaml']).dynamics
+    stability.check_node_cost(default)
+    stability.check_run_cost(default, 3600 * 10 ** 9, 3600.0)
+    assert default.rate_hz * default.substeps * 1000 == stability.MAX_RK4_STEPS_PER_S
