@@ -1,19 +1,25 @@
 """Bad inputs of every class through crane_sim's parameter boundary: prints, per input class,
 how many were tried and how many ended in a clear one-line error, a traceback (any other
 exception, or 'Traceback' on stderr), a hang (over 1 s in-process, 60 s for a process) or a
-silent acceptance.
+silent acceptance. Issue 18's rows: (a) finite values in range, which must start or be refused
+naming the parameter (a start counts as clear); (b) runs over the RK4 cost limits, refused
+before they run; (c) params files that are valid but likely not what was meant, which must
+warn naming the section or parameter (no warning counts as silent).
 
     python benchmarks/fuzz_inputs.py [--processes N]   (N: parallel children, default 4)
 """
 from __future__ import annotations
 
 import argparse
+import difflib
+import math
 import os
 import random
 import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
@@ -26,15 +32,30 @@ sys.path.insert(0, str(REPO / 'test'))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', '87')
 
-from fuzz_cases import BAD_FILES, SPECS_BY_NODE, bad_values, is_one_line  # noqa: E402
+from fuzz_cases import (  # noqa: E402
+    BAD_FILES,
+    SPECS_BY_NODE,
+    bad_values,
+    is_one_line,
+    misspelt,
+    names_a_parameter,
+    start,
+)
 from test_fuzz_executables import cases, cli, error_lines, node  # noqa: E402
 from test_fuzz_params import SCALARS, _examples, _ours, _rcl_values, _same  # noqa: E402
 
-from crane_sim.errors import ParameterError  # noqa: E402
+from crane_sim.errors import ParameterError, ParamsFileWarning  # noqa: E402
 from crane_sim.launcher import stop_process  # noqa: E402
 from crane_sim.model.params import DutyCycle, DynamicsParams  # noqa: E402
 from crane_sim.model.scenario import load_scenario  # noqa: E402
-from crane_sim.model.stability import check_integrable  # noqa: E402
+from crane_sim.model.schema import NODES  # noqa: E402
+from crane_sim.model.stability import (  # noqa: E402
+    MAX_RK4_STEPS,
+    MAX_RK4_STEPS_PER_S,
+    check_integrable,
+)
+from crane_sim.model.system import simulate  # noqa: E402
+from crane_sim.nodes.dynamics import startable  # noqa: E402
 from crane_sim.params_file import read_params_file  # noqa: E402
 
 PAPER = REPO / 'config' / 'paper_cycle.yaml'
@@ -109,6 +130,119 @@ def process_outcomes(runs: list[tuple[list[str], str]], parallel: int,
     return counts
 
 
+def total_check(node_name: str, values: dict[str, Any]) -> str:
+    """Issue 18 (a): values in range either start (clear: a correct acceptance) or are refused
+    with one line naming a parameter, its value and what is allowed; a hang past 10 s (each
+    start takes about 0.1 s: the bound is for a loaded machine)."""
+    begin = time.perf_counter()
+    try:
+        start(node_name, values)
+        outcome = 'clear error'
+    except ParameterError as err:
+        outcome = 'clear error' if names_a_parameter(str(err)) else 'traceback'
+    except Exception:  # noqa: BLE001 (what the table counts)
+        outcome = 'traceback'
+    wall = time.perf_counter() - begin
+    if wall > 10.0:
+        print(f'  over 10 s ({wall:.1f} s): {node_name} {values}', file=sys.stderr)
+    return 'hang' if wall > 10.0 else outcome
+
+
+def warned(text: str, folder: Path, must: list[str]) -> str:
+    """Issue 18 (c): reading a params file holding text must warn once, with every piece of
+    must in the warning; silent acceptance if it does not."""
+    path = folder / 'warn.yaml'
+    path.write_text(text)
+    try:
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter('always')
+            read_params_file(path)
+    except Exception:  # noqa: BLE001 (what the table counts)
+        return 'traceback'
+    lines = [str(w.message) for w in said if issubclass(w.category, ParamsFileWarning)]
+    return ('clear error' if len(lines) == 1 and all(m in lines[0] for m in must)
+            else 'silent acceptance')
+
+
+def issue_18_classes(folder: Path, parallel: int) -> dict[str, Counter[str]]:
+    """The rows of issue 18's classes (a) to (c) (generated with hypothesis, reproducibly)."""
+    from hypothesis import strategies as st
+    from test_fuzz_params import in_range_set
+    table: dict[str, Counter[str]] = {}
+
+    counts: Counter[str] = Counter()
+    for node_name, values in _examples(in_range_set(), 600):
+        counts[total_check(node_name, values)] += 1
+    table['(a) finite values in range, 1-3 at once (start or refuse)'] = counts
+
+    counts = Counter()
+    costly = st.tuples(st.floats(100.0, 1e4), st.integers(1000, 10000), st.floats(1.0, 1e5))
+    for rate, substeps, duration in _examples(costly, 200):
+        steps = math.ceil(duration * rate - 1e-9) * substeps
+        if steps <= MAX_RK4_STEPS:
+            continue
+        values = {'rate_hz': rate, 'substeps': substeps}
+        begin = time.perf_counter()
+        try:
+            sc = load_scenario([PAPER], overrides=values)
+            simulate(sc.dynamics, sc.cycle, duration_s=duration, method='fixed_step')
+            outcome = 'silent acceptance'
+        except ParameterError as err:
+            outcome = 'clear error' if names_a_parameter(str(err)) else 'traceback'
+        except Exception:  # noqa: BLE001
+            outcome = 'traceback'
+        counts['hang' if time.perf_counter() - begin > 1.0 else outcome] += 1
+        if rate * substeps > MAX_RK4_STEPS_PER_S:
+            counts[in_process(lambda v=values: startable(
+                load_scenario([PAPER], overrides=v).dynamics), 'per simulated second')] += 1
+    table['(b) run cost over the limit, offline and node (in-process)'] = counts
+    runs = [(cli('simulate', str(PAPER), '-o', str(folder / 'out'), '--method', 'fixed_step',
+                 '-p', f'rate_hz:={rate!r}', '-p', f'substeps:={substeps}'), 'RK4 steps')
+            for rate, substeps in ((1e4, 10000), (5e3, 2000), (1e3, 5000))]
+    runs += [(node('dynamics', '--params-file', str(PAPER), '-p', f'rate_hz:={rate!r}', '-p',
+                   f'substeps:={substeps}'), 'per simulated second')
+             for rate, substeps in ((1e4, 10000), (2e3, 1000))]
+    table['(b) run cost over the limit (process)'] = process_outcomes(runs, parallel, folder)
+
+    counts = Counter()
+    paper = PAPER.read_text()
+    for body in ('null', '~', '{}', ''):
+        for name in NODES:
+            counts[warned(f'{name}:\n  ros__parameters: {body}\n', folder,
+                          [name, 'sets nothing'])] += 1
+    names = st.tuples(st.sampled_from(NODES), st.integers(0, 40),
+                      st.sampled_from('abcdefghijklmnopqrstuvwxyz_'))
+    for node_name, cut, letter in _examples(names, 300):
+        name = misspelt(node_name, cut, letter)
+        if name in NODES:
+            continue
+        near = difflib.get_close_matches(name, NODES, n=1)
+        counts[warned(paper + f'/**/{name}:\n  ros__parameters:\n    rate_hz: 50.0\n', folder,
+                      [name, f'did you mean {near[0]}?' if near else 'crane_sim nodes'])] += 1
+    for spec in SPECS_BY_NODE['crane_dynamics'] + SPECS_BY_NODE['control_profiles']:
+        *path, leaf = spec.name.split('.')
+        section = '/**/crane_dynamics' if spec in SPECS_BY_NODE['crane_dynamics'] \
+            else '/**/control_profiles'
+        for word in ('null', '~'):
+            nested = ''.join(f'{"  " * (i + 2)}{key}:\n' for i, key in enumerate(path))
+            text = (f'{section}:\n  ros__parameters:\n{nested}'
+                    f'{"  " * (len(path) + 2)}{leaf}: {word}\n')
+            counts[warned(text, folder, [f'parameter {spec.name} =', 'quote'])] += 1
+    table['(c) params file valid but likely wrong (warns)'] = counts
+
+    misspelt_file = folder / 'misspelt_control.yaml'
+    misspelt_file.write_text(paper.replace('/**/control_profiles:', '/**/control_profile:'))
+    proc = subprocess.run(cli('simulate', str(misspelt_file), '-o', str(folder / 'out_c'),
+                              '--duration', '0.1'), cwd=REPO, capture_output=True, text=True,
+                          timeout=120)
+    said = [line for line in proc.stderr.splitlines() if 'warning:' in line]
+    table['(c) misspelt section through crane-sim (process)'] = Counter(
+        {'traceback' if 'Traceback' in proc.stderr else 'clear error' if proc.returncode == 0
+         and len(said) == 1 and 'did you mean control_profiles?' in said[0]
+         else 'silent acceptance': 1})
+    return table
+
+
 def main() -> None:
     cli_args = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     cli_args.add_argument('--processes', type=int, default=4)
@@ -174,6 +308,8 @@ def main() -> None:
         same = _same(_ours(text), rcl.get(text, 'refused'))
         counts['clear error' if same else 'silent acceptance'] += 1
     table['-p value typed as rcl types it (agree / differ)'] = counts
+
+    table.update(issue_18_classes(folder, options.processes))
 
     runs = [(argv, expected) for label, argv, expected in cases(folder)
             if label.startswith('simulate')]

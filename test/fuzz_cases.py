@@ -137,6 +137,35 @@ def names_a_parameter(message: str) -> bool:
             and any(name in message for name in names))
 
 
+def start(node: str, values: dict[str, Any]) -> None:
+    """What crane-sim simulate and crane_dynamics build from config/paper_cycle.yaml with
+    values set for node: the scenario, the node's cost check, its stepper's first step and two
+    output steps of each offline integrator.
+
+    Raises:
+        ParameterError: the values are refused (anything else is a failure of a check).
+    """
+    import warnings
+    from pathlib import Path
+
+    import numpy as np
+
+    from crane_sim.errors import ParamsFileWarning
+    from crane_sim.model.scenario import load_scenario
+    from crane_sim.model.stability import check_node_cost
+    from crane_sim.model.system import CraneSimulator, simulate
+    paper = Path(__file__).resolve().parents[1] / 'config' / 'paper_cycle.yaml'
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', ParamsFileWarning)
+        sc = load_scenario([paper], overrides=values if node == 'crane_dynamics' else {},
+                           control_overrides=values if node == 'control_profiles' else {})
+    check_node_cost(sc.dynamics)
+    CraneSimulator(sc.dynamics).step(np.zeros(4))
+    for method in ('fixed_step', 'adaptive'):
+        simulate(sc.dynamics, sc.cycle, duration_s=2 * sc.dynamics.step_ns / 1e9,
+                 method=method)
+
+
 def misspelt(name: str, cut: int, letter: str) -> str:
     """name with the character at cut (mod its length) replaced by letter: a section key a
     hand could write for a node."""

@@ -11,7 +11,6 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 import yaml
 from conftest import CONFIG
@@ -24,6 +23,7 @@ from fuzz_cases import (
     is_one_line,
     misspelt,
     names_a_parameter,
+    start,
 )
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -32,8 +32,7 @@ from crane_sim.errors import ParameterError, ParamsFileWarning
 from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.schema import NODES, ParamSpec
-from crane_sim.model.stability import check_integrable, check_node_cost
-from crane_sim.model.system import CraneSimulator, simulate
+from crane_sim.model.stability import check_integrable
 from crane_sim.params_file import parse_value, read_params_file, ros_scalar
 
 
@@ -301,19 +300,8 @@ def in_range_set(draw: st.DrawFn) -> tuple[str, dict[str, Any]]:
 @given(in_range_set())
 def test_every_finite_value_in_range_passes_or_is_refused_clearly(
         case: tuple[str, dict[str, Any]]) -> None:
-    node, values = case
-    dynamics = values if node == 'crane_dynamics' else {}
-    control = values if node == 'control_profiles' else {}
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', ParamsFileWarning)
-            sc = load_scenario([CONFIG / 'paper_cycle.yaml'], overrides=dynamics,
-                               control_overrides=control)
-        check_node_cost(sc.dynamics)
-        CraneSimulator(sc.dynamics).step(np.zeros(4))
-        for method in ('fixed_step', 'adaptive'):
-            simulate(sc.dynamics, sc.cycle, duration_s=2 * sc.dynamics.step_ns / 1e9,
-                     method=method)
+        start(*case)
     except ParameterError as err:
         assert names_a_parameter(str(err)), str(err)
 
