@@ -22,6 +22,7 @@ from crane_sim.description.urdf import crane_description
 from crane_sim.model import kernels as kn
 from crane_sim.model.enums import Suspension
 from crane_sim.model.params import DynamicsParams
+from crane_sim.timebase import ns_stamp
 
 Vec = npt.NDArray[np.float64]
 Fields = dict[str, Any]
@@ -95,7 +96,7 @@ def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:
 
 def stamp(t_ns: int) -> Fields:
     """builtin_interfaces/Time of integer nanoseconds."""
-    return {'sec': int(t_ns // 1_000_000_000), 'nanosec': int(t_ns % 1_000_000_000)}
+    return dict(ns_stamp(t_ns))
 
 
 def _xyz(row: Vec, first: str) -> Fields:

@@ -33,8 +33,7 @@ from typing import Any
 from crane_sim.configuration import config_file
 from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
 from crane_sim.errors import CraneSimError
-
-NS = 1_000_000_000
+from crane_sim.timebase import NS, stamp_ns
 
 RECORD_FALLBACK_REAL_TIME_FACTOR = 2.0
 """Pace of the second attempt of a recorded run whose first, free-running attempt lost
@@ -480,7 +479,7 @@ def _stamp(msg: Any) -> int:
         stamp = msg.transforms[0].header.stamp
     else:   # MarkerArray
         stamp = msg.markers[0].header.stamp
-    return int(stamp.sec) * NS + int(stamp.nanosec)
+    return stamp_ns(stamp)
 
 
 def _plot(bag: Path, params: Any, folder: Path, say: Callable[[str], None]) -> None:

@@ -93,10 +93,10 @@ def test_a_circle_is_found_and_imports_inside_functions_count(tmp_path: Path) ->
 
 
 def test_bag_is_the_generic_layer() -> None:
-    """crane_sim.bag (rosbag2 with MCAP) knows nothing of the crane: it imports only itself
-    and the error hierarchy; a run as the contract's bag is crane_sim.runs."""
+    """crane_sim.bag (rosbag2 with MCAP) knows nothing of the crane: it imports only itself,
+    the error hierarchy and the time units; a run as the contract's bag is crane_sim.runs."""
     known = modules()
     for name, path in known.items():
         if name.startswith('crane_sim.bag'):
             assert imports(name, path, known) <= {m for m in known if m.startswith(
-                'crane_sim.bag')} | {'crane_sim.errors', 'crane_sim'}, name
+                'crane_sim.bag')} | {'crane_sim.errors', 'crane_sim.timebase', 'crane_sim'}, name

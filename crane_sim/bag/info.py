@@ -8,6 +8,7 @@ from pathlib import Path
 
 from crane_sim.bag.metadata import METADATA_FILE, RECORD_KEY, RECORD_NAME, BagMetadata, TopicInfo
 from crane_sim.bag.reader import CORRUPTION_ERRORS, BagReader, McapFile
+from crane_sim.timebase import NS
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,7 @@ def format_size(size_bytes: int) -> str:
 
 def format_time(ns: int) -> str:
     """A time as rosbag2 prints it: 'May  2 2024 10:09:34.042131958 (1714637374.042131958)'."""
-    sec, nsec = divmod(ns, 1_000_000_000)
+    sec, nsec = divmod(ns, NS)
     date = time.strftime('%b %e %Y %H:%M:%S', time.localtime(sec))
     return f'{date}.{nsec:09d} ({sec}.{nsec:09d})'
 
@@ -143,7 +144,7 @@ def format_time(ns: int) -> str:
 def format_bag_info(info: BagInfo) -> str:
     """The text of `ros2 bag info` for a bag."""
     pad = ' ' * 19
-    sec, nsec = divmod(info.duration_ns, 1_000_000_000)
+    sec, nsec = divmod(info.duration_ns, NS)
     lines = [
         f'Files:             {(chr(10) + pad).join(info.files)}',
         f'Bag size:          {format_size(info.size_bytes)}',

@@ -12,14 +12,9 @@ import numpy.typing as npt
 from crane_sim.errors import ParameterError
 from crane_sim.model.params import DutyCycle, DynamicsParams, Pulse
 from crane_sim.model.schema import ACTUATORS
+from crane_sim.timebase import NS, to_ns
 
 Vec = npt.NDArray[np.float64]
-NS = 1_000_000_000
-
-
-def to_ns(t_s: float) -> int:
-    """Seconds to integer nanoseconds, rounded."""
-    return int(round(t_s * NS))
 
 
 def pulse_state(pulse: Pulse, t: float) -> tuple[float, float, float]:

@@ -19,12 +19,10 @@ from crane_sim.model import kernels as kn
 from crane_sim.model.enums import Method, Orientation
 from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import (
-    NS,
     SegmentTable,
     command_segment,
     cycle_segments,
     limit_violation,
-    to_ns,
 )
 from crane_sim.model.registry import (  # noqa: F401 (the system's public names)
     initial_state,
@@ -36,6 +34,7 @@ from crane_sim.model.rotations import bryant_matrix, bryant_quaternion  # noqa: 
 from crane_sim.model.schema import ACTUATORS
 from crane_sim.model.stability import check_output_steps, check_run_cost, fast_modes
 from crane_sim.model.wind import LiveWind, apply_live
+from crane_sim.timebase import NS, to_ns
 
 Vec = npt.NDArray[np.float64]
 

@@ -41,8 +41,7 @@ from crane_sim.model.shaping import commanded_cycle
 from crane_sim.nodes import _ros
 from crane_sim.nodes.serialized import Template
 from crane_sim.params_file import node_parameters, read_params_files, section_matches
-
-NS = 1_000_000_000
+from crane_sim.timebase import NS, stamp_ns
 
 
 def crane_parameters(files: list[str]) -> dict[str, Any] | None:
@@ -118,7 +117,7 @@ class ControlProfiles(Node):
         return since_start_ns
 
     def _on_clock(self, msg: Clock) -> None:
-        t = int(msg.clock.sec) * NS + int(msg.clock.nanosec)
+        t = stamp_ns(msg.clock)
         if (self._origin_ns is None
                 and self._pub.get_subscription_count() < self._flat['wait_for_subscribers']):
             return   # a lockstep crane repeats its clock until the cycle starts

@@ -51,13 +51,13 @@ from crane_sim.nodes.serialized import Template
 from crane_sim.runtime.commands import LockstepQueue, check_rate_limits
 from crane_sim.runtime.pacing import Pacer
 from crane_sim.runtime.stats import StepStats
+from crane_sim.timebase import NS, stamp_ns
 
 try:  # every real Jazzy install has it; the PyPI wheels do not (scripts/build_tf2_msgs.sh)
     from tf2_msgs.msg import TFMessage
 except ImportError:  # pragma: no cover - depends on the machine
     TFMessage = None
 
-NS = 1_000_000_000
 
 NODE_PARAMETERS = schema.DYNAMICS_NODE_ONLY
 
@@ -80,10 +80,6 @@ RECLOCK_PERIOD_S = 0.1
 controller that joins late, or whose first command was lost to discovery, gets its tick."""
 
 _COL = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
-
-
-def _stamp_ns(stamp: Any) -> int:
-    return int(stamp.sec) * NS + int(stamp.nanosec)
 
 
 class CraneDynamics(Node):
@@ -209,7 +205,7 @@ class CraneDynamics(Node):
         self._commands_received += 1
         self._latest = rates
         if self.options.lockstep:
-            self._queue.push(_stamp_ns(msg.header.stamp), rates)
+            self._queue.push(stamp_ns(msg.header.stamp), rates)
 
     def _on_wind(self, msg: Any) -> None:
         try:

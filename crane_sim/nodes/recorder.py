@@ -46,8 +46,7 @@ from crane_sim.bag.typestore import msgdef_and_hash
 from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
 from crane_sim.errors import ParameterError
 from crane_sim.nodes import _ros, conversions
-
-NS_PER_S = 1_000_000_000
+from crane_sim.timebase import NS
 
 
 @dataclass(frozen=True)
@@ -112,7 +111,7 @@ class RecorderOptions:
 
 
 def _duration(ns: int) -> dict[str, int]:
-    sec, nsec = divmod(ns, NS_PER_S)
+    sec, nsec = divmod(ns, NS)
     return {'sec': sec, 'nsec': nsec}
 
 
@@ -182,7 +181,7 @@ class Recorder(Node):
         output = opts.output or time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
         self._bag: BagWriter | None = BagWriter(
             output, compression=opts.compression, max_bag_size_bytes=opts.max_bag_size_bytes,
-            max_bag_duration_ns=round(opts.max_bag_duration_s * NS_PER_S),
+            max_bag_duration_ns=round(opts.max_bag_duration_s * NS),
             chunk_size_bytes=opts.chunk_size_bytes)
         self._bag.open()
         self._bag_path = self._bag.path

@@ -34,8 +34,8 @@ from crane_sim.bag.metadata import TopicInfo
 from crane_sim.bag.reader import BagMessage, BagReader
 from crane_sim.errors import ParameterError
 from crane_sim.nodes import _ros, conversions
+from crane_sim.timebase import NS
 
-NS_PER_S = 1_000_000_000
 CLOCK_TOPIC = '/clock'
 
 
@@ -160,7 +160,7 @@ class Replay(Node):
     def _play_all(self) -> None:
         opts = self.options
         self._wait_for_subscribers()
-        start = self._reader.start_time_ns + round(opts.start_offset_s * NS_PER_S)
+        start = self._reader.start_time_ns + round(opts.start_offset_s * NS)
         self.get_logger().info(
             f'playing {self._reader.path}: {len(self._bag_publishers)} topics, rate {opts.rate}')
         while not self._stop.is_set():
@@ -176,7 +176,7 @@ class Replay(Node):
 
     def _play_once(self, start_ns: int) -> None:
         """One pass from bag time `start_ns`, paced by the wall clock (monotonic)."""
-        clock_period_ns = round(NS_PER_S / self.options.clock_rate_hz)
+        clock_period_ns = round(NS / self.options.clock_rate_hz)
         base_wall = time.monotonic_ns()
         for message in self._reader.messages(topics=list(self._bag_publishers), start_ns=start_ns):
             base_wall = self._wait_until(message.log_time_ns, start_ns, base_wall,
@@ -206,7 +206,7 @@ class Replay(Node):
             if now >= due:
                 return base_wall
             step = due - now if self._clock_pub is None else min(due - now, clock_period_ns)
-            self._stop.wait(step / NS_PER_S)
+            self._stop.wait(step / NS)
         return base_wall
 
     def _publish(self, message: BagMessage) -> None:
@@ -216,7 +216,7 @@ class Replay(Node):
     def _publish_clock(self, bag_ns: int) -> None:
         assert self._clock_pub is not None
         clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = divmod(bag_ns, NS_PER_S)
+        clock.clock.sec, clock.clock.nanosec = divmod(bag_ns, NS)
         self._clock_pub.publish(clock)
 
     def _wait_for_subscribers(self) -> None:

@@ -44,6 +44,7 @@ from crane_sim.description.urdf import (
 )
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.model.params import DynamicsParams, NodeOptions
+from crane_sim.timebase import NS, stamp_ns
 
 Vec = npt.NDArray[np.float64]
 
@@ -85,11 +86,6 @@ class BagRun:
     slew: Vec = field(default_factory=lambda: np.zeros(0))
 
 
-def _stamp(msg: Any) -> int:
-    stamp = msg.header.stamp
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def _quat_matrix(q: Any) -> Vec:
     return matrix((0.0, 0.0, 0.0), (q.x, q.y, q.z, q.w))[:3, :3]
 
@@ -126,7 +122,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
                     if cube is not None:
                         box = (float(cube.scale.x), float(cube.scale.y), float(cube.scale.z))
             else:
-                data[topic][_stamp(decoded)] = decoded
+                data[topic][stamp_ns(decoded.header.stamp)] = decoded
         parameters = reader.metadata.custom_data.get(PARAMETERS_KEY)
         four_slings = prefix + 'load/sling_1/wrench' in names
     given = stored_parameters(parameters, bag) if parameters else None
@@ -158,7 +154,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
         positions.append(given)
     poses = [data['load/pose'][t].pose for t in stamps]
     return BagRun(
-        t_s=np.array(stamps, dtype=np.float64) / 1e9, positions=positions,
+        t_s=np.array(stamps, dtype=np.float64) / NS, positions=positions,
         com=np.array([[p.position.x, p.position.y, p.position.z] for p in poses]),
         rotation=np.array([_quat_matrix(p.orientation) for p in poses]),
         hook=np.array([[h.point.x, h.point.y, h.point.z]

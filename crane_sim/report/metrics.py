@@ -44,10 +44,10 @@ from crane_sim.model.schema import ACTUATORS, DYNAMICS_NODE
 from crane_sim.model.system import Trajectory
 from crane_sim.params_file import node_parameters
 from crane_sim.runs.trajectory import PARAMETERS_KEY, crane_prefix
+from crane_sim.timebase import NS, stamp_ns
 
 Vec = npt.NDArray[np.float64]
 
-NS = 1_000_000_000
 DEFAULT_THRESHOLD_DEG = 1.0
 RATE_TOLERANCE = 1e-9
 """An actuator is at rest while |rate| <= this (rad/s or m/s)."""
@@ -403,10 +403,6 @@ def _stored_params(text: str) -> DynamicsParams:
     return DynamicsParams.from_parameters(node_parameters(sections, DYNAMICS_NODE))
 
 
-def _stamp_ns(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * NS + int(msg.header.stamp.nanosec)
-
-
 def signals_from_bag(path: str | Path, params: DynamicsParams | None = None,
                      namespace: str | None = None) -> Signals:
     """The signals of a bag of crane_sim's topics: offline, recorded or replayed.
@@ -450,7 +446,7 @@ def signals_from_bag(path: str | Path, params: DynamicsParams | None = None,
         topic_key = {prefix + 'joint_states': 'joints', **{v: k for k, v in present.items()}}
         for msg in reader.messages(topics=list(topic_key)):
             decoded = reader.deserialize(msg.cdr, msg.msgtype)
-            data[topic_key[msg.topic]].setdefault(_stamp_ns(decoded), decoded)
+            data[topic_key[msg.topic]].setdefault(stamp_ns(decoded.header.stamp), decoded)
     stamps = sorted(set.intersection(*(set(d) for d in data.values())))
     if len(stamps) < 2:
         raise BagError(f'{path}: fewer than two stamps common to ' + ', '.join(

@@ -18,10 +18,11 @@ from crane_sim.contract import COMMAND_JOINTS, HOOK_BLOCK, STATE_TOPICS
 from crane_sim.model import kernels as kn
 from crane_sim.model.enums import Body, Coupling, Orientation, Suspension
 from crane_sim.model.params import DynamicsParams
-from crane_sim.model.profiles import NS, SegmentTable
+from crane_sim.model.profiles import SegmentTable
 from crane_sim.model.schema import DYNAMICS_NODE
 from crane_sim.model.system import Trajectory, output_table, parameter_vector, state_size
 from crane_sim.params_file import node_parameters
+from crane_sim.timebase import NS, stamp_ns
 
 PARAMETERS_KEY = 'crane_sim.parameters'
 """metadata.yaml custom_data key holding the crane_dynamics parameters as a params file."""
@@ -93,11 +94,6 @@ def _check_joints(path: str | Path, topic: str, msg: object) -> None:
         raise BagError(msg_)
 
 
-def _stamp_ns(msg: object) -> int:
-    stamp = msg.header.stamp  # type: ignore[attr-defined]
-    return int(stamp.sec) * NS + int(stamp.nanosec)
-
-
 def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
                         namespace: str | None = None) -> tuple[Trajectory, DynamicsParams]:
     """Rebuild the section 7 quantities from a bag's joint_states, load/odom and load/hook.
@@ -138,7 +134,7 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
             decoded = reader.deserialize(msg.cdr, msg.msgtype)
             if msg.topic.endswith('joint_states'):
                 _check_joints(path, msg.topic, decoded)
-            data[msg.topic[len(prefix):]][_stamp_ns(decoded)] = decoded
+            data[msg.topic[len(prefix):]][stamp_ns(decoded.header.stamp)] = decoded
     stamps = sorted(set.intersection(*(set(d) for d in data.values())))
     if len(stamps) < 2:
         raise BagError(f'{path}: fewer than two complete steps on {prefix}')

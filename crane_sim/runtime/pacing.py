@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from crane_sim.model.profiles import NS
+from crane_sim.timebase import NS
 
 SPIN_MARGIN_S = 0.002
 """Callbacks are served until this long before a step's deadline, s; then the pacer sleeps."""

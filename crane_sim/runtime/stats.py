@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from crane_sim.model.profiles import NS
+from crane_sim.timebase import NS
 
 PERIOD_WINDOW = 100_000
 """Step periods kept for the period and jitter percentiles (the latest ones)."""

@@ -10,8 +10,9 @@ from model_helpers import PAPER
 from crane_sim.model import kernels as kn
 from crane_sim.model import system
 from crane_sim.model.enums import Method, Orientation
-from crane_sim.model.profiles import cycle_segments, to_ns
+from crane_sim.model.profiles import cycle_segments
 from crane_sim.model.scenario import load_scenario
+from crane_sim.timebase import to_ns
 
 DURATION_S = 12.0   # the slew pulse and the start of the luffing pulse: breakpoints inside
 

@@ -15,9 +15,10 @@ from crane_sim.model import kernels as kn
 from crane_sim.model import system
 from crane_sim.model.enums import Body
 from crane_sim.model.params import DutyCycle, DynamicsParams
-from crane_sim.model.profiles import cycle_segments, to_ns
+from crane_sim.model.profiles import cycle_segments
 from crane_sim.model.rotations import ORIENT_AT
 from crane_sim.model.scenario import load_scenario
+from crane_sim.timebase import to_ns
 
 BODY_1 = PAPER.parent / 'loads' / 'paper_body_1.yaml'
 
