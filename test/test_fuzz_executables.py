@@ -73,8 +73,10 @@ def cases(folder: Path) -> list[tuple[str, list[str], str]]:
 
 
 def error_lines(stderr: str) -> list[str]:
-    """stderr without rcl's log lines ([INFO] [...], [ERROR] [rcl]: ...)."""
-    return [line for line in stderr.splitlines() if line.strip() and not line.startswith('[')]
+    """stderr without rcl's log lines ([INFO] [...], [ERROR] [rcl]: ...) and crane-sim's
+    warnings (a params file's: 'crane-sim: warning: ...')."""
+    return [line for line in stderr.splitlines() if line.strip() and not line.startswith('[')
+            and not line.startswith('crane-sim: warning: ')]
 
 
 def test_bad_inputs_through_the_executables(tmp_path: Path, ros_env: dict[str, str]) -> None:

@@ -13,6 +13,7 @@ from crane_sim.model.loads import four_slings, full, one_way, particle
 from crane_sim.model.rotations import (
     ORIENT_AT,
     mat_vec,
+    matrix_to_bryant,
     matrix_to_quaternion,
     orientation,
     to_world,
@@ -143,9 +144,7 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
             row[C_QUAT + 4], row[C_QUAT + 5], row[C_QUAT + 6] = (
                 y[ORIENT_AT], y[ORIENT_AT + 1], y[ORIENT_AT + 2])
         else:
-            row[C_QUAT + 5] = math.asin(min(1.0, max(-1.0, rot[0, 2])))
-            row[C_QUAT + 4] = math.atan2(-rot[1, 2], rot[2, 2])
-            row[C_QUAT + 6] = math.atan2(-rot[0, 1], rot[0, 0])
+            row[C_QUAT + 4], row[C_QUAT + 5], row[C_QUAT + 6] = matrix_to_bryant(rot)
         to_world(rot, w, w_world)
         for i in range(3):
             row[C_OMEGA + i] = w[i]

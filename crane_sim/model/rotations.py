@@ -200,6 +200,14 @@ def matrix_to_quaternion(rot):
     return qw, qx, qy, qz
 
 
+@njit
+def matrix_to_bryant(rot):
+    """Bryant angles (Psi, Theta, Phi) (rad) of R = Rx(Psi) Ry(Theta) Rz(Phi), Theta in
+    [-pi/2, pi/2]."""
+    theta = math.asin(min(1.0, max(-1.0, rot[0, 2])))
+    return math.atan2(-rot[1, 2], rot[2, 2]), theta, math.atan2(-rot[0, 1], rot[0, 0])
+
+
 def bryant_matrix(psi: float, theta: float, phi: float) -> np.ndarray:
     """R = Rx(Psi) Ry(Theta) Rz(Phi) (3, 3), body to world."""
     rot = np.zeros((3, 3))
@@ -229,6 +237,12 @@ def orientation_state(orientation: Orientation, angles: tuple[float, float, floa
     psi, theta, phi = angles
     if orientation is Orientation.QUATERNION:
         return np.concatenate([bryant_quaternion(psi, theta, phi), w])
+    return bryant_state(angles, w)
+
+
+def bryant_state(angles: tuple[float, float, float], w: np.ndarray) -> np.ndarray:
+    """The Bryant angles (rad) and their rates (rad/s) of a body turning at w (body frame)."""
+    psi, theta, phi = angles
     ct, st = math.cos(theta), math.sin(theta)
     cf, sf = math.cos(phi), math.sin(phi)
     dpsi = (cf * w[0] - sf * w[1]) / ct

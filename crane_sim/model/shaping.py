@@ -29,13 +29,13 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
 from crane_sim.model.enums import Body, Coupling, InputShaper, RopeModel
 from crane_sim.model.params import DutyCycle, DynamicsParams, Pulse
 from crane_sim.model.profiles import actuator_state
+from crane_sim.model.rotations import bryant_matrix
 from crane_sim.model.schema import ACTUATORS
 
 TWO_MODE = (InputShaper.ZVD2,)
@@ -127,15 +127,6 @@ def static_stretch_m(params: DynamicsParams) -> float:
     return params.load.mass_kg * params.gravity_m_per_s2 / params.rope.stiffness_n_per_m
 
 
-def bryant_rotation(psi: float, theta: float, phi: float) -> npt.NDArray[np.float64]:
-    """R = Rx(Psi) Ry(Theta) Rz(Phi) (3, 3), body to world, of Bryant angles (rad)."""
-    c, s = np.cos([psi, theta, phi]), np.sin([psi, theta, phi])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, c[0], -s[0]], [0.0, s[0], c[0]]])
-    ry = np.array([[c[1], 0.0, s[1]], [0.0, 1.0, 0.0], [-s[1], 0.0, c[1]]])
-    rz = np.array([[c[2], -s[2], 0.0], [s[2], c[2], 0.0], [0.0, 0.0, 1.0]])
-    return rx @ ry @ rz
-
-
 def sway_modes(params: DynamicsParams, rope_length_m: float,
                swing_axis: tuple[float, float, float]) -> tuple[float, ...]:
     """The load's linear sway frequencies (rad/s, slowest first) on an unstretched rope length.
@@ -157,7 +148,7 @@ def sway_modes(params: DynamicsParams, rope_length_m: float,
     pendulum = math.sqrt(g / rope)
     if params.load.model is Body.PARTICLE:
         return (pendulum,)
-    rot = bryant_rotation(*params.initial.bryant_angles_rad)
+    rot = bryant_matrix(*params.initial.bryant_angles_rad)
     axis = rot.T @ np.asarray(swing_axis, dtype=float)
     inertia = float(axis @ params.load.inertia_centre() @ axis)
     a = float(np.linalg.norm(params.load.hook_offset()))

@@ -4,7 +4,6 @@ gives, so recorded and offline runs are exported and plotted alike.
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ from crane_sim.model import kernels as kn
 from crane_sim.model.enums import Body, Coupling, Orientation, Suspension
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import SegmentTable
+from crane_sim.model.rotations import bryant_state, matrix_to_bryant
 from crane_sim.model.schema import DYNAMICS_NODE
 from crane_sim.model.system import Trajectory, output_table, parameter_vector, state_size
 from crane_sim.params_file import node_parameters
@@ -185,12 +185,7 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
         if params.load.orientation is Orientation.QUATERNION:
             y[6:10], y[10:13] = quat, w
         else:
-            theta = math.asin(max(-1.0, min(1.0, rot[0, 2])))
-            psi = math.atan2(-rot[1, 2], rot[2, 2])
-            phi = math.atan2(-rot[0, 1], rot[0, 0])
-            ct, st, cf, sf = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
-            dpsi = (cf * w[0] - sf * w[1]) / ct
-            y[6:12] = (psi, theta, phi, dpsi, sf * w[0] + cf * w[1], w[2] - st * dpsi)
+            y[6:12] = bryant_state(matrix_to_bryant(rot), w)
     dt = np.diff(t_ns) / NS
     accel = np.zeros((n, 4))
     accel[:-1] = np.diff(v, axis=0) / dt[:, None]

@@ -13,10 +13,10 @@ from crane_sim.errors import ParameterError
 from crane_sim.model.enums import Coupling, HookDepth, InputShaper
 from crane_sim.model.params import DutyCycle
 from crane_sim.model.profiles import actuator_state, check_cycle_limits
+from crane_sim.model.rotations import matrix_to_bryant
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.schema import ACTUATORS, SHAPERS, max_rates
 from crane_sim.model.shaping import (
-    bryant_rotation,
     commanded_cycle,
     design,
     ei,
@@ -167,10 +167,12 @@ def test_rigid_body_modes_of_the_compound_pendulum():
     assert sway_modes(flat, 1.5, (0.0, 1.0, 0.0))[0] < sway_modes(flat, 1.5, (1.0, 0.0, 0.0))[0]
 
 
-def test_bryant_rotation_is_the_models():
+def test_bryant_angles_of_the_models_matrix():
+    """The one Bryant matrix (rotations.bryant_matrix, which shaping uses) and its inverse
+    (matrix_to_bryant, which the outputs and the bag reader use) agree to rounding."""
     for angles in ((0.3, -0.2, 1.1), (0.0, 0.0, 0.0), (-1.0, 0.7, 2.5)):
-        np.testing.assert_allclose(bryant_rotation(*angles), bryant_matrix(*angles),
-                                   atol=1e-15)
+        np.testing.assert_allclose(matrix_to_bryant(bryant_matrix(*angles)), angles,
+                                   atol=1e-14)
 
 
 def test_each_move_is_tuned_at_its_start_and_the_winch_at_its_middle():
