@@ -302,7 +302,11 @@ def main() -> None:
     scalars = [t for t in _examples(SCALARS, 400) if not t.startswith('-') or t[1:2].isdigit()]
     lists = [f'[{a}, {b}]' for a, b in zip(scalars[::4], scalars[1::4])]
     accepted = [t for t in lists if _rcl_values([t]) is not None]
-    rcl = dict(zip(scalars, _rcl_values(scalars) or []))
+    batch = _rcl_values(scalars)
+    if batch is None:   # rcl refuses one of them, and with it the whole command line
+        rcl = {t: got[0] for t in scalars if (got := _rcl_values([t])) is not None}
+    else:
+        rcl = dict(zip(scalars, batch))
     rcl.update(zip(accepted, _rcl_values(accepted) or []))
     for text in scalars + lists:
         same = _same(_ours(text), rcl.get(text, 'refused'))

@@ -81,7 +81,7 @@ WIND = Topic('wind', 'geometry_msgs/msg/Vector3Stamped')
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR = 0, 1, 2
 
-_C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
+_C = kn.COLUMN
 
 
 def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:

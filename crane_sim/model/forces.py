@@ -1,9 +1,11 @@
-"""External forces: the one place where every force on the load and the hook enters.
+"""External forces on the load and the hook block: the rope's (or the slings') pull and air drag.
 
 A load module asks here for the resultant force on each of its bodies: the rope's (or the
 slings') pull plus air drag (wind.py) when it is switched on; it then turns the force into
 accelerations with ``point_mass_rates``, where gravity enters as the acceleration g along -z.
-The drag and the wind in effect are written into aux (vectors.AUX), for the outputs.
+The drag and the wind in effect are written into aux (vectors.AUX), for the outputs. Torques
+are not summed here: each rotating load module builds the moment of its forces about its
+centre itself (loads/full.py, loads/four_slings.py).
 """
 from __future__ import annotations
 

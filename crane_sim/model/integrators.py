@@ -1,10 +1,11 @@
 """The steppers: classic RK4 with substeps (the node's) and adaptive DOP853 (offline runs).
 
-Both know the model only as equations.rhs / finish_step / step_status, end their steps
-exactly at every actuator segment boundary, and fill states and auxes row by row: RK4 lands on
-every output time, DOP853 takes the steps its tolerance allows and interpolates the outputs
-inside a step with its continuous extension (dense output, docs/model.md).
-``rk4_stable_step`` is the stability bound the node's substeps are chosen against.
+Both know the model as equations.rhs / finish_step / step_status and the tensions of its aux
+vector (contact_pattern: DOP853 ends a step where a rope or sling goes slack or taut), end their
+steps exactly at every actuator segment boundary, and fill states and auxes row by row: RK4
+lands on every output time, DOP853 takes the steps its tolerance allows and interpolates the
+outputs inside a step with its continuous extension (dense output, docs/model.md). The RK4
+stability bound the node's substeps are chosen against is crane_sim.model.stability's.
 """
 from __future__ import annotations
 

@@ -59,7 +59,9 @@ there), except at the last output time, where they are left limits. The block_* 
 the rope's end: the hook block with four slings, else the hook-up point (hook_*); the sling
 columns are zero with a single rope; drag_* (on the load), block_drag_* and wind_* (the wind in
 effect) are zero with air drag off. Energy and angular momentum include the hook block."""
-_COL = {name: i for i, name in enumerate(OUTPUT_COLUMNS)}
+COLUMN: dict[str, int] = {name: i for i, name in enumerate(OUTPUT_COLUMNS)}
+"""The index of each output column by name: the one column map (contract, node, readers)."""
+_COL = COLUMN
 C_Q = _COL['slew']
 C_TIP = _COL['tip_x']
 C_HOOK = _COL['hook_x']

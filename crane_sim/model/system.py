@@ -61,7 +61,7 @@ class Trajectory:
     stats: dict[str, float] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> Vec:
-        return self.table[:, kn.OUTPUT_COLUMNS.index(name)]
+        return self.table[:, kn.COLUMN[name]]
 
     @property
     def t(self) -> Vec:
@@ -80,7 +80,7 @@ def output_table(t_ns: npt.NDArray[np.int64], states: Vec, auxes: Vec, segs: Seg
     kn.fill_outputs(t_ns / NS, states, auxes, segs.t, segs.q, segs.v, segs.a, p, table)
     if unwrap and len(t_ns) > 1:
         for name in ('psi', 'phi'):
-            col = kn.OUTPUT_COLUMNS.index(name)
+            col = kn.COLUMN[name]
             table[:, col] = np.unwrap(table[:, col])
     return table
 

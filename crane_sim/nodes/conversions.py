@@ -7,9 +7,9 @@ sequences of sub-messages, ints into byte/octet fields (DiagnosticStatus.level),
 into numeric sequences.
 
 ``fill`` writes into an existing message in place and re-uses the sub-messages of its
-sequences when the length is unchanged, so a node can keep one message per topic and re-fill it
-every step (publishing serializes at once, so re-use is safe). That is about three times faster
-than building a new message each step (docs/ros.md, "Speed").
+sequences when the length is unchanged. The nodes build each topic's message once, as the
+template its serialized bytes are patched from every step (crane_sim.nodes.serialized), and
+build the messages they publish otherwise (diagnostics, robot_description) with ``build``.
 """
 from __future__ import annotations
 

@@ -79,7 +79,7 @@ RECLOCK_PERIOD_S = 0.1
 """While waiting for a lockstep command, `clock` is published again this often (wall s), so a
 controller that joins late, or whose first command was lost to discovery, gets its tick."""
 
-_COL = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
+_COL = kn.COLUMN
 
 
 class CraneDynamics(Node):

@@ -15,12 +15,13 @@ from crane_sim.bag.metadata import dump_yaml, read_metadata, write_metadata
 from crane_sim.bag.reader import BagReader
 from crane_sim.contract import COMMAND_JOINTS, HOOK_BLOCK, STATE_TOPICS
 from crane_sim.model import kernels as kn
-from crane_sim.model.enums import Body, Coupling, Orientation, Suspension
+from crane_sim.model.enums import Orientation, Suspension
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import SegmentTable
+from crane_sim.model.registry import state_layout
 from crane_sim.model.rotations import bryant_state, matrix_to_bryant
 from crane_sim.model.schema import DYNAMICS_NODE
-from crane_sim.model.system import Trajectory, output_table, parameter_vector, state_size
+from crane_sim.model.system import Trajectory, output_table, parameter_vector
 from crane_sim.params_file import node_parameters
 from crane_sim.timebase import NS, stamp_ns
 
@@ -150,7 +151,8 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
     n = len(stamps)
     t_ns = np.array(stamps, dtype=np.int64)
     q, v = np.zeros((n, 4)), np.zeros((n, 4))
-    ny = state_size(params)
+    layout = state_layout(params)   # where each part of the state goes, by name
+    ny = layout.size
     states = np.zeros((n, ny))
     r_h = params.load.hook_offset()
     for k, stamp in enumerate(stamps):
@@ -171,21 +173,22 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
         hook_msg = data['load/hook'][stamp].point  # type: ignore[attr-defined]
         hook = np.array([hook_msg.x, hook_msg.y, hook_msg.z])
         y = states[k]
-        if params.load.model is Body.RIGID_BODY and params.load.coupling is Coupling.FULL:
-            y[:3], y[3:6] = com, v_com
+        if 'com' in layout:   # the full rigid body integrates its centre of mass
+            y[layout.slice('com')], y[layout.slice('com_vel')] = com, v_com
         else:
-            y[:3], y[3:6] = hook, v_com + rot @ np.cross(w, r_h)
-        if HOOK_BLOCK.name in data:
+            y[layout.slice('hook')] = hook
+            y[layout.slice('hook_vel')] = v_com + rot @ np.cross(w, r_h)
+        if 'block' in layout:
             block = data[HOOK_BLOCK.name][stamp]
-            at = ny - 6
-            y[at:at + 3] = _point(block.pose.pose.position)  # type: ignore[attr-defined]
-            y[at + 3:at + 6] = _point(block.twist.twist.linear)  # type: ignore[attr-defined]
-        if params.load.model is Body.PARTICLE:
-            continue
-        if params.load.orientation is Orientation.QUATERNION:
-            y[6:10], y[10:13] = quat, w
-        else:
-            y[6:12] = bryant_state(matrix_to_bryant(rot), w)
+            y[layout.slice('block')] = _point(
+                block.pose.pose.position)  # type: ignore[attr-defined]
+            y[layout.slice('block_vel')] = _point(
+                block.twist.twist.linear)  # type: ignore[attr-defined]
+        if 'quat' in layout:
+            y[layout.slice('quat')], y[layout.slice('omega')] = quat, w
+        elif 'bryant' in layout:
+            at = layout.offset('bryant')
+            y[at:at + 6] = bryant_state(matrix_to_bryant(rot), w)
     dt = np.diff(t_ns) / NS
     accel = np.zeros((n, 4))
     accel[:-1] = np.diff(v, axis=0) / dt[:, None]
