@@ -17,6 +17,7 @@ setup(
         ('share/' + package_name + '/config/foxglove', glob('config/foxglove/*.json')),
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
         ('share/' + package_name + '/config/studies', glob('config/studies/*.yaml')),
+        ('share/' + package_name + '/config/cosim', glob('config/cosim/*')),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
     ],
     install_requires=['setuptools'],
@@ -25,11 +26,12 @@ setup(
     maintainer_email='crane-sim@example.com',
     description='Simulator of the load carried by a mobile (truck) crane.',
     license='Apache-2.0',
-    extras_require={'test': ['pytest']},
+    extras_require={'test': ['pytest'], 'envs': ['gymnasium>=1.1,<2']},
     entry_points={
         'console_scripts': [
             'dynamics = crane_sim.nodes.dynamics:main',
             'control_profiles = crane_sim.nodes.control_profiles:main',
+            'antisway_controller = crane_sim.nodes.antisway_controller:main',
             'recorder = crane_sim.nodes.recorder:main',
             'replay = crane_sim.nodes.replay:main',
             'crane-sim = crane_sim.cli:main',

@@ -8,6 +8,7 @@
     # The contract's topics (relative: they follow the node's namespace, e.g. __ns:=/crane1).
     # /tf is absolute, as tf2 has it; it is skipped with a warning where tf2_msgs is missing.
     topics: [joint_states, load/pose, load/odom, load/hook, load/bryant_angles, load/sway,
+             load/sway_rate,
              rope/wrench, boom/tip, markers, clock, diagnostics, crane/command, /tf,
              robot_description]
     # The topics of the models that have them (four slings, air drag; docs/model.md).
@@ -24,5 +25,8 @@
     flush_period_s: 1.0          # write the open chunk out this often, s: bounds a SIGKILL's loss
     max_take_per_wakeup: 1000    # messages taken per subscription per executor wake-up
     start_paused: false
+    # The node whose parameters go into the bag (custom_data crane_sim.parameters), asked
+    # through its parameter services; relative names follow the namespace; '' : none.
+    parameters_from: crane_dynamics
     # The crane is the clock (docs/interface.md): log times are simulation times.
     use_sim_time: true

@@ -4,11 +4,16 @@
     crane-sim paper --output DIR
     crane-sim run PARAMS.yaml --output DIR [--shaper S]
     crane-sim bag info BAG | bag export BAG --csv OUT.csv | bag recover BAG | bag repair BAG
-    crane-sim plot BAG --output DIR
-    crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1]
+    crane-sim plot BAG --output DIR [--params FILES] [-p NAME:=VALUE]
+    crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1] [--window START:END ...]
+        [--at-rest FRACTION] [--params FILES] [-p NAME:=VALUE]
+    crane-sim score BAG_OR_RUN [--json FILE] [--params PARAMS.yaml ...]
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
     crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N] [--batch RUNS]
+    crane-sim simulate PARAMS.yaml --commands RATES.csv [--hold] --output DIR
+    crane-sim fmu PARAMS.yaml [...] --output crane.fmu [-p NAME:=VALUE]
+    crane-sim cosim config/cosim/OspSystemStructure.xml --output DIR
 
 A run that failed (a model failure: NaN, a rigid rope that would push...) leaves a bag and CSV
 ending at its last good step, the failure's time and reason in the bag's metadata; simulate,
@@ -111,20 +116,42 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
+    from crane_sim.report.score import REFERENCE_KEY, reference_yaml
     from crane_sim.runs.offline import write_trajectory_bag
     from crane_sim.runs.trajectory import PARAMETERS_KEY, parameters_yaml, write_csv
 
     output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param),
                              control_overrides=_shaper(args))
-    run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
-                   method=args.method, progress=_progress('simulate'))
+    stopped = None
+    if args.commands is not None:
+        if args.commander not in (None, 'profiles'):
+            raise ParameterError(f'--commands and --commander {args.commander}: one of them '
+                                 'commands the crane; allowed: either')
+        run = _commanded(scenario, args)
+    elif args.commander in (None, 'profiles'):
+        run = simulate(scenario.dynamics, scenario.cycle, duration_s=_duration(args.duration),
+                       method=args.method, progress=_progress('simulate'))
+    else:
+        from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
+        settings = controller_settings(args.params, _overrides(args.controller_param))
+        try:
+            run = closed_loop(scenario, settings, name=args.commander,
+                              duration_s=_duration(args.duration),
+                              progress=_progress('simulate'))
+        except ControllerRunError as err:
+            run, stopped = err.trajectory, err
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
         shutil.rmtree(bag)
     write_trajectory_bag(bag, scenario.dynamics, run, options=scenario.options, custom_data={
-        PARAMETERS_KEY: parameters_yaml(scenario.parameters)})
+        PARAMETERS_KEY: parameters_yaml(scenario.parameters),
+        REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
+    if stopped is not None:
+        print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
+        print(f'crane-sim: the run stopped: {stopped}', file=sys.stderr)
+        return 1
     good = _good_steps(run)
     print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
     if args.csv:
@@ -134,6 +161,33 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if run.status != 0:
         print(f'crane-sim: the run stopped early: {run.message}', file=sys.stderr)
         return 1
+    return 0
+
+
+def _commanded(scenario: Any, args: argparse.Namespace) -> Any:
+    """simulate --commands: the crane driven by a rate table instead of the duty cycle."""
+    from crane_sim.model.commanded import check_rates, read_commands, simulate_commands
+    from crane_sim.model.schema import max_rates
+    t_ns, rates = read_commands(args.commands)
+    check_rates(rates, max_rates(scenario.parameters), f'--commands = {str(args.commands)!r}')
+    return simulate_commands(scenario.dynamics, t_ns, rates, hold=args.hold,
+                             duration_s=_duration(args.duration))
+
+
+def cmd_fmu(args: argparse.Namespace) -> int:
+    """The crane FMU of params files (docs/fmu.md)."""
+    from crane_sim.fmu.build import build_crane_fmu
+    print(f'fmu: {build_crane_fmu(args.params, args.output, overrides=_overrides(args.param))}')
+    return 0
+
+
+def cmd_cosim(args: argparse.Namespace) -> int:
+    """An OSP system structure run with libcosimpy: CSV and figures (docs/fmu.md)."""
+    from crane_sim.fmu.cosim import run_cosim
+    result = run_cosim(args.structure, _output_dir(args.output), params=args.params,
+                       duration_s=_duration(args.duration))
+    for path in result.files:
+        print(f'{path.suffix[1:]}: {path}')
     return 0
 
 
@@ -189,7 +243,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         run_graph(args.params, _output_dir(args.output),
                   real_time_factor=_real_time_factor(args.real_time_factor),
                   record=not args.no_record, plot=not args.no_record,
-                  control_overrides=_shaper(args))
+                  control_overrides=_shaper(args), commander=args.commander,
+                  controller_overrides=_overrides(args.controller_param))
     except LaunchError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 1
@@ -201,10 +256,36 @@ def _shaper(args: argparse.Namespace) -> dict[str, Any]:
     return {} if args.shaper is None else {'shaper': args.shaper}
 
 
+def _add_param(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
+                     help="override a crane_dynamics parameter (of --params, or the bag's)")
+
+
 def _add_shaper(sub: argparse.ArgumentParser) -> None:
     from crane_sim.model.schema import SHAPERS
     sub.add_argument('--shaper', choices=SHAPERS,
                      help='input shaper (default: the control_profiles parameter shaper)')
+
+
+def _add_commander(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument('--commander', metavar='NAME',
+                     help='what commands the crane: profiles (the duty cycle, the default), '
+                     'feedback (the anti-sway controller), or module:attribute of your '
+                     'controller class (docs/control.md)')
+
+
+def cmd_score(args: argparse.Namespace) -> int:
+    """A controller's scores per motion of the reference motion and per gust
+    (crane_sim.report.score)."""
+    from crane_sim.report import metrics, score
+    reports = []
+    for bag in metrics.find_bags(args.bag):
+        run, params, reference, given = score.run_from_bag(bag, args.params)
+        reports.append((str(bag), score.score_run(run, params, reference, given)))
+        print(score.format_scores(*reports[-1]))
+    if args.json:
+        print(f'json: {score.write_scores_json(reports, args.json)}')
+    return 0
 
 
 def cmd_bag(args: argparse.Namespace) -> int:
@@ -239,28 +320,55 @@ def cmd_bag(args: argparse.Namespace) -> int:
               f'{len(done.unchanged)} file(s) were right already; no message was changed')
     else:
         from crane_sim.runs.trajectory import trajectory_from_bag, write_csv
-        run, _ = trajectory_from_bag(args.bag, _bag_params(args.params))
+        run, _ = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
         print(f'csv: {write_csv(run, args.csv)} ({len(run.t_ns)} steps)')
         return _failed_run(args.bag)
     return 0
 
 
-def _bag_params(paths: list[Path] | None) -> Any:
-    if not paths:
+def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> Any:
+    """The crane_dynamics parameters of a bag's run: those of --params files, else those stored
+    in the bag, with -p overrides last; None (the bag's own) without either."""
+    if not paths and not overrides:
         return None
+    from crane_sim.bag.reader import BagReader
     from crane_sim.model.params import DynamicsParams
     from crane_sim.model.schema import DYNAMICS_NODE
     from crane_sim.params_file import node_parameters, read_params_files
-    return DynamicsParams.from_parameters(
-        node_parameters(read_params_files(paths), DYNAMICS_NODE))
+    from crane_sim.runs.trajectory import PARAMETERS_KEY
+    if paths:
+        given = node_parameters(read_params_files(paths), DYNAMICS_NODE)
+    else:
+        with BagReader(bag) as reader:
+            text = reader.metadata.custom_data.get(PARAMETERS_KEY)
+        if text is None:
+            raise ParameterError(f'-p without --params: {bag} stores no {PARAMETERS_KEY} to '
+                                 'override; give the params files the run used (--params)')
+        sections = {k: v['ros__parameters'] for k, v in yaml.safe_load(text).items()}
+        given = node_parameters(sections, DYNAMICS_NODE)
+    return DynamicsParams.from_parameters(given | _overrides(overrides))
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """The report's figures of a recorded (or offline) bag."""
     from crane_sim.runs.trajectory import trajectory_from_bag
-    run, params = trajectory_from_bag(args.bag, _bag_params(args.params))
+    run, params = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
     _plot(run, params.load.size_m, args.output, Path(args.bag).name)
     return _failed_run(args.bag)
+
+
+def _window(text: str) -> tuple[float, float]:
+    """--window START:END (s) as two floats.
+
+    Raises:
+        ParameterError: naming the option and the value.
+    """
+    start, sep, end = text.partition(':')
+    try:
+        return float(start), float(end)
+    except ValueError:
+        raise ParameterError(f'--window {text!r}: allowed: START:END in s, e.g. 10:30'
+                             + ('' if sep else ' (the colon is missing)')) from None
 
 
 class _Parser(argparse.ArgumentParser):
@@ -276,10 +384,12 @@ def cmd_metrics(args: argparse.Namespace) -> int:
     """Sway metrics of each motion and of the time after the cycle (crane_sim.report.metrics)."""
     from crane_sim.report import metrics
     reports = []
+    windows = [_window(text) for text in args.window]
     for bag in metrics.find_bags(args.bag):
-        signals = metrics.signals_from_bag(bag, _bag_params(args.params))
+        signals = metrics.signals_from_bag(bag, _bag_params(bag, args.params, args.param))
         reports.append(metrics.sway_metrics(signals, threshold_deg=args.threshold_deg,
-                                            source=str(bag)))
+                                            source=str(bag), windows=windows,
+                                            rest_fraction=args.at_rest))
         print(metrics.format_report(reports[-1]))
     if args.json:
         print(f'json: {metrics.write_json(reports, args.json)}')
@@ -337,7 +447,16 @@ def parser() -> argparse.ArgumentParser:
                      help='simulated time, s (default: the cycle)')
     sim.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
                      help='override a crane_dynamics parameter')
+    sim.add_argument('--commands', type=Path, metavar='RATES.csv',
+                     help='drive the crane by a rate table (t_s and a rate per actuator) '
+                     'instead of the duty cycle; fixed-step RK4')
+    sim.add_argument('--hold', action='store_true',
+                     help='with --commands: hold each row until the next (as an FMU holds its '
+                     'inputs), instead of ramping to it')
     _add_shaper(sim)
+    _add_commander(sim)
+    sim.add_argument('-c', dest='controller_param', action='append', default=[],
+                     metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     sim.set_defaults(func=cmd_simulate)
 
     paper = sub.add_parser('paper', help="the paper's experiment: bags, figures, report")
@@ -353,6 +472,9 @@ def parser() -> argparse.ArgumentParser:
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
     _add_shaper(run)
+    _add_commander(run)
+    run.add_argument('-c', dest='controller_param', action='append', default=[],
+                     metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     run.set_defaults(func=cmd_run)
 
     bag = sub.add_parser('bag', help='bag tools')
@@ -364,6 +486,7 @@ def parser() -> argparse.ArgumentParser:
     export.add_argument('--csv', type=Path, required=True, help='CSV file to write')
     export.add_argument('--params', nargs='+', type=Path,
                         help='params files of the run (default: those stored in the bag)')
+    _add_param(export)
     recover = bag_sub.add_parser(
         'recover', help='a complete bag of every readable message of a damaged or unfinished '
         'bag, written beside it (the original is not changed)')
@@ -379,7 +502,9 @@ def parser() -> argparse.ArgumentParser:
     plot = sub.add_parser('plot', help='the figures of a bag')
     plot.add_argument('bag', type=Path)
     plot.add_argument('--output', '-o', type=Path, required=True)
-    plot.add_argument('--params', nargs='+', type=Path)
+    plot.add_argument('--params', nargs='+', type=Path,
+                      help='params files of the run (default: those stored in the bag)')
+    _add_param(plot)
     plot.set_defaults(func=cmd_plot)
 
     met = sub.add_parser('metrics', help='sway metrics of each motion of a bag or run')
@@ -390,7 +515,20 @@ def parser() -> argparse.ArgumentParser:
                      help='settle threshold on the rope angle, deg (default 1)')
     met.add_argument('--params', nargs='+', type=Path,
                      help='params files of the run (default: those stored in the bag)')
+    _add_param(met)
+    met.add_argument('--window', action='append', default=[], metavar='START:END',
+                     help='measure this window (s) whole, in place of the motions; repeatable')
+    met.add_argument('--at-rest', type=float, default=0.0, metavar='FRACTION',
+                     help='an actuator is at rest below this fraction of its largest |rate| '
+                     '(default 0: only a zero rate)')
     met.set_defaults(func=cmd_metrics)
+    sco = sub.add_parser('score', help="a controller's scores per motion and per gust")
+    sco.add_argument('bag', type=Path, metavar='BAG_OR_RUN',
+                     help='a bag, a run output folder (holding bag/), or a folder of bags')
+    sco.add_argument('--json', type=Path, help='also write the scores as JSON')
+    sco.add_argument('--params', nargs='+', type=Path,
+                     help='params files of the run (default: those stored in the bag)')
+    sco.set_defaults(func=cmd_score)
     urdf = sub.add_parser('urdf', help='print the URDF of the crane of params files')
     urdf.add_argument('params', nargs='+', type=Path, help='ROS 2 params files, in order')
     urdf.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
@@ -418,6 +556,22 @@ def parser() -> argparse.ArgumentParser:
                        help='runs per Dask task (default: sized to take about 0.5 s)')
     sweep.add_argument('--no-progress', action='store_true', help='no progress bar')
     sweep.set_defaults(func=cmd_sweep)
+
+    fmu = sub.add_parser('fmu', help='the crane as an FMI 2.0 co-simulation FMU (docs/fmu.md)')
+    fmu.add_argument('params', nargs='+', type=Path, help='ROS 2 params files, in order')
+    fmu.add_argument('--output', '-o', type=Path, required=True, help='the .fmu file')
+    fmu.add_argument('-p', dest='param', action='append', default=[], metavar='NAME:=VALUE',
+                     help='override a crane_dynamics parameter')
+    fmu.set_defaults(func=cmd_fmu)
+
+    cosim = sub.add_parser('cosim', help='run an OSP system structure with libcosimpy')
+    cosim.add_argument('structure', type=Path, help='OspSystemStructure.xml')
+    cosim.add_argument('--output', '-o', type=Path, required=True, help='results folder')
+    cosim.add_argument('--params', nargs='+', type=Path,
+                       help="the crane FMU's params files (default: the shipped "
+                       'config/paper_cycle.yaml)')
+    cosim.add_argument('--duration', help='simulated time, s (default: the commander cycle)')
+    cosim.set_defaults(func=cmd_cosim)
     return top
 
 

@@ -14,6 +14,7 @@ from crane_sim.model.schema import (
     DYNAMICS_NODE,
     DYNAMICS_NODE_ONLY,
     check_ros_types,
+    max_accels,
     max_rates,
 )
 from crane_sim.model.shaping import commanded_cycle
@@ -48,8 +49,8 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
         ParameterError: a file without a section for crane_dynamics or control_profiles, none
             for crane_dynamics at all, a value ROS 2 would type otherwise (an integer for a
             double), as DynamicsParams, NodeOptions, check_integrable, DutyCycle, or an
-            actuator driven past its position or rate limit (with repeat: in any repetition),
-            or a shaper the load cannot take (shaping.shape_cycle).
+            actuator driven past its position, rate or acceleration limit (with repeat: in any
+            repetition), or a shaper the load cannot take (shaping.shape_cycle).
     """
     sections: dict[str, dict[str, Any]] = {}
     for path in paths:
@@ -66,5 +67,5 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
     options = NodeOptions.from_parameters(given)
     check_integrable(dynamics)
     cycle = commanded_cycle(control, dynamics)
-    check_cycle_limits(dynamics, cycle, max_rates(given))
+    check_cycle_limits(dynamics, cycle, max_rates(given), max_accels(given))
     return Scenario(dynamics, cycle, given, options)

@@ -236,11 +236,28 @@ DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
        0.0, 1e3, low_open=True),
     _f('max_rate.winch_m_per_s', 1.0, 'm/s', 'largest |winch rate| a command may hold',
        0.0, 1e3, low_open=True),
+    # The largest acceleration of each drive; a command asking for more is followed at this
+    # acceleration (the rate ramps at the limit, as a drive does). Defaults: each drive reaches
+    # its max_rate in the paper's ramp time of 0.5 s (docs/model.md, "Actuator limits"), 2.5 to
+    # 10 times the paper cycle's accelerations (0.4 rad/s^2, 0.08, 0.2 and 0.2 m/s^2).
+    _f('max_accel.slew_rad_per_s2', 1.0, 'rad/s^2', 'largest |slew acceleration| of the slewing'
+       ' drive', 0.0, 1e4, low_open=True),
+    _f('max_accel.luff_cylinder_m_per_s2', 0.4, 'm/s^2', 'largest |luffing cylinder'
+       ' acceleration|', 0.0, 1e4, low_open=True),
+    _f('max_accel.telescope_m_per_s2', 1.0, 'm/s^2', 'largest |telescope acceleration|', 0.0,
+       1e4, low_open=True),
+    _f('max_accel.winch_m_per_s2', 2.0, 'm/s^2', 'largest |winch acceleration| (rope paid out'
+       ' or hauled in)', 0.0, 1e4, low_open=True),
     _f('lockstep_warn_after_s', 5.0, 's', 'a lockstep crane that has waited this long (wall'
        ' time) for a command says so with WARN on diagnostics', 0.0, 1e6, low_open=True),
+    ParamSpec('wait_for_subscribers', 'int', 0, '', 'publish the first clock and state only once'
+              ' this many subscriptions (a controller, a recorder) have matched joint_states and'
+              ' those of every topic have settled (1 s unchanged), so that each of them gets the'
+              ' initial state; offline runs ignore it', 0, 1000),
 )
 """crane_dynamics parameters of how a run through ROS is driven, not of the model: offline
-runs accept and ignore them, so one params file serves both."""
+runs accept them, so one params file serves both, and check the duty cycle against max_rate.*
+and max_accel.*."""
 
 ACTUATORS: tuple[str, ...] = ('slew', 'luff_cylinder', 'telescope', 'winch')
 """The four actuated coordinates, in the order of q = (phi, s, L, l)."""
@@ -252,6 +269,26 @@ MAX_RATE_PREFIX = 'max_rate.'
 """crane_dynamics parameters max_rate.<actuator>_<unit>: the largest rate of each actuator."""
 
 
+MAX_ACCEL_PREFIX = 'max_accel.'
+"""crane_dynamics parameters max_accel.<actuator>_<unit>: the largest acceleration of each
+actuator."""
+
+
+def _per_actuator(prefix: str, given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
+    """(parameter name, value) of each actuator's parameter prefix<actuator>_<unit>, in the
+    order of ACTUATORS, from given over the defaults; empty if the schema has none."""
+    specs = {spec.name: spec for spec in DYNAMICS_NODE_ONLY if spec.name.startswith(prefix)}
+    out = []
+    for actuator in ACTUATORS:
+        name = next((n for n in specs if n.startswith(f'{prefix}{actuator}_')), None)
+        if name is None:
+            return ()
+        value = specs[name].check(given.get(name, specs[name].default))
+        assert isinstance(value, float)
+        out.append((name, value))
+    return tuple(out)
+
+
 def max_rates(given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
     """(parameter name, largest rate) of each actuator, in the order of ACTUATORS, from given
     crane_dynamics parameters over the defaults; empty if the schema has no such parameters.
@@ -259,17 +296,17 @@ def max_rates(given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
     Raises:
         ParameterError: a rate that is not a number in its range.
     """
-    specs = {spec.name: spec for spec in DYNAMICS_NODE_ONLY
-             if spec.name.startswith(MAX_RATE_PREFIX)}
-    out = []
-    for actuator in ACTUATORS:
-        name = next((n for n in specs if n.startswith(f'{MAX_RATE_PREFIX}{actuator}_')), None)
-        if name is None:
-            return ()
-        value = specs[name].check(given.get(name, specs[name].default))
-        assert isinstance(value, float)
-        out.append((name, value))
-    return tuple(out)
+    return _per_actuator(MAX_RATE_PREFIX, given)
+
+
+def max_accels(given: dict[str, Any]) -> tuple[tuple[str, float], ...]:
+    """(parameter name, largest acceleration in rad/s^2 or m/s^2) of each actuator, in the
+    order of ACTUATORS, from given crane_dynamics parameters over the defaults.
+
+    Raises:
+        ParameterError: an acceleration that is not a number in its range.
+    """
+    return _per_actuator(MAX_ACCEL_PREFIX, given)
 
 
 def _pulse_specs(actuator: str) -> tuple[ParamSpec, ...]:
@@ -301,6 +338,9 @@ CONTROL_PROFILES: tuple[ParamSpec, ...] = (
        " body's two modes)", SHAPERS),
     _f('shaper_ei_tolerance', 0.05, '', "the ei shaper's residual vibration at its design"
        ' frequency (a fraction of the raw sway)', 0.0, 0.5, low_open=True),
+    _f('tuning_rope_length_factor', 1.0, '', 'the shaper is tuned for the rope length times'
+       ' this (1: the true length; else a mistuned shaper, for robustness studies)', 0.1, 10.0,
+       low_open=True),
     ParamSpec('wait_for_subscribers', 'int', 0, '', 'start the cycle only once this many'
               ' subscriptions (the crane, a recorder) have matched crane/command, so that each'
               ' of them gets the first command; offline runs ignore it', 0, 1000),
@@ -403,3 +443,47 @@ def resolve(specs: tuple[ParamSpec, ...], given: dict[str, Any], section: str) -
             + ', '.join(sorted(known)))
     return Values({name: spec.check(given.get(name, spec.default))
                    for name, spec in known.items()})
+
+
+ANTISWAY_CONTROLLER: tuple[ParamSpec, ...] = (
+    ParamSpec('controller', 'str', 'feedback', '', 'the controller run in the loop: a name of'
+              ' crane_sim.control.CONTROLLERS (profiles, feedback) or module:attribute of a'
+              " user's controller class on the Python path"),
+    _f('feedback.tuning_rope_length_factor', 1.0, '', 'feedback is designed for the rope length'
+       ' times this (1: the measured length; else mistuned, for robustness studies)', 0.1, 10.0,
+       low_open=True),
+    _s('feedback.reference_shaper', 'zv', 'the shaper feedback applies to the reference'
+       ' motion it follows (tuned as control_profiles tunes it, at feedback.'
+       'tuning_rope_length_factor); none: the reference as given (already shaped, say)',
+       SHAPERS),
+    _f('feedback.sway_damping_ratio', 0.8, '', 'closed-loop damping ratio of the sway mode',
+       0.05, 2.0),
+    _f('feedback.sway_frequency_factor', 1.0, '', 'closed-loop sway frequency over the'
+       " load's own (open-loop) sway frequency", 0.1, 10.0, low_open=True),
+    _f('feedback.tracking_frequency_factor', 0.5, '', 'closed-loop frequency of the actuator'
+       " tracking modes over the load's sway frequency", 0.01, 10.0, low_open=True),
+    _f('feedback.tracking_damping_ratio', 1.0, '', 'closed-loop damping ratio of the actuator'
+       ' tracking modes', 0.05, 2.0),
+    _f('feedback.rate_margin', 0.95, '', 'feedback commands at most this fraction of each'
+       ' max_rate.* limit', 0.0, 1.0, low_open=True),
+    ParamSpec('noise.seed', 'int', 0, '', 'seed of the measurement noise (equal seeds: equal'
+              ' noise, offline and through ROS)', 0, 2**31 - 1),
+    _f('noise.position_std', 0.0, 'rad or m', 'standard deviation of the noise on each'
+       ' actuator position', 0.0, 1e3),
+    _f('noise.rate_std', 0.0, 'rad/s or m/s', 'standard deviation of the noise on each'
+       ' actuator rate', 0.0, 1e3),
+    _f('noise.sway_std_rad', 0.0, 'rad', 'standard deviation of the noise on each sway angle',
+       0.0, 10.0),
+    _f('noise.sway_rate_std_rad_per_s', 0.0, 'rad/s', 'standard deviation of the noise on each'
+       ' sway angle rate', 0.0, 1e3),
+    _f('noise.hook_std_m', 0.0, 'm', 'standard deviation of the noise on each hook coordinate',
+       0.0, 1e3),
+    ParamSpec('delay_periods', 'int', 0, '', 'the controller sees the measurements this many'
+              ' control periods late (0: the command stamped t_k+1 comes from the measurements'
+              ' stamped t_k)', 0, 1000),
+    ParamSpec('wait_for_subscribers', 'int', 0, '', 'start commanding only once this many'
+              ' subscriptions (the crane, a recorder) have matched crane/command; offline runs'
+              ' ignore it', 0, 1000),
+)
+"""antisway_controller (and crane-sim simulate --commander): the controller in the loop, its
+design, and the sensors' realism. The reference motion is control_profiles' duty cycle."""
