@@ -30,14 +30,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from crane_sim.control.loop import closed_loop, controller_settings  # noqa: E402
-from crane_sim.model.params import (  # noqa: E402
-    CONTROL_NODE,
-    DutyCycle,
-    node_parameters,
-    read_params_files,
-)
+from crane_sim.model.params import DutyCycle  # noqa: E402
 from crane_sim.model.scenario import load_scenario  # noqa: E402
+from crane_sim.model.schema import CONTROL_NODE  # noqa: E402
 from crane_sim.model.system import Trajectory, simulate  # noqa: E402
+from crane_sim.params_file import node_parameters, read_params_files  # noqa: E402
 from crane_sim.report.score import WindowScore, score_run  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -37,11 +37,11 @@ from conftest import _claim_domain  # noqa: E402
 from mcap.reader import NonSeekingReader, make_reader  # noqa: E402
 
 from crane_sim.launcher import stop_process  # noqa: E402
+from crane_sim.timebase import NS  # noqa: E402
 
 PAPER = REPO / 'config' / 'paper_cycle.yaml'
 NODES = {'recorder': 'crane_sim.nodes.recorder', 'crane_dynamics': 'crane_sim.nodes.dynamics',
          'control_profiles': 'crane_sim.nodes.control_profiles'}
-NS = 1_000_000_000
 
 
 def load() -> str:

@@ -30,6 +30,7 @@ import shutil
 import signal
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
@@ -37,12 +38,12 @@ from typing import Any, NoReturn
 import yaml
 
 from crane_sim.configuration import config_dir
-from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
     """`-p name:=value` pairs to a mapping, values typed as ROS 2 types them."""
-    from crane_sim.model.params import parse_value
+    from crane_sim.params_file import parse_value
     out: dict[str, Any] = {}
     for item in items:
         name, sep, value = item.partition(':=')
@@ -82,8 +83,8 @@ def _real_time_factor(text: str | None) -> float | None:
     """
     if text is None:
         return None
-    from crane_sim.model.params import parse_value
     from crane_sim.model.schema import DYNAMICS
+    from crane_sim.params_file import parse_value
     spec = next(s for s in DYNAMICS if s.name == 'real_time_factor')
     value = parse_value(text, '--real-time-factor')
     try:
@@ -119,12 +120,12 @@ def _progress(label: str) -> Callable[[float, float], None]:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
-    from crane_sim.bag.offline import write_trajectory_bag
-    from crane_sim.bag.trajectory import parameters_custom_data, write_csv
     from crane_sim.commanders import Request, commanded
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.system import simulate
     from crane_sim.report.score import REFERENCE_KEY, reference_yaml
+    from crane_sim.runs.offline import write_trajectory_bag
+    from crane_sim.runs.trajectory import parameters_custom_data, write_csv
 
     output = _output_dir(args.output)
     scenario = load_scenario(args.params, overrides=_overrides(args.param),
@@ -156,7 +157,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     bag = output / 'bag'
     if bag.exists():
         shutil.rmtree(bag)
-    write_trajectory_bag(bag, scenario.dynamics, run, custom_data={
+    write_trajectory_bag(bag, scenario.dynamics, run, options=scenario.options, custom_data={
         **parameters_custom_data(scenario.parameters),
         REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
     if stopped is not None:
@@ -214,8 +215,8 @@ def _good_steps(run: Any) -> Any:
 
 def _failed_run(bag: Path) -> int:
     """Say on stderr that a bag holds a failed run (custom_data crane_sim.failure); 1 if so."""
-    from crane_sim.bag.offline import FAILURE_KEY
     from crane_sim.bag.reader import BagReader
+    from crane_sim.runs.offline import FAILURE_KEY
     with BagReader(bag) as reader:
         text = reader.metadata.custom_data.get(FAILURE_KEY)
     if text is None:
@@ -341,7 +342,7 @@ def cmd_bag(args: argparse.Namespace) -> int:
               f'{", ".join(done.rewritten) or "no file"}; '
               f'{len(done.unchanged)} file(s) were right already; no message was changed')
     else:
-        from crane_sim.bag.trajectory import trajectory_from_bag, write_csv
+        from crane_sim.runs.trajectory import trajectory_from_bag, write_csv
         csv = _output_file(args.csv, '--csv')
         run, _ = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
         csv.parent.mkdir(parents=True, exist_ok=True)
@@ -354,8 +355,8 @@ def _info_parameters(bag: Path) -> int:
     """bag info's line on the stored crane_dynamics parameters (none for a bag without them);
     1, and one line on stderr, when they disagree with their digest."""
     from crane_sim.bag.reader import BagReader
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, PARAMETERS_SHA256_KEY, stored_parameters
     from crane_sim.errors import BagError
+    from crane_sim.runs.trajectory import PARAMETERS_KEY, PARAMETERS_SHA256_KEY, stored_parameters
     with BagReader(bag) as reader:
         custom = reader.metadata.custom_data
     if PARAMETERS_KEY not in custom and PARAMETERS_SHA256_KEY not in custom:
@@ -379,13 +380,10 @@ def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> An
     if not paths and not overrides:
         return None
     from crane_sim.bag.reader import BagReader
-    from crane_sim.bag.trajectory import PARAMETERS_KEY, stored_parameters
-    from crane_sim.model.params import (
-        DYNAMICS_NODE,
-        DynamicsParams,
-        node_parameters,
-        read_params_files,
-    )
+    from crane_sim.model.params import DynamicsParams
+    from crane_sim.model.schema import DYNAMICS_NODE
+    from crane_sim.params_file import node_parameters, read_params_files
+    from crane_sim.runs.trajectory import PARAMETERS_KEY, stored_parameters
     if paths:
         given = node_parameters(read_params_files(paths), DYNAMICS_NODE)
     else:
@@ -401,7 +399,7 @@ def _bag_params(bag: Path, paths: list[Path] | None, overrides: list[str]) -> An
 
 def cmd_plot(args: argparse.Namespace) -> int:
     """The report's figures of a recorded (or offline) bag."""
-    from crane_sim.bag.trajectory import trajectory_from_bag
+    from crane_sim.runs.trajectory import trajectory_from_bag
     folder = _output_dir(args.output)
     run, params = trajectory_from_bag(args.bag, _bag_params(args.bag, args.params, args.param))
     _plot(run, params.load.size_m, folder, Path(args.bag).name)
@@ -453,8 +451,8 @@ def cmd_urdf(args: argparse.Namespace) -> int:
     """Print the crane's URDF (what crane_dynamics publishes on robot_description)."""
     from crane_sim.description.urdf import crane_urdf
     from crane_sim.model.scenario import load_scenario
-    print(crane_urdf(load_scenario(args.params, overrides=_overrides(args.param)).dynamics),
-          end='')
+    scenario = load_scenario(args.params, overrides=_overrides(args.param))
+    print(crane_urdf(scenario.dynamics, scenario.options.frame_prefix), end='')
     return 0
 
 
@@ -640,6 +638,11 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+def _warning_line(message: Warning | str, category: type[Warning], *_: Any) -> None:
+    """A warning as one line on stderr (a params file's: crane_sim.params_file)."""
+    print(f'crane-sim: warning: {message}', file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the crane-sim console script (argv None: sys.argv).
 
@@ -656,7 +659,10 @@ def main(argv: list[str] | None = None) -> int:
     # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            warnings.simplefilter('default', ParamsFileWarning)
+            warnings.showwarning = _warning_line
+            return int(args.func(args))
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 2

@@ -19,3 +19,6 @@ class BagError(CraneSimError):
 
 class OutputError(CraneSimError):
     """A command or node cannot write where it was told to (its output, a file to write)."""
+class ParamsFileWarning(UserWarning):
+    """A params file that is valid but likely not what was meant: a section that sets nothing,
+    one for no crane_sim node, an unquoted null read as the text 'null'."""

@@ -35,8 +35,7 @@ from crane_sim.configuration import config_file
 from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
 from crane_sim.control.measurement import CONTROLLER_NODE
 from crane_sim.errors import CraneSimError
-
-NS = 1_000_000_000
+from crane_sim.timebase import NS, stamp_ns
 
 RECORD_FALLBACK_REAL_TIME_FACTOR = 2.0
 """Pace of the second attempt of a recorded run whose first, free-running attempt lost
@@ -204,8 +203,8 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
         result = _run(scenario, files, Path(output),
                       real_time_factor=RECORD_FALLBACK_REAL_TIME_FACTOR, **options)
     if result.bag is not None:
-        from crane_sim.bag.trajectory import store_parameters
         from crane_sim.report.score import REFERENCE_KEY, reference_yaml
+        from crane_sim.runs.trajectory import store_parameters
         store_parameters(result.bag, scenario.parameters, {
             REFERENCE_KEY: reference_yaml(files, control_overrides or {})})
         if plot:
@@ -410,7 +409,7 @@ def _check_recorder(msg: Any, sim_time_s: float) -> None:
 
 
 def _recorded_topics(recorder_params: Path | None) -> list[str]:
-    from crane_sim.model.params import node_parameters, read_params_files
+    from crane_sim.params_file import node_parameters, read_params_files
     sections = read_params_files([recorder_params or config_file('recorder.yaml')])
     return list(node_parameters(sections, 'recorder').get('topics', []))
 
@@ -502,12 +501,12 @@ def _stamp(msg: Any) -> int:
         stamp = msg.transforms[0].header.stamp
     else:   # MarkerArray
         stamp = msg.markers[0].header.stamp
-    return int(stamp.sec) * NS + int(stamp.nanosec)
+    return stamp_ns(stamp)
 
 
 def _plot(bag: Path, params: Any, folder: Path, say: Callable[[str], None]) -> None:
-    from crane_sim.bag.trajectory import trajectory_from_bag
     from crane_sim.report.figures import run_figures
+    from crane_sim.runs.trajectory import trajectory_from_bag
     run, _ = trajectory_from_bag(bag, params)
     for path in run_figures({'ROS run': (run, params.load.size_m)}, folder, 'run', 'ROS run'):
         say(f'figure: {path}')

@@ -16,15 +16,12 @@ from crane_sim.envs import kernel
 from crane_sim.envs.tasks import Episode, TaskSettings, draw
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
-from crane_sim.model.params import (
-    DYNAMICS_NODE,
-    DynamicsParams,
-    node_parameters,
-    read_params_files,
-)
+from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import NS
+from crane_sim.model.schema import DYNAMICS_NODE
 from crane_sim.model.stability import required_substeps
 from crane_sim.model.system import CraneSimulator, initial_state, simulate, state_size
+from crane_sim.params_file import node_parameters, read_params_files
 
 Vec = npt.NDArray[np.float64]
 

@@ -20,8 +20,9 @@ from crane_sim.control.loop import controller_settings
 from crane_sim.control.measurement import Sensors, SensorSettings, measure
 from crane_sim.envs.env import CraneSwayEnv, EnvArgumentError
 from crane_sim.errors import CraneSimError
-from crane_sim.model.schema import ACTUATORS
-from crane_sim.model.shaping import SHAPERS, shape_cycle
+from crane_sim.model.enums import InputShaper
+from crane_sim.model.schema import ACTUATORS, SHAPERS
+from crane_sim.model.shaping import shape_cycle
 
 Vec = npt.NDArray[np.float64]
 
@@ -69,8 +70,8 @@ class ControllerPolicy:
         cycle = episode.reference
         controller = 'feedback' if self.name == 'feedback' else 'profiles'
         if self.name.startswith('shaper:'):
-            cycle = shape_cycle(cycle, episode.params, self.name.partition(':')[2],
-                                EI_TOLERANCE)
+            shaper = InputShaper.from_text(self.name.partition(':')[2])
+            cycle = shape_cycle(cycle, episode.params, shaper, EI_TOLERANCE)
         params = dataclasses.replace(episode.params, substeps=base.setup.substeps)
         self.setup = ControlSetup(params, cycle, params.step_ns,
                                   tuple(float(x) for x in base.setup.max_rates), self.settings)

@@ -11,8 +11,8 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.bag.metadata import dump_yaml
-from crane_sim.model.params import CONTROL_NODE, DutyCycle
-from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.params import DutyCycle
+from crane_sim.model.schema import ACTUATORS, CONTROL_NODE
 from crane_sim.model.system import Trajectory
 
 Vec = npt.NDArray[np.float64]
@@ -70,9 +70,9 @@ class EpisodeRecorder:
         """Write the episode so far as a bag (none before the first step); its folder."""
         if len(self.rows) < 2:
             return None
-        from crane_sim.bag.offline import write_trajectory_bag
-        from crane_sim.bag.trajectory import parameters_custom_data
         from crane_sim.report.score import REFERENCE_KEY
+        from crane_sim.runs.offline import write_trajectory_bag
+        from crane_sim.runs.trajectory import parameters_custom_data
         episode = self.env.episode
         given = self.env.setup.given | episode.overrides
         reference = dump_yaml({f'/**/{CONTROL_NODE}': {'ros__parameters': reference_parameters(

@@ -18,6 +18,7 @@ import numpy.typing as npt
 from crane_sim.errors import CraneSimError
 from crane_sim.fmu.variables import COMMAND_INPUTS
 from crane_sim.model import kernels as kn
+from crane_sim.model.enums import Method
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import (
     NS,
@@ -76,7 +77,7 @@ class CoSimCrane:
         self._segs = self._cycle if commander == 'duty_cycle' else command_segment(
             self.q, self.rates, self.rates, 0, self.params.step_ns)
         _, _, _, auxes, _ = integrate(self.params, self._p, self.y,
-                                      np.array([0], dtype=np.int64), self._segs, 'fixed_step')
+                                      np.array([0], dtype=np.int64), self._segs, Method.FIXED_STEP)
         self.aux = auxes[0]
 
     def set_wind(self, mean_speed_m_per_s: float, direction_deg: float) -> None:

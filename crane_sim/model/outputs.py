@@ -13,6 +13,7 @@ from crane_sim.model.loads import four_slings, full, one_way, particle
 from crane_sim.model.rotations import (
     ORIENT_AT,
     mat_vec,
+    matrix_to_bryant,
     matrix_to_quaternion,
     orientation,
     to_world,
@@ -58,7 +59,9 @@ there), except at the last output time, where they are left limits. The block_* 
 the rope's end: the hook block with four slings, else the hook-up point (hook_*); the sling
 columns are zero with a single rope; drag_* (on the load), block_drag_* and wind_* (the wind in
 effect) are zero with air drag off. Energy and angular momentum include the hook block."""
-_COL = {name: i for i, name in enumerate(OUTPUT_COLUMNS)}
+COLUMN: dict[str, int] = {name: i for i, name in enumerate(OUTPUT_COLUMNS)}
+"""The index of each output column by name: the one column map (contract, node, readers)."""
+_COL = COLUMN
 C_Q = _COL['slew']
 C_TIP = _COL['tip_x']
 C_HOOK = _COL['hook_x']
@@ -82,8 +85,10 @@ def load_points(p, y, rot, w, com, com_vel, hook, hook_vel):
         full.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
     elif load == LoadModel.FOUR_SLINGS:
         four_slings.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
-    else:
+    elif load == LoadModel.ONE_WAY:
         one_way.outputs(p, y, rot, w, com, com_vel, hook, hook_vel)
+    else:
+        raise ValueError('load_points: p[P_LOAD] is no LoadModel')
 
 
 @njit
@@ -141,9 +146,7 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
             row[C_QUAT + 4], row[C_QUAT + 5], row[C_QUAT + 6] = (
                 y[ORIENT_AT], y[ORIENT_AT + 1], y[ORIENT_AT + 2])
         else:
-            row[C_QUAT + 5] = math.asin(min(1.0, max(-1.0, rot[0, 2])))
-            row[C_QUAT + 4] = math.atan2(-rot[1, 2], rot[2, 2])
-            row[C_QUAT + 6] = math.atan2(-rot[0, 1], rot[0, 0])
+            row[C_QUAT + 4], row[C_QUAT + 5], row[C_QUAT + 6] = matrix_to_bryant(rot)
         to_world(rot, w, w_world)
         for i in range(3):
             row[C_OMEGA + i] = w[i]

@@ -42,8 +42,8 @@ from crane_sim.model.scenario import load_scenario
 from crane_sim.model.schema import ACTUATORS
 from crane_sim.nodes import _ros, conversions
 from crane_sim.nodes.serialized import Template
+from crane_sim.timebase import NS
 
-NS = 1_000_000_000
 TOPICS = {'joint_states': JointState, 'load/sway': Vector3Stamped,
           'load/sway_rate': Vector3Stamped, 'load/hook': PointStamped}
 """What the controller measures, by topic."""

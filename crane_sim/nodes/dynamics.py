@@ -42,21 +42,22 @@ from crane_sim import contract
 from crane_sim.errors import ModelError, ParameterError
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
-from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams
-from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.params import DynamicsParams, NodeOptions
+from crane_sim.model.schema import ACTUATORS, DYNAMICS_NODE
+from crane_sim.model.stability import check_integrable, check_node_cost
 from crane_sim.model.system import CraneSimulator
 from crane_sim.nodes import _ros, conversions
 from crane_sim.nodes.serialized import Template
 from crane_sim.runtime.commands import MAX_RATE_PARAMETERS, LockstepQueue, check_rate_limits
 from crane_sim.runtime.pacing import Pacer
 from crane_sim.runtime.stats import StepStats
+from crane_sim.timebase import NS, stamp_ns
 
 try:  # every real Jazzy install has it; the PyPI wheels do not (scripts/build_msgs.sh)
     from tf2_msgs.msg import TFMessage
 except ImportError:  # pragma: no cover - depends on the machine
     TFMessage = None
 
-NS = 1_000_000_000
 
 NODE_PARAMETERS = schema.DYNAMICS_NODE_ONLY
 
@@ -88,11 +89,7 @@ SUBSCRIBERS_SETTLE_S = 1.0
 not changed for this long (wall s): a recorder discovers and subscribes the topics one
 discovery period (0.1 s) after another, joint_states possibly first."""
 
-_COL = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
-
-
-def _stamp_ns(stamp: Any) -> int:
-    return int(stamp.sec) * NS + int(stamp.nanosec)
+_COL = kn.COLUMN
 
 
 class CraneDynamics(Node):
@@ -108,8 +105,9 @@ class CraneDynamics(Node):
         _ros.declare(self, schema.DYNAMICS + NODE_PARAMETERS)
         self._flat = _ros.read(self, schema.DYNAMICS)
         # stop_at_s, max_rate.*, ...: checked here as on every live change (checked).
-        self.params, self._own = checked(self._flat, _ros.read(self, NODE_PARAMETERS))
-        self._pending: DynamicsParams | None = None
+        self.params, self.options, self._own = checked(self._flat,
+                                                       _ros.read(self, NODE_PARAMETERS))
+        self._pending: tuple[DynamicsParams, NodeOptions] | None = None
         self._pending_names: list[str] = []
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
@@ -124,7 +122,7 @@ class CraneDynamics(Node):
         self._tf_pub = None
         self._counts: dict[str, int] = dict.fromkeys(
             names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name], 0)
-        self._set_tf(self.params.publish_tf)
+        self._set_tf(self.options.publish_tf)
         # robot_description: the URDF, published again by _build_model whenever it changes.
         self._description_pub = self.create_publisher(
             conversions.msg_class(contract.ROBOT_DESCRIPTION.msgtype),
@@ -151,17 +149,17 @@ class CraneDynamics(Node):
         self._pacer = Pacer()
         self._queue = LockstepQueue()   # lockstep: commands by stamp
         self._stats = StepStats()
-        self._build_model(self.params)
+        self._build_model(self.params, self.options)
         self.get_logger().info(
             f'crane {self.params.load.model} load ({self.params.load.coupling}, '
             f'{self.params.load.orientation}), {self.params.rope.model} rope, '
             f'{self.params.rate_hz:g} Hz x {self.params.substeps} RK4 substeps, '
-            f'real_time_factor {self.params.real_time_factor:g}, lockstep '
-            f'{self.params.lockstep}, /tf {"on" if self._tf_pub else "off"}')
+            f'real_time_factor {self.options.real_time_factor:g}, lockstep '
+            f'{self.options.lockstep}, /tf {"on" if self._tf_pub else "off"}')
 
     # -- set-up ----------------------------------------------------------------------------
 
-    def _build_model(self, params: DynamicsParams) -> None:
+    def _build_model(self, params: DynamicsParams, options: NodeOptions) -> None:
         """(Re)build the simulator and the message templates; back to t = 0.
 
         Raises:
@@ -169,8 +167,8 @@ class CraneDynamics(Node):
         """
         self.sim = startable(params)
         self.sim.max_accel = self._max_accel()
-        self.params = params
-        self._contract = contract.ContractMessages(params)
+        self.params, self.options = params, options
+        self._contract = contract.ContractMessages(params, options.frame_prefix)
         self._description_pub.publish(conversions.build(
             self._description_pub.msg_type, self._contract.robot_description()))
         self._add_publishers(self._contract.topics)  # a model's own (four slings, drag)
@@ -215,8 +213,8 @@ class CraneDynamics(Node):
             return
         self._commands_received += 1
         self._latest = rates
-        if self.params.lockstep:
-            self._queue.push(_stamp_ns(msg.header.stamp), rates)
+        if self.options.lockstep:
+            self._queue.push(stamp_ns(msg.header.stamp), rates)
 
     def _warn_rejected(self, reason: str) -> None:
         """Warn of a rejected command: a reason once a second, REJECT_WARNINGS_PER_S at most."""
@@ -250,20 +248,20 @@ class CraneDynamics(Node):
     def _on_reset(self, _request: Trigger.Request,
                   response: Trigger.Response) -> Trigger.Response:
         applied = ''
-        params = self.params
+        params, options = self.params, self.options
         if self._pending is not None:
-            params = self._pending
+            params, options = self._pending
             applied = '; applied ' + ', '.join(self._pending_names)
             self._pending, self._pending_names = None, []
         try:
-            self._build_model(params)
+            self._build_model(params, options)
         except ParameterError as err:   # refused when set: not expected, but never fatal
             response.success = False
             response.message = f'cannot reset: {err}'
             self.get_logger().error(response.message)
             return response
         self._failure = ''
-        self._set_tf(self.params.publish_tf)
+        self._set_tf(self.options.publish_tf)
         self.get_logger().info(f'reset to t = 0{applied}')
         if not self._paused:
             self._start()
@@ -298,7 +296,7 @@ class CraneDynamics(Node):
         try:
             flat = _ros.candidate(self._flat, [p for p in params if p.name not in own
                                                and p.name != 'use_sim_time'])
-            new, own_values = checked(flat, _ros.candidate(
+            new, options, own_values = checked(flat, _ros.candidate(
                 self._own, [p for p in params if p.name in own]))
             if later:
                 startable(new, later)   # what ~/reset would build
@@ -313,20 +311,20 @@ class CraneDynamics(Node):
                 ', '.join(later) + ' needs a reset (the model is rebuilt from t = 0): pause '
                 'with ~/pause, set it, then call ~/reset'))
         self._flat = flat
-        live = {name: getattr(new, name) for name in names & LIVE_PARAMETERS
-                if hasattr(new, name)}
+        live = names & LIVE_PARAMETERS
         self._own = own_values
         self.sim.max_accel = self._max_accel()
         if later:
-            self._pending = new
+            self._pending = (new, options)
             self._pending_names = sorted(set(self._pending_names) | set(later))
         elif self._pending is not None:
-            self._pending = new
+            self._pending = (new, options)
         if live:
-            # Take effect at once: the running model keeps its other parameters.
-            self.params = dataclasses.replace(self.params, **live)
+            # Take effect at once: the running model keeps its parameters, the frames their
+            # prefix (frame_prefix takes effect at the next ~/reset).
+            self.options = dataclasses.replace(options, frame_prefix=self.options.frame_prefix)
             if 'publish_tf' in live:
-                self._set_tf(self.params.publish_tf)
+                self._set_tf(self.options.publish_tf)
             if 'real_time_factor' in live or 'lockstep' in live:
                 self._pacer.restart()
                 self._queue.clear()
@@ -370,7 +368,7 @@ class CraneDynamics(Node):
             if (joints.get_subscription_count() >= self._own['wait_for_subscribers']
                     and now - settled >= SUBSCRIBERS_SETTLE_S):
                 break
-            if now - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
+            if now - self._last_idle_diag > 1.0 / self.options.diagnostics_rate_hz:
                 self._publish_diagnostics()
         self._awaiting = False
 
@@ -379,7 +377,7 @@ class CraneDynamics(Node):
         subscribers were waited for: otherwise with the first command, so that nodes started
         together all receive it)."""
         self._publish_clock()
-        if not self.params.lockstep or self._own['wait_for_subscribers']:
+        if not self.options.lockstep or self._own['wait_for_subscribers']:
             self._publish_state()
         elif not (self._paused or self._failure):
             self._waiting_since = time.perf_counter()   # for the first command
@@ -388,13 +386,13 @@ class CraneDynamics(Node):
     def _can_step(self) -> bool:
         if self._paused or self._failure:
             return False
-        if self.params.lockstep:
+        if self.options.lockstep:
             return self._queue.ready(self.sim.t_ns + self._step_ns)
         return True
 
     def _idle(self) -> None:
         """Not stepping: serve callbacks, keep the clock and the diagnostics alive."""
-        waiting = self.params.lockstep and not (self._paused or self._failure)
+        waiting = self.options.lockstep and not (self._paused or self._failure)
         if not waiting:
             # Paused or failed: pace afresh, and leave the pause out of the period figures.
             self._pacer.restart()
@@ -410,16 +408,16 @@ class CraneDynamics(Node):
                 # A feedback commander measures the state before it commands the step.
                 self._publish_state()
             self._publish_clock()
-        if now - self._last_idle_diag > 1.0 / self.params.diagnostics_rate_hz:
+        if now - self._last_idle_diag > 1.0 / self.options.diagnostics_rate_hz:
             self._publish_diagnostics()
 
     def _wait_for_deadline(self) -> bool:
         """Wait for the wall-clock deadline of the next step; False if something changed."""
-        rtf = self.params.real_time_factor
+        rtf = self.options.real_time_factor
         if rtf <= 0.0:
             # Free running: still serve what is waiting (commands, services, parameters). In
             # lockstep the wait for each command serves them already, mostly.
-            if not self.params.lockstep or self._stats.steps % 10 == 0:
+            if not self.options.lockstep or self._stats.steps % 10 == 0:
                 self._executor.spin_once(timeout_sec=0.0)
             return self._can_step()
         deadline = self._pacer.deadline(self.sim.t_ns, self._step_ns, rtf)
@@ -429,7 +427,7 @@ class CraneDynamics(Node):
     def _advance(self) -> None:
         """Integrate one step under the command for its end, then publish."""
         start = self._stats.step_started()
-        if self.params.lockstep:
+        if self.options.lockstep:
             rates = self._queue.take(self.sim.t_ns + self._step_ns)
             if rates is not None:
                 self._hold = rates
@@ -527,7 +525,7 @@ class CraneDynamics(Node):
 
     def _publish_diagnostics(self) -> None:
         t = self.sim.t_ns
-        period_ns = int(round(NS / self.params.diagnostics_rate_hz))
+        period_ns = int(round(NS / self.options.diagnostics_rate_hz))
         self._next_diag_ns = (t // period_ns + 1) * period_ns
         self._last_idle_diag = time.perf_counter()
         values = self._values()
@@ -554,12 +552,12 @@ class CraneDynamics(Node):
             more = f'; more than lockstep_warn_after_s = {limit:g} s' if waited > limit else ''
             return level, (f'waiting {waited * 1e3:.0f} ms at t = {t:.3f} s for crane/command '
                            f'(lockstep{more})')
-        rtf = self.params.real_time_factor
+        rtf = self.options.real_time_factor
         achieved = self._stats.achieved_factor
         if rtf > 0 and achieved and achieved < 0.9 * rtf:
             return contract.DIAGNOSTIC_WARN, (
                 f'behind real time: factor {achieved:.3g} of {rtf:g}')
-        if self.params.lockstep:
+        if self.options.lockstep:
             return contract.DIAGNOSTIC_OK, (
                 f'stepping (lockstep; waiting {values["command_wait_ms_mean"]:.2f} ms a step '
                 'for crane/command)')
@@ -571,7 +569,7 @@ class CraneDynamics(Node):
         return 0.0 if since is None else time.perf_counter() - since
 
     def _values(self) -> dict[str, float | str]:
-        figures = self._stats.figures(self.sim.t_ns, self._step_ns, self.params.real_time_factor)
+        figures = self._stats.figures(self.sim.t_ns, self._step_ns, self.options.real_time_factor)
         try:
             row = self.sim.outputs()
         except Exception:  # noqa: BLE001 - after a failure the state may be beyond outputs
@@ -584,8 +582,8 @@ class CraneDynamics(Node):
             'sim_time_s': self.sim.t_ns / NS,
             'steps': float(self._stats.steps),
             'rate_hz': self.params.rate_hz,
-            'diagnostics_rate_hz': self.params.diagnostics_rate_hz,
-            'real_time_factor_target': self.params.real_time_factor,
+            'diagnostics_rate_hz': self.options.diagnostics_rate_hz,
+            'real_time_factor_target': self.options.real_time_factor,
             **figures,
             'energy_j': float(row[_COL['energy']]),
             'rope_tension_n': float(row[_COL['tension']]),
@@ -594,7 +592,7 @@ class CraneDynamics(Node):
             'commands_rejected': float(self._commands_rejected),
             'commands_limited': float(self._commands_limited),
             'command_wait_s': self._waited_s(),
-            'lockstep': str(self.params.lockstep).lower(),
+            'lockstep': str(self.options.lockstep).lower(),
             'pending_reset': ', '.join(self._pending_names) or 'none',
             'error': self._failure or 'none',
         }
@@ -609,15 +607,17 @@ class CraneDynamics(Node):
         return ', '.join(hit) or 'none'
 
 
-def checked(flat: dict[str, Any], own: dict[str, Any]) -> tuple[DynamicsParams, dict[str, Any]]:
-    """The model's parameters and the node's own (NODE_PARAMETERS), checked: the one check
-    of a value given at start and of the same value set live.
+def checked(flat: dict[str, Any], own: dict[str, Any]) -> tuple[
+        DynamicsParams, NodeOptions, dict[str, Any]]:
+    """The model's parameters, the node's options and its own values (NODE_PARAMETERS),
+    checked: the one check of a value given at start and of the same value set live.
 
     Raises:
         ParameterError: naming the parameter, the value, the unit and what is allowed.
     """
-    return (DynamicsParams.from_parameters(flat),
-            {spec.name: spec.check(own[spec.name]) for spec in NODE_PARAMETERS})
+    values = {spec.name: spec.check(own[spec.name]) for spec in NODE_PARAMETERS}
+    return (DynamicsParams.from_parameters(flat), NodeOptions.from_parameters(flat | values),
+            values)
 
 
 def startable(params: DynamicsParams, names: list[str] | None = None) -> CraneSimulator:
@@ -627,9 +627,13 @@ def startable(params: DynamicsParams, names: list[str] | None = None) -> CraneSi
         params: a checked parameter set.
         names: the parameters that changed, for the message (None: the whole set).
     Raises:
-        ParameterError: building the initial state failed (any error: a singular inertia, an
-            overflow, ...) or it is not finite; the message says which parameters and why.
+        ParameterError: the fixed RK4 step is unstable on the model or costs too much
+            (stability.check_integrable, check_node_cost), building the initial state failed
+            (any error: a singular inertia, an overflow, ...) or it is not finite; the message
+            says which parameters and why.
     """
+    check_integrable(params)
+    check_node_cost(params)
     which = ', '.join(names) if names else 'the parameters'
     try:
         sim = CraneSimulator(params)

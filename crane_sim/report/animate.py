@@ -42,7 +42,9 @@ from crane_sim.description.urdf import (
     crane_description,
 )
 from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model.params import DynamicsParams, NodeOptions
 from crane_sim.output_path import check_output
+from crane_sim.timebase import NS, stamp_ns
 
 Vec = npt.NDArray[np.float64]
 
@@ -84,11 +86,6 @@ class BagRun:
     slew: Vec = field(default_factory=lambda: np.zeros(0))
 
 
-def _stamp(msg: Any) -> int:
-    stamp = msg.header.stamp
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
 def _quat_matrix(q: Any) -> Vec:
     return matrix((0.0, 0.0, 0.0), (q.x, q.y, q.z, q.w))[:3, :3]
 
@@ -100,7 +97,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
         BagError: unreadable, or not a crane_sim bag (no namespace with joint_states,
             load/pose, load/hook and markers), or neither robot_description nor parameters.
     """
-    from crane_sim.bag.trajectory import _params_from, crane_prefix, stored_parameters
+    from crane_sim.runs.trajectory import crane_prefix, given_parameters, stored_parameters
 
     with BagReader(bag) as reader:
         names = {t.name for t in reader.topics}
@@ -125,14 +122,16 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
                     if cube is not None:
                         box = (float(cube.scale.x), float(cube.scale.y), float(cube.scale.z))
             else:
-                data[topic][_stamp(decoded)] = decoded
+                data[topic][stamp_ns(decoded.header.stamp)] = decoded
         parameters = stored_parameters(reader.metadata.custom_data, bag)
         four_slings = prefix + 'load/sling_1/wrench' in names
-    params = _params_from(parameters, bag) if parameters else None
+    given = given_parameters(parameters, bag) if parameters else None
+    params = DynamicsParams.from_parameters(given) if given is not None else None
     if description_text is not None:
         description = CraneDescription.from_urdf(description_text)
     elif params is not None:
-        description = crane_description(params)
+        description = crane_description(
+            params, NodeOptions.from_parameters(given or {}).frame_prefix)
     else:
         raise BagError(f"{bag}: holds neither robot_description nor the run's parameters: "
                        'the crane cannot be drawn')
@@ -155,7 +154,7 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
         positions.append(given)
     poses = [data['load/pose'][t].pose for t in stamps]
     return BagRun(
-        t_s=np.array(stamps, dtype=np.float64) / 1e9, positions=positions,
+        t_s=np.array(stamps, dtype=np.float64) / NS, positions=positions,
         com=np.array([[p.position.x, p.position.y, p.position.z] for p in poses]),
         rotation=np.array([_quat_matrix(p.orientation) for p in poses]),
         hook=np.array([[h.point.x, h.point.y, h.point.z]

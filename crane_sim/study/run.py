@@ -17,7 +17,7 @@ from typing import Any
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from crane_sim.errors import CraneSimError
-from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.params import DutyCycle, DynamicsParams, NodeOptions
 from crane_sim.model.system import Trajectory, simulate
 from crane_sim.report import metrics as sway
 from crane_sim.study.spec import OUTPUT_STATS, RunSpec
@@ -114,12 +114,12 @@ def execute_batch(specs: list[RunSpec], settings: Settings) -> list[dict[str, An
 def _write_bag(path: Path, params: DynamicsParams, run: Trajectory, spec: RunSpec) -> None:
     import shutil
 
-    from crane_sim.bag.offline import write_trajectory_bag
-    from crane_sim.bag.trajectory import parameters_custom_data
+    from crane_sim.runs.offline import write_trajectory_bag
+    from crane_sim.runs.trajectory import parameters_custom_data
     if path.exists():
         shutil.rmtree(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_trajectory_bag(path, params, run,
+    write_trajectory_bag(path, params, run, options=NodeOptions.from_parameters(spec.dynamics),
                          custom_data=parameters_custom_data(spec.dynamics))
 
 

@@ -12,14 +12,14 @@ import yaml
 from conftest import CONFIG
 
 from crane_sim.bag.metadata import read_metadata, write_metadata
-from crane_sim.bag.trajectory import (
+from crane_sim.bag.writer import BagWriter
+from crane_sim.cli import main
+from crane_sim.runs.trajectory import (
     PARAMETERS_KEY,
     PARAMETERS_SHA256_KEY,
     store_parameters,
     trajectory_from_bag,
 )
-from crane_sim.bag.writer import BagWriter
-from crane_sim.cli import main
 
 PAPER = CONFIG / 'paper_cycle.yaml'
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from ros_helpers import REPO
 
-from crane_sim.bag.trajectory import trajectory_from_bag
 from crane_sim.control.loop import closed_loop, controller_settings
 from crane_sim.launcher import LaunchError, run_graph
 from crane_sim.model.scenario import load_scenario
+from crane_sim.runs.trajectory import trajectory_from_bag
 
 GUST = REPO / 'config' / 'benchmarks' / 'gust_during_slew.yaml'
 SHORT = """/**/control_profiles:

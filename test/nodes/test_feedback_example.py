@@ -117,13 +117,13 @@ def test_a_hand_started_graph_records_everything_with_the_parameters(ros_env, tm
     holds the initial state and every command from the first, and the crane's parameters,
     asked by the recorder, so that metrics and export need no --params."""
     from crane_sim.bag.reader import BagReader
-    from crane_sim.bag.trajectory import (
+    from crane_sim.report import metrics
+    from crane_sim.runs.trajectory import (
         PARAMETERS_KEY,
         PARAMETERS_SHA256_KEY,
         parameters_digest,
         trajectory_from_bag,
     )
-    from crane_sim.report import metrics
 
     observer.subscribe('diagnostics', DiagnosticArray, depth=100)
     bag = tmp_path / 'bag'

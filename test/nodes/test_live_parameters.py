@@ -14,8 +14,9 @@ from rosgraph_msgs.msg import Clock
 
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
-from crane_sim.model.params import DYNAMICS_NODE, node_parameters, read_params_files
+from crane_sim.model.schema import DYNAMICS_NODE
 from crane_sim.nodes.dynamics import LIVE_PARAMETERS, checked
+from crane_sim.params_file import node_parameters, read_params_files
 
 NS = 1_000_000_000
 _KIND = {'float': float, 'int': int, 'bool': bool, 'str': str}
