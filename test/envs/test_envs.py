@@ -24,6 +24,7 @@ from crane_sim.control.loop import closed_loop, controller_settings  # noqa: E40
 from crane_sim.envs.batch import HOOK_ACCURACY_M  # noqa: E402
 from crane_sim.envs.env import CraneSwayEnv, EnvArgumentError  # noqa: E402
 from crane_sim.envs.policies import ControllerPolicy, run_episode  # noqa: E402
+from crane_sim.model.params import NodeOptions  # noqa: E402
 from crane_sim.model.scenario import Scenario  # noqa: E402
 from crane_sim.model.system import simulate  # noqa: E402
 from crane_sim.report.score import run_from_bag, score_run  # noqa: E402
@@ -135,8 +136,9 @@ def test_episode_equals_the_offline_closed_loop_bit_for_bit(task: str, tmp_path,
             break
     assert info['end'] == 'done'
     episode = env.episode
+    given = env.setup.given | episode.overrides
     scenario = Scenario(dataclasses.replace(episode.params, substeps=2), episode.reference,
-                        env.setup.given | episode.overrides)
+                        given, NodeOptions.from_parameters(given))
     offline = closed_loop(scenario, controller_settings([]), name='feedback',
                           duration_s=t_ns[-1] / 1e9)
     assert np.array_equal(offline.t_ns, np.array(t_ns))
