@@ -99,12 +99,13 @@ class CraneBatch:
     Args:
         max_rates, max_accels: (4,) the drives' largest rates and accelerations (max_rate.*,
             max_accel.*): a commanded rate ramps at max_accel, as in the stepper.
-        scale, action_high: (4,) an action times scale is the rate commanded; |action| <=
-            action_high.
+        scale, action_high: (4,) an action times scale is the rate commanded (with
+            accel_action: the acceleration commanded over the step); |action| <= action_high.
     """
 
     def __init__(self, n: int, params: DynamicsParams, task: TaskSettings, substeps: int,
-                 max_rates: Vec, max_accels: Vec, scale: Vec, action_high: Vec) -> None:
+                 max_rates: Vec, max_accels: Vec, scale: Vec, action_high: Vec,
+                 accel_action: bool = False) -> None:
         self.n, self.params, self.task, self.substeps = n, params, task, substeps
         self.max_rates = np.asarray(max_rates, dtype=float)
         self.max_accels = np.asarray(max_accels, dtype=float)
@@ -128,7 +129,7 @@ class CraneBatch:
                       task.rate_tolerance, 0.0]
         self.k = np.concatenate([params.q_low, params.q_high, self.max_rates, tolerances,
                                  scale, action_high, low, high, [params.gravity_m_per_s2],
-                                 self.max_accels])
+                                 self.max_accels, [1.0 if accel_action else 0.0]])
         assert len(self.k) == kernel.N_K
         self.episodes: list[Episode | None] = [None] * n
         self._scratch = np.zeros(3)

@@ -26,9 +26,11 @@ from crane_sim.model.stability import required_substeps
 Vec = npt.NDArray[np.float64]
 
 ENV_ID = 'crane_sim/CraneSway-v0'
-ACTIONS = ('rate', 'normalized')
+ACTIONS = ('rate', 'normalized', 'accel')
 """action='rate': the four actuator rates at the step's end (rad/s, m/s, m/s, m/s), a Box of
-+-max_rate.*; 'normalized': the same as fractions of max_rate.* in [-1, 1]."""
++-max_rate.*; 'normalized': the same as fractions of max_rate.* in [-1, 1]; 'accel': the four
+actuator accelerations over the step (rad/s^2, m/s^2, m/s^2, m/s^2), a Box of +-max_accel.*,
+the rate at the step's end kept within +-max_rate.*."""
 
 END_TEXT = {kernel.RUNNING: 'running', kernel.DONE: 'done', kernel.LIMIT: 'position limit',
             kernel.FAILED: 'model failure', kernel.TIME_UP: 'time limit'}
@@ -83,18 +85,23 @@ class Setup:
             self.substeps, self.hook_error_m = substeps, math.nan
         self.given = given
         self.scale = self.max_rates if action == 'normalized' else np.ones(4)
-        high = (np.ones(4) if action == 'normalized' else self.max_rates)[self.indices]
+        high = self._action_high()[self.indices]
         self.action_space = spaces.Box(-high.astype(np.float32), high.astype(np.float32),
                                        dtype=np.float32)
         low, high = observation_bounds(self.params, self.task, self.max_rates)
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32),
                                             dtype=np.float32)
 
+    def _action_high(self) -> Vec:
+        """The action box's bound of each actuator (4,), in the action's units."""
+        return {'rate': self.max_rates, 'normalized': np.ones(4),
+                'accel': self.max_accels}[self.action]
+
     def batch(self, n: int) -> CraneBatch:
         """A batch of n cranes of this setup."""
-        high = np.ones(4) if self.action == 'normalized' else self.max_rates
         return CraneBatch(n, self.params, self.task, self.substeps, self.max_rates,
-                          self.max_accels, self.scale, high)
+                          self.max_accels, self.scale, self._action_high(),
+                          accel_action=self.action == 'accel')
 
     def actions(self, actions: Any, n: int) -> Vec:
         """actions, of shape (k,) for a single environment (n = 0) or (n, k) (k the number of
@@ -130,8 +137,8 @@ class Setup:
             where += f' of sub-environment {env}'
         if code == kernel.ACTION_NOT_FINITE:
             raise gym.error.InvalidAction(f'{where}: not finite; allowed: a number')
-        units = 'fraction of max_rate.*' if self.action == 'normalized' else ACTUATOR_UNITS[
-            ACTUATORS[i]]
+        units = {'normalized': 'fraction of max_rate.*', 'rate': ACTUATOR_UNITS[ACTUATORS[i]],
+                 'accel': ACTUATOR_UNITS[ACTUATORS[i]] + '^2'}[self.action]
         raise gym.error.InvalidAction(f'{where}: beyond the action space; allowed: |a| <= '
                                       f'{high:g} ({units})')
 

@@ -108,7 +108,8 @@ K_LOW, K_HIGH, K_MAX_RATE, K_TOL, K_SCALE, K_ACTION_HIGH, K_OBS_LOW, K_OBS_HIGH 
     0, 4, 8, 12, 16, 20, 24, 24 + N_OBS)
 K_GRAVITY = 24 + 2 * N_OBS
 K_MAX_ACCEL = K_GRAVITY + 1
-N_K = K_MAX_ACCEL + 4
+K_ACCEL_ACTION = K_MAX_ACCEL + 4
+N_K = K_ACCEL_ACTION + 1
 ACTION_OK, ACTION_NOT_FINITE, ACTION_BEYOND = 0, 1, 2
 
 
@@ -149,7 +150,9 @@ def step_batch(active, ys, f, g, commands, ps, k, rows, obs, rewards, step_ns, s
         k: (N_K,) constants: position limits low and high (4 each), max rates (4), done
             tolerances (hook distance m, sway amplitude rad, rate fraction of max rate,
             unused), action scale and bound (4 each), observation box low and high (N_OBS
-            each), gravity (m/s^2), max accelerations (4, rad/s^2 or m/s^2).
+            each), gravity (m/s^2), max accelerations (4, rad/s^2 or m/s^2), and 1.0 where
+            the commands are accelerations (action='accel': the rate at the step's end is the
+            rate now plus the command times the step, within +-max rate), else 0.0.
         rows: (N, N_OUT) the output rows, updated; obs: (N, N_OBS) float32, filled;
             rewards: (N,) filled.
         step_ns: the control period (ns); substeps: RK4 substeps per period.
@@ -177,6 +180,9 @@ def step_batch(active, ys, f, g, commands, ps, k, rows, obs, rewards, step_ns, s
         t_out[1] = seg_t[1]
         limit = False
         for i in range(4):
+            if k[K_ACCEL_ACTION] > 0.0:
+                rate = f[e, F_RATE + i] + commands[e, i] * dt
+                commands[e, i] = min(max(rate, -k[K_MAX_RATE + i]), k[K_MAX_RATE + i])
             # The drive ramps at its max_accel towards the commanded rate, as the stepper's.
             commands[e, i] = limit_rate(f[e, F_RATE + i], commands[e, i],
                                         k[K_MAX_ACCEL + i] * dt)

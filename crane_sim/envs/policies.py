@@ -93,7 +93,14 @@ class ControllerPolicy:
         """The action (in the environment's action units) for its current state; the
         observation is not needed (the controller reads the full measurement)."""
         del observation
-        return self.rates() / self._env.setup.scale
+        setup = self._env.setup
+        if setup.action == 'accel':
+            # The acceleration that reaches the controller's rate at the step's end, within
+            # the drives' limits (which the crane would apply anyway).
+            step_s = setup.params.step_ns / 1e9
+            wanted = (self.rates() - self._env.batch.rates[0]) / step_s
+            return np.clip(wanted, -setup.max_accels, setup.max_accels)
+        return self.rates() / setup.scale
 
 
 def run_episode(env: CraneSwayEnv, policy: Any, seed: int | None = None) -> dict[str, Any]:

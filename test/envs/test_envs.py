@@ -284,3 +284,31 @@ def test_a_rate_jump_ramps_at_max_accel_as_in_the_stepper() -> None:
         seen.append(float(obs[4]))
     expected = np.minimum(0.02 * np.arange(1, 31), 0.5).astype(np.float32)
     assert np.array_equal(np.array(seen, dtype=np.float32), expected)
+
+
+def test_acceleration_actions_ramp_the_rates_within_their_limits() -> None:
+    # action='accel': the Box is +-max_accel.*, the rate at a step's end the rate now plus the
+    # action times the 20 ms step, held within +-max_rate.* (0.5 rad/s for the slew).
+    env = gym.make(ID, action='accel').unwrapped
+    assert np.array_equal(env.action_space.high, np.array([1.0, 0.4, 1.0, 2.0], np.float32))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always')
+        check_env(env)
+    # Only the advice to normalise the Box (max_accel.winch_m_per_s2 is 2 m/s^2): 'normalized'
+    # is the action kind for libraries that need [-1, 1].
+    assert {'symmetric and normalized' in str(w.message) for w in caught} <= {True}
+    env.reset(seed=1)
+    seen = []
+    for _ in range(30):
+        obs, *_ = env.step(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32))
+        seen.append(float(obs[4]))
+    expected = np.minimum(0.02 * np.arange(1, 31), 0.5).astype(np.float32)
+    assert np.allclose(np.array(seen, dtype=np.float32), expected, rtol=0, atol=1e-7)
+    with pytest.raises(gym.error.InvalidAction, match=r'allowed: \|a\| <= 1 \(rad/s\^2\)'):
+        env.step(np.array([1.5, 0.0, 0.0, 0.0], dtype=np.float32))
+
+
+def test_the_feedback_policy_finishes_the_slew_with_acceleration_actions() -> None:
+    env = CraneSwayEnv(action='accel')
+    result = run_episode(env, ControllerPolicy('feedback'), seed=0)
+    assert result['end'] == 'done'
