@@ -38,11 +38,12 @@ from pathlib import Path
 
 import numpy as np
 
+from crane_sim.timebase import NS
+
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / 'config' / 'paper_cycle.yaml'
 PARAMS = [PAPER]
 """The params file the graph runs (--params)."""
-NS = 1_000_000_000
 
 
 def _env() -> dict[str, str]:
@@ -216,15 +217,12 @@ def hot_path(n: int = 3000) -> None:
     from rclpy.context import Context
 
     from crane_sim import contract
-    from crane_sim.model.params import (
-        DYNAMICS_NODE,
-        DynamicsParams,
-        node_parameters,
-        read_params_files,
-    )
+    from crane_sim.model.params import DynamicsParams
+    from crane_sim.model.schema import DYNAMICS_NODE
     from crane_sim.model.system import CraneSimulator
     from crane_sim.nodes import conversions
     from crane_sim.nodes.serialized import Template
+    from crane_sim.params_file import node_parameters, read_params_files
 
     params = DynamicsParams.from_parameters(
         node_parameters(read_params_files(PARAMS), DYNAMICS_NODE))

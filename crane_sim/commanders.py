@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from crane_sim.errors import ParameterError
-from crane_sim.model.params import node_parameters, read_params_files
 from crane_sim.model.profiles import to_ns
 from crane_sim.model.schema import TRAJECTORY_NODE
+from crane_sim.params_file import node_parameters, read_params_files
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 Each function here turns the model's output row (kernels.OUTPUT_COLUMNS) into the fields of one
 contract message: ``{'header': {'stamp': {...}, 'frame_id': 'world'}, 'pose': {...}}``. The
-mappings are serialized twice: by rosbags for offline bags (crane_sim.bag.offline) and by
+mappings are serialized twice: by rosbags for offline bags (crane_sim.runs.offline) and by
 rclpy in the nodes (crane_sim.nodes.conversions). Nothing here imports rclpy.
 """
 from __future__ import annotations
@@ -18,11 +18,12 @@ from crane_sim.control.measurement import sway_rates
 from crane_sim.description.kinematics import (
     ForwardKinematics,
     crane_joint_positions,
-    cylinder_tilt_rate,
 )
 from crane_sim.description.urdf import crane_description
 from crane_sim.model import kernels as kn
+from crane_sim.model.enums import Suspension
 from crane_sim.model.params import DynamicsParams
+from crane_sim.timebase import ns_stamp
 
 Vec = npt.NDArray[np.float64]
 Fields = dict[str, Any]
@@ -83,13 +84,13 @@ WIND = Topic('wind', 'geometry_msgs/msg/Vector3Stamped')
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR = 0, 1, 2
 
-_C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
+_C = kn.COLUMN
 
 
 def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:
     """The MODEL_TOPICS this parameter set publishes."""
     extra: tuple[Topic, ...] = ()
-    if params.suspension.suspension == 'four_slings':
+    if params.suspension.kind is Suspension.FOUR_SLINGS:
         extra += SLING_TOPICS + (HOOK_BLOCK,)
     if params.wind.drag:
         extra += (DRAG,)
@@ -98,7 +99,7 @@ def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:
 
 def stamp(t_ns: int) -> Fields:
     """builtin_interfaces/Time of integer nanoseconds."""
-    return {'sec': int(t_ns // 1_000_000_000), 'nanosec': int(t_ns % 1_000_000_000)}
+    return dict(ns_stamp(t_ns))
 
 
 def _xyz(row: Vec, first: str) -> Fields:
@@ -134,21 +135,22 @@ class ContractMessages:
     """Builds the contract's messages of one crane from output rows.
 
     Args:
-        params: the crane and load (for the markers' geometry and the frame names).
+        params: the crane and load (for the markers' geometry).
+        frame_prefix: the prefix of every frame name (the node option frame_prefix).
     """
 
-    def __init__(self, params: DynamicsParams) -> None:
-        prefix = params.frame_prefix
+    def __init__(self, params: DynamicsParams, frame_prefix: str = '') -> None:
+        prefix = frame_prefix
         self.world = prefix + 'world'
         self.load_frame = prefix + 'load'
         self.tip_frame = prefix + 'boom_tip'
         self._params = params
         self._size = params.load.size_m
-        self.description = crane_description(params)
+        self.description = crane_description(params, prefix)
         self._kinematics = ForwardKinematics(self.description)
         self.topics = STATE_TOPICS + model_topics(params)
         """The state topics of this parameter set, STATE_TOPICS first."""
-        self._slung = params.suspension.suspension == 'four_slings'
+        self._slung = params.suspension.kind is Suspension.FOUR_SLINGS
         self._corners = params.suspension.corners(params.load.size_m)
 
     def header(self, t_ns: int) -> Fields:
@@ -168,8 +170,7 @@ class ContractMessages:
         i = _C['slew']
         alpha = float(row[_C['boom_angle']])
         tilt = self._joint_positions(row)[JOINT_NAMES[5]]
-        tilt_rate = cylinder_tilt_rate(self._params.crane, alpha,
-                                       float(row[_C['boom_angle_rate']]))
+        tilt_rate = self._params.crane.cylinder_tilt_rate(alpha, float(row[_C['boom_angle_rate']]))
         messages: dict[str, Fields] = {
             'joint_states': {
                 'header': header, 'name': list(JOINT_NAMES),

@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 from conftest import REPO, small_tmpfs
 
-from crane_sim.bag.offline import serialize
 from crane_sim.bag.writer import BagWriter
 from crane_sim.cli import main
 from crane_sim.errors import OutputError
 from crane_sim.output_path import check_output
+from crane_sim.runs.offline import serialize
 
 PAPER = str(REPO / 'config' / 'paper_cycle.yaml')
 

@@ -42,6 +42,7 @@ import numpy.typing as npt
 from crane_sim.control.interface import ControlSetup
 from crane_sim.control.measurement import Measurement
 from crane_sim.errors import ParameterError
+from crane_sim.model.enums import InputShaper
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.shaping import shape_cycle, sway_modes
 
@@ -123,8 +124,9 @@ class Feedback:
         self.limits = np.array(setup.max_rates) * v.num('feedback.rate_margin')
         self.reach = np.array(setup.max_accels) * v.num('feedback.rate_margin') * self.dt
         """The largest change of rate a period (4,), rad/s or m/s."""
-        self.cycle = shape_cycle(setup.cycle, setup.params, v.text('feedback.reference_shaper'),
-                                 EI_TOLERANCE, self.length_factor)
+        shaper = v.choice('feedback.reference_shaper', InputShaper)
+        self.cycle = shape_cycle(setup.cycle, setup.params, shaper, EI_TOLERANCE,
+                                 self.length_factor)
         self._design = lru_cache(maxsize=4096)(self._gains)
         self._sway_ref = np.zeros((2, 2))     # (tangential, radial) x (theta, theta')
         self._next_ns: int | None = None

@@ -27,10 +27,10 @@ from crane_sim.control.measurement import CONTROLLER_NODE, Sensors, SensorSettin
 from crane_sim.errors import ModelError
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
-from crane_sim.model.params import node_parameters, read_params_files
 from crane_sim.model.profiles import NS, to_ns
 from crane_sim.model.scenario import Scenario
 from crane_sim.model.system import CraneSimulator, Trajectory
+from crane_sim.params_file import node_parameters, read_params_files
 
 Vec = npt.NDArray[np.float64]
 

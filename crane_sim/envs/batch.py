@@ -16,15 +16,12 @@ from crane_sim.envs import kernel
 from crane_sim.envs.tasks import Episode, TaskSettings, draw
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
-from crane_sim.model.params import (
-    DYNAMICS_NODE,
-    DynamicsParams,
-    node_parameters,
-    read_params_files,
-)
+from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import NS
+from crane_sim.model.schema import DYNAMICS_NODE
 from crane_sim.model.stability import required_substeps
 from crane_sim.model.system import CraneSimulator, initial_state, simulate, state_size
+from crane_sim.params_file import node_parameters, read_params_files
 
 Vec = npt.NDArray[np.float64]
 
@@ -99,12 +96,13 @@ class CraneBatch:
     Args:
         max_rates, max_accels: (4,) the drives' largest rates and accelerations (max_rate.*,
             max_accel.*): a commanded rate ramps at max_accel, as in the stepper.
-        scale, action_high: (4,) an action times scale is the rate commanded; |action| <=
-            action_high.
+        scale, action_high: (4,) an action times scale is the rate commanded (with
+            accel_action: the acceleration commanded over the step); |action| <= action_high.
     """
 
     def __init__(self, n: int, params: DynamicsParams, task: TaskSettings, substeps: int,
-                 max_rates: Vec, max_accels: Vec, scale: Vec, action_high: Vec) -> None:
+                 max_rates: Vec, max_accels: Vec, scale: Vec, action_high: Vec,
+                 accel_action: bool = False) -> None:
         self.n, self.params, self.task, self.substeps = n, params, task, substeps
         self.max_rates = np.asarray(max_rates, dtype=float)
         self.max_accels = np.asarray(max_accels, dtype=float)
@@ -128,7 +126,7 @@ class CraneBatch:
                       task.rate_tolerance, 0.0]
         self.k = np.concatenate([params.q_low, params.q_high, self.max_rates, tolerances,
                                  scale, action_high, low, high, [params.gravity_m_per_s2],
-                                 self.max_accels])
+                                 self.max_accels, [1.0 if accel_action else 0.0]])
         assert len(self.k) == kernel.N_K
         self.episodes: list[Episode | None] = [None] * n
         self._scratch = np.zeros(3)

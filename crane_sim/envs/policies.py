@@ -20,8 +20,9 @@ from crane_sim.control.loop import controller_settings
 from crane_sim.control.measurement import Sensors, SensorSettings, measure
 from crane_sim.envs.env import CraneSwayEnv, EnvArgumentError
 from crane_sim.errors import CraneSimError
-from crane_sim.model.schema import ACTUATORS
-from crane_sim.model.shaping import SHAPERS, shape_cycle
+from crane_sim.model.enums import InputShaper
+from crane_sim.model.schema import ACTUATORS, SHAPERS
+from crane_sim.model.shaping import shape_cycle
 
 Vec = npt.NDArray[np.float64]
 
@@ -69,8 +70,8 @@ class ControllerPolicy:
         cycle = episode.reference
         controller = 'feedback' if self.name == 'feedback' else 'profiles'
         if self.name.startswith('shaper:'):
-            cycle = shape_cycle(cycle, episode.params, self.name.partition(':')[2],
-                                EI_TOLERANCE)
+            shaper = InputShaper.from_text(self.name.partition(':')[2])
+            cycle = shape_cycle(cycle, episode.params, shaper, EI_TOLERANCE)
         params = dataclasses.replace(episode.params, substeps=base.setup.substeps)
         self.setup = ControlSetup(params, cycle, params.step_ns,
                                   tuple(float(x) for x in base.setup.max_rates), self.settings)
@@ -93,7 +94,14 @@ class ControllerPolicy:
         """The action (in the environment's action units) for its current state; the
         observation is not needed (the controller reads the full measurement)."""
         del observation
-        return self.rates() / self._env.setup.scale
+        setup = self._env.setup
+        if setup.action == 'accel':
+            # The acceleration that reaches the controller's rate at the step's end, within
+            # the drives' limits (which the crane would apply anyway).
+            step_s = setup.params.step_ns / 1e9
+            wanted = (self.rates() - self._env.batch.rates[0]) / step_s
+            return np.clip(wanted, -setup.max_accels, setup.max_accels)
+        return self.rates() / setup.scale
 
 
 def run_episode(env: CraneSwayEnv, policy: Any, seed: int | None = None) -> dict[str, Any]:

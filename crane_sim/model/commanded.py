@@ -22,9 +22,11 @@ import numpy.typing as npt
 from crane_sim.errors import ModelError, ParameterError
 from crane_sim.model import kernels as kn
 from crane_sim.model.drives import limit_rates
-from crane_sim.model.params import DynamicsParams, check_output_steps
+from crane_sim.model.enums import Method, Orientation
+from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import NS, SegmentTable, limit_violation, to_ns
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
+from crane_sim.model.stability import check_output_steps
 from crane_sim.model.system import (
     Trajectory,
     initial_state,
@@ -168,9 +170,9 @@ def simulate_commands(params: DynamicsParams, t_ns: npt.NDArray[np.int64], rates
                          f' (to {x:.6g} m; crane.{ACTUATORS[i]}_limits_m)')
     p = parameter_vector(params)
     status, rows, states, auxes, stats = integrate(params, p, initial_state(params), out_ns,
-                                                   segs, 'fixed_step')
+                                                   segs, Method.FIXED_STEP)
     table = output_table(out_ns[:rows], states[:rows], auxes[:rows], segs, p,
-                         unwrap=params.load.orientation == 'quaternion')
+                         unwrap=params.load.orientation is Orientation.QUATERNION)
     message = '' if status == kn.OK else (
         f'{kn.STATUS_TEXT[status]} at t = {out_ns[rows - 1] / NS:.6f} s')
     return Trajectory(out_ns[:rows], table, status, message, stats)

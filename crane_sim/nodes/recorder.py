@@ -54,15 +54,15 @@ from rclpy.subscription import Subscription
 from std_srvs.srv import Trigger
 
 from crane_sim.bag.errors import BagError, BagWriterError
-from crane_sim.bag.trajectory import PARAMETERS_KEY, parameters_custom_data
 from crane_sim.bag.typestore import msgdef_and_hash
 from crane_sim.bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE_BYTES, BagWriter
 from crane_sim.errors import ParameterError
 from crane_sim.model import schema
 from crane_sim.nodes import _ros, conversions
 from crane_sim.output_path import check_output
+from crane_sim.runs.trajectory import PARAMETERS_KEY, parameters_custom_data
+from crane_sim.timebase import NS
 
-NS_PER_S = 1_000_000_000
 PERIOD_RANGE_S = (1e-3, 3600.0)
 """Allowed discovery_period_s and flush_period_s, s (wall clock)."""
 
@@ -134,7 +134,7 @@ class RecorderOptions:
 
 
 def _duration(ns: int) -> dict[str, int]:
-    sec, nsec = divmod(ns, NS_PER_S)
+    sec, nsec = divmod(ns, NS)
     return {'sec': sec, 'nsec': nsec}
 
 
@@ -205,7 +205,7 @@ class Recorder(Node):
                               'parameter output', folder=True)
         self._bag: BagWriter | None = BagWriter(
             output, compression=opts.compression, max_bag_size_bytes=opts.max_bag_size_bytes,
-            max_bag_duration_ns=round(opts.max_bag_duration_s * NS_PER_S),
+            max_bag_duration_ns=round(opts.max_bag_duration_s * NS),
             chunk_size_bytes=opts.chunk_size_bytes)
         self._bag.open()
         self._bag_path = self._bag.path
@@ -474,7 +474,7 @@ def _front_stamp_ns(cdr: bytes) -> int:
     seconds and uint32 nanoseconds after the 4-byte encapsulation, in its byte order."""
     order = 'little' if cdr[1] & 1 else 'big'
     sec = int.from_bytes(cdr[4:8], order, signed=True)
-    return max(0, sec * NS_PER_S + int.from_bytes(cdr[8:12], order))
+    return max(0, sec * NS + int.from_bytes(cdr[8:12], order))
 
 
 class _Intake:

@@ -37,18 +37,12 @@ import yaml
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.metadata import dump_yaml
 from crane_sim.errors import CraneSimError
-from crane_sim.model.params import (
-    CONTROL_NODE,
-    DYNAMICS_NODE,
-    DutyCycle,
-    DynamicsParams,
-    node_parameters,
-    read_params_files,
-)
+from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import actuator_state
-from crane_sim.model.schema import ACTUATORS, max_rates
+from crane_sim.model.schema import ACTUATORS, CONTROL_NODE, DYNAMICS_NODE, max_rates
 from crane_sim.model.shaping import sway_modes
 from crane_sim.model.system import Trajectory
+from crane_sim.params_file import node_parameters, read_params_files
 from crane_sim.report.metrics import envelope
 
 Vec = npt.NDArray[np.float64]
@@ -277,7 +271,7 @@ def run_from_bag(bag: Path, params_files: list[Path] | None) -> tuple[
             parameters disagree with their digest.
     """
     from crane_sim.bag.reader import BagReader
-    from crane_sim.bag.trajectory import stored_parameters, trajectory_from_bag
+    from crane_sim.runs.trajectory import stored_parameters, trajectory_from_bag
     if params_files:
         sections = read_params_files(params_files)
     else:

@@ -32,10 +32,11 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model.enums import Body, InputShaper
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
+from crane_sim.timebase import NS
 
 Vec = npt.NDArray[np.float64]
-NS = 1_000_000_000
 
 JOINTS: tuple[str, ...] = ACTUATORS
 """The controller's joints: the crane's four actuated joints as joint_states names them."""
@@ -849,7 +850,7 @@ class Follower:
         return Tick(self.rates.copy(), desired_q, desired_v, desired_a, q, v, outcome)
 
 
-def design_shapers(params: Any, shaper: str, ei_tolerance: float, rope_length_m: float,
+def design_shapers(params: Any, shaper: InputShaper, ei_tolerance: float, rope_length_m: float,
                    slew_rad: float, rate_hz: float) -> ShaperTable:
     """Per joint the shaper of control_profiles' shaper and tuning (crane_sim.model.shaping)
     for a trajectory whose rope length is rope_length_m (its middle) at slew angle slew_rad:
@@ -860,17 +861,17 @@ def design_shapers(params: Any, shaper: str, ei_tolerance: float, rope_length_m:
         ParameterError: as shaping.shape_cycle (no sway to shape, zvd2 on the particle).
     """
     from crane_sim.model import shaping
-    from crane_sim.model.schema import SHAPERS
-    if shaper == 'none':
+    if shaper is InputShaper.NONE:
         return NO_SHAPING
     if params.gravity_m_per_s2 <= 0.0:
         raise ParameterError(f'parameter shaper = {shaper!r}: without gravity the load does '
                              'not sway; allowed: shaper none, or gravity_m_per_s2 > 0')
-    if shaper in shaping.TWO_MODE and params.load.model != 'rigid_body':
+    if shaper in shaping.TWO_MODE and params.load.model is not Body.RIGID_BODY:
         raise ParameterError(
-            f'parameter shaper = {shaper!r}: a two-mode shaper, and load.model = '
-            f'{params.load.model!r} sways in one mode; allowed: '
-            f'{", ".join(s for s in SHAPERS if s not in shaping.TWO_MODE)} for the particle')
+            f"parameter shaper = '{shaper}': a two-mode shaper, and load.model = "
+            f"'{params.load.model}' sways in one mode; allowed: "
+            f'{", ".join(s.text for s in InputShaper if s not in shaping.TWO_MODE)} for the '
+            'particle')
     radial = (math.cos(slew_rad), math.sin(slew_rad), 0.0)
     tangential = (-math.sin(slew_rad), math.cos(slew_rad), 0.0)
     table = []
@@ -1070,14 +1071,14 @@ class ControllerSetup:
     settings: Settings
     limits: Limits
     joints: tuple[str, ...]
-    shaper: str
+    shaper: InputShaper
     ei_tolerance: float
     trajectory_file: str
     wait_for_subscribers: int
 
     def shapers_for(self) -> Callable[[Vec], ShaperTable] | None:
         """The shaper table of a trajectory's middle positions (None: shaper none)."""
-        if self.shaper == 'none':
+        if self.shaper is InputShaper.NONE:
             return None
 
         def table(q_mid: Vec) -> ShaperTable:
@@ -1107,10 +1108,11 @@ def controller_setup(crane: dict[str, Any], controller: dict[str, Any]) -> Contr
                                                                     dtype=float),
                     _per_actuator('max_rate.', crane), _per_actuator('max_accel.', crane))
     setup = ControllerSetup(dynamics, settings_from_parameters(values), limits, joints,
-                            values.text('shaper'), values.num('shaper_ei_tolerance'),
+                            values.choice('shaper', InputShaper),
+                            values.num('shaper_ei_tolerance'),
                             values.text('trajectory_file'),
                             values.integer('wait_for_subscribers'))
-    if setup.shaper != 'none':   # refuse a shaper the load cannot take at start
+    if setup.shaper is not InputShaper.NONE:   # refuse a shaper the load cannot take now
         design_shapers(dynamics, setup.shaper, setup.ei_tolerance, dynamics.q0[3],
                        dynamics.q0[0], setup.settings.rate_hz)
     return setup

@@ -11,10 +11,10 @@ import pytest
 from ros_helpers import REPO, Children, Observer, node_argv
 from sensor_msgs.msg import JointState
 
-from crane_sim.bag.trajectory import trajectory_from_bag
 from crane_sim.control.loop import closed_loop, controller_settings
 from crane_sim.launcher import LaunchError, run_graph
 from crane_sim.model.scenario import load_scenario
+from crane_sim.runs.trajectory import trajectory_from_bag
 
 GUST = REPO / 'config' / 'benchmarks' / 'gust_during_slew.yaml'
 SHORT = """/**/control_profiles:

@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from crane_sim.model.commanded import command_segments
+from crane_sim.model.enums import InputShaper
 from crane_sim.model.profiles import cycle_segments, to_ns
 from crane_sim.model.scenario import load_scenario
 from crane_sim.runtime import trajectory as tr
@@ -159,7 +160,7 @@ def test_a_goal_succeeds_with_its_end_errors_and_a_shaped_one_names_its_end():
     # 1e-4 of the cubic's end (a 4 s move sampled at 50 Hz; the error is O(dt^2)).
     assert np.abs(f.q_commanded - (Q0 + [0.4, 0.05, 0.1, 0.2])).max() < 1e-4
     scenario = load_scenario([REPO / 'config' / 'antisway_demo.yaml'])
-    shapers = tr.design_shapers(scenario.dynamics, 'zvd', 0.05, 1.5, 0.0, 50.0)
+    shapers = tr.design_shapers(scenario.dynamics, InputShaper.ZVD, 0.05, 1.5, 0.0, 50.0)
     shaped = tr.plan(g, 0, Q0, np.zeros(4), SETTINGS, LIMITS, lambda q: shapers)
     assert shaped.end_s == pytest.approx(4.0 + max(t[-1] for _, t in shapers))
     _, _, outcomes = follow(shaped, 400)
@@ -302,7 +303,7 @@ def test_one_time_evaluation_equals_the_sampled_one():
     """Plan.at (the follower's scalar path) against Plan.sample, shaped and unshaped, before,
     inside and after the trajectory (rounding only: 1e-12)."""
     scenario = load_scenario([REPO / 'config' / 'antisway_demo.yaml'])
-    shapers = tr.design_shapers(scenario.dynamics, 'zvd', 0.05, 1.7, 0.3, 50.0)
+    shapers = tr.design_shapers(scenario.dynamics, InputShaper.ZVD, 0.05, 1.7, 0.3, 50.0)
     g = goal(to(Q0 + [0.2, 0.05, 0.1, 0.2], 2.0, [0.1, 0.0, 0.05, 0.1], [0.0] * 4),
              to(Q0 + [0.4, 0.05, 0.2, 0.4], 4.0, [0.0] * 4, [0.0] * 4))
     for table in (None, lambda q: shapers):

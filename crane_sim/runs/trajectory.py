@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -17,9 +17,15 @@ from crane_sim.bag.metadata import dump_yaml, read_metadata, write_metadata
 from crane_sim.bag.reader import BagReader
 from crane_sim.contract import COMMAND_JOINTS, HOOK_BLOCK, STATE_TOPICS
 from crane_sim.model import kernels as kn
-from crane_sim.model.params import DYNAMICS_NODE, DynamicsParams, node_parameters
-from crane_sim.model.profiles import NS, SegmentTable
-from crane_sim.model.system import Trajectory, output_table, parameter_vector, state_size
+from crane_sim.model.enums import Orientation, Suspension
+from crane_sim.model.params import DynamicsParams
+from crane_sim.model.profiles import SegmentTable
+from crane_sim.model.registry import state_layout
+from crane_sim.model.rotations import bryant_state, matrix_to_bryant
+from crane_sim.model.schema import DYNAMICS_NODE
+from crane_sim.model.system import Trajectory, output_table, parameter_vector
+from crane_sim.params_file import node_parameters
+from crane_sim.timebase import NS, stamp_ns
 
 PARAMETERS_KEY = 'crane_sim.parameters'
 """metadata.yaml custom_data key holding the crane_dynamics parameters as a params file."""
@@ -99,6 +105,15 @@ def crane_prefix(names: set[str], needed: tuple[str, ...],
 
 
 def _params_from(text: str, path: str | Path) -> DynamicsParams:
+    return DynamicsParams.from_parameters(given_parameters(text, path))
+
+
+def given_parameters(text: str, path: str | Path) -> dict[str, Any]:
+    """The crane_dynamics parameters (dotted names) of a bag's custom_data PARAMETERS_KEY.
+
+    Raises:
+        BagError: the text is not a params file.
+    """
     try:
         doc = yaml.safe_load(text)
         sections = {k: v['ros__parameters'] for k, v in doc.items()}
@@ -106,7 +121,7 @@ def _params_from(text: str, path: str | Path) -> DynamicsParams:
         msg = (f'{path}: custom_data {PARAMETERS_KEY} is not a params file '
                f'({type(err).__name__}); give the params files the run used (--params)')
         raise BagError(msg) from err
-    return DynamicsParams.from_parameters(node_parameters(sections, DYNAMICS_NODE))
+    return node_parameters(sections, DYNAMICS_NODE)
 
 
 def _check_joints(path: str | Path, topic: str, msg: object) -> None:
@@ -124,11 +139,6 @@ def _check_joints(path: str | Path, topic: str, msg: object) -> None:
         msg_ = (f'{path}: {topic} has {len(names)} joint names but {sizes[0]} positions and '
                 f'{sizes[1]} velocities')
         raise BagError(msg_)
-
-
-def _stamp_ns(msg: object) -> int:
-    stamp = msg.header.stamp  # type: ignore[attr-defined]
-    return int(stamp.sec) * NS + int(stamp.nanosec)
 
 
 def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
@@ -155,7 +165,7 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
                                'files the run used (--params)')
             params = _params_from(text, path)
         names = {t.name for t in reader.topics}
-        needed = _NEEDED + ((HOOK_BLOCK.name,) if params.suspension.suspension == 'four_slings'
+        needed = _NEEDED + ((HOOK_BLOCK.name,) if params.suspension.kind is Suspension.FOUR_SLINGS
                             else ())
         prefix = crane_prefix(names, needed, namespace)
         if prefix is None:
@@ -171,7 +181,7 @@ def trajectory_from_bag(path: str | Path, params: DynamicsParams | None = None,
             decoded = reader.deserialize(msg.cdr, msg.msgtype)
             if msg.topic.endswith('joint_states'):
                 _check_joints(path, msg.topic, decoded)
-            data[msg.topic[len(prefix):]][_stamp_ns(decoded)] = decoded
+            data[msg.topic[len(prefix):]][stamp_ns(decoded.header.stamp)] = decoded
     stamps = sorted(set.intersection(*(set(d) for d in data.values())))
     if len(stamps) < 2:
         raise BagError(f'{path}: fewer than two complete steps on {prefix}')
@@ -187,7 +197,8 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
     n = len(stamps)
     t_ns = np.array(stamps, dtype=np.int64)
     q, v = np.zeros((n, 4)), np.zeros((n, 4))
-    ny = state_size(params)
+    layout = state_layout(params)   # where each part of the state goes, by name
+    ny = layout.size
     states = np.zeros((n, ny))
     r_h = params.load.hook_offset()
     for k, stamp in enumerate(stamps):
@@ -208,26 +219,22 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
         hook_msg = data['load/hook'][stamp].point  # type: ignore[attr-defined]
         hook = np.array([hook_msg.x, hook_msg.y, hook_msg.z])
         y = states[k]
-        if params.load.model == 'rigid_body' and params.load.coupling == 'full':
-            y[:3], y[3:6] = com, v_com
+        if 'com' in layout:   # the full rigid body integrates its centre of mass
+            y[layout.slice('com')], y[layout.slice('com_vel')] = com, v_com
         else:
-            y[:3], y[3:6] = hook, v_com + rot @ np.cross(w, r_h)
-        if HOOK_BLOCK.name in data:
+            y[layout.slice('hook')] = hook
+            y[layout.slice('hook_vel')] = v_com + rot @ np.cross(w, r_h)
+        if 'block' in layout:
             block = data[HOOK_BLOCK.name][stamp]
-            at = ny - 6
-            y[at:at + 3] = _point(block.pose.pose.position)  # type: ignore[attr-defined]
-            y[at + 3:at + 6] = _point(block.twist.twist.linear)  # type: ignore[attr-defined]
-        if params.load.model == 'particle':
-            continue
-        if params.load.orientation == 'quaternion':
-            y[6:10], y[10:13] = quat, w
-        else:
-            theta = math.asin(max(-1.0, min(1.0, rot[0, 2])))
-            psi = math.atan2(-rot[1, 2], rot[2, 2])
-            phi = math.atan2(-rot[0, 1], rot[0, 0])
-            ct, st, cf, sf = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
-            dpsi = (cf * w[0] - sf * w[1]) / ct
-            y[6:12] = (psi, theta, phi, dpsi, sf * w[0] + cf * w[1], w[2] - st * dpsi)
+            y[layout.slice('block')] = _point(
+                block.pose.pose.position)  # type: ignore[attr-defined]
+            y[layout.slice('block_vel')] = _point(
+                block.twist.twist.linear)  # type: ignore[attr-defined]
+        if 'quat' in layout:
+            y[layout.slice('quat')], y[layout.slice('omega')] = quat, w
+        elif 'bryant' in layout:
+            at = layout.offset('bryant')
+            y[at:at + 6] = bryant_state(matrix_to_bryant(rot), w)
     dt = np.diff(t_ns) / NS
     accel = np.zeros((n, 4))
     accel[:-1] = np.diff(v, axis=0) / dt[:, None]
@@ -240,7 +247,7 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
     for k in range(n):
         kn.rhs(t_ns[k] / NS, states[k], segs.t[k], q[k], v[k], accel[k], p, dy, auxes[k])
     table = output_table(t_ns, states, auxes, segs, p,
-                         unwrap=params.load.orientation == 'quaternion')
+                         unwrap=params.load.orientation is Orientation.QUATERNION)
     return Trajectory(t_ns, table)
 
 
