@@ -23,7 +23,7 @@ from crane_sim.model import schema
 Vec = npt.NDArray[np.float64]
 
 _C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
-CONTROLLER_NODE = 'antisway_controller'
+CONTROLLER_NODE = schema.ANTISWAY_NODE
 
 
 class Reference(NamedTuple):

@@ -116,7 +116,12 @@ def _s(name: str, default: str, description: str, choices: tuple[str, ...]) -> P
 
 DYNAMICS_NODE = 'crane_dynamics'
 CONTROL_NODE = 'control_profiles'
-NODES: tuple[str, ...] = (DYNAMICS_NODE, CONTROL_NODE, 'recorder', 'replay')
+ANTISWAY_NODE = 'antisway_controller'
+"""Node name of the controller in the loop (crane_sim.nodes.antisway_controller)."""
+TRAJECTORY_NODE = 'crane_trajectory_controller'
+"""Node name of the trajectory controller (crane_sim.nodes.trajectory_controller)."""
+NODES: tuple[str, ...] = (DYNAMICS_NODE, CONTROL_NODE, ANTISWAY_NODE, TRAJECTORY_NODE,
+                          'recorder', 'replay')
 """The names of crane_sim's nodes, as params-file sections name them."""
 
 MIN_RATE_HZ = 1e-3
@@ -497,9 +502,6 @@ ANTISWAY_CONTROLLER: tuple[ParamSpec, ...] = (
 )
 """antisway_controller (and crane-sim simulate --commander): the controller in the loop, its
 design, and the sensors' realism. The reference motion is control_profiles' duty cycle."""
-TRAJECTORY_NODE = 'crane_trajectory_controller'
-"""Node name of the trajectory controller (crane_sim.nodes.trajectory_controller)."""
-
 TRAJECTORY_CONTROLLER: tuple[ParamSpec, ...] = (
     _f('rate_hz', 50.0, 'Hz', "command rate: one command per crane step (the crane's rate_hz)",
        MIN_RATE_HZ, 10000.0),

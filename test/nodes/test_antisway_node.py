@@ -4,6 +4,7 @@ controller that returns NaN stops the run with the reason, the crane not moved b
 commander on crane/command stops the node, naming it."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -126,5 +127,8 @@ def test_another_commander_stops_the_node_naming_it(ros_env, tmp_path):
             assert node.wait() == 2, node.output[-3000:]
     finally:
         observer.close()
-    assert 'another commander publishes crane/command (/second_commander): one commander at ' \
-        'a time; stopping' in node.stderr, node.output[-3000:]
+    # The other publisher by name once discovery has it (it may not have yet: said so).
+    said = re.search(r'another commander publishes crane/command \((.*)\): one commander at '
+                     r'a time; stopping', node.stderr)
+    assert said and said[1] in ('/second_commander', 'a node not yet discovered by name'), \
+        node.output[-3000:]
