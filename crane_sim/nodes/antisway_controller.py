@@ -11,7 +11,8 @@ and control_profiles sections of the same params files, so the node and an offli
 repeated with the time of the last measurement (a lockstep crane waiting for its command) is
 answered again with the same command. A controller that raises, or returns NaN or a rate beyond
 its max_rate.* limit, is not obeyed: the node holds (publishes no more commands, so a lockstep
-crane waits) and reports ERROR on diagnostics, naming the controller and what it returned.
+crane waits) and reports ERROR on diagnostics, naming the controller and what it returned
+(repeated every wall second while it holds).
 One commander at a time: if another node publishes crane/command (at the first command, and
 once a simulated second after), the node stops, naming it.
 
@@ -25,6 +26,8 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, Vector3Stamped
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -49,6 +52,8 @@ from crane_sim.timebase import NS
 TOPICS = {'joint_states': JointState, 'load/sway': Vector3Stamped,
           'load/sway_rate': Vector3Stamped, 'load/hook': PointStamped}
 """What the controller measures, by topic."""
+FAILURE_REPEAT_S = 1.0
+"""Period of the ERROR status repeated while the node holds after a failure, wall s."""
 
 
 def _stamp(msg: Any) -> int:
@@ -150,11 +155,16 @@ class AntiswayController(Node):
         except ControllerError as err:
             self.failure = f'{err}; holding: no more commands'
             self.get_logger().error(self.failure)
-            self._diag.publish(conversions.build(DiagnosticArray, {
+            report = conversions.build(DiagnosticArray, {
                 'header': {'stamp': contract.stamp(t), 'frame_id': ''},
                 'status': [{'level': contract.DIAGNOSTIC_ERROR, 'name': CONTROLLER_NODE,
                             'message': self.failure, 'hardware_id': 'crane_sim',
-                            'values': []}]}))
+                            'values': []}]})
+            self._diag.publish(report)
+            # Repeated every wall second (as diagnostic_updater does), so a subscriber that
+            # discovers the node later, or the held crane's, still hears why.
+            self.create_timer(FAILURE_REPEAT_S, lambda: self._diag.publish(report),
+                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
             return
         if self._commands % max(1, round(NS / step)) == 0:
             _ros.check_single_commander(self, contract.COMMAND.name)

@@ -43,16 +43,22 @@ def law(slew: float, rate: float) -> float:
 
 
 def test_the_documented_feedback_controller_runs_in_lockstep(ros_env, tmp_path, observer):
-    for topic, cls in (('joint_states', JointState), ('crane/command', JointState),
-                       ('clock', Clock), ('diagnostics', DiagnosticArray)):
-        observer.subscribe(topic, cls, depth=1000)
+    subscriptions = {topic: observer.subscribe(topic, cls, depth=1000) for topic, cls in (
+        ('joint_states', JointState), ('crane/command', JointState), ('clock', Clock),
+        ('diagnostics', DiagnosticArray))}
     with Children(ros_env, tmp_path) as kids:
+        # The controller first, and matched to this observer's crane/command subscription
+        # before the crane starts: its first command (stamped t_1) is published as soon as the
+        # initial state arrives, and a subscription matched later would miss it.
+        controller = kids.start('controller', [sys.executable, str(EXAMPLE)])
+        observer.spin_until(lambda: subscriptions['crane/command'].get_publisher_count() >= 1,
+                            timeout=120.0, what="the controller's crane/command publisher",
+                            children=[controller])
         # wait_for_subscribers 2: the controller and this observer get the initial state.
         crane = kids.start('dynamics', node_argv(
             'dynamics', '--params-file', str(CONFIG / 'antisway_demo.yaml'), '-p',
             'lockstep:=true', '-p', 'real_time_factor:=0.0', '-p', 'wait_for_subscribers:=2',
             '-p', f'stop_at_s:={STOP_S}', '-p', 'diagnostics_rate_hz:=5.0'))
-        controller = kids.start('controller', [sys.executable, str(EXAMPLE)])
         observer.spin_until(
             lambda: diag_values(observer.last('diagnostics')).get('state') == 'paused',
             timeout=120.0, what=f'the crane paused at stop_at_s = {STOP_S}',

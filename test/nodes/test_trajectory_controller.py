@@ -95,7 +95,12 @@ def graph(ros_env, tmp_path, observer):
         ctl = kids.start('controller', node_argv(
             'trajectory_controller', '--params-file', str(DEMO), '--params-file',
             str(CONTROLLER)))
-        yield Client(observer, [dyn, ctl]), [dyn, ctl]
+        client = Client(observer, [dyn, ctl])
+        # The tests read the crane's state: wait until this observer hears it (its
+        # subscription may match the crane's publisher after the action server is ready).
+        observer.spin_until(lambda: observer.last('joint_states') is not None,
+                            what='the first joint_states', children=[dyn, ctl])
+        yield client, [dyn, ctl]
 
 
 def test_goals_earn_the_codes_control_msgs_defines(graph, observer):
