@@ -236,6 +236,23 @@ DYNAMICS: tuple[ParamSpec, ...] = (
        low_open=True),
 )
 
+EXECUTORS: tuple[str, ...] = ('single_threaded', 'events')
+"""Values of the nodes' parameter executor: rclpy's SingleThreadedExecutor, or
+rclpy.experimental.EventsExecutor (docs/ros.md, "Speed")."""
+EXECUTOR = _s('executor', 'single_threaded', 'the rclpy executor serving the node, read at'
+              ' start: single_threaded (SingleThreadedExecutor) or events'
+              ' (rclpy.experimental.EventsExecutor: fewer wake-ups; refused where the installed'
+              ' rclpy lacks it)', EXECUTORS)
+"""The parameter executor, shared by crane_dynamics and the commanders; offline runs ignore
+it."""
+COMMANDS_AHEAD = ParamSpec(
+    'commands_ahead', 'int', 0, 'periods', 'publish each command this many command periods'
+    ' before its stamp, so that a lockstep crane holds it before it asks (no round trip a'
+    ' step); 0: on the tick just before it. A crane without lockstep applies commands as they'
+    ' arrive, this many periods early: use it with lockstep (crane-sim run does)', 0, 100)
+"""The parameter commands_ahead of the feed-forward commanders (docs/ros.md, "Command
+semantics"); offline runs ignore it."""
+
 DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
     ParamSpec('stop_at_s', 'float', 0.0, 's', 'pause once simulation time reaches this'
               ' (the end of a run started by crane-sim run); 0: never', 0.0, 1e7),
@@ -268,6 +285,7 @@ DYNAMICS_NODE_ONLY: tuple[ParamSpec, ...] = (
               ' this many subscriptions (a controller, a recorder) have matched joint_states and'
               ' those of every topic have settled (1 s unchanged), so that each of them gets the'
               ' initial state; offline runs ignore it', 0, 1000),
+    EXECUTOR,
 )
 """crane_dynamics parameters of how a run through ROS is driven, not of the model: offline
 runs accept them, so one params file serves both, and check the duty cycle against max_rate.*
@@ -358,6 +376,8 @@ CONTROL_PROFILES: tuple[ParamSpec, ...] = (
     ParamSpec('wait_for_subscribers', 'int', 0, '', 'start the cycle only once this many'
               ' subscriptions (the crane, a recorder) have matched crane/command, so that each'
               ' of them gets the first command; offline runs ignore it', 0, 1000),
+    COMMANDS_AHEAD,
+    EXECUTOR,
 ) + tuple(spec for a in ACTUATORS for spec in _pulse_specs(a))
 
 

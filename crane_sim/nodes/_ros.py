@@ -19,13 +19,13 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning
-from crane_sim.model.schema import ParamSpec
+from crane_sim.model.schema import EXECUTORS, ParamSpec
 from crane_sim.params_file import read_params_file
 
 _TYPES = {
@@ -110,6 +110,50 @@ def refuse_unknown(node: Node, known: set[str]) -> None:
         raise ParameterError(
             f'{node.get_name()}: unknown parameter {unknown[0]} = '
             f'{_override(node, unknown[0])!r}; known: ' + ', '.join(sorted(known)))
+
+
+def make_executor(node: Node, name: str) -> Executor:
+    """The executor the parameter `executor` names (schema.EXECUTORS), serving node.
+
+    Raises:
+        ParameterError: an executor this rclpy lacks (rclpy.experimental.EventsExecutor came
+            with Jazzy), with the reason; it is never replaced by another silently.
+    """
+    if name == 'single_threaded':
+        executor: Executor = SingleThreadedExecutor(context=node.context)
+    elif name == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError as err:
+            raise ParameterError(
+                f'{node.get_name()}: parameter executor = {name!r}: this rclpy has no '
+                f'rclpy.experimental.EventsExecutor ({err}); allowed: single_threaded') from err
+        executor = EventsExecutor(context=node.context)
+    else:   # the schema's check refuses it first
+        raise ParameterError(f'{node.get_name()}: parameter executor = {name!r}; allowed: '
+                             + ', '.join(EXECUTORS))
+    executor.add_node(node)
+    return executor
+
+
+SPIN_SLICE_S = 0.1
+"""spin() serves callbacks in slices of at most this long, s: between them Python handles a
+signal (EventsExecutor.spin() holds the interpreter in C++, deaf to SIGINT and SIGTERM)."""
+
+
+def spin(node: Node) -> None:
+    """Spin node on the executor make_executor gave it, until shutdown."""
+    executor = node.executor
+    assert executor is not None, 'make_executor(node, ...) first'
+    while rclpy.ok(context=node.context):
+        executor.spin_once(timeout_sec=SPIN_SLICE_S)
+
+
+def refuse_fixed(params: list[Parameter], fixed: Iterable[str]) -> str:
+    """Why a live change of parameters read at start only is refused ('' if none is set)."""
+    named = sorted({p.name for p in params} & set(fixed))
+    return (f'{", ".join(named)}: read at start only; restart the node to change it'
+            if named else '')
 
 
 def check_single_commander(node: Node, topic: str) -> None:

@@ -87,7 +87,8 @@ class ControlProfiles(Node):
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
         self._flat = _ros.read(self, schema.CONTROL_PROFILES)
         self._crane = crane_parameters(_ros.params_files(_ros.argv()))
-        self.cycle = checked_cycle(self._flat, self._crane)
+        self.cycle = checked_cycle(self._flat, self._crane)   # commands_ahead, executor too
+        self._executor = _ros.make_executor(self, self._flat['executor'])
         self._origin_ns: int | None = None
         self._last_tick = -1
         self._last_clock_ns = -1
@@ -131,8 +132,15 @@ class ControlProfiles(Node):
         self._last_clock_ns = t
         tick = (t - self._origin_ns) // self.period_ns
         if tick > self._last_tick or repeated:
+            # The command for the next tick, and commands_ahead more: those not sent yet (a
+            # repeated clock: all again, the crane has lost or not yet taken one).
+            ahead = self._flat['commands_ahead']
+            first = tick + 1 if repeated else max(tick + 1, self._last_tick + 2 + ahead)
+            if self._last_tick < 0 or tick > self._last_tick + 1:
+                first = tick + 1   # a start, a restart, or ticks missed
             self._last_tick = tick
-            self.publish_command(self._origin_ns + (tick + 1) * self.period_ns)
+            for k in range(first, tick + 2 + ahead):
+                self.publish_command(self._origin_ns + k * self.period_ns)
 
     def publish_command(self, stamp_ns: int) -> None:
         """Publish the command stamped stamp_ns: the cycle's rates at that time."""
@@ -145,6 +153,9 @@ class ControlProfiles(Node):
         self.commands_published += 1
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        fixed = _ros.refuse_fixed(params, ('executor',))
+        if fixed:
+            return SetParametersResult(successful=False, reason=fixed)
         flat = _ros.candidate(self._flat, [p for p in params if p.name != 'use_sim_time'])
         try:
             cycle = checked_cycle(flat, self._crane)   # the check the same values get at start
@@ -162,7 +173,7 @@ def main(args: list[str] | None = None) -> int:
     """Run control_profiles (python -m crane_sim.nodes.control_profiles --ros-args ...)."""
     parameters = ('parameters (tabled with their meaning in docs/interface.md#parameters):\n'
                   + _ros.spec_lines(schema.CONTROL_PROFILES))
-    return _ros.run_main(ControlProfiles, args,
+    return _ros.run_main(ControlProfiles, args, spin=_ros.spin,
                          help_text=_ros.usage('control_profiles', __doc__ or '', parameters))
 
 

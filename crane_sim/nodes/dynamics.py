@@ -30,7 +30,6 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -109,8 +108,7 @@ class CraneDynamics(Node):
                                                        _ros.read(self, NODE_PARAMETERS))
         self._pending: tuple[DynamicsParams, NodeOptions] | None = None
         self._pending_names: list[str] = []
-        self._executor = SingleThreadedExecutor(context=self.context)
-        self._executor.add_node(self)
+        self._executor = _ros.make_executor(self, self._own['executor'])
 
         names = [t.name for t in contract.STATE_TOPICS]
         self._state_pubs: dict[str, Any] = {}
@@ -290,6 +288,9 @@ class CraneDynamics(Node):
         return response
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        fixed = _ros.refuse_fixed(params, ('executor',))
+        if fixed:
+            return SetParametersResult(successful=False, reason=fixed)
         own = {spec.name for spec in NODE_PARAMETERS}
         names = {p.name for p in params}
         later = sorted(names - LIVE_PARAMETERS)
@@ -387,8 +388,19 @@ class CraneDynamics(Node):
         if self._paused or self._failure:
             return False
         if self.options.lockstep:
-            return self._queue.ready(self.sim.t_ns + self._step_ns)
+            target = self.sim.t_ns + self._step_ns
+            if not self._queue.ready(target):
+                self._take_commands()
+            return self._queue.ready(target)
         return True
+
+    def _take_commands(self) -> None:
+        """Take every command waiting, without a round of the executor (its wait set costs
+        more than the take: docs/ros.md, "Speed")."""
+        handle = self._command_sub.handle
+        with handle:
+            while (taken := handle.take_message(JointState, False)) is not None:
+                self._on_command(taken[0])
 
     def _idle(self) -> None:
         """Not stepping: serve callbacks, keep the clock and the diagnostics alive."""
