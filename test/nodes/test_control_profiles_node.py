@@ -87,6 +87,33 @@ def test_commands_are_the_cycle_rates_at_the_next_tick(ros_env, tmp_path, observ
         assert stamp_ns(observer.last('crane/command')) == STEP_NS
 
 
+def test_commands_ahead_are_sent_once_each_before_their_tick(ros_env, tmp_path, observer):
+    """commands_ahead 2: the first tick sends the commands of the next three ticks, every
+    later tick one more; the same stamps and rates as without (the cycle at each stamp)."""
+    cycle = cycle_of(PAPER)
+    with Children(ros_env, tmp_path) as kids:
+        controller = kids.start('control', node_argv('control_profiles', '--params-file',
+                                                     str(PAPER), '-p', 'commands_ahead:=2'))
+        crane = FakeCrane(observer, controller)
+        crane.tick(0)   # publishes the clock until the first command is heard
+        observer.spin_until(lambda: {STEP_NS, 2 * STEP_NS, 3 * STEP_NS} <= {
+            stamp_ns(m) for _, m in observer.messages['crane/command']},
+            what='the first three commands', children=[controller])
+        for k in range(1, 6):
+            crane.pub.publish(conversions.build(Clock, {'clock': contract.stamp(k * STEP_NS)}))
+            observer.spin_until(lambda: (k + 3) * STEP_NS in {
+                stamp_ns(m) for _, m in observer.messages['crane/command']},
+                what=f'the command after tick {k}', children=[controller])
+        # Answers to the clock of t = 0 repeated before the first command was heard resend the
+        # first three; every later command is sent once, on the tick commands_ahead before.
+        later = [stamp_ns(m) for _, m in observer.messages['crane/command']
+                 if stamp_ns(m) > 3 * STEP_NS]
+        assert later == [(k + 3) * STEP_NS for k in range(1, 6)]
+        for _, m in observer.messages['crane/command']:
+            _, rates, _ = actuator_state(cycle, (0.0,) * 4, stamp_ns(m) / NS)
+            assert list(m.velocity) == pytest.approx(list(rates), abs=1e-15)
+
+
 @pytest.mark.parametrize('repeat', [True, False])
 def test_repeat_starts_the_cycle_again(ros_env, tmp_path, observer, repeat):
     params = tmp_path / 'cycle.yaml'
@@ -137,18 +164,25 @@ def test_a_shaper_the_load_cannot_take_stops_the_node_with_the_reason(ros_env, t
     assert 'parameter shaper = ' in node.stderr and reason in node.stderr
 
 
-def test_lockstep_through_ros_equals_the_offline_run(ros_env, tmp_path, observer):
-    """The paper's cycle through the real graph, as fast as it goes, against simulate()."""
+@pytest.mark.parametrize('executor, ahead', [('single_threaded', 0), ('events', 0),
+                                             ('single_threaded', 1), ('events', 2)])
+def test_lockstep_through_ros_equals_the_offline_run(ros_env, tmp_path, observer, executor,
+                                                     ahead):
+    """The paper's cycle through the real graph, as fast as it goes, against simulate(): with
+    either executor (both nodes), the commands on the tick before their stamp or ahead."""
     hook = observer.subscribe('load/hook', PointStamped, depth=5000)
     observer.subscribe('diagnostics', DiagnosticArray, depth=100)
     with Children(ros_env, tmp_path) as kids:
         dyn = kids.start('dynamics', node_argv(
             'dynamics', '--params-file', str(PAPER), '-p', 'lockstep:=true',
-            '-p', 'real_time_factor:=0.0', '-p', 'stop_at_s:=50.0'))
+            '-p', 'real_time_factor:=0.0', '-p', 'stop_at_s:=50.0', '-p',
+            f'executor:={executor}'))
         # The crane waits for its first command: start the controller once we listen.
         observer.spin_until(lambda: hook.get_publisher_count() > 0, what='load/hook match',
                             children=[dyn])
-        ctl = kids.start('control', node_argv('control_profiles', '--params-file', str(PAPER)))
+        ctl = kids.start('control', node_argv('control_profiles', '--params-file', str(PAPER),
+                                              '-p', f'executor:={executor}',
+                                              '-p', f'commands_ahead:={ahead}'))
 
         def at_the_end() -> bool:
             last = observer.last('diagnostics')
