@@ -1,39 +1,49 @@
 """Benchmark of the ROS nodes: prints figures, asserts nothing.
 
-    python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced] [--params FILE] [--repeats 3]
-        [--commanders-only] [--rounds 3]
+    python benchmarks/bench_nodes.py [--repeats 5] [--paced-s 30] [--skip-paced] [--params FILE]
+        [--rows ROW,...] [--commanders-only] [--rounds 3]
 
 --params runs the graph on another complete params file, e.g.
 config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra topics included).
 
-1. Lockstep, free running (real_time_factor 0): crane_dynamics and control_profiles in two
-   processes over the paper's 50 s cycle at the default 50 Hz with the full rigid-body model;
-   the real-time factor achieved, and CPU seconds per simulated second of each process.
-2. Paced at real_time_factor 1.0 for --paced-s seconds (lockstep, with the controller): the
-   achieved step rate, and the step-period jitter p50/p99/max as the crane measures it (the
-   wall time between the starts of consecutive steps) and as a subscriber in a third process
-   sees it (the arrival of `clock`, transport included).
+1. The table (ROWS): the paper's 50 s cycle, lockstep, free running, at 50 Hz with the full
+   rigid-body model, each row --repeats times, interleaved, the median with the load average
+   beside every run. The crane with control_profiles in two processes, no recorder (the
+   real-time factor from the first step to the end, and CPU seconds per simulated second of
+   each process), and `crane-sim run` recorded (crane_sim.launcher.run_graph: the real-time
+   factor from its first progress line, 10 s, to the end of the cycle); each with the
+   executor (single_threaded, events) and the commands ahead (0, 1) of its row, and the pair
+   with two CPU hogs (busy loops this benchmark starts) beside it. The row COMPOSED_ROW is
+   `crane-sim run --composed`: it runs where run_graph takes `composed`.
+2. Paced at real_time_factor 1.0 for --paced-s seconds (lockstep, with the controller, commands
+   one period ahead), without and with the two hogs: the achieved step rate and its error, the
+   step-period jitter p50/p99/max as the crane measures it (the wall time between the starts
+   of consecutive steps) and as a subscriber in a third process sees it (the arrival of
+   `clock`, transport included).
 3. Where the time of one step goes, in this process: integration, the contract's field
    mappings, serializing them (the node's CDR templates, crane_sim.nodes.serialized),
    publishing the bytes; and, for scale, rclpy's own way (filling messages, publishing them).
-4. The commanders side by side: `crane-sim run --no-record` (crane_sim.launcher.run_graph:
-   lockstep, free running; the recorder's load is another matter) of the paper's cycle with
-   control_profiles and with the trajectory controller following the same cycle written as a
-   trajectory (config/trajectories/paper_cycle.yaml), interleaved in --rounds rounds; each
-   run's wall time and real-time factor with the load average beside it, and the ratio of the
-   medians.
+4. The commanders side by side (--commanders-only): `crane-sim run --no-record` of the paper's
+   cycle with control_profiles and with the trajectory controller following the same cycle
+   written as a trajectory (config/trajectories/paper_cycle.yaml), interleaved in --rounds
+   rounds; each run's wall time and real-time factor with the load average beside it, and the
+   ratio of the medians.
 
-Each run gets ROS_DOMAIN_ID from the environment (scripts/env.sh sets one) and keeps DDS on
-loopback.
+Every run takes a ROS domain of its own (held by a lock file, as the tests take theirs) and
+keeps DDS on loopback.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
+import inspect
 import os
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -46,10 +56,54 @@ PARAMS = [PAPER]
 """The params file the graph runs (--params)."""
 
 
+DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'crane_sim_ros_domains'
+"""Lock files of the ROS domains in use (test/conftest.py takes its domains here too)."""
+
+
+@contextlib.contextmanager
+def own_domain():
+    """ROS_DOMAIN_ID set to a domain no one else holds (1..100, 61 left to crane-sim run),
+    for the block."""
+    DOMAIN_LOCKS.mkdir(exist_ok=True)
+    before = os.environ.get('ROS_DOMAIN_ID')
+    while True:
+        for domain in [1 + (i + os.getpid()) % 100 for i in range(100)]:
+            if domain == 61:
+                continue
+            handle = (DOMAIN_LOCKS / f'{domain}.lock').open('w')
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                handle.close()
+                continue
+            os.environ['ROS_DOMAIN_ID'] = str(domain)
+            try:
+                yield domain
+            finally:
+                handle.close()
+                if before is None:
+                    os.environ.pop('ROS_DOMAIN_ID', None)
+                else:
+                    os.environ['ROS_DOMAIN_ID'] = before
+            return
+        time.sleep(0.5)
+
+
+@contextlib.contextmanager
+def hogs(n: int):
+    """n busy loops in processes of their own beside the block (0: none)."""
+    procs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+
+
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    env.setdefault('ROS_DOMAIN_ID', '61')
     env['PYTHONUNBUFFERED'] = '1'
     return env
 
@@ -59,16 +113,56 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def _load() -> float:
+    return os.getloadavg()[0]
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row of the table: what runs, how it is served, what runs beside it."""
+
+    name: str
+    recorded: bool        # crane-sim run with its recorder; else the pair without one
+    executor: str         # the crane's and the commander's parameter executor
+    ahead: int            # control_profiles' commands_ahead
+    hogs: int = 0         # busy loops beside it
+    composed: bool = False  # crane-sim run --composed (one process)
+
+
+ROWS = (
+    Row('pair, single_threaded, ahead 0', False, 'single_threaded', 0),
+    Row('pair, events, ahead 0', False, 'events', 0),
+    Row('pair, single_threaded, ahead 1', False, 'single_threaded', 1),
+    Row('pair, events, ahead 1', False, 'events', 1),
+    Row('pair, single_threaded, ahead 0, 2 hogs', False, 'single_threaded', 0, hogs=2),
+    Row('pair, single_threaded, ahead 1, 2 hogs', False, 'single_threaded', 1, hogs=2),
+    Row('pair, events, ahead 1, 2 hogs', False, 'events', 1, hogs=2),
+    Row('run recorded, single_threaded, ahead 0', True, 'single_threaded', 0),
+    Row('run recorded, single_threaded, ahead 1', True, 'single_threaded', 1),
+    Row('run recorded, events, ahead 1', True, 'events', 1),
+)
+COMPOSED_ROW = Row('run recorded --composed', True, 'single_threaded', 1, composed=True)
+"""The place of `crane-sim run --composed` in the table: run where run_graph takes composed."""
+GOALS = {False: 40.0, True: 25.0}
+"""Goals of the real-time factor: the pair unrecorded, crane-sim run recorded (issue 21); with
+two hogs the pair's goal is 15, composed 40."""
+
+
+def _goal(row: Row) -> float:
+    return 15.0 if row.hogs else 40.0 if row.composed else GOALS[row.recorded]
+
+
 class Graph:
     """crane_dynamics and control_profiles as processes, and an observer in this one."""
 
-    def __init__(self, *dyn_args: str) -> None:
+    def __init__(self, executor: str, *dyn_args: str) -> None:
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
         self.env = _env()
+        self.executor_name = executor
         self.logs = Path(tempfile.mkdtemp(prefix='bench_nodes_'))
         self.context = Context()
         rclpy.init(context=self.context, domain_id=int(self.env['ROS_DOMAIN_ID']), args=[])
@@ -83,7 +177,8 @@ class Graph:
         self._clock_sub = None
         self._clock_type = Clock
         self.procs: list[subprocess.Popen] = []
-        self._start('dynamics', ['--params-file', str(PARAMS[0]), *dyn_args])
+        self._start('dynamics', ['--params-file', str(PARAMS[0]), '-p',
+                                 f'executor:={executor}', *dyn_args])
 
     def watch_clock(self) -> None:
         def keep(msg: object) -> None:
@@ -97,8 +192,10 @@ class Graph:
             [sys.executable, '-m', f'crane_sim.nodes.{module}', '--ros-args', *args],
             env=self.env, stdout=log, stderr=subprocess.STDOUT))
 
-    def start_controller(self) -> None:
-        self._start('control_profiles', ['--params-file', str(PARAMS[0])])
+    def start_controller(self, ahead: int) -> None:
+        self._start('control_profiles', ['--params-file', str(PARAMS[0]), '-p',
+                                         f'executor:={self.executor_name}', '-p',
+                                         f'commands_ahead:={ahead}'])
 
     def spin_until(self, condition, limit: float = 300.0) -> None:
         end = time.monotonic() + limit
@@ -118,28 +215,26 @@ class Graph:
 
     def close(self) -> None:
         import rclpy
+
+        from crane_sim.launcher import stop_process
         for proc in self.procs:
-            proc.send_signal(2)
-        for proc in self.procs:
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            stop_process(proc)
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
 
-def lockstep_free(sim_s: float) -> float:
-    """One free-running lockstep run of sim_s simulated seconds; returns its real-time factor."""
-    graph = Graph('-p', 'lockstep:=true', '-p', 'real_time_factor:=0.0',
+def pair_run(row: Row, sim_s: float) -> dict[str, float]:
+    """One free-running lockstep run of the crane and control_profiles, no recorder, sim_s
+    simulated seconds: its real-time factor, the crane's step cost and wait per step (its
+    diagnostics), CPU per simulated second of each process."""
+    graph = Graph(row.executor, '-p', 'lockstep:=true', '-p', 'real_time_factor:=0.0',
                   '-p', f'stop_at_s:={float(sim_s)!r}', '-p', 'diagnostics_rate_hz:=1.0')
     try:
         graph.spin_until(lambda: graph.node.count_publishers('/joint_states') > 0)
         graph.spin_until(lambda: bool(graph.diag))   # waiting for the first command
         dyn, = graph.procs
-        graph.start_controller()
+        graph.start_controller(row.ahead)
         ctl = graph.procs[1]
         graph.spin_until(lambda: any(float(graph.values(i).get('sim_time_s', 0)) > 0
                                      for i in range(len(graph.diag))))
@@ -151,65 +246,117 @@ def lockstep_free(sim_s: float) -> float:
         last = len(graph.diag) - 1
         sim = float(graph.values(last)['sim_time_s']) - float(graph.values(first)['sim_time_s'])
         wall = graph.diag[last][0] - graph.diag[first][0]
-        costs = [graph.values(i) for i in range(first, last + 1)]
-        v = max(costs, key=lambda values: float(values.get('step_cost_ms_mean', 0)))
-        mean_cost = np.mean([float(c['step_cost_ms_mean']) for c in costs
-                             if float(c.get('step_cost_ms_mean', 0)) > 0])
-        print(f'1. lockstep, free running, {PARAMS[0].name}, 50 Hz, controller in its own '
-              'process')
-        print(f'   real-time factor          {sim / wall:8.2f}   ({sim:.0f} s simulated in '
-              f'{wall:.2f} s wall, goal >= 20; load average {os.getloadavg()[0]:.2f})')
-        print(f'   step cost (crane)         {mean_cost:8.3f} ms mean over the diagnostics '
-              f'windows, worst window {float(v["step_cost_ms_mean"]):.3f} ms (integration '
-              f'{float(v["integrate_cost_ms_mean"]):.3f} ms of it), max step '
-              f'{max(float(c["step_cost_ms_max"]) for c in costs):.3f} ms')
-        print(f'   CPU per simulated second  crane {(cpu1[0] - cpu0[0]) / sim:.3f} s, '
-              f'controller {(cpu1[1] - cpu0[1]) / sim:.3f} s')
-        return sim / wall
+        windows = [graph.values(i) for i in range(first + 1, last + 1)]
+        mean = {key: float(np.mean([float(w[key]) for w in windows if key in w]))
+                for key in ('step_cost_ms_mean', 'integrate_cost_ms_mean',
+                            'command_wait_ms_mean')}
+        return {'factor': sim / wall, 'step_ms': mean['step_cost_ms_mean'],
+                'integrate_ms': mean['integrate_cost_ms_mean'],
+                'wait_ms': mean['command_wait_ms_mean'],
+                'cpu_crane': (cpu1[0] - cpu0[0]) / sim, 'cpu_ctl': (cpu1[1] - cpu0[1]) / sim}
     finally:
         graph.close()
 
 
-def paced(seconds: float) -> None:
-    graph = Graph('-p', 'lockstep:=true', '-p', 'real_time_factor:=1.0',
-                  '-p', f'stop_at_s:={float(seconds)!r}', '-p', 'diagnostics_rate_hz:=1.0')
-    try:
-        graph.watch_clock()
-        graph.spin_until(lambda: graph.node.count_publishers('/joint_states') > 0)
-        graph.spin_until(lambda: bool(graph.diag))
-        dyn, = graph.procs
-        graph.start_controller()
-        graph.spin_until(lambda: len(graph.clock) > 2)
-        cpu0, t0 = _cpu_s(dyn.pid), time.perf_counter()
-        graph.spin_until(graph.at_stop, limit=seconds * 2 + 60)
-        cpu1, t1 = _cpu_s(dyn.pid), time.perf_counter()
-        v = graph.values()
-        arrivals = [(w, t) for w, t in graph.clock]
-        # Steps only (the keep-alive clock before the first command repeats t = 0).
-        steps = [(w, t) for (w, t), (_, prev) in zip(arrivals[1:], arrivals) if t > prev]
-        wall = np.array([w for w, _ in steps])
-        sim = np.array([t for _, t in steps]) / NS
-        rate = (len(wall) - 1) / (wall[-1] - wall[0])
-        period_ms = np.diff(wall) * 1e3
-        nominal = 20.0
-        print(f'2. paced, real_time_factor 1.0, {seconds:g} s, lockstep with the controller')
-        print(f'   achieved rate (subscriber)  {rate:8.3f} Hz  ({(rate / 50.0 - 1) * 100:+.3f} '
-              f'% of 50 Hz, goal within 0.5 %); real-time factor '
-              f'{(sim[-1] - sim[0]) / (wall[-1] - wall[0]):.4f}')
-        print(f'   step period (crane)         p50 {float(v["step_period_ms_p50"]):.3f} ms, '
-              f'p99 {float(v["step_period_ms_p99"]):.3f} ms, max '
-              f'{float(v["step_period_ms_max"]):.3f} ms over '
-              f'{int(float(v["step_period_samples"]))} steps')
-        print(f'   step jitter (crane)         |period - 20 ms| p50 '
-              f'{float(v["step_jitter_ms_p50"]):.3f} ms, p99 {float(v["step_jitter_ms_p99"]):.3f}'
-              f' ms, max {float(v["step_jitter_ms_max"]):.3f} ms (goal p99 < 2 ms)')
-        jitter = np.abs(period_ms - nominal)
-        print(f'   clock arrival (subscriber)  |period - 20 ms| p50 '
-              f'{np.percentile(jitter, 50):.3f} ms, p99 {np.percentile(jitter, 99):.3f} ms, '
-              f'max {jitter.max():.3f} ms over {len(jitter)} periods')
-        print(f'   CPU per simulated second    crane {(cpu1 - cpu0) / (t1 - t0):.3f} s')
-    finally:
-        graph.close()
+def recorded_run(row: Row) -> dict[str, float]:
+    """One `crane-sim run` of the cycle, recorded: the real-time factor from its first progress
+    line (10 s simulated) to the end of the cycle (start-up and the bag's closing left out)."""
+    import crane_sim.commanders
+    from crane_sim.launcher import run_graph
+    lines: list[tuple[float, str]] = []
+    with tempfile.TemporaryDirectory(prefix='bench_recorded_') as out:
+        served = Path(out) / 'executor.yaml'
+        served.write_text(''.join(f'/**/{node}:\n  ros__parameters:\n    executor: '
+                                  f'{row.executor}\n'
+                                  for node in ('crane_dynamics', 'control_profiles')))
+        crane_sim.commanders.RUN_COMMANDS_AHEAD = row.ahead
+        extra = {'composed': True} if row.composed else {}
+        result = run_graph([PARAMS[0], served], Path(out) / 'run',
+                           log=lambda line: lines.append((time.monotonic(), line)), **extra)
+    crane_sim.commanders.RUN_COMMANDS_AHEAD = 1
+    start, sim_s = next((t, float(line.split('/')[0])) for t, line in lines
+                        if line.endswith('s wall') and ' / ' in line)
+    end = next(t for t, line in lines if line.startswith('cycle done'))
+    return {'factor': (result.sim_time_s - sim_s) / (end - start),
+            'messages': float(sum(result.bag_counts.values()))}
+
+
+def composed_available() -> bool:
+    """Whether run_graph runs `crane-sim run --composed` in this tree."""
+    from crane_sim.launcher import run_graph
+    return 'composed' in inspect.signature(run_graph).parameters
+
+
+def table(rows: tuple[Row, ...], repeats: int, sim_s: float) -> None:
+    """Part 1: every row repeats times, interleaved (round by round), then the medians."""
+    print(f'1. lockstep, free running, {PARAMS[0].name}, 50 Hz; {repeats} runs a row, '
+          'interleaved; load average (1 min) beside each run')
+    runs: dict[str, list[tuple[dict[str, float], float]]] = {row.name: [] for row in rows}
+    for k in range(repeats):
+        for row in rows:
+            load = _load()
+            with own_domain(), hogs(row.hogs):
+                figures = recorded_run(row) if row.recorded else pair_run(row, sim_s)
+            runs[row.name].append((figures, load))
+            more = ('' if row.recorded else
+                    f'  step {figures["step_ms"]:.3f} ms (integrate '
+                    f'{figures["integrate_ms"]:.3f}), wait {figures["wait_ms"]:.3f} ms, CPU/sim s '
+                    f'crane {figures["cpu_crane"]:.3f} ctl {figures["cpu_ctl"]:.3f}')
+            print(f'   run {k + 1} {row.name:42s} {figures["factor"]:6.2f} x  (load {load:.2f})'
+                  + more, flush=True)
+    print(f'   {"row":42s} {"median":>7s}  {"goal":>5s}  {"range":>15s}  load averages')
+    for row in rows:
+        factors = [f['factor'] for f, _ in runs[row.name]]
+        loads = ', '.join(f'{load:.1f}' for _, load in runs[row.name])
+        print(f'   {row.name:42s} {np.median(factors):7.2f}  {_goal(row):5.0f}  '
+              f'{min(factors):6.2f} - {max(factors):6.2f}  {loads}')
+        if not row.recorded:
+            med = {key: np.median([f[key] for f, _ in runs[row.name]])
+                   for key in ('step_ms', 'wait_ms', 'cpu_crane', 'cpu_ctl')}
+            print(f'   {"":42s} crane step {med["step_ms"]:.3f} ms + wait {med["wait_ms"]:.3f}'
+                  f' ms a step; CPU per simulated s: crane {med["cpu_crane"]:.3f} s, '
+                  f'controller {med["cpu_ctl"]:.3f} s (medians)')
+
+
+def paced(seconds: float, n_hogs: int, executor: str) -> None:
+    """Part 2: a lockstep run paced at real_time_factor 1.0 for seconds, beside n_hogs hogs."""
+    load = _load()
+    with own_domain(), hogs(n_hogs):
+        graph = Graph(executor, '-p', 'lockstep:=true', '-p', 'real_time_factor:=1.0',
+                      '-p', f'stop_at_s:={float(seconds)!r}', '-p', 'diagnostics_rate_hz:=1.0')
+        try:
+            graph.watch_clock()
+            graph.spin_until(lambda: graph.node.count_publishers('/joint_states') > 0)
+            graph.spin_until(lambda: bool(graph.diag))
+            dyn, = graph.procs
+            graph.start_controller(1)
+            graph.spin_until(lambda: len(graph.clock) > 2)
+            cpu0, t0 = _cpu_s(dyn.pid), time.perf_counter()
+            graph.spin_until(graph.at_stop, limit=seconds * 2 + 60)
+            cpu1, t1 = _cpu_s(dyn.pid), time.perf_counter()
+            v = graph.values()
+            arrivals = [(w, t) for w, t in graph.clock]
+        finally:
+            graph.close()
+    # Steps only (the keep-alive clock before the first command repeats t = 0).
+    steps = [(w, t) for (w, t), (_, prev) in zip(arrivals[1:], arrivals) if t > prev]
+    wall = np.array([w for w, _ in steps])
+    sim = np.array([t for _, t in steps]) / NS
+    rate = (len(wall) - 1) / (wall[-1] - wall[0])
+    jitter = np.abs(np.diff(wall) * 1e3 - 20.0)
+    print(f'2. paced, real_time_factor 1.0, {seconds:g} s, lockstep, {executor}, commands ahead '
+          f'1, {n_hogs} hogs (load average {load:.2f} before, {_load():.2f} after)')
+    print(f'   achieved rate (subscriber)  {rate:8.3f} Hz  ({(rate / 50.0 - 1) * 100:+.3f} '
+          f'% of 50 Hz, goal within 0.1 %); real-time factor '
+          f'{(sim[-1] - sim[0]) / (wall[-1] - wall[0]):.5f}')
+    print(f'   step jitter (crane)         |period - 20 ms| p50 '
+          f'{float(v["step_jitter_ms_p50"]):.3f} ms, p99 {float(v["step_jitter_ms_p99"]):.3f}'
+          f' ms, max {float(v["step_jitter_ms_max"]):.3f} ms over '
+          f'{int(float(v["step_period_samples"]))} steps (goal p99 < 1 ms)')
+    print(f'   clock arrival (subscriber)  |period - 20 ms| p50 '
+          f'{np.percentile(jitter, 50):.3f} ms, p99 {np.percentile(jitter, 99):.3f} ms, '
+          f'max {jitter.max():.3f} ms over {len(jitter)} periods')
+    print(f'   CPU per wall second         crane {(cpu1 - cpu0) / (t1 - t0):.3f} s')
 
 
 def hot_path(n: int = 3000) -> None:
@@ -318,16 +465,18 @@ def commanders(rounds: int) -> None:
 
 
 def main() -> None:
-    print(f'load average before: {os.getloadavg()[0]:.2f} (2 cores; other work on the machine '
-          'shows in the jitter figures)')
+    print(f'load average before: {_load():.2f} (2 cores; other work on the machine shows in '
+          'every figure)')
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--paced-s', type=float, default=60.0)
+    parser.add_argument('--paced-s', type=float, default=30.0)
     parser.add_argument('--skip-paced', action='store_true')
     parser.add_argument('--params', type=Path, default=PAPER)
     parser.add_argument('--sim-s', type=float, default=50.0,
-                        help='simulated seconds of each free-running lockstep run')
-    parser.add_argument('--repeats', type=int, default=3,
-                        help='free-running lockstep runs (the median is the figure)')
+                        help='simulated seconds of each run of the pair')
+    parser.add_argument('--repeats', type=int, default=5,
+                        help='runs of each row of the table (the median is the figure)')
+    parser.add_argument('--rows', default='',
+                        help='only the rows whose names contain one of these, comma-separated')
     parser.add_argument('--commanders-only', action='store_true',
                         help='only part 4: the commanders side by side')
     parser.add_argument('--rounds', type=int, default=3,
@@ -335,15 +484,20 @@ def main() -> None:
     args = parser.parse_args()
     PARAMS[0] = args.params.resolve()
     if args.commanders_only:
-        commanders(args.rounds)
+        with own_domain():
+            commanders(args.rounds)
         return
-    hot_path()
-    factors = sorted(lockstep_free(args.sim_s) for _ in range(args.repeats))
-    print(f'   median real-time factor of {args.repeats} runs: '
-          f'{factors[len(factors) // 2]:.2f} (range {factors[0]:.2f} to {factors[-1]:.2f})')
+    rows = ROWS + ((COMPOSED_ROW,) if composed_available() else ())
+    if not composed_available():
+        print(f'   ({COMPOSED_ROW.name}: run_graph takes no composed here; row left out)')
+    wanted = [w for w in args.rows.split(',') if w]
+    rows = tuple(r for r in rows if not wanted or any(w in r.name for w in wanted))
+    table(rows, args.repeats, args.sim_s)
     if not args.skip_paced:
-        paced(args.paced_s)
-    commanders(args.rounds)
+        for n_hogs in (0, 2):
+            paced(args.paced_s, n_hogs, 'single_threaded')
+    with own_domain():
+        hot_path()
 
 
 if __name__ == '__main__':

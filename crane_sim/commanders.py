@@ -51,11 +51,19 @@ class Commanded:
     controller: str | None = None
 
 
+RUN_COMMANDS_AHEAD = 1
+"""control_profiles' commands_ahead in crane-sim run (its crane is in lockstep)."""
+
+
 def _profiles(request: Request, scenario: Any) -> Commanded:
     if request.trajectory is not None:
         raise ParameterError('--trajectory: the profiles commander follows the duty cycle of '
                              'the params files; allowed: --commander trajectory with it')
-    args = () if request.shaper is None else ('-p', f'shaper:={request.shaper}')
+    # The graph's crane runs in lockstep: each command may arrive a period before it is asked
+    # for, so the crane never waits on the round trip (docs/ros.md, "Command semantics").
+    args = ('-p', f'commands_ahead:={RUN_COMMANDS_AHEAD}')
+    if request.shaper is not None:
+        args += ('-p', f'shaper:={request.shaper}')
     duration = scenario.cycle.duration_s if request.duration_s is None else request.duration_s
     return Commanded('control_profiles', args, duration)
 
