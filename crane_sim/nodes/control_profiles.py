@@ -17,7 +17,10 @@ again from that time. With wait_for_subscribers the cycle starts only once that 
 subscriptions have matched crane/command (crane-sim run: the crane and the recorder, so the bag
 holds the first command).
 A clock message repeated with the same time (a lockstep crane waiting for its command) is
-answered again with the same command.
+answered again with the same command. With commands_ahead N it sends each command N ticks
+earlier (the first tick sends the next N + 1), so a lockstep crane holds it before it asks
+(docs/ros.md, "Command semantics"); the stamps and rates are those of N = 0. With executor it
+is served by the executor named (crane_sim.nodes._ros.make_executor).
 
 Run: python -m crane_sim.nodes.control_profiles --ros-args --params-file config/paper_cycle.yaml
 """

@@ -15,7 +15,9 @@ Pacing: real_time_factor > 0 runs a wall-clock deadline loop (crane_sim.runtime.
 the executor until just before the deadline, sleep, then wait out the last fraction of a
 millisecond); 0 runs free. The loop is the node's own (CraneDynamics.run), not a ROS timer.
 The lockstep queue and the step statistics are crane_sim.runtime's too: this module is the
-ROS wiring.
+ROS wiring. The executor is the one the parameter executor names (_ros.make_executor); a
+lockstep crane takes the commands waiting on its subscription directly before it asks the
+executor (docs/ros.md, "Speed").
 
 Run: python -m crane_sim.nodes.dynamics --ros-args --params-file config/paper_cycle.yaml
 """
