@@ -20,6 +20,8 @@ from crane_sim import contract
 
 EXECUTABLES = ('dynamics', 'control_profiles', 'recorder', 'replay')
 REPO = Path(__file__).resolve().parents[2]
+COMPILE_DEADLINE_S = 300.0
+"""Deadline of a first step of the installed copy, which compiles the model first, s."""
 
 
 @pytest.fixture(scope='module')
@@ -97,8 +99,11 @@ def test_executables_start_and_publish(install, ros_env, tmp_path):
                 ros2_run_path(install, 'control_profiles'), '--ros-args', '--params-file',
                 str(config / 'paper_cycle.yaml')])
             every = [rec, dyn, ctl]
+            # The installed copy compiles the model afresh (numba caches by source path):
+            # 45 to 88 s of it seen on a loaded machine, hence the deadline.
             observer.spin_until(lambda: len(observer.messages['joint_states']) > 10
                                 and len(observer.messages['crane/command']) > 10,
+                                timeout=COMPILE_DEADLINE_S,
                                 what='joint_states and crane/command', children=every)
             # -p rate_hz:=25.0 over the params file's 50 Hz: a 40 ms step.
             stamps = [stamp_ns(m) for _, m in observer.messages['joint_states']]
@@ -158,7 +163,7 @@ def test_two_cranes_under_two_namespaces_without_crosstalk(install, ros_env, tmp
                 lambda: all(len(observer.messages[f'/{ns}/{t}']) > 20
                             for ns in ('crane1', 'crane2')
                             for t in ('joint_states', 'crane/command')),
-                what='both cranes', children=every)
+                timeout=COMPILE_DEADLINE_S, what='both cranes', children=every)
             graph = observer.node
             for ns in ('crane1', 'crane2'):
                 for topic in ('joint_states', 'crane/command', 'clock'):
