@@ -119,8 +119,12 @@ def test_another_commander_stops_the_node_naming_it(ros_env, tmp_path):
         observer.node.create_publisher(JointState, 'crane/command', 10)
         args = [a for f in files(tmp_path) for a in ('--params-file', str(f))]
         with Children(ros_env, tmp_path) as kids:
+            # wait_for_subscribers 1 (the node, docs/ros.md "Feedback controllers"): without
+            # it the crane would publish its initial state once this test's publisher matched,
+            # perhaps before the node subscribed, and the node would never command.
             crane = kids.start('dynamics', node_argv('dynamics', *args, '-p', 'lockstep:=true',
-                                                     '-p', 'real_time_factor:=0.0'))
+                                                     '-p', 'real_time_factor:=0.0',
+                                                     '-p', 'wait_for_subscribers:=1'))
             node = kids.start('antisway', node_argv('antisway_controller', *args))
             observer.spin_until(lambda: not node.alive(), timeout=120,
                                 what='antisway_controller to stop', children=[crane])
