@@ -178,6 +178,8 @@ class CraneDynamics(Node):
         self._queue.clear()
         self._waiting_since: float | None = None   # lockstep: waiting for a command since
         self._state_published = False     # has the state at sim.t_ns been published?
+        self._matched: list[int] = []     # subscriptions matched per state topic ...
+        self._matched_since = time.perf_counter()   # ... unchanged since, s
         self._next_diag_ns = 0
         self._last_clock_wall = -math.inf   # when `clock` was last published (wall s)
         self._last_idle_diag = time.perf_counter()
@@ -357,16 +359,11 @@ class CraneDynamics(Node):
         self.get_logger().info(f'waiting for {self._own["wait_for_subscribers"]} subscriptions '
                                'on joint_states (wait_for_subscribers) before the first step')
         self._awaiting = True
-        matched: list[int] = []
-        settled = time.perf_counter()
         while rclpy.ok(context=self.context):
             self._executor.spin_once(timeout_sec=0.05)
             now = time.perf_counter()
-            counts = [pub.get_subscription_count() for pub in self._state_pubs.values()]
-            if counts != matched:
-                matched, settled = counts, now
-            if (joints.get_subscription_count() >= self._own['wait_for_subscribers']
-                    and now - settled >= SUBSCRIBERS_SETTLE_S):
+            settled = self._subscriptions_settled(now)
+            if joints.get_subscription_count() >= self._own['wait_for_subscribers'] and settled:
                 break
             if now - self._last_idle_diag > 1.0 / self.options.diagnostics_rate_hz:
                 self._publish_diagnostics()
@@ -405,11 +402,22 @@ class CraneDynamics(Node):
         if (waiting and not self._can_step()
                 and now - self._last_clock_wall >= RECLOCK_PERIOD_S):
             if not self._state_published and self._command_sub.get_publisher_count():
-                # A feedback commander measures the state before it commands the step.
-                self._publish_state()
+                # A feedback commander measures the state before it commands the step: once
+                # the subscriptions of the state have settled (it subscribes after it
+                # advertises its commands, perhaps on several topics).
+                if self._subscriptions_settled(now):
+                    self._publish_state()
             self._publish_clock()
         if now - self._last_idle_diag > 1.0 / self.options.diagnostics_rate_hz:
             self._publish_diagnostics()
+
+    def _subscriptions_settled(self, now: float) -> bool:
+        """Have the subscriptions matched on every state topic not changed for
+        SUBSCRIBERS_SETTLE_S (wall s) until now (perf_counter s)?"""
+        counts = [pub.get_subscription_count() for pub in self._state_pubs.values()]
+        if counts != self._matched:
+            self._matched, self._matched_since = counts, now
+        return now - self._matched_since >= SUBSCRIBERS_SETTLE_S
 
     def _wait_for_deadline(self) -> bool:
         """Wait for the wall-clock deadline of the next step; False if something changed."""
