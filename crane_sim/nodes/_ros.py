@@ -149,9 +149,13 @@ def spin(node: Node) -> None:
         executor.spin_once(timeout_sec=SPIN_SLICE_S)
 
 
-def refuse_fixed(params: list[Parameter], fixed: Iterable[str]) -> str:
+AT_START_ONLY = frozenset({'executor'})
+"""Parameters of the schema tables read at start only: a live change is refused."""
+
+
+def refuse_fixed(params: list[Parameter]) -> str:
     """Why a live change of parameters read at start only is refused ('' if none is set)."""
-    named = sorted({p.name for p in params} & set(fixed))
+    named = sorted({p.name for p in params} & AT_START_ONLY)
     return (f'{", ".join(named)}: read at start only; restart the node to change it'
             if named else '')
 

@@ -156,7 +156,7 @@ class ControlProfiles(Node):
         self.commands_published += 1
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        fixed = _ros.refuse_fixed(params, ('executor',))
+        fixed = _ros.refuse_fixed(params)
         if fixed:
             return SetParametersResult(successful=False, reason=fixed)
         flat = _ros.candidate(self._flat, [p for p in params if p.name != 'use_sim_time'])

@@ -292,7 +292,7 @@ class CraneDynamics(Node):
         return response
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        fixed = _ros.refuse_fixed(params, ('executor',))
+        fixed = _ros.refuse_fixed(params)
         if fixed:
             return SetParametersResult(successful=False, reason=fixed)
         own = {spec.name for spec in NODE_PARAMETERS}

@@ -101,7 +101,7 @@ def test_commands_ahead_are_sent_once_each_before_their_tick(ros_env, tmp_path, 
             what='the first three commands', children=[controller])
         for k in range(1, 6):
             crane.pub.publish(conversions.build(Clock, {'clock': contract.stamp(k * STEP_NS)}))
-            observer.spin_until(lambda: (k + 3) * STEP_NS in {
+            observer.spin_until(lambda k=k: (k + 3) * STEP_NS in {
                 stamp_ns(m) for _, m in observer.messages['crane/command']},
                 what=f'the command after tick {k}', children=[controller])
         # Answers to the clock of t = 0 repeated before the first command was heard resend the

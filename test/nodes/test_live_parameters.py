@@ -99,6 +99,7 @@ def test_a_node_whose_options_are_read_at_start_refuses_a_live_change(ros_env, t
 
 
 def test_control_profiles_checks_a_live_change_as_at_start(ros_env, tmp_path, observer):  # type: ignore[no-untyped-def]  # noqa: E501
+    from crane_sim.nodes._ros import AT_START_ONLY
     from crane_sim.nodes.control_profiles import checked_cycle, crane_parameters
     crane = crane_parameters([str(PAPER)])
     file = node_parameters(read_params_files([PAPER]), 'control_profiles')
@@ -111,8 +112,8 @@ def test_control_profiles_checks_a_live_change_as_at_start(ros_env, tmp_path, ob
             for label, value in live_values(spec):
                 result = set_(observer, 'control_profiles', spec.name, value)
                 try:
-                    ok = type(value) is _KIND[spec.kind] and bool(
-                        checked_cycle({**flat, spec.name: value}, crane))
+                    ok = (type(value) is _KIND[spec.kind] and spec.name not in AT_START_ONLY
+                          and bool(checked_cycle({**flat, spec.name: value}, crane)))
                 except ParameterError:
                     ok = False
                 assert result.successful == ok, (spec.name, label, value, result.reason)
