@@ -155,9 +155,9 @@ AT_START_ONLY = frozenset({'executor'})
 
 def refuse_fixed(params: list[Parameter]) -> str:
     """Why a live change of parameters read at start only is refused ('' if none is set)."""
-    named = sorted({p.name for p in params} & AT_START_ONLY)
-    return (f'{", ".join(named)}: read at start only; restart the node to change it'
-            if named else '')
+    named = [p for p in params if p.name in AT_START_ONLY]
+    return '; '.join(f'parameter {p.name} = {p.value!r}: read at start only; allowed: at start'
+                     ' (restart the node to change it)' for p in named)
 
 
 def check_single_commander(node: Node, topic: str) -> None:

@@ -64,7 +64,7 @@ NODE_PARAMETERS = schema.DYNAMICS_NODE_ONLY
 
 LIVE_PARAMETERS = frozenset({'real_time_factor', 'lockstep', 'diagnostics_rate_hz',
                              'publish_tf', 'use_sim_time'}
-                            | {spec.name for spec in NODE_PARAMETERS})
+                            | {spec.name for spec in NODE_PARAMETERS}) - _ros.AT_START_ONLY
 """Parameters that take effect at once. Every other one changes the model: it is accepted only
 while the node is paused (or failed) and takes effect at the next ~/reset."""
 

@@ -55,7 +55,7 @@ def test_events_executor_serves_services_parameters_and_stops_on_sigint(ros_env,
         for node in ('crane_dynamics', 'control_profiles'):
             refused = set_parameter(observer, node, 'executor', 'single_threaded')
             assert not refused.successful
-            assert 'executor: read at start only' in refused.reason
+            assert "executor = 'single_threaded': read at start only" in refused.reason
         assert observer.call(SetBool, '/crane_dynamics/pause',
                              SetBool.Request(data=False)).success
         observer.spin_until(lambda: diag_values(observer.last('diagnostics'))['state']
