@@ -61,7 +61,7 @@ def _profiles(request: Request, scenario: Any) -> Commanded:
                              'the params files; allowed: --commander trajectory with it')
     # The graph's crane runs in lockstep: each command may arrive a period before it is asked
     # for, so the crane never waits on the round trip (docs/ros.md, "Command semantics").
-    args = ('-p', f'commands_ahead:={RUN_COMMANDS_AHEAD}')
+    args: tuple[str, ...] = ('-p', f'commands_ahead:={RUN_COMMANDS_AHEAD}')
     if request.shaper is not None:
         args += ('-p', f'shaper:={request.shaper}')
     duration = scenario.cycle.duration_s if request.duration_s is None else request.duration_s
