@@ -318,8 +318,9 @@ def table(rows: tuple[Row, ...], repeats: int, sim_s: float) -> None:
                   f'controller {med["cpu_ctl"]:.3f} s (medians)')
 
 
-def paced(seconds: float, n_hogs: int, executor: str) -> None:
-    """Part 2: a lockstep run paced at real_time_factor 1.0 for seconds, beside n_hogs hogs."""
+def paced(seconds: float, n_hogs: int, executor: str, ahead: int = 1) -> None:
+    """Part 2: a lockstep run paced at real_time_factor 1.0 for seconds, beside n_hogs hogs,
+    the nodes on executor, control_profiles' commands ahead."""
     load = _load()
     with own_domain(), hogs(n_hogs):
         graph = Graph(executor, '-p', 'lockstep:=true', '-p', 'real_time_factor:=1.0',
@@ -329,7 +330,7 @@ def paced(seconds: float, n_hogs: int, executor: str) -> None:
             graph.spin_until(lambda: graph.node.count_publishers('/joint_states') > 0)
             graph.spin_until(lambda: bool(graph.diag))
             dyn, = graph.procs
-            graph.start_controller(1)
+            graph.start_controller(ahead)
             graph.spin_until(lambda: len(graph.clock) > 2)
             cpu0, t0 = _cpu_s(dyn.pid), time.perf_counter()
             graph.spin_until(graph.at_stop, limit=seconds * 2 + 60)
@@ -345,7 +346,7 @@ def paced(seconds: float, n_hogs: int, executor: str) -> None:
     rate = (len(wall) - 1) / (wall[-1] - wall[0])
     jitter = np.abs(np.diff(wall) * 1e3 - 20.0)
     print(f'2. paced, real_time_factor 1.0, {seconds:g} s, lockstep, {executor}, commands ahead '
-          f'1, {n_hogs} hogs (load average {load:.2f} before, {_load():.2f} after)')
+          f'{ahead}, {n_hogs} hogs (load average {load:.2f} before, {_load():.2f} after)')
     print(f'   achieved rate (subscriber)  {rate:8.3f} Hz  ({(rate / 50.0 - 1) * 100:+.3f} '
           f'% of 50 Hz, goal within 0.1 %); real-time factor '
           f'{(sim[-1] - sim[0]) / (wall[-1] - wall[0]):.5f}')
