@@ -1,7 +1,7 @@
 """Benchmark of the ROS nodes: prints figures, asserts nothing.
 
     python benchmarks/bench_nodes.py [--repeats 5] [--paced-s 30] [--skip-paced] [--params FILE]
-        [--rows ROW,...] [--commanders-only] [--rounds 3]
+        [--rows 'PART;...'] [--commanders-only] [--rounds 3]
 
 --params runs the graph on another complete params file, e.g.
 config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra topics included).
@@ -477,7 +477,7 @@ def main() -> None:
     parser.add_argument('--repeats', type=int, default=5,
                         help='runs of each row of the table (the median is the figure)')
     parser.add_argument('--rows', default='',
-                        help='only the rows whose names contain one of these, comma-separated')
+                        help="only the rows whose names contain one of these, ';'-separated")
     parser.add_argument('--commanders-only', action='store_true',
                         help='only part 4: the commanders side by side')
     parser.add_argument('--rounds', type=int, default=3,
@@ -491,7 +491,7 @@ def main() -> None:
     rows = ROWS + ((COMPOSED_ROW,) if composed_available() else ())
     if not composed_available():
         print(f'   ({COMPOSED_ROW.name}: run_graph takes no composed here; row left out)')
-    wanted = [w for w in args.rows.split(',') if w]
+    wanted = [w for w in args.rows.split(';') if w]
     rows = tuple(r for r in rows if not wanted or any(w in r.name for w in wanted))
     table(rows, args.repeats, args.sim_s)
     if not args.skip_paced:
