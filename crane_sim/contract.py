@@ -85,6 +85,7 @@ WIND = Topic('wind', 'geometry_msgs/msg/Vector3Stamped')
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR = 0, 1, 2
 
 _C = kn.COLUMN
+_OUT = kn.OUTPUTS
 
 
 def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:
@@ -102,15 +103,14 @@ def stamp(t_ns: int) -> Fields:
     return dict(ns_stamp(t_ns))
 
 
-def _xyz(row: Vec, first: str) -> Fields:
-    i = _C[first]
-    return {'x': float(row[i]), 'y': float(row[i + 1]), 'z': float(row[i + 2])}
+def _xyz(row: Vec, field: str) -> Fields:
+    """geometry_msgs/Vector3 (or Point) of a 3-wide field of kernels.OUTPUTS."""
+    return dict(zip('xyz', map(float, row[_OUT.slice(field)])))
 
 
 def _quat(row: Vec) -> Fields:
-    i = _C['quat_w']
-    return {'x': float(row[i + 1]), 'y': float(row[i + 2]), 'z': float(row[i + 3]),
-            'w': float(row[i])}
+    w, x, y, z = map(float, row[_OUT.slice('quat')])
+    return {'x': x, 'y': y, 'z': z, 'w': w}
 
 
 def _wrench(header: Fields, force: Vec) -> Fields:
@@ -121,7 +121,7 @@ def _wrench(header: Fields, force: Vec) -> Fields:
 
 
 def _rotation(row: Vec) -> Vec:
-    w, x, y, z = row[_C['quat_w']:_C['quat_w'] + 4]
+    w, x, y, z = row[_OUT.slice('quat')]
     rot = np.zeros((3, 3))
     kn.quat_to_matrix(w, x, y, z, rot)
     return rot
@@ -160,25 +160,23 @@ class ContractMessages:
     def state(self, t_ns: int, row: Vec) -> dict[str, Fields]:
         """The messages of self.topics of one output row, by topic name."""
         header = self.header(t_ns)
-        pose = {'position': _xyz(row, 'com_x'), 'orientation': _quat(row)}
+        pose = {'position': _xyz(row, 'com'), 'orientation': _quat(row)}
         rot = _rotation(row)
         corners = self._corner_points(row, rot) if self._slung else _NO_CORNERS
-        v_body = rot.T @ row[_C['com_vx']:_C['com_vx'] + 3]
+        v_body = rot.T @ row[_OUT.slice('com_vel')]
         tension = float(row[_C['tension']])
-        rope = row[_C['hook_x']:_C['hook_x'] + 3] - row[_C['tip_x']:_C['tip_x'] + 3]
+        rope = row[_OUT.slice('hook')] - row[_OUT.slice('tip')]
         force = -tension * rope / max(float(np.linalg.norm(rope)), 1e-12)
-        i = _C['slew']
-        alpha = float(row[_C['boom_angle']])
+        phi, s, length, winch = map(float, row[_OUT.slice('q')])
+        phi_rate, s_rate, length_rate, winch_rate = map(float, row[_OUT.slice('q_rate')])
+        alpha, alpha_rate = float(row[_C['boom_angle']]), float(row[_C['boom_angle_rate']])
         tilt = self._joint_positions(row)[JOINT_NAMES[5]]
-        tilt_rate = self._params.crane.cylinder_tilt_rate(alpha, float(row[_C['boom_angle_rate']]))
+        tilt_rate = self._params.crane.cylinder_tilt_rate(alpha, alpha_rate)
         messages: dict[str, Fields] = {
             'joint_states': {
                 'header': header, 'name': list(JOINT_NAMES),
-                'position': [float(row[i]), float(row[i + 1]), alpha,
-                             float(row[i + 2]), float(row[i + 3]), tilt],
-                'velocity': [float(row[i + 4]), float(row[i + 5]),
-                             float(row[_C['boom_angle_rate']]), float(row[i + 6]),
-                             float(row[i + 7]), tilt_rate],
+                'position': [phi, s, alpha, length, winch, tilt],
+                'velocity': [phi_rate, s_rate, alpha_rate, length_rate, winch_rate, tilt_rate],
                 'effort': [],
             },
             'load/pose': {'header': header, 'pose': pose},
@@ -189,13 +187,13 @@ class ContractMessages:
                 'twist': {'twist': {
                     'linear': {'x': float(v_body[0]), 'y': float(v_body[1]),
                                'z': float(v_body[2])},
-                    'angular': _xyz(row, 'omega_x')}},
+                    'angular': _xyz(row, 'omega')}},
             },
-            'load/hook': {'header': header, 'point': _xyz(row, 'hook_x')},
-            'load/bryant_angles': {'header': header, 'vector': _xyz(row, 'psi')},
-            'load/sway': {'header': header, 'vector': _xyz(row, 'sway_radial')},
+            'load/hook': {'header': header, 'point': _xyz(row, 'hook')},
+            'load/bryant_angles': {'header': header, 'vector': _xyz(row, 'bryant')},
+            'load/sway': {'header': header, 'vector': _xyz(row, 'sway')},
             'rope/wrench': _wrench(header, force),
-            'boom/tip': {'header': header, 'point': _xyz(row, 'tip_x')},
+            'boom/tip': {'header': header, 'point': _xyz(row, 'tip')},
             'markers': {'markers': self._markers(header, row, pose, corners)},
             'load/sway_rate': {'header': header, 'vector': dict(zip('xyz', map(
                 float, sway_rates(row))))},
@@ -205,27 +203,25 @@ class ContractMessages:
                 messages[topic.name] = _wrench(header, sling)
             messages[HOOK_BLOCK.name] = {
                 'header': header, 'child_frame_id': self.load_frame + '/hook_block',
-                'pose': {'pose': {'position': _xyz(row, 'block_x'), 'orientation': {
+                'pose': {'pose': {'position': _xyz(row, 'block'), 'orientation': {
                     'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}}},
-                'twist': {'twist': {'linear': _xyz(row, 'block_vx'),
+                'twist': {'twist': {'linear': _xyz(row, 'block_vel'),
                                     'angular': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}}
         if self._params.wind.drag:
-            messages[DRAG.name] = _wrench(header, row[_C['drag_x']:_C['drag_x'] + 3])
+            messages[DRAG.name] = _wrench(header, row[_OUT.slice('drag')])
         return messages
 
     def _corner_points(self, row: Vec, rot: Vec) -> Vec:
         """The four top corners (4, 3) in the world frame, m (rot: the load's attitude)."""
-        com = row[_C['com_x']:_C['com_x'] + 3]
-        return com + self._corners @ rot.T
+        return row[_OUT.slice('com')] + self._corners @ rot.T
 
     def _sling_forces(self, row: Vec, corners: Vec) -> list[Vec]:
         """Each sling's force on the load (world, N): -T_i along the block -> corner line."""
-        block = row[_C['block_x']:_C['block_x'] + 3]
+        block = row[_OUT.slice('block')]
         out = []
-        for i, corner in enumerate(corners):
+        for corner, tension in zip(corners, row[_OUT.slice('sling_tension')]):
             d = corner - block
-            tension = float(row[_C['sling_tension_1'] + i])
-            out.append(-tension * d / max(float(np.linalg.norm(d)), 1e-12))
+            out.append(-float(tension) * d / max(float(np.linalg.norm(d)), 1e-12))
         return out
 
     def _markers(self, header: Fields, row: Vec, pose: Fields, corners: Vec) -> list[Fields]:
@@ -251,7 +247,7 @@ class ContractMessages:
                     'color': dict(zip('rgba', rgba)), 'points': points}
 
         line_strip, line_list, cube = 4, 5, 1
-        tip, hook = _xyz(row, 'tip_x'), _xyz(row, 'hook_x')
+        tip, hook = _xyz(row, 'tip'), _xyz(row, 'hook')
         box = marker(3, cube, [], 0.0, (0.2, 0.4, 0.8, 0.9))
         box['ns'] = 'load'
         box['pose'] = pose
@@ -276,9 +272,8 @@ class ContractMessages:
             slings['ns'] = 'load'
             markers += [block, slings]
         if self._params.wind.drag:
-            com = row[_C['com_x']:_C['com_x'] + 3]
-            end = com + DRAG_ARROW_M_PER_N * row[_C['drag_x']:_C['drag_x'] + 3]
-            drag = marker(6, arrow, [_xyz(row, 'com_x'), dict(zip('xyz', map(float, end)))],
+            end = row[_OUT.slice('com')] + DRAG_ARROW_M_PER_N * row[_OUT.slice('drag')]
+            drag = marker(6, arrow, [_xyz(row, 'com'), dict(zip('xyz', map(float, end)))],
                           0.02, (0.9, 0.1, 0.1, 1.0))
             drag['ns'] = 'load'
             drag['scale'] = {'x': 0.02, 'y': 0.04, 'z': 0.05}
@@ -290,9 +285,9 @@ class ContractMessages:
         return {'clock': stamp(t_ns)}
 
     def _joint_positions(self, row: Vec) -> dict[str, float]:
-        i = _C['slew']
-        return crane_joint_positions(self._params.crane, float(row[i]), float(row[i + 1]),
-                                     float(row[_C['boom_angle']]), float(row[i + 2]))
+        phi, s, length, _ = map(float, row[_OUT.slice('q')])
+        return crane_joint_positions(self._params.crane, phi, s, float(row[_C['boom_angle']]),
+                                     length)
 
     def robot_description(self) -> Fields:
         """std_msgs/String: the crane's URDF."""
@@ -309,7 +304,7 @@ class ContractMessages:
                               'rotation': dict(zip('xyzw', tf.rotation))}}
                for tf in self._kinematics.joint_transforms(self._joint_positions(row))]
         out.append({'header': self.header(t_ns), 'child_frame_id': self.load_frame,
-                    'transform': {'translation': _xyz(row, 'com_x'), 'rotation': _quat(row)}})
+                    'transform': {'translation': _xyz(row, 'com'), 'rotation': _quat(row)}})
         return {'transforms': out}
 
     def diagnostics(self, t_ns: int, level: int, message: str,

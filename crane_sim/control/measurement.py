@@ -22,7 +22,7 @@ from crane_sim.model import schema
 
 Vec = npt.NDArray[np.float64]
 
-_C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
+_OUT = kn.OUTPUTS
 CONTROLLER_NODE = schema.ANTISWAY_NODE
 
 
@@ -83,9 +83,9 @@ def sway_rates(rows: Vec) -> Vec:
     defined there; its one-sided limits are +-|horizontal velocity| / depth).
     """
     r = np.atleast_2d(rows)
-    d = r[:, _C['hook_x']:_C['hook_x'] + 3] - r[:, _C['tip_x']:_C['tip_x'] + 3]
-    dv = r[:, _C['hook_vx']:_C['hook_vx'] + 3] - r[:, _C['tip_vx']:_C['tip_vx'] + 3]
-    phi, phi_rate = r[:, _C['slew']], r[:, _C['slew_rate']]
+    d = r[:, _OUT.slice('hook')] - r[:, _OUT.slice('tip')]
+    dv = r[:, _OUT.slice('hook_vel')] - r[:, _OUT.slice('tip_vel')]
+    phi, phi_rate = r[:, kn.COLUMN['slew']], r[:, kn.COLUMN['slew_rate']]
     c, s = np.cos(phi), np.sin(phi)
     radial = d[:, 0] * c + d[:, 1] * s
     tangential = -d[:, 0] * s + d[:, 1] * c
@@ -110,11 +110,10 @@ def sway_rates(rows: Vec) -> Vec:
 def measure(row: Vec, t_ns: int, period_ns: int, reference: Reference,
             reference_next: Reference) -> Measurement:
     """The record of one output row (N_OUT,) of the model, exact (no noise, no delay)."""
-    q = _C['slew']
     return Measurement(
-        t_ns, period_ns, row[q:q + 4].copy(), row[q + 4:q + 8].copy(),
-        row[_C['sway_radial']:_C['sway_radial'] + 3].copy(), sway_rates(row),
-        row[_C['hook_x']:_C['hook_x'] + 3].copy(), reference, reference_next)
+        t_ns, period_ns, row[_OUT.slice('q')].copy(), row[_OUT.slice('q_rate')].copy(),
+        row[_OUT.slice('sway')].copy(), sway_rates(row), row[_OUT.slice('hook')].copy(),
+        reference, reference_next)
 
 
 @dataclass(frozen=True)

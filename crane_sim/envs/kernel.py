@@ -17,15 +17,16 @@ from crane_sim.model._jit import njit
 from crane_sim.model.drives import limit_rate
 from crane_sim.model.profiles import NS
 
-_C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
-Q_AT = _C['slew']
-"""Column of the first actuator position (then the rates, then the accelerations)."""
-SWAY_AT = _C['sway_radial']
+Q_AT = kn.OUTPUTS.offset('q')
+"""Columns of the actuator positions (kernels.OUTPUTS, as the others here)."""
+RATE_AT = kn.OUTPUTS.offset('q_rate')
+SWAY_AT = kn.OUTPUTS.offset('sway')
 """Columns of the radial sway, tangential sway, rope angle (rad)."""
-HOOK_AT = _C['hook_x']
-HOOK_V_AT = _C['hook_vx']
-TIP_AT = _C['tip_x']
-TIP_V_AT = _C['tip_vx']
+HOOK_AT = kn.OUTPUTS.offset('hook')
+HOOK_V_AT = kn.OUTPUTS.offset('hook_vel')
+TIP_AT = kn.OUTPUTS.offset('tip')
+TIP_V_AT = kn.OUTPUTS.offset('tip_vel')
+WINCH_AT = kn.COLUMN['winch']
 
 N_OBS = 17
 """Observation: actuator positions (4), rates (4), sway radial/tangential/rope angle (3),
@@ -51,7 +52,7 @@ def sway_rates_row(row, out):
     vx = row[HOOK_V_AT] - row[TIP_V_AT]
     vy = row[HOOK_V_AT + 1] - row[TIP_V_AT + 1]
     vz = row[HOOK_V_AT + 2] - row[TIP_V_AT + 2]
-    phi, phi_rate = row[Q_AT], row[Q_AT + 4]
+    phi, phi_rate = row[Q_AT], row[RATE_AT]
     c, s = math.cos(phi), math.sin(phi)
     radial = dx * c + dy * s
     tangential = -dx * s + dy * c
@@ -86,15 +87,16 @@ def observe(row, target, gravity, obs_low, obs_high, obs, sway_rate):
     the sway amplitude (rad) and the hook's distance from the target (m)."""
     sway_rates_row(row, sway_rate)
     vals = np.empty(N_OBS)
-    for i in range(8):
+    for i in range(4):
         vals[i] = row[Q_AT + i]
+        vals[4 + i] = row[RATE_AT + i]
     for i in range(3):
         vals[8 + i] = row[SWAY_AT + i]
         vals[11 + i] = sway_rate[i]
         vals[14 + i] = row[HOOK_AT + i] - target[i]
     for i in range(N_OBS):
         obs[i] = min(max(vals[i], obs_low[i]), obs_high[i])
-    omega2 = gravity / row[Q_AT + 3]
+    omega2 = gravity / row[WINCH_AT]
     amplitude = math.sqrt(vals[8] ** 2 + vals[9] ** 2
                           + (vals[11] ** 2 + vals[12] ** 2) / omega2)
     distance = math.sqrt(vals[14] ** 2 + vals[15] ** 2 + vals[16] ** 2)

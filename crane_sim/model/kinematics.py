@@ -6,11 +6,14 @@ from __future__ import annotations
 import math
 
 from crane_sim.model._jit import njit
+from crane_sim.model.layout import Layout
 from crane_sim.model.vectors import P_CYL_A, P_CYL_BETA, P_CYL_D, P_HEEL
 
-TIP = 12
-"""Entries of a tip-kinematics vector: position, velocity, acceleration (world), then alpha,
-alpha', alpha''."""
+TIP_STATE = Layout(('tip', 3, 'world, m'), ('tip_vel', 3, 'm/s'), ('tip_accel', 3, 'm/s^2'),
+                   ('alpha', 3, "boom angle alpha, alpha', alpha'' (rad, rad/s, rad/s^2)"))
+"""Layout of a tip-kinematics vector (crane_kinematics)."""
+TIP = TIP_STATE.size
+TIP_ALPHA = TIP_STATE.offset('alpha')
 
 
 @njit

@@ -5,10 +5,18 @@ from __future__ import annotations
 
 import math
 
+from crane_sim.model import wind
 from crane_sim.model._jit import borrow, local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.equations import rotating
-from crane_sim.model.kinematics import TIP, actuators_at, crane_kinematics, segment_index
+from crane_sim.model.kinematics import (
+    TIP,
+    TIP_ALPHA,
+    actuators_at,
+    crane_kinematics,
+    segment_index,
+)
+from crane_sim.model.layout import Layout
 from crane_sim.model.loads import four_slings, full, one_way, particle
 from crane_sim.model.rotations import (
     ORIENT_AT,
@@ -19,12 +27,15 @@ from crane_sim.model.rotations import (
     to_world,
 )
 from crane_sim.model.vectors import (
+    AUX_BLOCK_DRAG,
     AUX_DRAG,
     AUX_DRIFT,
+    AUX_SLING_E,
     AUX_SLING_T,
     AUX_STRETCH,
     AUX_STRETCH_RATE,
     AUX_TENSION,
+    AUX_WIND,
     P_G,
     P_HOOK_MASS,
     P_JC,
@@ -35,44 +46,86 @@ from crane_sim.model.vectors import (
     P_ROPE,
 )
 
-OUTPUT_COLUMNS = (
-    'slew', 'luff_cylinder', 'telescope', 'winch',
-    'slew_rate', 'luff_cylinder_rate', 'telescope_rate', 'winch_rate',
-    'slew_accel', 'luff_cylinder_accel', 'telescope_accel', 'winch_accel',
-    'boom_angle', 'boom_angle_rate', 'boom_angle_accel',
-    'tip_x', 'tip_y', 'tip_z', 'tip_vx', 'tip_vy', 'tip_vz', 'tip_ax', 'tip_ay', 'tip_az',
-    'hook_x', 'hook_y', 'hook_z', 'hook_vx', 'hook_vy', 'hook_vz',
-    'com_x', 'com_y', 'com_z', 'com_vx', 'com_vy', 'com_vz',
-    'quat_w', 'quat_x', 'quat_y', 'quat_z', 'psi', 'theta', 'phi',
-    'omega_x', 'omega_y', 'omega_z', 'omega_world_x', 'omega_world_y', 'omega_world_z',
-    'tension', 'stretch', 'stretch_rate', 'sway_radial', 'sway_tangential', 'rope_angle',
-    'xi', 'eta', 'zeta', 'energy', 'angular_momentum_z', 'constraint_drift',
-    'block_x', 'block_y', 'block_z', 'block_vx', 'block_vy', 'block_vz',
-    'sling_tension_1', 'sling_tension_2', 'sling_tension_3', 'sling_tension_4',
-    'sling_stretch_1', 'sling_stretch_2', 'sling_stretch_3', 'sling_stretch_4',
-    'drag_x', 'drag_y', 'drag_z', 'block_drag_x', 'block_drag_y', 'block_drag_z',
-    'wind_x', 'wind_y', 'wind_z',
+_XYZ = ('x', 'y', 'z')
+_ACTUATORS = ('slew', 'luff_cylinder', 'telescope', 'winch')
+_Q_UNITS = ('rad', 'm', 'm', 'm')
+
+CRANE_AND_LOAD = Layout(
+    ('q', 4, 'actuator positions phi, s, L, l', _Q_UNITS, _ACTUATORS),
+    ('q_rate', 4, 'their rates', tuple(u + '/s' for u in _Q_UNITS),
+     tuple(a + '_rate' for a in _ACTUATORS)),
+    ('q_accel', 4, 'their accelerations', tuple(u + '/s^2' for u in _Q_UNITS),
+     tuple(a + '_accel' for a in _ACTUATORS)),
+    ('boom', 3, 'boom angle alpha, its rate and acceleration', ('rad', 'rad/s', 'rad/s^2'),
+     ('boom_angle', 'boom_angle_rate', 'boom_angle_accel')),
+    ('tip', 3, 'boom tip, world', 'm'),
+    ('tip_vel', 3, 'its velocity', 'm/s', tuple(f'tip_v{c}' for c in _XYZ)),
+    ('tip_accel', 3, 'its acceleration', 'm/s^2', tuple(f'tip_a{c}' for c in _XYZ)),
+    ('hook', 3, 'hook-up point H (the rope-load joint), world', 'm'),
+    ('hook_vel', 3, 'its velocity', 'm/s', tuple(f'hook_v{c}' for c in _XYZ)),
+    ('com', 3, 'load centre of mass, world', 'm'),
+    ('com_vel', 3, 'its velocity', 'm/s', tuple(f'com_v{c}' for c in _XYZ)),
+    ('quat', 4, 'attitude, unit quaternion (w, x, y, z), body to world', '',
+     tuple(f'quat_{c}' for c in 'wxyz')),
+    ('bryant', 3, 'Bryant angles Psi, Theta, Phi', 'rad', ('psi', 'theta', 'phi')),
+    ('omega', 3, 'angular velocity, body frame', 'rad/s'),
+    ('omega_world', 3, 'angular velocity, world', 'rad/s'),
+    ('tension', 1, 'rope tension T', 'N'),
+    ('stretch', 1, 'rope elongation e', 'm'),
+    ('stretch_rate', 1, "e'", 'm/s'),
+    ('sway', 3, 'radial and tangential sway, rope angle from the vertical', 'rad',
+     ('sway_radial', 'sway_tangential', 'rope_angle')),
+    ('hook_offset', 3, "hook minus tip in the crane engineer's xi, eta, zeta", 'm',
+     ('xi', 'eta', 'zeta')),
+    ('energy', 1, 'energy, the hook block included', 'J'),
+    ('angular_momentum_z', 1, 'angular momentum about the vertical through the tip',
+     'kg m^2/s'),
+    ('constraint_drift', 1, 'rigid rope: largest projection since the last output', 'm'),
 )
-"""Columns of the output table (docs/model.md section 7), SI units and radians. Actuator
-accelerations are right limits at a breakpoint (the value in force for the step that starts
-there), except at the last output time, where they are left limits. The block_* columns are
-the rope's end: the hook block with four slings, else the hook-up point (hook_*); the sling
-columns are zero with a single rope; drag_* (on the load), block_drag_* and wind_* (the wind in
-effect) are zero with air drag off. Energy and angular momentum include the hook block."""
-COLUMN: dict[str, int] = {name: i for i, name in enumerate(OUTPUT_COLUMNS)}
+"""The columns every load model fills."""
+
+OUTPUTS = CRANE_AND_LOAD + four_slings.COLUMNS + wind.COLUMNS
+"""The output table's columns (docs/model.md section 7): names, units, widths; SI units and
+radians. Each load or force model declares its own columns (four_slings.COLUMNS,
+wind.COLUMNS); every reader takes positions from here by name. Actuator accelerations are
+right limits at a breakpoint (the value in force for the step that starts there), except at
+the last output time, where they are left limits. The block_* columns are the rope's end: the
+hook block with four slings, else the hook-up point (hook_*); the sling columns are zero with a
+single rope; drag_* (on the load), block_drag_* and wind_* (the wind in effect) are zero with
+air drag off. Energy and angular momentum include the hook block."""
+OUTPUT_COLUMNS = OUTPUTS.names()
+"""The column names, in order (the CSV header after t_s)."""
+COLUMN: dict[str, int] = OUTPUTS.index()
 """The index of each output column by name: the one column map (contract, node, readers)."""
-_COL = COLUMN
-C_Q = _COL['slew']
-C_TIP = _COL['tip_x']
-C_HOOK = _COL['hook_x']
-C_COM = _COL['com_x']
-C_QUAT = _COL['quat_w']
-C_OMEGA = _COL['omega_x']
-C_TENSION = _COL['tension']
-C_BLOCK = _COL['block_x']
-C_SLING = _COL['sling_tension_1']
-C_DRAG = _COL['drag_x']
-N_OUT = len(OUTPUT_COLUMNS)
+C_Q = OUTPUTS.offset('q')
+C_Q_RATE = OUTPUTS.offset('q_rate')
+C_Q_ACCEL = OUTPUTS.offset('q_accel')
+C_BOOM = OUTPUTS.offset('boom')
+C_TIP = OUTPUTS.offset('tip')
+C_HOOK = OUTPUTS.offset('hook')
+C_HOOK_VEL = OUTPUTS.offset('hook_vel')
+C_COM = OUTPUTS.offset('com')
+C_COM_VEL = OUTPUTS.offset('com_vel')
+C_QUAT = OUTPUTS.offset('quat')
+C_BRYANT = OUTPUTS.offset('bryant')
+C_OMEGA = OUTPUTS.offset('omega')
+C_OMEGA_WORLD = OUTPUTS.offset('omega_world')
+C_TENSION = OUTPUTS.offset('tension')
+C_STRETCH = OUTPUTS.offset('stretch')
+C_STRETCH_RATE = OUTPUTS.offset('stretch_rate')
+C_SWAY = OUTPUTS.offset('sway')
+C_OFFSET = OUTPUTS.offset('hook_offset')
+C_ENERGY = OUTPUTS.offset('energy')
+C_MOMENTUM = OUTPUTS.offset('angular_momentum_z')
+C_DRIFT = OUTPUTS.offset('constraint_drift')
+C_BLOCK = OUTPUTS.offset('block')
+C_BLOCK_VEL = OUTPUTS.offset('block_vel')
+C_SLING_T = OUTPUTS.offset('sling_tension')
+C_SLING_E = OUTPUTS.offset('sling_stretch')
+C_DRAG = OUTPUTS.offset('drag')
+C_BLOCK_DRAG = OUTPUTS.offset('block_drag')
+C_WIND = OUTPUTS.offset('wind')
+N_OUT = OUTPUTS.size
 
 
 @njit
@@ -119,11 +172,10 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         crane_kinematics(p, q, qd, qdd, kin)
         for i in range(4):
             row[C_Q + i] = q[i]
-            row[C_Q + 4 + i] = qd[i]
-            row[C_Q + 8 + i] = qdd[i]
-        row[C_Q + 12] = kin[9]
-        row[C_Q + 13] = kin[10]
-        row[C_Q + 14] = kin[11]
+            row[C_Q_RATE + i] = qd[i]
+            row[C_Q_ACCEL + i] = qdd[i]
+        for i in range(3):
+            row[C_BOOM + i] = kin[TIP_ALPHA + i]
         for i in range(9):
             row[C_TIP + i] = kin[i]
         if not rotating(p):
@@ -138,36 +190,36 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         load_points(p, y, rot, w, com, com_vel, hook, hook_vel)
         for i in range(3):
             row[C_COM + i] = com[i]
-            row[C_COM + 3 + i] = com_vel[i]
+            row[C_COM_VEL + i] = com_vel[i]
             row[C_HOOK + i] = hook[i]
-            row[C_HOOK + 3 + i] = hook_vel[i]
+            row[C_HOOK_VEL + i] = hook_vel[i]
         row[C_QUAT], row[C_QUAT + 1], row[C_QUAT + 2], row[C_QUAT + 3] = qw, qx, qy, qz
         if rotating(p) and int(p[P_ORIENT]) == Orientation.BRYANT:
-            row[C_QUAT + 4], row[C_QUAT + 5], row[C_QUAT + 6] = (
+            row[C_BRYANT], row[C_BRYANT + 1], row[C_BRYANT + 2] = (
                 y[ORIENT_AT], y[ORIENT_AT + 1], y[ORIENT_AT + 2])
         else:
-            row[C_QUAT + 4], row[C_QUAT + 5], row[C_QUAT + 6] = matrix_to_bryant(rot)
+            row[C_BRYANT], row[C_BRYANT + 1], row[C_BRYANT + 2] = matrix_to_bryant(rot)
         to_world(rot, w, w_world)
         for i in range(3):
             row[C_OMEGA + i] = w[i]
-            row[C_OMEGA + 3 + i] = w_world[i]
+            row[C_OMEGA_WORLD + i] = w_world[i]
         aux = auxes[k]
         row[C_TENSION] = aux[AUX_TENSION]
-        row[C_TENSION + 1] = aux[AUX_STRETCH]
-        row[C_TENSION + 2] = aux[AUX_STRETCH_RATE]
+        row[C_STRETCH] = aux[AUX_STRETCH]
+        row[C_STRETCH_RATE] = aux[AUX_STRETCH_RATE]
         dx = row[C_HOOK] - kin[0]
         dy_ = row[C_HOOK + 1] - kin[1]
         dz = row[C_HOOK + 2] - kin[2]
         cp, sp = math.cos(q[0]), math.sin(q[0])
-        row[C_TENSION + 3] = math.atan2(dx * cp + dy_ * sp, -dz)
-        row[C_TENSION + 4] = math.atan2(-dx * sp + dy_ * cp, -dz)
-        row[C_TENSION + 5] = math.atan2(math.sqrt(dx * dx + dy_ * dy_), -dz)
-        row[C_TENSION + 6] = -dy_
-        row[C_TENSION + 7] = dx
-        row[C_TENSION + 8] = -dz
+        row[C_SWAY] = math.atan2(dx * cp + dy_ * sp, -dz)
+        row[C_SWAY + 1] = math.atan2(-dx * sp + dy_ * cp, -dz)
+        row[C_SWAY + 2] = math.atan2(math.sqrt(dx * dx + dy_ * dy_), -dz)
+        row[C_OFFSET] = -dy_
+        row[C_OFFSET + 1] = dx
+        row[C_OFFSET + 2] = -dz
         vc2 = 0.0
         for i in range(3):
-            vc2 += row[C_COM + 3 + i] ** 2
+            vc2 += row[C_COM_VEL + i] ** 2
         for i in range(3):
             jw[i] = 0.0
         if rotating(p):
@@ -180,21 +232,26 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         slung = int(p[P_LOAD]) == LoadModel.FOUR_SLINGS
         if slung:
             energy += four_slings.energy(p, y, aux)
-        row[C_TENSION + 9] = energy
+        row[C_ENERGY] = energy
         # Angular momentum about the vertical line through the tip: z of (x_C - tip) x m v_C
         # plus the spin part R J_C w.
         cx = row[C_COM] - kin[0]
         cy = row[C_COM + 1] - kin[1]
         to_world(rot, jw, spin)
-        row[C_TENSION + 10] = m * (cx * row[C_COM + 4] - cy * row[C_COM + 3]) + spin[2]
+        row[C_MOMENTUM] = m * (cx * row[C_COM_VEL + 1] - cy * row[C_COM_VEL]) + spin[2]
         if slung:
             kx = row[C_HOOK] - kin[0]
             ky = row[C_HOOK + 1] - kin[1]
-            row[C_TENSION + 10] += p[P_HOOK_MASS] * (kx * row[C_HOOK + 4] - ky * row[C_HOOK + 3])
-        row[C_TENSION + 11] = aux[AUX_DRIFT]
-        for i in range(6):
+            row[C_MOMENTUM] += p[P_HOOK_MASS] * (kx * row[C_HOOK_VEL + 1]
+                                                 - ky * row[C_HOOK_VEL])
+        row[C_DRIFT] = aux[AUX_DRIFT]
+        for i in range(3):
             row[C_BLOCK + i] = row[C_HOOK + i]
-        for i in range(8):
-            row[C_SLING + i] = aux[AUX_SLING_T + i]
-        for i in range(9):
+            row[C_BLOCK_VEL + i] = row[C_HOOK_VEL + i]
+        for i in range(4):
+            row[C_SLING_T + i] = aux[AUX_SLING_T + i]
+            row[C_SLING_E + i] = aux[AUX_SLING_E + i]
+        for i in range(3):
             row[C_DRAG + i] = aux[AUX_DRAG + i]
+            row[C_BLOCK_DRAG + i] = aux[AUX_BLOCK_DRAG + i]
+            row[C_WIND + i] = aux[AUX_WIND + i]

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.model._jit import local, njit
+from crane_sim.model.layout import Layout
 from crane_sim.model.rotations import to_body
 from crane_sim.model.vectors import (
     N_P,
@@ -32,6 +33,12 @@ from crane_sim.model.vectors import (
 )
 
 Vec = npt.NDArray[np.float64]
+COLUMNS = Layout(
+    ('drag', 3, 'air drag on the load, world (0 with drag off)', 'N'),
+    ('block_drag', 3, 'air drag on the hook block, world (0 with drag off)', 'N'),
+    ('wind', 3, 'the wind in effect, world (0 with drag off)', 'm/s'),
+)
+"""The drag's output columns (outputs.OUTPUTS)."""
 
 
 @dataclass(frozen=True)

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import pytest
 
-from crane_sim.model import registry, vectors
+from crane_sim.model import outputs, registry, vectors, wind
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
-from crane_sim.model.layout import Layout
+from crane_sim.model.layout import Field, Layout
 from crane_sim.model.loads import four_slings, full, one_way, particle
 from crane_sim.model.outputs import OUTPUT_COLUMNS
 
@@ -50,3 +50,26 @@ def test_choices_from_the_schema_strings() -> None:
     assert RopeModel.from_text('rigid') is RopeModel.RIGID
     assert Orientation.from_text('bryant').text == 'bryant'
     assert len(set(OUTPUT_COLUMNS)) == len(OUTPUT_COLUMNS)
+
+
+def test_fields_name_and_unit_their_entries() -> None:
+    lay = Layout(Field('q', 2, 'two actuators', ('rad', 'm'), ('slew', 'winch')), ('t', 1))
+    assert lay.names() == ('slew', 'winch', 't') and lay.units() == ('rad', 'm', '')
+    assert lay.index() == {'slew': 0, 'winch': 1, 't': 2}
+    with pytest.raises(ValueError, match="'q'"):
+        Layout(Field('q', 2, '', 'm', ('slew',)))
+
+
+def test_output_table_is_its_models_columns() -> None:
+    """The output table is the common columns, then each model's own, in that order; the
+    column map and the names follow from it, and every column but the quaternion's has a
+    unit."""
+    assert outputs.OUTPUTS.names() == (outputs.CRANE_AND_LOAD.names()
+                                       + four_slings.COLUMNS.names() + wind.COLUMNS.names())
+    assert outputs.N_OUT == len(OUTPUT_COLUMNS) == outputs.OUTPUTS.size
+    assert [outputs.COLUMN[n] for n in OUTPUT_COLUMNS] == list(range(outputs.N_OUT))
+    assert outputs.OUTPUTS.slice('sling_tension') == slice(
+        outputs.COLUMN['sling_tension_1'], outputs.COLUMN['sling_tension_4'] + 1)
+    units = dict(zip(OUTPUT_COLUMNS, outputs.OUTPUTS.units()))
+    assert [n for n, u in units.items() if not u] == ['quat_w', 'quat_x', 'quat_y', 'quat_z']
+    assert units['slew_rate'] == 'rad/s' and units['winch_accel'] == 'm/s^2'

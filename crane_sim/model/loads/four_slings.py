@@ -58,6 +58,15 @@ from crane_sim.model.vectors import (
 Vec = npt.NDArray[np.float64]
 KIND = LoadModel.FOUR_SLINGS
 BLOCK = Layout(('block', 3, 'hook block K, m'), ('block_vel', 3, "K', m/s"))
+COLUMNS = Layout(
+    ('block', 3, "the rope's end: the hook block K (else the hook-up point H)", 'm'),
+    ('block_vel', 3, 'its velocity', 'm/s', ('block_vx', 'block_vy', 'block_vz')),
+    ('sling_tension', 4, 'T_1..T_4 (0 with a single rope)', 'N',
+     tuple(f'sling_tension_{i}' for i in range(1, 5))),
+    ('sling_stretch', 4, 'e_1..e_4 (0 with a single rope)', 'm',
+     tuple(f'sling_stretch_{i}' for i in range(1, 5))),
+)
+"""This model's output columns (outputs.OUTPUTS)."""
 CORNER_SIGNS = ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0))
 """Sling i's corner (+-a/2, +-b/2, c/2) in body x, y: the order of T_1..T_4."""
 
