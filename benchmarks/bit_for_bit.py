@@ -13,7 +13,8 @@ and outputs after every step.
 
 ``against`` checks the ref out into a temporary worktree, runs this script's ``save`` there (its
 crane_sim first on the path) and compares. Prints the largest absolute difference per
-configuration and array; exits 1 when anything differs by a bit.
+configuration and array; exits 1 when anything differs by a bit. Output columns appended since
+the base (a new model's, outputs.OUTPUTS) must be zero in every configuration (its model off).
 """
 from __future__ import annotations
 
@@ -101,12 +102,23 @@ def compare(base_path: Path, new_path: Path) -> int:
     configs: dict[str, list[str]] = {}
     for key in sorted(set(base.files) & set(new.files)):
         configs.setdefault(key.rsplit('/', 1)[0], []).append(key)
+    appended: set[int] = set()
     print(f'{"configuration":44s} {"rows":>6s} {"max |difference|":>18s}  identical')
     for config, keys in configs.items():
         worst, same, rows = 0.0, True, 0
         for key in keys:
             a, b = base[key], new[key]
             rows = max(rows, len(a))
+            if (key.endswith('/outputs') and a.ndim == b.ndim == 2 and len(a) == len(b)
+                    and a.shape[1] < b.shape[1]):
+                # Columns appended since base (a new model's, outputs.OUTPUTS): the old ones
+                # must agree to the bit, the new ones be zero (their model off).
+                extra = b[:, a.shape[1]:]
+                if np.any(extra != 0.0) or np.any(np.signbit(extra)):
+                    print(f'{key}: appended columns {a.shape[1]}.. not zero')
+                    same = False
+                appended.add(b.shape[1] - a.shape[1])
+                b = b[:, :a.shape[1]]
             if a.shape != b.shape:
                 print(f'{key}: shape {a.shape} -> {b.shape}')
                 same, worst = False, np.inf
@@ -116,6 +128,8 @@ def compare(base_path: Path, new_path: Path) -> int:
                 worst = max(worst, float(np.nanmax(np.abs(a.astype(float) - b.astype(float)))))
         bad |= not same
         print(f'{config:44s} {rows:6d} {worst:18.3g}  {"yes" if same else "NO"}')
+    if appended:
+        print(f'outputs: {sorted(appended)} column(s) appended since base, all zero')
     print('bit for bit: ' + ('NO' if bad else 'yes, every array'))
     return int(bad)
 

@@ -113,11 +113,14 @@ def _quat(row: Vec) -> Fields:
     return {'x': x, 'y': y, 'z': z, 'w': w}
 
 
-def _wrench(header: Fields, force: Vec) -> Fields:
-    """geometry_msgs/WrenchStamped of a force (N) with no moment."""
+_NO_TORQUE = np.zeros(3)
+
+
+def _wrench(header: Fields, force: Vec, torque: Vec = _NO_TORQUE) -> Fields:
+    """geometry_msgs/WrenchStamped of a force (N) and a torque (N m, none by default)."""
     return {'header': header, 'wrench': {
         'force': {'x': float(force[0]), 'y': float(force[1]), 'z': float(force[2])},
-        'torque': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}
+        'torque': {'x': float(torque[0]), 'y': float(torque[1]), 'z': float(torque[2])}}}
 
 
 def _rotation(row: Vec) -> Vec:
@@ -192,7 +195,7 @@ class ContractMessages:
             'load/hook': {'header': header, 'point': _xyz(row, 'hook')},
             'load/bryant_angles': {'header': header, 'vector': _xyz(row, 'bryant')},
             'load/sway': {'header': header, 'vector': _xyz(row, 'sway')},
-            'rope/wrench': _wrench(header, force),
+            'rope/wrench': _wrench(header, force, row[_OUT.slice('rope_torque')]),
             'boom/tip': {'header': header, 'point': _xyz(row, 'tip')},
             'markers': {'markers': self._markers(header, row, pose, corners)},
             'load/sway_rate': {'header': header, 'vector': dict(zip('xyz', map(

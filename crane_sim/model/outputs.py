@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import math
 
-from crane_sim.model import wind
+import numpy as np
+
+from crane_sim.model import forces, wind
 from crane_sim.model._jit import borrow, local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.equations import rotating
@@ -27,15 +29,8 @@ from crane_sim.model.rotations import (
     to_world,
 )
 from crane_sim.model.vectors import (
-    AUX_BLOCK_DRAG,
-    AUX_DRAG,
-    AUX_DRIFT,
-    AUX_SLING_E,
-    AUX_SLING_T,
+    AUX,
     AUX_STRETCH,
-    AUX_STRETCH_RATE,
-    AUX_TENSION,
-    AUX_WIND,
     P_G,
     P_HOOK_MASS,
     P_JC,
@@ -84,15 +79,17 @@ CRANE_AND_LOAD = Layout(
 )
 """The columns every load model fills."""
 
-OUTPUTS = CRANE_AND_LOAD + four_slings.COLUMNS + wind.COLUMNS
+OUTPUTS = CRANE_AND_LOAD + four_slings.COLUMNS + wind.COLUMNS + forces.COLUMNS
 """The output table's columns (docs/model.md section 7): names, units, widths; SI units and
 radians. Each load or force model declares its own columns (four_slings.COLUMNS,
-wind.COLUMNS); every reader takes positions from here by name. Actuator accelerations are
-right limits at a breakpoint (the value in force for the step that starts there), except at
-the last output time, where they are left limits. The block_* columns are the rope's end: the
-hook block with four slings, else the hook-up point (hook_*); the sling columns are zero with a
-single rope; drag_* (on the load), block_drag_* and wind_* (the wind in effect) are zero with
-air drag off. Energy and angular momentum include the hook block."""
+wind.COLUMNS, forces.COLUMNS); every reader takes positions from here by name. Actuator
+accelerations are right limits at a breakpoint (the value in force for the step that starts
+there), except at the last output time, where they are left limits. The block_* columns are the
+rope's end: the hook block with four slings, else the hook-up point (hook_*); the sling columns
+are zero with a single rope; drag_* (on the load), block_drag_* and wind_* (the wind in effect)
+are zero with air drag off; rope_torque_* (the rope's torque on the load about the hook-up
+point) is zero without a torque model. Energy and angular momentum include the
+hook block."""
 OUTPUT_COLUMNS = OUTPUTS.names()
 """The column names, in order (the CSV header after t_s)."""
 COLUMN: dict[str, int] = OUTPUTS.index()
@@ -110,22 +107,19 @@ C_QUAT = OUTPUTS.offset('quat')
 C_BRYANT = OUTPUTS.offset('bryant')
 C_OMEGA = OUTPUTS.offset('omega')
 C_OMEGA_WORLD = OUTPUTS.offset('omega_world')
-C_TENSION = OUTPUTS.offset('tension')
-C_STRETCH = OUTPUTS.offset('stretch')
-C_STRETCH_RATE = OUTPUTS.offset('stretch_rate')
 C_SWAY = OUTPUTS.offset('sway')
 C_OFFSET = OUTPUTS.offset('hook_offset')
 C_ENERGY = OUTPUTS.offset('energy')
 C_MOMENTUM = OUTPUTS.offset('angular_momentum_z')
-C_DRIFT = OUTPUTS.offset('constraint_drift')
 C_BLOCK = OUTPUTS.offset('block')
 C_BLOCK_VEL = OUTPUTS.offset('block_vel')
-C_SLING_T = OUTPUTS.offset('sling_tension')
-C_SLING_E = OUTPUTS.offset('sling_stretch')
-C_DRAG = OUTPUTS.offset('drag')
-C_BLOCK_DRAG = OUTPUTS.offset('block_drag')
-C_WIND = OUTPUTS.offset('wind')
 N_OUT = OUTPUTS.size
+MIRRORED = np.array([(OUTPUTS.offset(f.name), AUX.offset(f.name), f.width)
+                     for f in OUTPUTS.fields if f.name in AUX], dtype=np.int64)
+"""(column, aux entry, width) of every output field that is an aux field of the same name
+(vectors.AUX: tension, stretch, the constraint drift, the slings', the drag's, the rope's
+torque): copied as they
+are, so a model's aux field and its column of the same name need no line here."""
 
 
 @njit
@@ -204,9 +198,9 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
             row[C_OMEGA + i] = w[i]
             row[C_OMEGA_WORLD + i] = w_world[i]
         aux = auxes[k]
-        row[C_TENSION] = aux[AUX_TENSION]
-        row[C_STRETCH] = aux[AUX_STRETCH]
-        row[C_STRETCH_RATE] = aux[AUX_STRETCH_RATE]
+        for f in range(MIRRORED.shape[0]):
+            for i in range(MIRRORED[f, 2]):
+                row[MIRRORED[f, 0] + i] = aux[MIRRORED[f, 1] + i]
         dx = row[C_HOOK] - kin[0]
         dy_ = row[C_HOOK + 1] - kin[1]
         dz = row[C_HOOK + 2] - kin[2]
@@ -244,14 +238,6 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
             ky = row[C_HOOK + 1] - kin[1]
             row[C_MOMENTUM] += p[P_HOOK_MASS] * (kx * row[C_HOOK_VEL + 1]
                                                  - ky * row[C_HOOK_VEL])
-        row[C_DRIFT] = aux[AUX_DRIFT]
         for i in range(3):
             row[C_BLOCK + i] = row[C_HOOK + i]
             row[C_BLOCK_VEL + i] = row[C_HOOK_VEL + i]
-        for i in range(4):
-            row[C_SLING_T + i] = aux[AUX_SLING_T + i]
-            row[C_SLING_E + i] = aux[AUX_SLING_E + i]
-        for i in range(3):
-            row[C_DRAG + i] = aux[AUX_DRAG + i]
-            row[C_BLOCK_DRAG + i] = aux[AUX_BLOCK_DRAG + i]
-            row[C_WIND + i] = aux[AUX_WIND + i]

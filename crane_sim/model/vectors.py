@@ -86,22 +86,25 @@ AUX = Layout(
     ('tension', 1, 'rope tension T, N'),
     ('stretch', 1, 'rope elongation e, m (the constraint violation for the rigid rope)'),
     ('stretch_rate', 1, "e', m/s"),
-    ('drift', 1, 'rigid rope: largest |dist - l| removed by projection since the last output'),
+    ('constraint_drift', 1, 'rigid rope: largest |dist - l| removed by projection since the '
+     'last output'),
     ('sling_tension', 4, 'four_slings: T_1..T_4, N'),
     ('sling_stretch', 4, 'four_slings: e_1..e_4, m'),
     ('drag', 3, 'air drag on the load (world), N'),
     ('block_drag', 3, 'air drag on the hook block (world), N'),
     ('wind', 3, 'wind velocity in effect (world), m/s'),
+    ('rope_torque', 3, "the rope's torque on the load about the hook-up point (world), N m"),
 )
 """Layout of the auxiliary outputs of the right-hand side (forces are not part of the state)."""
 
 AUX_TENSION = AUX.offset('tension')
 AUX_STRETCH = AUX.offset('stretch')
 AUX_STRETCH_RATE = AUX.offset('stretch_rate')
-AUX_DRIFT = AUX.offset('drift')
+AUX_DRIFT = AUX.offset('constraint_drift')
 AUX_SLING_T = AUX.offset('sling_tension')
 AUX_SLING_E = AUX.offset('sling_stretch')
 AUX_DRAG = AUX.offset('drag')
 AUX_BLOCK_DRAG = AUX.offset('block_drag')
 AUX_WIND = AUX.offset('wind')
+AUX_ROPE_TORQUE = AUX.offset('rope_torque')
 N_AUX = AUX.size

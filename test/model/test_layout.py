@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from crane_sim.model import outputs, registry, vectors, wind
+from crane_sim.model import forces, outputs, registry, vectors, wind
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.layout import Field, Layout
 from crane_sim.model.loads import four_slings, full, one_way, particle
@@ -65,7 +65,8 @@ def test_output_table_is_its_models_columns() -> None:
     column map and the names follow from it, and every column but the quaternion's has a
     unit."""
     assert outputs.OUTPUTS.names() == (outputs.CRANE_AND_LOAD.names()
-                                       + four_slings.COLUMNS.names() + wind.COLUMNS.names())
+                                       + four_slings.COLUMNS.names() + wind.COLUMNS.names()
+                                       + forces.COLUMNS.names())
     assert outputs.N_OUT == len(OUTPUT_COLUMNS) == outputs.OUTPUTS.size
     assert [outputs.COLUMN[n] for n in OUTPUT_COLUMNS] == list(range(outputs.N_OUT))
     assert outputs.OUTPUTS.slice('sling_tension') == slice(

@@ -29,7 +29,7 @@ from crane_sim.model.enums import (
     RopeModel,
     Suspension,
 )
-from crane_sim.model.forces import add_block_drag, add_box_drag, point_mass_rates, rope_pull
+from crane_sim.model.forces import point_mass_rates, slung_wrench
 from crane_sim.model.layout import Layout
 from crane_sim.model.loads.full import CENTRE
 from crane_sim.model.loads.one_way import orientation_layout
@@ -37,7 +37,6 @@ from crane_sim.model.rope import elastic_tension, rope_state
 from crane_sim.model.rotations import ORIENT_AT, euler_rates, orientation, orientation_rates
 from crane_sim.model.vectors import (
     AUX_SLING_E,
-    AUX_SLING_T,
     AUX_STRETCH,
     AUX_STRETCH_RATE,
     AUX_TENSION,
@@ -179,54 +178,6 @@ def rope_end(p, y, rot, w, end, end_vel):
 
 
 @njit
-def slings(p, y, rot, w, on_block, on_box, torque, aux):
-    """The four slings' forces (N, world) summed on the block and on the box, their moment
-    about the centre of mass (N m, body frame); aux gets T_i and e_i.
-
-    Written out in scalars (no temporary arrays): this is the hot loop of the stiffest model.
-    """
-    at = block_at(p)
-    kx, ky, kz = y[at], y[at + 1], y[at + 2]
-    kvx, kvy, kvz = y[at + 3], y[at + 4], y[at + 5]
-    for i in range(3):
-        on_block[i] = 0.0
-        on_box[i] = 0.0
-        torque[i] = 0.0
-    for s in range(4):
-        rx, ry, rz = p[P_CORNERS + 3 * s], p[P_CORNERS + 3 * s + 1], p[P_CORNERS + 3 * s + 2]
-        # w x r (body), then R r and R (w x r) (world).
-        cx = w[1] * rz - w[2] * ry
-        cy = w[2] * rx - w[0] * rz
-        cz = w[0] * ry - w[1] * rx
-        dx = y[0] + rot[0, 0] * rx + rot[0, 1] * ry + rot[0, 2] * rz - kx
-        dy = y[1] + rot[1, 0] * rx + rot[1, 1] * ry + rot[1, 2] * rz - ky
-        dz = y[2] + rot[2, 0] * rx + rot[2, 1] * ry + rot[2, 2] * rz - kz
-        vx = y[3] + rot[0, 0] * cx + rot[0, 1] * cy + rot[0, 2] * cz - kvx
-        vy = y[4] + rot[1, 0] * cx + rot[1, 1] * cy + rot[1, 2] * cz - kvy
-        vz = y[5] + rot[2, 0] * cx + rot[2, 1] * cy + rot[2, 2] * cz - kvz
-        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-        ux, uy, uz = dx / dist, dy / dist, dz / dist
-        stretch = dist - p[P_SLING_L]
-        tension = elastic_tension(p[P_SLING_K], p[P_SLING_C], stretch,
-                                  ux * vx + uy * vy + uz * vz)
-        aux[AUX_SLING_T + s] = tension
-        aux[AUX_SLING_E + s] = stretch
-        fx, fy, fz = -tension * ux, -tension * uy, -tension * uz
-        on_box[0] += fx
-        on_box[1] += fy
-        on_box[2] += fz
-        on_block[0] -= fx
-        on_block[1] -= fy
-        on_block[2] -= fz
-        bx = rot[0, 0] * fx + rot[1, 0] * fy + rot[2, 0] * fz
-        by = rot[0, 1] * fx + rot[1, 1] * fy + rot[2, 1] * fz
-        bz = rot[0, 2] * fx + rot[1, 2] * fy + rot[2, 2] * fz
-        torque[0] += ry * bz - rz * by
-        torque[1] += rz * bx - rx * bz
-        torque[2] += rx * by - ry * bx
-
-
-@njit
 def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     """dy of the box on four slings from the hook block on the rope."""
     m = p[P_MASS]
@@ -236,12 +187,6 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     rot = local_matrix(3, 3)
     w = local(3)
     orientation(p, y, rot, w)
-    on_block = local(3)
-    on_box = local(3)
-    torque = local(3)
-    slings(p, y, rot, w, on_block, on_box, torque, aux)
-    add_box_drag(p, t, rot, y[3:6], on_box, aux)
-    add_block_drag(p, t, y[at + 3:at + 6], on_block, aux)
     u = local(3)
     rel_vel = local(3)
     _, _, stretch, stretch_rate = rope_state(
@@ -251,10 +196,10 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     aux[AUX_TENSION] = tension
     aux[AUX_STRETCH] = stretch
     aux[AUX_STRETCH_RATE] = stretch_rate
-    pull = local(3)
-    rope_pull(tension, u, pull)
-    for i in range(3):
-        on_block[i] += pull[i]
+    on_block = local(3)
+    on_box = local(3)
+    torque = local(3)
+    slung_wrench(p, t, y, at, tension, u, rot, w, on_block, on_box, torque, aux)
     point_mass_rates(y, 0, on_box, m, g, dy)
     wd = local(3)
     euler_rates(p, P_JC, P_JC_INV, w, torque, wd)

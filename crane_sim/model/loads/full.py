@@ -1,5 +1,6 @@
 """`rigid_body` with coupling `full` (section 5): Newton-Euler for the body on its rope,
-m x_C'' = F + m g;  J_C w' + w x (J_C w) = r_h x (R^T F).
+m x_C'' = F + m g;  J_C w' + w x (J_C w) = M_C, F and M_C the wrench of forces.body_wrench (the
+rope's pull at r_h, the drag at the centre, forces.free_torque's couples).
 
 State: [centre of mass x_C (3), its velocity (3), orientation (rotations.ORIENT_AT on)].
 """
@@ -9,7 +10,12 @@ import numpy as np
 
 from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
-from crane_sim.model.forces import add_box_drag, point_mass_rates, rope_pull
+from crane_sim.model.forces import (
+    body_wrench,
+    free_acceleration,
+    free_torque,
+    point_mass_rates,
+)
 from crane_sim.model.layout import Layout
 from crane_sim.model.loads.one_way import orientation_layout
 from crane_sim.model.rope import elastic_tension, rigid_tension, rope_state
@@ -70,14 +76,10 @@ def rope_end(p, y, rot, w, end, end_vel):
 
 
 @njit
-def rigid_response(t, p, y, rot, w, u, a0, bvec, aux):
+def rigid_response(t, p, y, rot, w, u, slew, a0, bvec, aux):
     """Hook-up point acceleration with the rope slack (a0) and per newton of tension (bvec)."""
     m = p[P_MASS]
-    a0[0], a0[1], a0[2] = 0.0, 0.0, 0.0
-    add_box_drag(p, t, rot, y[3:6], a0, aux)
-    for i in range(3):
-        a0[i] /= m
-    a0[2] = a0[2] - p[P_G]
+    free_acceleration(p, t, rot, y[3:6], a0, aux)
     for i in range(3):
         bvec[i] = -u[i] / m
     rh = p[P_RH:P_RH + 3]
@@ -87,6 +89,7 @@ def rigid_response(t, p, y, rot, w, u, a0, bvec, aux):
     cross(w, jw, gyro)
     for i in range(3):
         gyro[i] = -gyro[i]
+    free_torque(p, rot, w, u, slew, gyro, aux)
     wd0 = local(3)
     mat_vec(p, P_JC_INV, gyro, wd0)
     u_body = local(3)
@@ -132,25 +135,17 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     else:
         a0 = local(3)
         bvec = local(3)
-        rigid_response(t, p, y, rot, w, u, a0, bvec, aux)
+        rigid_response(t, p, y, rot, w, u, q[0], a0, bvec, aux)
         tension = rigid_tension(u, rel_vel, dist, u_dot_vrel, stretch, stretch_rate, qdd[3],
                                 p[P_BAUM], a0, bvec, kin[6:9])
     aux[AUX_TENSION] = tension
     aux[AUX_STRETCH] = stretch
     aux[AUX_STRETCH_RATE] = stretch_rate
-    pull = local(3)
-    rope_pull(tension, u, pull)
     force = local(3)
-    for i in range(3):
-        force[i] = pull[i]
-    add_box_drag(p, t, rot, y[3:6], force, aux)
-    point_mass_rates(y, 0, force, m, g, dy)
-    # Drag acts at the centre of mass: only the rope's pull has a moment about it.
-    f_body = local(3)
-    to_body(rot, pull, f_body)
     torque = local(3)
+    body_wrench(p, t, tension, u, rot, w, y[3:6], q[0], force, torque, aux)
+    point_mass_rates(y, 0, force, m, g, dy)
     wd = local(3)
-    cross(p[P_RH:P_RH + 3], f_body, torque)
     euler_rates(p, P_JC, P_JC_INV, w, torque, wd)
     orientation_rates(p, y, w, wd, dy)
 

@@ -1,6 +1,7 @@
 """`rigid_body` with coupling `one_way` (the paper's formulation, section 5): the hook moves as
 the particle does; the body hangs from it as a pendulum whose pivot accelerates with it:
-J_H w' + w x (J_H w) = (-r_h) x (R^T m (g - a_H)).
+J_H w' + w x (J_H w) = (-r_h) x (R^T m (g - a_H)) (+ the drag's moment, forces.free_torque's
+couples).
 
 State: [hook H (3), its velocity (3), orientation (rotations.ORIENT_AT on)].
 """
@@ -10,6 +11,7 @@ import numpy as np
 
 from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation
+from crane_sim.model.forces import free_torque
 from crane_sim.model.layout import Layout
 from crane_sim.model.loads import particle
 from crane_sim.model.rotations import (
@@ -60,7 +62,8 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     if drag_on(p):
         com = local(3)
         outputs(p, y, rot, w, com, v_c, local(3), local(3))
-    particle.rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c)
+    u = local(3)
+    particle.rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c, u)
     # Pendulum about the hook, whose acceleration is dy[3:6]: force m (g - a_H) at -r_h, and
     # the drag at the centre of mass.
     inertial = local(3)
@@ -78,6 +81,7 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     for i in range(3):
         r_k[i] = -p[P_RH + i]
     cross(r_k, f_body, torque)
+    free_torque(p, rot, w, u, q[0], torque, aux)
     euler_rates(p, P_JH, P_JH_INV, w, torque, wd)
     orientation_rates(p, y, w, wd, dy)
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
-from crane_sim.model.forces import add_box_drag, load_force, point_mass_rates
+from crane_sim.model.forces import free_acceleration, load_force, point_mass_rates
 from crane_sim.model.layout import Layout
 from crane_sim.model.rope import elastic_tension, rigid_tension, rope_state
 from crane_sim.model.vectors import (
@@ -55,16 +55,16 @@ def rhs(t, y, kin, q, qd, qdd, p, dy, aux):
     v_c = local(3)
     for i in range(3):
         v_c[i] = y[3 + i]
-    rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c)
+    rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c, local(3))
 
 
 @njit
-def rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c):
-    """dy[0:6] of the rope's end y[0:6] moving as a point mass m under the rope, the drag on
-    the box (orientation rot, centre velocity v_c) and gravity."""
+def rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c, u):
+    """dy[0:6] of the rope's end y[0:6] moving as a point mass m under the forces of
+    forces.load_force (the rope, the drag on the box of orientation rot and centre velocity
+    v_c) and gravity; u gets the rope's direction (tip -> end)."""
     m = p[P_MASS]
     g = p[P_G]
-    u = local(3)
     rel_vel = local(3)
     end = local(3)
     end_vel = local(3)
@@ -77,10 +77,7 @@ def rhs_hanging(t, y, kin, q, qd, qdd, p, dy, aux, rot, v_c):
         tension = elastic_tension(p[P_K], p[P_C], stretch, stretch_rate)
     else:
         a0 = local(3)
-        add_box_drag(p, t, rot, v_c, a0, aux)
-        for i in range(3):
-            a0[i] /= m
-        a0[2] = a0[2] - g
+        free_acceleration(p, t, rot, v_c, a0, aux)
         bvec = local(3)
         for i in range(3):
             bvec[i] = -u[i] / m
