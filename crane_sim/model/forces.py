@@ -2,13 +2,13 @@
 
 The contributions, each a model of its own module: the rope's pull (its tension from rope.py,
 computed by the load module, whose response the rigid rope needs), the four slings
-(slings.py), air drag on the box and on the hook block (wind.py), and the couples of
-free_torque. Forces are world-frame newtons; torques are about the body's reference point (its
-centre of mass, or the hook-up point for the one_way pendulum) in the body frame, newton
-metres. Gravity stays the acceleration g along -z in ``point_mass_rates`` (m g / m is not
-always g to the last bit). A model switched off returns before any arithmetic, so every result
-without it is the same, to the last bit. The load modules (loads/) ask here for the sums and
-only integrate them.
+(slings.py), air drag on the box and on the hook block (wind.py), the rope's torsion
+(torsion.py, a couple of free_torque). Forces are world-frame newtons; torques are about the
+body's reference point (its centre of mass, or the hook-up point for the one_way pendulum) in
+the body frame, newton metres. Gravity stays the acceleration g along -z in
+``point_mass_rates`` (m g / m is not always g to the last bit). A model switched off returns
+before any arithmetic, so every result without it is the same, to the last bit. The load
+modules (loads/) ask here for the sums and only integrate them.
 """
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from crane_sim.model._jit import local, njit
 from crane_sim.model.layout import Layout
 from crane_sim.model.rotations import cross, to_body
 from crane_sim.model.slings import sling_forces
+from crane_sim.model.torsion import add_torsion
 from crane_sim.model.vectors import AUX_BLOCK_DRAG, AUX_DRAG, AUX_WIND, P_G, P_MASS, P_RH
 from crane_sim.model.wind import box_drag, drag_on, sphere_drag, wind_velocity
 
@@ -83,8 +84,9 @@ def load_force(p, t, tension, u, rot, v_c, out, aux):
 @njit
 def free_torque(p, rot, w, u, slew, torque, aux):
     """torque (body frame, N m) += the couples on a body hanging from one rope, whatever its
-    tension (w: body angular velocity, rad/s; slew: phi, rad; u: the rope's direction): none
-    yet (docs/extending.md adds the rope's torsion here)."""
+    tension (w: body angular velocity, rad/s; slew: phi, rad; u: the rope's direction): the
+    rope's torsion."""
+    add_torsion(p, rot, w, u, slew, torque, aux)
 
 
 @njit

@@ -27,6 +27,8 @@ from crane_sim.model.enums import (
 )
 from crane_sim.model.loads import four_slings
 from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.torsion import TorsionParams
+from crane_sim.model.torsion import check as check_torsion
 from crane_sim.model.wind import WindParams
 
 Vec = npt.NDArray[np.float64]
@@ -152,6 +154,7 @@ class DynamicsParams:
     atol: float
     suspension: four_slings.SlingParams = four_slings.SlingParams()
     wind: WindParams = WindParams()
+    torsion: TorsionParams = TorsionParams()
 
     @property
     def step_ns(self) -> int:
@@ -232,8 +235,13 @@ class DynamicsParams:
                 f' rad: Theta at the Bryant-angle singularity; allowed: |cos(Theta)| >= '
                 f'load.min_cos_theta = {load.min_cos_theta:g}')
         suspension, wind = _suspension_and_wind(v, load)
+        torsion = TorsionParams(
+            on=v.flag('rope.torsion'),
+            stiffness_n_m_per_rad=v.num('rope.torsion_stiffness_n_m_per_rad'),
+            damping_n_m_s_per_rad=v.num('rope.torsion_damping_n_m_s_per_rad'))
+        check_torsion(torsion, load.model, suspension.kind)
         params = cls(
-            suspension=suspension, wind=wind,
+            suspension=suspension, wind=wind, torsion=torsion,
             rate_hz=v.num('rate_hz'), substeps=v.integer('substeps'),
             gravity_m_per_s2=v.num('gravity_m_per_s2'),
             crane=crane, q0=q0,

@@ -12,8 +12,8 @@ from types import ModuleType
 import numpy as np
 import numpy.typing as npt
 
+from crane_sim.model import torsion, wind
 from crane_sim.model import vectors as v
-from crane_sim.model import wind
 from crane_sim.model.enums import (
     Body,
     Coupling,
@@ -72,6 +72,7 @@ def parameter_vector(params: DynamicsParams) -> Vec:
     p[v.PARAMS.slice('inertia_h_inv')] = np.linalg.inv(j_h).ravel()
     four_slings.pack(params.suspension, params.load.size_m, p)
     wind.pack(params.wind, params.load.size_m, p)
+    torsion.pack(params.torsion, p)
     return p
 
 

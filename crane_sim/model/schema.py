@@ -219,6 +219,14 @@ DYNAMICS: tuple[ParamSpec, ...] = (
        1e9),
     _f('slings.length_m', 0.60, 'm', 'l_s: unstretched sling length, hook block to a top'
        ' corner; longer than half the top face diagonal', 0.0, 100.0, low_open=True),
+    # Rope torsion (docs/model.md, "Rope torsion").
+    ParamSpec('rope.torsion', 'bool', False, '', "a torsion spring and damper about the rope's"
+              ' direction on a rigid body on one rope; off: the torsion parameters are not'
+              ' used'),
+    _f('rope.torsion_stiffness_n_m_per_rad', 0.0, 'N m/rad', "k_t: the rope's torsional"
+       ' stiffness, about the rope, against the load turning relative to the slew', 0.0, 1e9),
+    _f('rope.torsion_damping_n_m_s_per_rad', 0.0, 'N m s/rad', "c_t: the rope's torsional"
+       " damping, against the load's angular velocity about the rope", 0.0, 1e9),
     # Wind and air drag (docs/model.md, "Wind and air drag").
     ParamSpec('wind.drag', 'bool', False, '', 'air drag on the load and the hook block (also'
               ' in still air); off: the wind parameters are not used'),

@@ -89,7 +89,8 @@ def fast_modes(params: DynamicsParams) -> list[Mode]:
     The body swinging about its hook, sqrt(m g |r_h| / min eig J_H); the elastic rope's axial
     spring-damper on the hook's effective mass (the load's mass, less for the full rigid body:
     1/m_eff <= 1/m + |r_h|^2 / min eig J_C); the rigid rope's Baumgarte error dynamics, a
-    double root at -w; the pendulum on the shortest rope, sqrt(g / l_min).
+    double root at -w; the rope's torsion on the smallest moment of inertia, sqrt(k_t / min eig
+    J_C); the pendulum on the shortest rope, sqrt(g / l_min).
     """
     load, g = params.load, params.gravity_m_per_s2
     modes: list[Mode] = []
@@ -117,6 +118,11 @@ def fast_modes(params: DynamicsParams) -> list[Mode]:
         modes.append(('rope.constraint_stabilisation_rad_per_s',
                       "the rigid rope's constraint stabilisation", lambda x: [complex(-x, 0.0)],
                       params.rope.constraint_stabilisation_rad_per_s))
+    if params.torsion.on:
+        j_min = float(np.linalg.eigvalsh(load.inertia_centre()).min())
+        c_t = params.torsion.damping_n_m_s_per_rad
+        modes.append(('rope.torsion_stiffness_n_m_per_rad', "the rope's torsion",
+                      lambda x: _oscillator(j_min, c_t, x), params.torsion.stiffness_n_m_per_rad))
     l_min = min(params.q_low[3], params.q0[3])
     modes.append(('crane.winch_limits_m', 'the pendulum on the shortest rope', lambda x: [
         complex(0.0, math.sqrt(g / x) if x > 0.0 else math.inf)], l_min))
@@ -145,7 +151,7 @@ def check_integrable(params: DynamicsParams) -> None:
     h = 1.0 / (params.rate_hz * params.substeps)
     units = {'rope.stiffness_n_per_m': 'N/m', 'rope.damping_n_s_per_m': 'N s/m',
              'rope.constraint_stabilisation_rad_per_s': 'rad/s', 'crane.winch_limits_m': 'm',
-             'load.size_m': 'm'}
+             'load.size_m': 'm', 'rope.torsion_stiffness_n_m_per_rad': 'N m/rad'}
     shown = {'crane.winch_limits_m': [params.q_low[3], params.q_high[3]],
              'load.size_m': list(params.load.size_m)}
     for name, mode, eigen, value in fast_modes(params):

@@ -44,6 +44,10 @@ PARAMS = Layout(
     ('block_drag', 1, '1/2 rho C_d,K pi d_K^2 / 4 of the hook block, kg/m'),
     ('wind_live_on', 1, "1 while a live wind (the node's topic) overrides the configured one"),
     ('wind_live', 3, 'the live wind velocity, world, m/s'),
+    # rope torsion (torsion.py)
+    ('torsion_on', 1, '1 with the rope torsion spring and damper, 0 without'),
+    ('torsion_k', 1, 'k_t, N m/rad'),
+    ('torsion_c', 1, 'c_t, N m s/rad'),
 )
 """Layout of the parameter vector p."""
 
@@ -80,6 +84,9 @@ P_BOX_DRAG = PARAMS.offset('box_drag')
 P_BLOCK_DRAG = PARAMS.offset('block_drag')
 P_WIND_LIVE_ON = PARAMS.offset('wind_live_on')
 P_WIND_LIVE = PARAMS.offset('wind_live')
+P_TORSION_ON = PARAMS.offset('torsion_on')
+P_TORSION_K = PARAMS.offset('torsion_k')
+P_TORSION_C = PARAMS.offset('torsion_c')
 N_P = PARAMS.size
 
 AUX = Layout(
