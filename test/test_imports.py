@@ -72,18 +72,14 @@ def circles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
-OPEN = [['crane_sim.control.feedback', 'crane_sim.control.interface'],
-        ['crane_sim.envs.env', 'crane_sim.envs.recording']]
-"""The circles main's controller and environment modules (issues 19, 22) arrived with, each
-closed by an import inside a function; still to break. Any other circle fails the test, and so
-does one of these once it is gone (take it off this list then)."""
+
 
 
 def test_the_import_graph_has_no_circle() -> None:
     known = modules()
     graph = {name: imports(name, path, known) for name, path in known.items()}
     assert len(graph) > 50 and 'crane_sim.model.registry' in graph['crane_sim.model.stability']
-    assert sorted(circles(graph)) == OPEN
+    assert circles(graph) == []
 
 
 def test_a_circle_is_found_and_imports_inside_functions_count(tmp_path: Path) -> None:

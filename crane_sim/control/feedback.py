@@ -39,8 +39,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.control.interface import ControlSetup
-from crane_sim.control.measurement import Measurement
+from crane_sim.control.measurement import ControlSetup, Measurement
 from crane_sim.errors import ParameterError
 from crane_sim.model.enums import InputShaper
 from crane_sim.model.params import DynamicsParams

@@ -1,5 +1,5 @@
-"""The controller interface: what a controller is given, what it returns, and how a host checks
-it.
+"""The controller interface: what a controller returns, the controllers known by name, and how a
+host checks a command (what a controller is given: control.measurement).
 
 A controller is an object built from a ControlSetup with one method, ``command(measurement)``,
 called once per control period with the Measurement stamped t_k; it returns the four actuator
@@ -14,17 +14,14 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.control.measurement import CONTROLLER_NODE, Measurement, Reference
+from crane_sim.control.feedback import Feedback
+from crane_sim.control.measurement import CONTROLLER_NODE, ControlSetup, Measurement
 from crane_sim.errors import CraneSimError, ParameterError
-from crane_sim.model import schema
-from crane_sim.model.params import DutyCycle, DynamicsParams
-from crane_sim.model.profiles import NS, actuator_state
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
 
 Vec = npt.NDArray[np.float64]
@@ -32,44 +29,6 @@ Vec = npt.NDArray[np.float64]
 
 class ControllerError(CraneSimError):
     """A controller returned what the crane must not be commanded, or raised."""
-
-
-@dataclass(frozen=True)
-class ControlSetup:
-    """What a controller is built from.
-
-    Attributes:
-        params: the crane and load (the model a design may rest on).
-        cycle: the reference motion: the duty cycle of control_profiles' parameters (shaped by
-            its shaper).
-        period_ns: the control period, ns (the crane's step).
-        max_rates: the largest |rate| of each actuator (4,), rad/s or m/s (max_rate.*).
-        settings: the checked antisway_controller parameters (schema.ANTISWAY_CONTROLLER).
-        max_accels: the largest |acceleration| of each drive (4,), rad/s^2 or m/s^2
-            (max_accel.*; infinity: none): the crane ramps a command that asks for more at
-            that acceleration (model.drives).
-    """
-
-    params: DynamicsParams
-    cycle: DutyCycle
-    period_ns: int
-    max_rates: tuple[float, ...]
-    settings: schema.Values
-    max_accels: tuple[float, ...] = (math.inf,) * 4
-
-    @property
-    def period_s(self) -> float:
-        """The control period, s."""
-        return self.period_ns / NS
-
-    def reference(self, t_ns: int, cycle: DutyCycle | None = None) -> Reference:
-        """The reference motion at t_ns (ns since the run's start): of the duty cycle, or of
-        cycle (a controller's own version of it, e.g. shaped)."""
-        cycle = cycle or self.cycle
-        tau = t_ns / NS
-        if cycle.repeat:
-            tau = math.fmod(tau, cycle.duration_s)
-        return Reference(*actuator_state(cycle, self.params.q0, tau))
 
 
 class Controller(Protocol):
@@ -94,13 +53,9 @@ class Profiles:
         return measurement.reference_next.rate
 
 
-def _registry() -> dict[str, ControllerFactory]:
-    from crane_sim.control.feedback import Feedback
-    return {'profiles': Profiles, 'feedback': Feedback}
-
-
-CONTROLLER_NAMES = ('profiles', 'feedback')
-"""The controllers known by name (crane_sim.control.controller_factory)."""
+CONTROLLERS: dict[str, ControllerFactory] = {'profiles': Profiles, 'feedback': Feedback}
+"""The controllers known by name (controller_factory)."""
+CONTROLLER_NAMES = tuple(CONTROLLERS)
 
 
 def controller_factory(name: str) -> ControllerFactory:
@@ -110,9 +65,8 @@ def controller_factory(name: str) -> ControllerFactory:
     Raises:
         ParameterError: an unknown name, or one that cannot be imported.
     """
-    known = _registry()
-    if name in known:
-        return known[name]
+    if name in CONTROLLERS:
+        return CONTROLLERS[name]
     module, sep, attr = name.partition(':')
     allowed = (f'allowed: one of {", ".join(CONTROLLER_NAMES)}, or module:attribute of a '
                'controller class on the Python path')

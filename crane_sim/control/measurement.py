@@ -1,5 +1,5 @@
-"""What a controller measures: the record of one control period, the rope angles' rates, and
-the sensors' realism (noise, delay).
+"""What a controller is given and measures: its setup (ControlSetup), the record of one control
+period, the rope angles' rates, and the sensors' realism (noise, delay).
 
 The record holds only what a real controller could measure on the crane (the actuators'
 positions and rates, the rope angle from the vertical with its radial and tangential parts and
@@ -10,6 +10,7 @@ functions, so both see the same numbers.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, replace
 from typing import NamedTuple
@@ -19,6 +20,8 @@ import numpy.typing as npt
 
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
+from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.profiles import NS, actuator_state
 
 Vec = npt.NDArray[np.float64]
 
@@ -33,6 +36,44 @@ class Reference(NamedTuple):
     position: Vec
     rate: Vec
     accel: Vec
+
+
+@dataclass(frozen=True)
+class ControlSetup:
+    """What a controller is built from.
+
+    Attributes:
+        params: the crane and load (the model a design may rest on).
+        cycle: the reference motion: the duty cycle of control_profiles' parameters (shaped by
+            its shaper).
+        period_ns: the control period, ns (the crane's step).
+        max_rates: the largest |rate| of each actuator (4,), rad/s or m/s (max_rate.*).
+        settings: the checked antisway_controller parameters (schema.ANTISWAY_CONTROLLER).
+        max_accels: the largest |acceleration| of each drive (4,), rad/s^2 or m/s^2
+            (max_accel.*; infinity: none): the crane ramps a command that asks for more at
+            that acceleration (model.drives).
+    """
+
+    params: DynamicsParams
+    cycle: DutyCycle
+    period_ns: int
+    max_rates: tuple[float, ...]
+    settings: schema.Values
+    max_accels: tuple[float, ...] = (math.inf,) * 4
+
+    @property
+    def period_s(self) -> float:
+        """The control period, s."""
+        return self.period_ns / NS
+
+    def reference(self, t_ns: int, cycle: DutyCycle | None = None) -> Reference:
+        """The reference motion at t_ns (ns since the run's start): of the duty cycle, or of
+        cycle (a controller's own version of it, e.g. shaped)."""
+        cycle = cycle or self.cycle
+        tau = t_ns / NS
+        if cycle.repeat:
+            tau = math.fmod(tau, cycle.duration_s)
+        return Reference(*actuator_state(cycle, self.params.q0, tau))
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from crane_sim.envs.env import ENV_ID, CraneSwayEnv, CraneSwayVectorEnv, EnvArgumentError
+from crane_sim.envs.env import ENV_ID, CraneSwayEnv, CraneSwayVectorEnv
+from crane_sim.envs.errors import EnvArgumentError
 
 __all__ = ['ENV_ID', 'CraneSwayEnv', 'CraneSwayVectorEnv', 'EnvArgumentError', 'register']
 

@@ -17,6 +17,7 @@ from gymnasium.vector.utils import batch_space
 
 from crane_sim.envs import kernel
 from crane_sim.envs.batch import CraneBatch, choose_substeps, load_params, observation_bounds
+from crane_sim.envs.errors import EnvArgumentError
 from crane_sim.envs.tasks import TaskSettings, task_settings
 from crane_sim.errors import CraneSimError
 from crane_sim.model import schema
@@ -34,11 +35,6 @@ the rate at the step's end kept within +-max_rate.*."""
 
 END_TEXT = {kernel.RUNNING: 'running', kernel.DONE: 'done', kernel.LIMIT: 'position limit',
             kernel.FAILED: 'model failure', kernel.TIME_UP: 'time limit'}
-
-
-class EnvArgumentError(gym.error.Error, ValueError):
-    """A constructor argument the environment cannot take (names it, its value, the allowed
-    range)."""
 
 
 class Setup:

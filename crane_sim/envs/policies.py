@@ -18,7 +18,8 @@ import numpy.typing as npt
 from crane_sim.control.interface import ControlSetup, build_controller, checked_command
 from crane_sim.control.loop import controller_settings
 from crane_sim.control.measurement import Sensors, SensorSettings, measure
-from crane_sim.envs.env import CraneSwayEnv, EnvArgumentError
+from crane_sim.envs.env import CraneSwayEnv
+from crane_sim.envs.errors import EnvArgumentError
 from crane_sim.errors import CraneSimError
 from crane_sim.model.enums import InputShaper
 from crane_sim.model.schema import ACTUATORS, SHAPERS

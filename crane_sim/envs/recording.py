@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.bag.metadata import dump_yaml
+from crane_sim.envs.errors import EnvArgumentError
 from crane_sim.model.params import DutyCycle
 from crane_sim.model.schema import ACTUATORS, CONTROL_NODE
 from crane_sim.model.system import Trajectory
@@ -41,11 +42,10 @@ class EpisodeRecorder:
     """Keeps an environment's output rows per episode and writes each episode as a bag.
 
     Raises:
-        EnvArgumentError (from the environment): the folder exists and is not empty.
+        EnvArgumentError: the folder exists and is not empty.
     """
 
     def __init__(self, folder: str | Path, env: Any) -> None:
-        from crane_sim.envs.env import EnvArgumentError
         self.folder = Path(folder)
         if self.folder.exists() and any(self.folder.iterdir()):
             raise EnvArgumentError(f'record = {str(folder)!r}: the folder exists and is not '
