@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model.drives import ACCEL_TOLERANCE, limit_rate
 from crane_sim.model.enums import Body, InputShaper
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
 from crane_sim.timebase import NS
@@ -583,7 +584,7 @@ def commanded_rates(v_des: Vec, v_now: Vec, limits: Limits, dt_s: float) -> Vec:
     command period from now, starting at the rates v_now (4,): each within the rate limits and
     reached within max_accel; after the end, the stop to rest (k periods)."""
     v_cmd = np.vstack([v_now, v_des[1:]])
-    step = limits.max_accel * dt_s * (1.0 + 1e-9)
+    step = limits.max_accel * dt_s * (1.0 + ACCEL_TOLERANCE)
     if len(v_cmd) > 1 and not np.any(np.abs(np.diff(v_cmd, axis=0)) > step) and not np.any(
             v_cmd[-1]):
         return v_cmd    # the limiter never acts: the wanted rates are the commands
@@ -651,13 +652,12 @@ def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, v_now: Vec,
 
 def limit_rates(previous: Vec, wanted: Vec, limits: Limits, dt_s: float) -> Vec:
     """The next command: wanted rates (4,) clipped to the rate limits, reached from previous
-    (4,) with at most max_accel * dt_s change per joint."""
+    (4,) as the crane's drives reach a command (drives.limit_rate: at most max_accel * dt_s
+    change per joint)."""
     out = []
     for p, w, top, accel in zip(previous.tolist(), np.asarray(wanted).tolist(),
                                 limits.rate_list, limits.accel_list):
-        w = min(max(w, -top), top)
-        step = accel * dt_s
-        out.append(min(max(w, p - step), p + step))
+        out.append(limit_rate(p, min(max(w, -top), top), accel * dt_s))
     return np.array(out)
 
 
