@@ -116,36 +116,12 @@ class Measurement:
 
 def sway_rates(rows: Vec) -> Vec:
     """The rates of the radial sway, tangential sway and rope angle (n, 3) or (3,), rad/s, of
-    output rows (n, N_OUT) or one row (N_OUT,): the time derivatives of the angles of the
-    columns sway_radial, sway_tangential and rope_angle, from the hook's and tip's positions and
-    velocities and the slew angle and rate (the sway parts are in the slewing frame).
-
-    The rope angle's rate is 0 where the rope hangs exactly vertical (its derivative is not
-    defined there; its one-sided limits are +-|horizontal velocity| / depth).
-    """
-    r = np.atleast_2d(rows)
-    d = r[:, _OUT.slice('hook')] - r[:, _OUT.slice('tip')]
-    dv = r[:, _OUT.slice('hook_vel')] - r[:, _OUT.slice('tip_vel')]
-    phi, phi_rate = r[:, kn.COLUMN['slew']], r[:, kn.COLUMN['slew_rate']]
-    c, s = np.cos(phi), np.sin(phi)
-    radial = d[:, 0] * c + d[:, 1] * s
-    tangential = -d[:, 0] * s + d[:, 1] * c
-    radial_rate = dv[:, 0] * c + dv[:, 1] * s + phi_rate * tangential
-    tangential_rate = -dv[:, 0] * s + dv[:, 1] * c - phi_rate * radial
-    depth, depth_rate = -d[:, 2], -dv[:, 2]
-    horizontal = np.hypot(d[:, 0], d[:, 1])
-    safe = np.where(horizontal > 0.0, horizontal, 1.0)
-    horizontal_rate = np.where(horizontal > 0.0,
-                               (d[:, 0] * dv[:, 0] + d[:, 1] * dv[:, 1]) / safe, 0.0)
-
-    def angle_rate(x: Vec, x_rate: Vec) -> Vec:
-        # d/dt atan2(x, depth)
-        return (x_rate * depth - x * depth_rate) / (x * x + depth * depth)
-
-    out = np.column_stack([angle_rate(radial, radial_rate),
-                           angle_rate(tangential, tangential_rate),
-                           angle_rate(horizontal, horizontal_rate)])
-    return out if rows.ndim == 2 else out[0]
+    output rows (n, N_OUT) or one row (N_OUT,) (kernels.sway_rates_row: the environments'
+    observation computes the same, compiled)."""
+    table = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
+    out = np.empty((table.shape[0], 3))
+    kn.sway_rates_table(table, out)
+    return out if np.ndim(rows) == 2 else out[0]
 
 
 def measure(row: Vec, t_ns: int, period_ns: int, reference: Reference,

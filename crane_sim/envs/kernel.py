@@ -23,9 +23,6 @@ RATE_AT = kn.OUTPUTS.offset('q_rate')
 SWAY_AT = kn.OUTPUTS.offset('sway')
 """Columns of the radial sway, tangential sway, rope angle (rad)."""
 HOOK_AT = kn.OUTPUTS.offset('hook')
-HOOK_V_AT = kn.OUTPUTS.offset('hook_vel')
-TIP_AT = kn.OUTPUTS.offset('tip')
-TIP_V_AT = kn.OUTPUTS.offset('tip_vel')
 WINCH_AT = kn.COLUMN['winch']
 
 N_OBS = 17
@@ -40,32 +37,6 @@ past its position limit (terminated), the model failed (terminated), the time li
 COST_CAP = 10.0
 """The cost rate (1/s) is capped here; a step that ends the episode by a limit or a failure
 costs COST_CAP for every second left, so that no policy gains by ending an episode early."""
-
-
-@njit
-def sway_rates_row(row, out):
-    """The rates (rad/s) of the radial sway, tangential sway and rope angle of one output row
-    into out (3,): measurement.sway_rates for one row, compiled."""
-    dx = row[HOOK_AT] - row[TIP_AT]
-    dy = row[HOOK_AT + 1] - row[TIP_AT + 1]
-    dz = row[HOOK_AT + 2] - row[TIP_AT + 2]
-    vx = row[HOOK_V_AT] - row[TIP_V_AT]
-    vy = row[HOOK_V_AT + 1] - row[TIP_V_AT + 1]
-    vz = row[HOOK_V_AT + 2] - row[TIP_V_AT + 2]
-    phi, phi_rate = row[Q_AT], row[RATE_AT]
-    c, s = math.cos(phi), math.sin(phi)
-    radial = dx * c + dy * s
-    tangential = -dx * s + dy * c
-    radial_rate = vx * c + vy * s + phi_rate * tangential
-    tangential_rate = -vx * s + vy * c - phi_rate * radial
-    depth, depth_rate = -dz, -vz
-    horizontal = math.hypot(dx, dy)
-    horizontal_rate = (dx * vx + dy * vy) / horizontal if horizontal > 0.0 else 0.0
-    out[0] = (radial_rate * depth - radial * depth_rate) / (radial * radial + depth * depth)
-    out[1] = ((tangential_rate * depth - tangential * depth_rate)
-              / (tangential * tangential + depth * depth))
-    out[2] = ((horizontal_rate * depth - horizontal * depth_rate)
-              / (horizontal * horizontal + depth * depth))
 
 
 @njit
@@ -85,7 +56,7 @@ def _beyond(q0, v, a, dt, low, high):
 def observe(row, target, gravity, obs_low, obs_high, obs, sway_rate):
     """Fill obs (N_OBS,) float32 from an output row, clipped into [obs_low, obs_high]; returns
     the sway amplitude (rad) and the hook's distance from the target (m)."""
-    sway_rates_row(row, sway_rate)
+    kn.sway_rates_row(row, sway_rate)
     vals = np.empty(N_OBS)
     for i in range(4):
         vals[i] = row[Q_AT + i]

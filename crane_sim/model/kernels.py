@@ -14,7 +14,15 @@ from crane_sim.model.enums import STATUS_TEXT, LoadModel, Orientation, RopeModel
 from crane_sim.model.equations import finish_step, rhs, step_status
 from crane_sim.model.integrators import run_adaptive, run_fixed
 from crane_sim.model.kinematics import actuators_at, crane_kinematics, segment_index
-from crane_sim.model.outputs import COLUMN, N_OUT, OUTPUT_COLUMNS, OUTPUTS, fill_outputs
+from crane_sim.model.outputs import (
+    COLUMN,
+    N_OUT,
+    OUTPUT_COLUMNS,
+    OUTPUTS,
+    fill_outputs,
+    sway_rates_row,
+    sway_rates_table,
+)
 from crane_sim.model.rotations import bryant_to_matrix, quat_to_matrix
 from crane_sim.model.vectors import (
     AUX_DRIFT,
@@ -42,5 +50,5 @@ __all__ = [
     'OK', 'OUTPUT_COLUMNS', 'OUTPUTS', 'P_JC', 'P_JC_INV', 'P_JH', 'P_JH_INV', 'STATUS_TEXT',
     'LoadModel', 'Orientation', 'RopeModel', 'Status', 'actuators_at', 'bryant_to_matrix',
     'crane_kinematics', 'fill_outputs', 'finish_step', 'quat_to_matrix', 'rhs', 'run_adaptive',
-    'run_fixed', 'segment_index', 'step_status',
+    'run_fixed', 'segment_index', 'step_status', 'sway_rates_row', 'sway_rates_table',
 ]

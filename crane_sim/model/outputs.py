@@ -99,6 +99,7 @@ C_Q_RATE = OUTPUTS.offset('q_rate')
 C_Q_ACCEL = OUTPUTS.offset('q_accel')
 C_BOOM = OUTPUTS.offset('boom')
 C_TIP = OUTPUTS.offset('tip')
+C_TIP_VEL = OUTPUTS.offset('tip_vel')
 C_HOOK = OUTPUTS.offset('hook')
 C_HOOK_VEL = OUTPUTS.offset('hook_vel')
 C_COM = OUTPUTS.offset('com')
@@ -241,3 +242,40 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         for i in range(3):
             row[C_BLOCK + i] = row[C_HOOK + i]
             row[C_BLOCK_VEL + i] = row[C_HOOK_VEL + i]
+
+
+@njit
+def sway_rates_row(row, out):
+    """The rates (rad/s) of the radial sway, tangential sway and rope angle of one output row
+    into out (3,): the time derivatives of the angles of the sway columns, from the hook's and
+    tip's positions and velocities and the slew angle and rate (the sway parts are in the
+    slewing frame). The rope angle's rate is 0 where the rope hangs exactly vertical (its
+    derivative is not defined there; its one-sided limits are +-|horizontal velocity| /
+    depth)."""
+    dx = row[C_HOOK] - row[C_TIP]
+    dy = row[C_HOOK + 1] - row[C_TIP + 1]
+    dz = row[C_HOOK + 2] - row[C_TIP + 2]
+    vx = row[C_HOOK_VEL] - row[C_TIP_VEL]
+    vy = row[C_HOOK_VEL + 1] - row[C_TIP_VEL + 1]
+    vz = row[C_HOOK_VEL + 2] - row[C_TIP_VEL + 2]
+    phi, phi_rate = row[C_Q], row[C_Q_RATE]
+    c, s = math.cos(phi), math.sin(phi)
+    radial = dx * c + dy * s
+    tangential = -dx * s + dy * c
+    radial_rate = vx * c + vy * s + phi_rate * tangential
+    tangential_rate = -vx * s + vy * c - phi_rate * radial
+    depth, depth_rate = -dz, -vz
+    horizontal = math.hypot(dx, dy)
+    horizontal_rate = (dx * vx + dy * vy) / horizontal if horizontal > 0.0 else 0.0
+    out[0] = (radial_rate * depth - radial * depth_rate) / (radial * radial + depth * depth)
+    out[1] = ((tangential_rate * depth - tangential * depth_rate)
+              / (tangential * tangential + depth * depth))
+    out[2] = ((horizontal_rate * depth - horizontal * depth_rate)
+              / (horizontal * horizontal + depth * depth))
+
+
+@njit
+def sway_rates_table(rows, out):
+    """sway_rates_row of every row of rows (n, N_OUT) into out (n, 3)."""
+    for k in range(rows.shape[0]):
+        sway_rates_row(rows[k], out[k])
