@@ -23,6 +23,7 @@ from crane_sim.description.urdf import crane_description
 from crane_sim.model import kernels as kn
 from crane_sim.model.enums import Suspension
 from crane_sim.model.params import DynamicsParams
+from crane_sim.model.rotations import quaternion_matrix, to_ros_quaternion
 from crane_sim.timebase import ns_stamp
 
 Vec = npt.NDArray[np.float64]
@@ -109,8 +110,7 @@ def _xyz(row: Vec, field: str) -> Fields:
 
 
 def _quat(row: Vec) -> Fields:
-    w, x, y, z = map(float, row[_OUT.slice('quat')])
-    return {'x': x, 'y': y, 'z': z, 'w': w}
+    return to_ros_quaternion(row[_OUT.slice('quat')])
 
 
 _NO_TORQUE = np.zeros(3)
@@ -124,10 +124,7 @@ def _wrench(header: Fields, force: Vec, torque: Vec = _NO_TORQUE) -> Fields:
 
 
 def _rotation(row: Vec) -> Vec:
-    w, x, y, z = row[_OUT.slice('quat')]
-    rot = np.zeros((3, 3))
-    kn.quat_to_matrix(w, x, y, z, rot)
-    return rot
+    return quaternion_matrix(row[_OUT.slice('quat')])
 
 
 _NO_CORNERS = np.empty((0, 3))
@@ -304,7 +301,7 @@ class ContractMessages:
         out = [{'header': {'stamp': stamp_fields, 'frame_id': tf.parent},
                 'child_frame_id': tf.child,
                 'transform': {'translation': dict(zip('xyz', tf.translation)),
-                              'rotation': dict(zip('xyzw', tf.rotation))}}
+                              'rotation': to_ros_quaternion(tf.rotation)}}
                for tf in self._kinematics.joint_transforms(self._joint_positions(row))]
         out.append({'header': self.header(t_ns), 'child_frame_id': self.load_frame,
                     'transform': {'translation': _xyz(row, 'com'), 'rotation': _quat(row)}})

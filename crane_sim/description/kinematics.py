@@ -3,8 +3,9 @@
 The joint transforms follow URDF (and robot_state_publisher): a joint's child frame is its
 origin (xyz, then rpy as fixed-axis roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll)) in the
 parent frame, then the motion: a rotation by the position about the axis (revolute,
-continuous) or a translation by the position along it (prismatic). Quaternions are (x, y, z,
-w), as in geometry_msgs. Pure Python and numpy: no rclpy.
+continuous) or a translation by the position along it (prismatic). Quaternions are (w, x, y,
+z), as everywhere in crane_sim (model.rotations: the conversion to geometry_msgs' fields).
+Pure Python and numpy: no rclpy.
 """
 from __future__ import annotations
 
@@ -25,9 +26,9 @@ from crane_sim.description.urdf import (
     Joint,
 )
 from crane_sim.model.params import CraneGeometry
+from crane_sim.model.rotations import Quat, quat_multiply, quaternion_matrix
 
 Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
 
 
 def crane_joint_positions(crane: CraneGeometry, slew_rad: float, cylinder_m: float,
@@ -37,19 +38,9 @@ def crane_joint_positions(crane: CraneGeometry, slew_rad: float, cylinder_m: flo
             CYLINDER_TILT: crane.cylinder_tilt(boom_angle_rad), CYLINDER: cylinder_m}
 
 
-def quat_multiply(q: Quat, r: Quat) -> Quat:
-    """Hamilton product q r of (x, y, z, w) quaternions."""
-    x1, y1, z1, w1 = q
-    x2, y2, z2, w2 = r
-    return (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
-
-
 def quat_rotate(q: Quat, v: Vec3) -> Vec3:
-    """v (3,) rotated by the unit quaternion q (x, y, z, w)."""
-    x, y, z, w = q
+    """v (3,) rotated by the unit quaternion q (w, x, y, z)."""
+    w, x, y, z = q
     # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
     cx, cy, cz = y * v[2] - z * v[1], z * v[0] - x * v[2], x * v[1] - y * v[0]
     return (v[0] + 2.0 * (w * cx + y * cz - z * cy),
@@ -58,13 +49,13 @@ def quat_rotate(q: Quat, v: Vec3) -> Vec3:
 
 
 def quat_from_axis_angle(axis: Vec3, angle: float) -> Quat:
-    """Rotation by angle (rad) about the unit axis, as (x, y, z, w)."""
+    """Rotation by angle (rad) about the unit axis, as (w, x, y, z)."""
     s = math.sin(0.5 * angle)
-    return axis[0] * s, axis[1] * s, axis[2] * s, math.cos(0.5 * angle)
+    return math.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s
 
 
 def quat_from_rpy(rpy: Vec3) -> Quat:
-    """URDF rpy (fixed-axis roll x, pitch y, yaw z, rad) as (x, y, z, w)."""
+    """URDF rpy (fixed-axis roll x, pitch y, yaw z, rad) as (w, x, y, z)."""
     qx = quat_from_axis_angle((1.0, 0.0, 0.0), rpy[0])
     qy = quat_from_axis_angle((0.0, 1.0, 0.0), rpy[1])
     qz = quat_from_axis_angle((0.0, 0.0, 1.0), rpy[2])
@@ -72,19 +63,16 @@ def quat_from_rpy(rpy: Vec3) -> Quat:
 
 
 def matrix(translation: Vec3, rotation: Quat) -> npt.NDArray[np.float64]:
-    """4x4 homogeneous transform of a translation (m) and an (x, y, z, w) quaternion."""
-    x, y, z, w = rotation
+    """4x4 homogeneous transform of a translation (m) and a (w, x, y, z) quaternion."""
     out = np.eye(4)
-    out[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                   [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                   [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    out[:3, :3] = quaternion_matrix(rotation)
     out[:3, 3] = translation
     return out
 
 
 @dataclass(frozen=True)
 class JointTransform:
-    """The transform of one joint: child frame in the parent frame (m, (x, y, z, w))."""
+    """The transform of one joint: child frame in the parent frame (m, (w, x, y, z))."""
 
     parent: str
     child: str

@@ -4,6 +4,10 @@ Euler's equations in the body frame (docs/model.md sections 1 and 5).
 A body model's state holds its orientation from entry ORIENT_AT on: a unit quaternion
 (w, x, y, z) and the body angular velocity, or the Bryant angles (Psi, Theta, Phi) and their
 rates (enums.Orientation.width() entries).
+
+Quaternions are (w, x, y, z) everywhere in crane_sim: the state, the outputs, the robot
+description's transforms, the figures. ROS messages (geometry_msgs/Quaternion) name their
+fields instead; to_ros_quaternion and from_ros_quaternion are the one conversion.
 """
 from __future__ import annotations
 
@@ -18,6 +22,36 @@ from crane_sim.model.vectors import P_MIN_COS, P_ORIENT
 ORIENT_AT = 6
 _AT = ORIENT_AT
 """First state entry of the orientation in every body model (after position and velocity)."""
+Quat = tuple[float, float, float, float]
+"""A quaternion (w, x, y, z)."""
+
+
+def quat_multiply(q: Quat, r: Quat) -> Quat:
+    """Hamilton product q r of (w, x, y, z) quaternions."""
+    w1, x1, y1, z1 = q
+    w2, x2, y2, z2 = r
+    return (w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2)
+
+
+def to_ros_quaternion(q: Quat | np.ndarray) -> dict[str, float]:
+    """The fields of a geometry_msgs/Quaternion of q (w, x, y, z)."""
+    w, x, y, z = (float(c) for c in q)
+    return {'x': x, 'y': y, 'z': z, 'w': w}
+
+
+def from_ros_quaternion(msg: object) -> Quat:
+    """(w, x, y, z) of a geometry_msgs/Quaternion (anything with fields x, y, z, w)."""
+    return (msg.w, msg.x, msg.y, msg.z)  # type: ignore[attr-defined]
+
+
+def quaternion_matrix(q: Quat | np.ndarray) -> np.ndarray:
+    """Body-to-world rotation matrix (3, 3) of q (w, x, y, z) (quat_to_matrix)."""
+    rot = np.zeros((3, 3))
+    quat_to_matrix(float(q[0]), float(q[1]), float(q[2]), float(q[3]), rot)
+    return rot
 
 
 @njit
@@ -217,17 +251,10 @@ def bryant_matrix(psi: float, theta: float, phi: float) -> np.ndarray:
 
 def bryant_quaternion(psi: float, theta: float, phi: float) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of Rx(Psi) Ry(Theta) Rz(Phi)."""
-    def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        w1, x1, y1, z1 = a
-        w2, x2, y2, z2 = b
-        return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-                         w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-                         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-    qx = np.array([math.cos(psi / 2), math.sin(psi / 2), 0.0, 0.0])
-    qy = np.array([math.cos(theta / 2), 0.0, math.sin(theta / 2), 0.0])
-    qz = np.array([math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2)])
-    return mul(mul(qx, qy), qz)
+    qx = (math.cos(psi / 2), math.sin(psi / 2), 0.0, 0.0)
+    qy = (math.cos(theta / 2), 0.0, math.sin(theta / 2), 0.0)
+    qz = (math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2))
+    return np.array(quat_multiply(quat_multiply(qx, qy), qz))
 
 
 def orientation_state(orientation: Orientation, angles: tuple[float, float, float],

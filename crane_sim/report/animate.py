@@ -43,6 +43,7 @@ from crane_sim.description.urdf import (
 )
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.model.params import DynamicsParams, NodeOptions
+from crane_sim.model.rotations import from_ros_quaternion, quaternion_matrix
 from crane_sim.output_path import check_output
 from crane_sim.timebase import NS, stamp_ns
 
@@ -84,10 +85,6 @@ class BagRun:
     description: CraneDescription
     four_slings: bool
     slew: Vec = field(default_factory=lambda: np.zeros(0))
-
-
-def _quat_matrix(q: Any) -> Vec:
-    return matrix((0.0, 0.0, 0.0), (q.x, q.y, q.z, q.w))[:3, :3]
 
 
 def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
@@ -156,7 +153,8 @@ def read_run(bag: str | Path, namespace: str | None = None) -> BagRun:
     return BagRun(
         t_s=np.array(stamps, dtype=np.float64) / NS, positions=positions,
         com=np.array([[p.position.x, p.position.y, p.position.z] for p in poses]),
-        rotation=np.array([_quat_matrix(p.orientation) for p in poses]),
+        rotation=np.array([quaternion_matrix(from_ros_quaternion(p.orientation))
+                           for p in poses]),
         hook=np.array([[h.point.x, h.point.y, h.point.z]
                        for h in (data['load/hook'][t] for t in stamps)]),
         box_m=box, description=description, four_slings=four_slings,

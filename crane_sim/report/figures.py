@@ -14,6 +14,7 @@ import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
+from crane_sim.model.rotations import quaternion_matrix  # noqa: E402
 from crane_sim.model.system import Trajectory  # noqa: E402
 
 Vec = npt.NDArray[np.float64]
@@ -21,13 +22,10 @@ SNAPSHOT_TIMES_S = (0.0, 10.0, 50.0)
 """The instants at which the paper's Fig. 2 draws the load."""
 
 
-def box_faces(centre: Vec, quat_wxyz: Vec, size: tuple[float, float, float]) -> list[Vec]:
-    """The six faces (4 corners each, world frame) of a cuboid at centre with orientation."""
-    w, x, y, z = quat_wxyz
-    rot = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+def box_faces(centre: Vec, quat: Vec, size: tuple[float, float, float]) -> list[Vec]:
+    """The six faces (4 corners each, world frame) of a cuboid at centre with orientation quat
+    (w, x, y, z)."""
+    rot = quaternion_matrix(quat)
     half = np.array(size) / 2
     corners = {s: centre + rot @ (np.array(s) * half)
                for s in itertools.product((-1, 1), repeat=3)}
@@ -46,9 +44,9 @@ def box_faces(centre: Vec, quat_wxyz: Vec, size: tuple[float, float, float]) -> 
     return faces
 
 
-def top_corners(centre: Vec, quat_wxyz: Vec, size: tuple[float, float, float]) -> Vec:
+def top_corners(centre: Vec, quat: Vec, size: tuple[float, float, float]) -> Vec:
     """The four top corners (4, 3), world, of the cuboid: where four slings attach."""
-    return box_faces(centre, quat_wxyz, size)[5]  # the +z face of the body
+    return box_faces(centre, quat, size)[5]  # the +z face of the body
 
 
 def slung(run: Trajectory) -> bool:

@@ -21,7 +21,12 @@ from crane_sim.model.enums import Orientation, Suspension
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import SegmentTable
 from crane_sim.model.registry import state_layout
-from crane_sim.model.rotations import bryant_state, matrix_to_bryant
+from crane_sim.model.rotations import (
+    bryant_state,
+    from_ros_quaternion,
+    matrix_to_bryant,
+    quaternion_matrix,
+)
 from crane_sim.model.schema import DYNAMICS_NODE
 from crane_sim.model.system import Trajectory, output_table, parameter_vector
 from crane_sim.params_file import node_parameters
@@ -209,10 +214,8 @@ def _rebuild(params: DynamicsParams, stamps: list[int],
             v[k, i] = joints.velocity[index[name]]  # type: ignore[attr-defined]
         odom = data['load/odom'][stamp]
         pose, twist = odom.pose.pose, odom.twist.twist  # type: ignore[attr-defined]
-        quat = np.array([pose.orientation.w, pose.orientation.x, pose.orientation.y,
-                         pose.orientation.z])
-        rot = np.zeros((3, 3))
-        kn.quat_to_matrix(*quat, rot)
+        quat = np.array(from_ros_quaternion(pose.orientation))
+        rot = quaternion_matrix(quat)
         com = np.array([pose.position.x, pose.position.y, pose.position.z])
         v_com = rot @ np.array([twist.linear.x, twist.linear.y, twist.linear.z])
         w = np.array([twist.angular.x, twist.angular.y, twist.angular.z])
