@@ -69,9 +69,10 @@ class Trajectory:
         """Times in seconds."""
         return self.t_ns / NS
 
-    def vector(self, prefix: str, suffixes: tuple[str, ...] = ('x', 'y', 'z')) -> Vec:
-        """Columns prefix_x, prefix_y, prefix_z (or other suffixes) as an (n, k) array."""
-        return np.column_stack([self[f'{prefix}_{s}'] for s in suffixes])
+    def vector(self, field: str) -> Vec:
+        """The columns (n, width) of a field of the output layout (kernels.OUTPUTS: 'hook',
+        'com_vel', 'quat' (w, x, y, z), 'sling_tension'...)."""
+        return self.table[:, kn.OUTPUTS.slice(field)].copy()
 
 
 def output_table(t_ns: npt.NDArray[np.int64], states: Vec, auxes: Vec, segs: SegmentTable,

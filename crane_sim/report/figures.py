@@ -72,7 +72,7 @@ def trajectory_3d(runs: dict[str, tuple[Trajectory, tuple[float, float, float]]]
         ax.plot(*tip.T, color='tab:orange', lw=1.0, ls='--', label='boom tip')
         for t_s, colour in zip(times_s, colours):
             k = _index_at(run, t_s)
-            quat = run.vector('quat', ('w', 'x', 'y', 'z'))[k]
+            quat = run.vector('quat')[k]
             ax.add_collection3d(Poly3DCollection(
                 box_faces(com[k], quat, size), facecolor=colour, edgecolor='k', lw=0.4,
                 alpha=0.55))

@@ -60,8 +60,8 @@ def compare(runs: dict[int, Trajectory], coupling: Coupling) -> Comparison:
         angles = []
         for t_s in ATTITUDE_TIMES_S:
             k = int(np.argmin(np.abs(ra.t - t_s)))
-            qa = ra.vector('quat', ('w', 'x', 'y', 'z'))[k]
-            qb = rb.vector('quat', ('w', 'x', 'y', 'z'))[k]
+            qa = ra.vector('quat')[k]
+            qb = rb.vector('quat')[k]
             angles.append(float(relative_rotation_angle(qa, qb)))
         attitude[(a, b)] = tuple(angles)
     return Comparison(coupling, distance, attitude)
@@ -147,7 +147,7 @@ GUST_WINDOW_S = (42.0, 50.0)
 def _yaw_deg(run: Trajectory) -> Vec:
     """Yaw about the world vertical (deg), unwrapped, from the start: the body x axis's
     heading."""
-    q = run.vector('quat', ('w', 'x', 'y', 'z'))
+    q = run.vector('quat')
     w, x, y, z = q.T
     heading = np.unwrap(np.arctan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z)))
     return (heading - heading[0]) * DEG

@@ -43,7 +43,7 @@ CONSERVING = [{'load.model': 'particle'},
 
 
 def translational_kinetic(tr: Trajectory) -> np.ndarray:
-    return 0.5 * MASS * np.sum(tr.vector('com', ('vx', 'vy', 'vz')) ** 2, axis=1)
+    return 0.5 * MASS * np.sum(tr.vector('com_vel') ** 2, axis=1)
 
 
 @pytest.fixture(scope='module')
@@ -246,8 +246,7 @@ def test_bryant_angles_and_quaternion_agree(body: int, coupling: str) -> None:
     for prefix in ('hook', 'com'):
         np.testing.assert_allclose(bryant.vector(prefix), quat.vector(prefix), rtol=0,
                                    atol=1e-7)
-    rot_cols = ('w', 'x', 'y', 'z')
-    np.testing.assert_allclose(bryant.vector('quat', rot_cols), quat.vector('quat', rot_cols),
+    np.testing.assert_allclose(bryant.vector('quat'), quat.vector('quat'),
                                rtol=0, atol=1e-7)
     np.testing.assert_allclose(bryant.vector('omega'), quat.vector('omega'), rtol=0,
                                atol=1e-6)

@@ -72,7 +72,7 @@ def test_energy_is_conserved_without_damping() -> None:
     tensions = np.column_stack([run[f'sling_tension_{i}'] for i in range(1, 5)])
     assert run['tension'].min() > 0.0 and tensions.min() > 0.0, 'stays taut'
     energy = run['energy']
-    kinetic = 0.5 * MASS * np.sum(run.vector('com', ('vx', 'vy', 'vz')) ** 2, axis=1)
+    kinetic = 0.5 * MASS * np.sum(run.vector('com_vel') ** 2, axis=1)
     assert kinetic.max() > 1.0, 'the swing is not trivial'  # measured 1.29 J
     # Same yardstick as the single rope (rtol 1e-11): below 1e-8 of |E| and of the swing's
     # kinetic energy (measured 9e-12 and 6e-11).
@@ -107,7 +107,7 @@ def test_static_sling_tensions(size: list[float]) -> None:
         assert last[f'sling_stretch_{i}'] * 1e5 == pytest.approx(expected, rel=1e-6)
     assert max(tensions) - min(tensions) < 1e-6 * max(tensions)
     assert last['tension'] == pytest.approx((MASS + HOOK_MASS) * G, rel=1e-6)
-    assert np.abs(run.vector('com', ('vx', 'vy', 'vz'))[-1]).max() < 1e-6
+    assert np.abs(run.vector('com_vel')[-1]).max() < 1e-6
 
 
 def test_yaw_is_restrained_not_held() -> None:

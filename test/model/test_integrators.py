@@ -44,8 +44,7 @@ def test_fixed_step_and_adaptive_agree(coupling: str) -> None:
     # quaternion, 5e-5 N tension). Tolerances 1e-7 m, 1e-6, 1e-2 N.
     np.testing.assert_allclose(fixed.vector('hook'), adaptive.vector('hook'), rtol=0, atol=1e-7)
     np.testing.assert_allclose(fixed.vector('com'), adaptive.vector('com'), rtol=0, atol=1e-7)
-    cols = ('w', 'x', 'y', 'z')
-    np.testing.assert_allclose(fixed.vector('quat', cols), adaptive.vector('quat', cols),
+    np.testing.assert_allclose(fixed.vector('quat'), adaptive.vector('quat'),
                                rtol=0, atol=1e-6)
     np.testing.assert_allclose(fixed['tension'], adaptive['tension'], rtol=0, atol=1e-2)
 
@@ -122,7 +121,7 @@ def test_rigid_rope_tension_jumps_exactly_at_the_breakpoint() -> None:
     # (kernels.OUTPUT_COLUMNS' documented convention).
     assert left['slew_accel'][-1] == -0.4 and left['luff_cylinder_accel'][-1] == 0.0
     assert right['slew_accel'][k] == 0.0 and right['luff_cylinder_accel'][k] == 0.08
-    np.testing.assert_allclose(right.vector('tip', ('ax', 'ay', 'az'))[k],
+    np.testing.assert_allclose(right.vector('tip_accel')[k],
                                tip_state(p, q, qd, qdd_right)[6:9], rtol=0, atol=1e-12)
 
 
