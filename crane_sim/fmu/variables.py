@@ -178,6 +178,8 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
     'N': ({'kg': 1, 'm': 1, 's': -2}, 1.0),
     'N/m': ({'kg': 1, 's': -2}, 1.0), 'N s/m': ({'kg': 1, 's': -1}, 1.0),
     'kg/m^3': ({'kg': 1, 'm': -3}, 1.0),
+    'N m/rad': ({'kg': 1, 'm': 2, 's': -2, 'rad': -1}, 1.0),
+    'N m s/rad': ({'kg': 1, 'm': 2, 's': -1, 'rad': -1}, 1.0),
 }
 """Every unit the FMU's variables use, as FMI 2.0 BaseUnit exponents and factor to SI."""
 

@@ -86,6 +86,13 @@ CACHING = _point_cache_at_sources()
 """True when the kernels are cached on disk (in cache_dir())."""
 
 
+def python_function(kernel: Any) -> Any:
+    """The plain Python function of a compiled kernel (the kernel itself without numba): the
+    same source and arithmetic, for a caller in a loop that must not wait for a first
+    compilation (from an empty cache, 0.6 s for the smallest kernel at load 4)."""
+    return getattr(kernel, 'py_func', kernel)
+
+
 def njit(*args: Any, **kwargs: Any) -> Any:
     """numba.njit, cached in cache_dir() where it can be, or the plain function without
     numba."""

@@ -6,9 +6,9 @@ direction acting on a rigid body that hangs from one rope,
 u the unit vector from the boom tip to the hook-up point, omega the body's angular velocity
 (world), psi the body's rotation about u relative to the platform's slew: the angle about u from
 the platform's x axis (cos phi, sin phi, 0) to the body's x axis, both projected on the plane
-normal to u, in (-pi, pi] (zero where the body's x axis points along the boom's plane, as it
-does at rest with Psi = Theta = 0 and Phi = phi). M is a couple: it moves no point, it turns the
-body. Switched on explicitly (``rope.torsion``); without it nothing here runs and every result
+normal to u, in (-pi, pi] (zero where the body's x axis lies in the boom's vertical plane: with
+Psi = Theta = 0, where Phi = phi). M is a couple: it adds no force, it turns the body. Switched
+on explicitly (``rope.torsion``); without it nothing here runs and every result
 is the same as without these parameters, to the last bit.
 """
 from __future__ import annotations

@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.model._jit import python_function
 from crane_sim.model.drives import ACCEL_TOLERANCE, limit_rate
 from crane_sim.model.enums import Body, InputShaper
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
@@ -650,6 +651,11 @@ def check_limits(plan_: Plan, goal: Goal, now_ns: int, q_now: Vec, v_now: Vec,
                 f'[{low:g}, {high:g}] {unit} (crane.{name}_limits_m)')
 
 
+_limit_rate = python_function(limit_rate)
+"""drives.limit_rate as plain Python: the follower's tick never waits for numba to compile it
+(a first compiled call from an empty cache takes longer than many 20 ms ticks)."""
+
+
 def limit_rates(previous: Vec, wanted: Vec, limits: Limits, dt_s: float) -> Vec:
     """The next command: wanted rates (4,) clipped to the rate limits, reached from previous
     (4,) as the crane's drives reach a command (drives.limit_rate: at most max_accel * dt_s
@@ -657,7 +663,7 @@ def limit_rates(previous: Vec, wanted: Vec, limits: Limits, dt_s: float) -> Vec:
     out = []
     for p, w, top, accel in zip(previous.tolist(), np.asarray(wanted).tolist(),
                                 limits.rate_list, limits.accel_list):
-        out.append(limit_rate(p, min(max(w, -top), top), accel * dt_s))
+        out.append(_limit_rate(p, min(max(w, -top), top), accel * dt_s))
     return np.array(out)
 
 
