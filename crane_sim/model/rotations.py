@@ -38,8 +38,7 @@ def quat_multiply(q: Quat, r: Quat) -> Quat:
 
 def to_ros_quaternion(q: Quat | np.ndarray) -> dict[str, float]:
     """The fields of a geometry_msgs/Quaternion of q (w, x, y, z)."""
-    w, x, y, z = (float(c) for c in q)
-    return {'x': x, 'y': y, 'z': z, 'w': w}
+    return {'x': float(q[1]), 'y': float(q[2]), 'z': float(q[3]), 'w': float(q[0])}
 
 
 def from_ros_quaternion(msg: object) -> Quat:
