@@ -1,5 +1,5 @@
-"""What a controller measures: the record of one control period, the rope angles' rates, and
-the sensors' realism (noise, delay).
+"""What a controller is given and measures: its setup (ControlSetup), the record of one control
+period, the rope angles' rates, and the sensors' realism (noise, delay).
 
 The record holds only what a real controller could measure on the crane (the actuators'
 positions and rates, the rope angle from the vertical with its radial and tangential parts and
@@ -10,6 +10,7 @@ functions, so both see the same numbers.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, replace
 from typing import NamedTuple
@@ -19,10 +20,12 @@ import numpy.typing as npt
 
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
+from crane_sim.model.params import DutyCycle, DynamicsParams
+from crane_sim.model.profiles import NS, actuator_state
 
 Vec = npt.NDArray[np.float64]
 
-_C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
+_OUT = kn.OUTPUTS
 CONTROLLER_NODE = schema.ANTISWAY_NODE
 
 
@@ -33,6 +36,44 @@ class Reference(NamedTuple):
     position: Vec
     rate: Vec
     accel: Vec
+
+
+@dataclass(frozen=True)
+class ControlSetup:
+    """What a controller is built from.
+
+    Attributes:
+        params: the crane and load (the model a design may rest on).
+        cycle: the reference motion: the duty cycle of control_profiles' parameters (shaped by
+            its shaper).
+        period_ns: the control period, ns (the crane's step).
+        max_rates: the largest |rate| of each actuator (4,), rad/s or m/s (max_rate.*).
+        settings: the checked antisway_controller parameters (schema.ANTISWAY_CONTROLLER).
+        max_accels: the largest |acceleration| of each drive (4,), rad/s^2 or m/s^2
+            (max_accel.*; infinity: none): the crane ramps a command that asks for more at
+            that acceleration (model.drives).
+    """
+
+    params: DynamicsParams
+    cycle: DutyCycle
+    period_ns: int
+    max_rates: tuple[float, ...]
+    settings: schema.Values
+    max_accels: tuple[float, ...] = (math.inf,) * 4
+
+    @property
+    def period_s(self) -> float:
+        """The control period, s."""
+        return self.period_ns / NS
+
+    def reference(self, t_ns: int, cycle: DutyCycle | None = None) -> Reference:
+        """The reference motion at t_ns (ns since the run's start): of the duty cycle, or of
+        cycle (a controller's own version of it, e.g. shaped)."""
+        cycle = cycle or self.cycle
+        tau = t_ns / NS
+        if cycle.repeat:
+            tau = math.fmod(tau, cycle.duration_s)
+        return Reference(*actuator_state(cycle, self.params.q0, tau))
 
 
 @dataclass(frozen=True)
@@ -75,46 +116,21 @@ class Measurement:
 
 def sway_rates(rows: Vec) -> Vec:
     """The rates of the radial sway, tangential sway and rope angle (n, 3) or (3,), rad/s, of
-    output rows (n, N_OUT) or one row (N_OUT,): the time derivatives of the angles of the
-    columns sway_radial, sway_tangential and rope_angle, from the hook's and tip's positions and
-    velocities and the slew angle and rate (the sway parts are in the slewing frame).
-
-    The rope angle's rate is 0 where the rope hangs exactly vertical (its derivative is not
-    defined there; its one-sided limits are +-|horizontal velocity| / depth).
-    """
-    r = np.atleast_2d(rows)
-    d = r[:, _C['hook_x']:_C['hook_x'] + 3] - r[:, _C['tip_x']:_C['tip_x'] + 3]
-    dv = r[:, _C['hook_vx']:_C['hook_vx'] + 3] - r[:, _C['tip_vx']:_C['tip_vx'] + 3]
-    phi, phi_rate = r[:, _C['slew']], r[:, _C['slew_rate']]
-    c, s = np.cos(phi), np.sin(phi)
-    radial = d[:, 0] * c + d[:, 1] * s
-    tangential = -d[:, 0] * s + d[:, 1] * c
-    radial_rate = dv[:, 0] * c + dv[:, 1] * s + phi_rate * tangential
-    tangential_rate = -dv[:, 0] * s + dv[:, 1] * c - phi_rate * radial
-    depth, depth_rate = -d[:, 2], -dv[:, 2]
-    horizontal = np.hypot(d[:, 0], d[:, 1])
-    safe = np.where(horizontal > 0.0, horizontal, 1.0)
-    horizontal_rate = np.where(horizontal > 0.0,
-                               (d[:, 0] * dv[:, 0] + d[:, 1] * dv[:, 1]) / safe, 0.0)
-
-    def angle_rate(x: Vec, x_rate: Vec) -> Vec:
-        # d/dt atan2(x, depth)
-        return (x_rate * depth - x * depth_rate) / (x * x + depth * depth)
-
-    out = np.column_stack([angle_rate(radial, radial_rate),
-                           angle_rate(tangential, tangential_rate),
-                           angle_rate(horizontal, horizontal_rate)])
-    return out if rows.ndim == 2 else out[0]
+    output rows (n, N_OUT) or one row (N_OUT,) (kernels.sway_rates_row: the environments'
+    observation computes the same, compiled)."""
+    table = np.ascontiguousarray(np.atleast_2d(rows), dtype=np.float64)
+    out = np.empty((table.shape[0], 3))
+    kn.sway_rates_table(table, out)
+    return out if np.ndim(rows) == 2 else out[0]
 
 
 def measure(row: Vec, t_ns: int, period_ns: int, reference: Reference,
             reference_next: Reference) -> Measurement:
     """The record of one output row (N_OUT,) of the model, exact (no noise, no delay)."""
-    q = _C['slew']
     return Measurement(
-        t_ns, period_ns, row[q:q + 4].copy(), row[q + 4:q + 8].copy(),
-        row[_C['sway_radial']:_C['sway_radial'] + 3].copy(), sway_rates(row),
-        row[_C['hook_x']:_C['hook_x'] + 3].copy(), reference, reference_next)
+        t_ns, period_ns, row[_OUT.slice('q')].copy(), row[_OUT.slice('q_rate')].copy(),
+        row[_OUT.slice('sway')].copy(), sway_rates(row), row[_OUT.slice('hook')].copy(),
+        reference, reference_next)
 
 
 @dataclass(frozen=True)

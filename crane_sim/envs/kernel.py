@@ -17,15 +17,13 @@ from crane_sim.model._jit import njit
 from crane_sim.model.drives import limit_rate
 from crane_sim.model.profiles import NS
 
-_C = {name: i for i, name in enumerate(kn.OUTPUT_COLUMNS)}
-Q_AT = _C['slew']
-"""Column of the first actuator position (then the rates, then the accelerations)."""
-SWAY_AT = _C['sway_radial']
+Q_AT = kn.OUTPUTS.offset('q')
+"""Columns of the actuator positions (kernels.OUTPUTS, as the others here)."""
+RATE_AT = kn.OUTPUTS.offset('q_rate')
+SWAY_AT = kn.OUTPUTS.offset('sway')
 """Columns of the radial sway, tangential sway, rope angle (rad)."""
-HOOK_AT = _C['hook_x']
-HOOK_V_AT = _C['hook_vx']
-TIP_AT = _C['tip_x']
-TIP_V_AT = _C['tip_vx']
+HOOK_AT = kn.OUTPUTS.offset('hook')
+WINCH_AT = kn.COLUMN['winch']
 
 N_OBS = 17
 """Observation: actuator positions (4), rates (4), sway radial/tangential/rope angle (3),
@@ -39,32 +37,6 @@ past its position limit (terminated), the model failed (terminated), the time li
 COST_CAP = 10.0
 """The cost rate (1/s) is capped here; a step that ends the episode by a limit or a failure
 costs COST_CAP for every second left, so that no policy gains by ending an episode early."""
-
-
-@njit
-def sway_rates_row(row, out):
-    """The rates (rad/s) of the radial sway, tangential sway and rope angle of one output row
-    into out (3,): measurement.sway_rates for one row, compiled."""
-    dx = row[HOOK_AT] - row[TIP_AT]
-    dy = row[HOOK_AT + 1] - row[TIP_AT + 1]
-    dz = row[HOOK_AT + 2] - row[TIP_AT + 2]
-    vx = row[HOOK_V_AT] - row[TIP_V_AT]
-    vy = row[HOOK_V_AT + 1] - row[TIP_V_AT + 1]
-    vz = row[HOOK_V_AT + 2] - row[TIP_V_AT + 2]
-    phi, phi_rate = row[Q_AT], row[Q_AT + 4]
-    c, s = math.cos(phi), math.sin(phi)
-    radial = dx * c + dy * s
-    tangential = -dx * s + dy * c
-    radial_rate = vx * c + vy * s + phi_rate * tangential
-    tangential_rate = -vx * s + vy * c - phi_rate * radial
-    depth, depth_rate = -dz, -vz
-    horizontal = math.hypot(dx, dy)
-    horizontal_rate = (dx * vx + dy * vy) / horizontal if horizontal > 0.0 else 0.0
-    out[0] = (radial_rate * depth - radial * depth_rate) / (radial * radial + depth * depth)
-    out[1] = ((tangential_rate * depth - tangential * depth_rate)
-              / (tangential * tangential + depth * depth))
-    out[2] = ((horizontal_rate * depth - horizontal * depth_rate)
-              / (horizontal * horizontal + depth * depth))
 
 
 @njit
@@ -84,17 +56,18 @@ def _beyond(q0, v, a, dt, low, high):
 def observe(row, target, gravity, obs_low, obs_high, obs, sway_rate):
     """Fill obs (N_OBS,) float32 from an output row, clipped into [obs_low, obs_high]; returns
     the sway amplitude (rad) and the hook's distance from the target (m)."""
-    sway_rates_row(row, sway_rate)
+    kn.sway_rates_row(row, sway_rate)
     vals = np.empty(N_OBS)
-    for i in range(8):
+    for i in range(4):
         vals[i] = row[Q_AT + i]
+        vals[4 + i] = row[RATE_AT + i]
     for i in range(3):
         vals[8 + i] = row[SWAY_AT + i]
         vals[11 + i] = sway_rate[i]
         vals[14 + i] = row[HOOK_AT + i] - target[i]
     for i in range(N_OBS):
         obs[i] = min(max(vals[i], obs_low[i]), obs_high[i])
-    omega2 = gravity / row[Q_AT + 3]
+    omega2 = gravity / row[WINCH_AT]
     amplitude = math.sqrt(vals[8] ** 2 + vals[9] ** 2
                           + (vals[11] ** 2 + vals[12] ** 2) / omega2)
     distance = math.sqrt(vals[14] ** 2 + vals[15] ** 2 + vals[16] ** 2)
