@@ -146,14 +146,29 @@ def node_command(module: str, params_files: list[Path], *ros_args: str,
     return argv + list(ros_args)
 
 
+def composed_command(nodes: list[tuple[str, list[Path], list[str]]],
+                     namespace: str = '') -> list[str]:
+    """`python -m crane_sim.nodes.composed [--ros-args -r __ns:=NS ... --] MODULE --ros-args
+    --params-file F ... ARGS -- ...`: the nodes (module, params files, ROS arguments) in one
+    process; under a namespace every node is pushed into it, as node_command does."""
+    argv = [sys.executable, '-m', 'crane_sim.nodes.composed']
+    if namespace:
+        argv += ['--ros-args', '-r', f'__ns:={namespace}', '-r', '/clock:=clock', '--']
+    for module, params_files, ros_args in nodes:
+        argv += [module, *node_command(module, params_files, *ros_args)[3:], '--']
+    return argv
+
+
 def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float | None = None,
               record: bool = True, namespace: str = '', plot: bool = False,
               recorder_params: Path | None = None, timeout_s: float | None = None,
               log: Callable[[str], None] | None = None,
               control_overrides: dict[str, Any] | None = None,
               commander: str = 'profiles', trajectory: Path | None = None,
-              controller_overrides: dict[str, Any] | None = None) -> RunResult:
-    """Run the duty cycle of params_files through the ROS graph, one process per node.
+              controller_overrides: dict[str, Any] | None = None,
+              composed: bool = False) -> RunResult:
+    """Run the duty cycle of params_files through the ROS graph, one process per node
+    (composed: all in one).
 
     Args:
         params_files: ROS 2 params files with the /**/crane_dynamics and /**/control_profiles
@@ -176,6 +191,9 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
             its reference the duty cycle of control_profiles' parameters).
         trajectory: the trajectory file the trajectory commander follows.
         controller_overrides: antisway_controller parameters over the params files.
+        composed: run the crane, the commander and the recorder in one process with one
+            executor (crane_sim.nodes.composed), the recorder taking the crane's messages as
+            it publishes them.
     Returns:
         What the run did (the cycle ran to its end, and the bag is complete).
     Raises:
@@ -191,7 +209,7 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
     command = commanded(commander, Request(tuple(files), (control_overrides or {}).get(
         'shaper'), trajectory, None, tuple((controller_overrides or {}).items())), scenario)
     options = dict(record=record, namespace=namespace, recorder_params=recorder_params,
-                   timeout_s=timeout_s, say=say, commander=command)
+                   timeout_s=timeout_s, say=say, commander=command, composed=composed)
     try:
         result = _run(scenario, files, Path(output), real_time_factor=real_time_factor or 0.0,
                       **options)
@@ -215,7 +233,7 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
 def _run(scenario: Any, params_files: list[Path], output: Path, *,
          real_time_factor: float, record: bool, namespace: str,
          recorder_params: Path | None, timeout_s: float | None,
-         say: Callable[[str], None], commander: Any) -> RunResult:
+         say: Callable[[str], None], commander: Any, composed: bool) -> RunResult:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
@@ -238,7 +256,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     env = graph_env()
     pace = 'as fast as it goes' if rtf == 0 else f'real-time factor {rtf:g}'
     say(f'{duration:g} s cycle through ROS (domain {env.get("ROS_DOMAIN_ID", "0")}, '
-        f'lockstep, {pace}{", recorded" if record else ""})')
+        f'lockstep, {pace}{", recorded" if record else ""}'
+        f'{", composed in one process" if composed else ""})')
 
     context = Context()
     domain = int(env.get('ROS_DOMAIN_ID', '0') or 0)
@@ -291,32 +310,10 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     result = RunResult()
     started = time.monotonic()
     try:
-        if record:
-            rec_args = ['-p', f'output:={bag}', '-p', 'use_sim_time:=true']
-            recorder = start('recorder', node_command(
-                'recorder', [recorder_params or config_file('recorder.yaml')], *rec_args,
-                namespace=ns))
-        start('crane_dynamics', node_command(
-            'dynamics', params_files, '-p', 'lockstep:=true',
-            '-p', f'real_time_factor:={rtf!r}', '-p', f'stop_at_s:={float(duration)!r}',
-            namespace=ns))
-        prefix = (ns + '/') if ns else '/'
-        watched = [prefix + t for t in ('joint_states', 'load/hook', 'clock', 'diagnostics')]
-        spin_until(lambda: all(node.count_publishers(t) for t in watched), 'the crane', 60.0)
-        if record:
-            topics = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)]
-            if TF.name in _recorded_topics(recorder_params) and node.count_publishers(TF.name):
-                topics.append(TF.name)   # absolute, in every namespace
-
-            def recorder_listens(names: list[str]) -> bool:
-                return all(any(info.node_name == 'recorder' for info in
-                               node.get_subscriptions_info_by_topic(t)) for t in names)
-            # Hold the crane while the recorder discovers the controller's commands, so the
-            # bag holds those from the first one on (the lockstep crane waits for them).
-            pause = node.create_client(SetBool, prefix + 'crane_dynamics/pause')
-            spin_until(pause.service_is_ready, 'the crane pause service', 60.0)
-            call_pause(pause, True)
-            spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
+        rec_args = ['-p', f'output:={bag}', '-p', 'use_sim_time:=true']
+        rec_files = [recorder_params or config_file('recorder.yaml')]
+        dyn_args = ['-p', 'lockstep:=true', '-p', f'real_time_factor:={rtf!r}',
+                    '-p', f'stop_at_s:={float(duration)!r}']
         # Recorded: the cycle starts once crane and recorder both hear its commands.
         waits = ['-p', 'wait_for_subscribers:=2'] if record else []
         own_files = list(params_files)
@@ -326,12 +323,47 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             own_files.append(logs / f'{commander.node}.params.yaml')
             own_files[-1].write_text(yaml.safe_dump({f'/**/{name}': {
                 'ros__parameters': values}}))
-        start(commander.node, node_command(commander.node, own_files,
-                                           *commander.node_args, *waits, namespace=ns))
-        if record:
-            spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
-                       'the recorder to subscribe to the commands', 60.0)
-            call_pause(pause, False)
+        commanding = (commander.node, own_files, [*commander.node_args, *waits])
+        prefix = (ns + '/') if ns else '/'
+        watched = [prefix + t for t in ('joint_states', 'load/hook', 'clock', 'diagnostics')]
+        if composed:
+            # One process: the recorder is built first and takes the crane's messages as
+            # they are published; the commander waits for its subscription to the commands.
+            nodes = ([('recorder', rec_files, rec_args)] if record else []) + [
+                ('dynamics', params_files, dyn_args), commanding]
+            recorder = start('composed', composed_command(nodes, ns))
+            spin_until(lambda: all(node.count_publishers(t) for t in watched), 'the crane',
+                       60.0)
+        else:
+            if record:
+                recorder = start('recorder', node_command('recorder', rec_files, *rec_args,
+                                                          namespace=ns))
+            start('crane_dynamics', node_command('dynamics', params_files, *dyn_args,
+                                                 namespace=ns))
+            spin_until(lambda: all(node.count_publishers(t) for t in watched), 'the crane',
+                       60.0)
+            if record:
+                topics = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)]
+                if TF.name in _recorded_topics(recorder_params) and node.count_publishers(
+                        TF.name):
+                    topics.append(TF.name)   # absolute, in every namespace
+
+                def recorder_listens(names: list[str]) -> bool:
+                    return all(any(info.node_name == 'recorder' for info in
+                                   node.get_subscriptions_info_by_topic(t)) for t in names)
+                # Hold the crane while the recorder discovers the controller's commands, so
+                # the bag holds those from the first one on (the lockstep crane waits for
+                # them).
+                pause = node.create_client(SetBool, prefix + 'crane_dynamics/pause')
+                spin_until(pause.service_is_ready, 'the crane pause service', 60.0)
+                call_pause(pause, True)
+                spin_until(lambda: recorder_listens(topics), 'the recorder to subscribe', 60.0)
+            module, files, args = commanding
+            start(module, node_command(module, files, *args, namespace=ns))
+            if record:
+                spin_until(lambda: recorder_listens([prefix + COMMAND.name]),
+                           'the recorder to subscribe to the commands', 60.0)
+                call_pause(pause, False)
 
         reported = [0.0]   # the last progress line, s simulated
 
@@ -367,7 +399,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             f'{result.wall_s:.1f} s wall')
         if record:
             diagnostics.clear()
-            _drain(recorder, say, serve)
+            if not composed:   # composed, the recorder has written all the crane published
+                _drain(recorder, say, serve)
             code = recorder.stop()
             serve(0.1)   # what it said on diagnostics just before it exited
             for msg in diagnostics:

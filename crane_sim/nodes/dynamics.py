@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -149,6 +150,9 @@ class CraneDynamics(Node):
         self._pacer = Pacer()
         self._queue = LockstepQueue()   # lockstep: commands by stamp
         self._stats = StepStats()
+        self.on_published: Callable[[Any, bytes, int], None] | None = None
+        """Composition (crane_sim.nodes.composed): called after every templated publish
+        (state topics, clock, /tf) with the publisher, the CDR bytes and their time, ns."""
         self._build_model(self.params, self.options)
         self.get_logger().info(
             f'crane {self.params.load.model} load ({self.params.load.coupling}, '
@@ -335,6 +339,11 @@ class CraneDynamics(Node):
 
     # -- the loop --------------------------------------------------------------------------
 
+    def serve(self, node: Node) -> None:
+        """Serve another node of this process from the crane's own executor (composition:
+        one executor, the one run() spins)."""
+        self._executor.add_node(node)
+
     def run(self) -> None:
         """Step and publish until shutdown: the node's own deadline loop (docs/ros.md)."""
         self._wait_for_subscribers()
@@ -506,8 +515,11 @@ class CraneDynamics(Node):
         template = self._templates.get(name)
         if template is None:
             template = self._templates[name] = Template(publisher.msg_type, fields)
-        publisher.publish(template.serialize(fields))
+        data = template.serialize(fields)
+        publisher.publish(data)
         self._counts[name] = self._counts.get(name, 0) + 1
+        if self.on_published is not None:
+            self.on_published(publisher, data, self.sim.t_ns)
 
     def _publish_clock(self) -> None:
         self._publish(self._clock_pub, contract.CLOCK.name, self._contract.clock(self.sim.t_ns))

@@ -31,6 +31,7 @@ from __future__ import annotations
 import re
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import FrameType
 from typing import Any
@@ -178,6 +179,7 @@ class _TopicRecording:
     name: str
     topic_id: int
     msg_class: type
+    msgtype: str = ''
     subscription: Subscription | None = None
     single_publisher: bool = True
     last_sequence: int = 0
@@ -295,6 +297,22 @@ class Recorder(Node):
                 self._subscribe(topic, types, publishers)
 
     def _subscribe(self, topic: str, types: list[str], publishers: list[Any]) -> None:
+        recording = self._add_recording(topic, types, publishers)
+        if recording is None:
+            return
+        qos = adapted_qos([p.qos_profile for p in publishers], self.options.qos_depth)
+        recording.subscription = self.create_subscription(
+            recording.msg_class, topic, _Intake(self, recording), qos, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(
+                message_lost=lambda info, r=recording: self._on_lost(r, info)))
+        self.get_logger().info(
+            f'recording {topic} [{recording.msgtype}] {qos.reliability.name.lower()} '
+            f'{qos.durability.name.lower()} depth {qos.depth}')
+
+    def _add_recording(self, topic: str, types: list[str],
+                       publishers: list[Any]) -> _TopicRecording | None:
+        """Add topic to the bag, with the type and QoS its publishers offer (None: it is
+        not recorded: a type that does not import, or the bag failed)."""
         msgtype = types[0]
         if len(types) > 1:
             self.get_logger().warning(f'{topic} has several types {types}: recording {msgtype}')
@@ -303,14 +321,14 @@ class Recorder(Node):
         except ImportError as err:
             self.get_logger().warning(f'not recording {topic}: {err}')
             self._ignored.add(topic)
-            return
+            return None
         try:
             msgdef, known_hash = msgdef_and_hash(msgtype)
         except BagError as err:
             self.get_logger().warning(f'{topic}: {err}; its bag schema stays empty')
             msgdef, known_hash = '', ''
         if self._bag is None:
-            return
+            return None
         offered_hash = str(publishers[0].topic_type_hash)
         rihs01 = offered_hash if offered_hash.startswith('RIHS01_') else known_hash
         offers = [p.qos_profile for p in publishers]
@@ -319,18 +337,46 @@ class Recorder(Node):
                                            offered_qos_profiles=[qos_to_bag(q) for q in offers])
         except BagWriterError as err:
             self._fail(err)
-            return
+            return None
         recording = _TopicRecording(name=topic, topic_id=topic_id, msg_class=msg_class,
-                                    single_publisher=len(publishers) == 1)
-        qos = adapted_qos(offers, self.options.qos_depth)
-        recording.subscription = self.create_subscription(
-            msg_class, topic, _Intake(self, recording), qos, raw=True,
-            event_callbacks=SubscriptionEventCallbacks(
-                message_lost=lambda info, r=recording: self._on_lost(r, info)))
+                                    msgtype=msgtype, single_publisher=len(publishers) == 1)
         self._recordings[topic] = recording
-        self.get_logger().info(
-            f'recording {topic} [{msgtype}] {qos.reliability.name.lower()} '
-            f'{qos.durability.name.lower()} depth {qos.depth}')
+        return recording
+
+    def take_directly(self, topic: str) -> Callable[[bytes, int], None] | None:
+        """Record a topic published in this process from its messages handed over as they
+        are published, instead of a subscription (composition: crane_sim.nodes.composed).
+
+        Args:
+            topic: the topic's full name; its publisher must exist (it is in the graph).
+        Returns:
+            What takes each message: (its CDR bytes, its time, ns: the log time on
+            simulation time); None when the topic is not recorded, or is through a
+            subscription already.
+        """
+        if topic in self._recordings or topic in self._ignored or not self._wanted(topic):
+            return None
+        publishers = self.get_publishers_info_by_topic(topic)
+        if not publishers:
+            return None
+        recording = self._add_recording(topic, [publishers[0].topic_type], publishers)
+        if recording is None:
+            return None
+        self.get_logger().info(f'recording {topic} [{recording.msgtype}] directly from its '
+                               'publisher in this process')
+
+        def take(cdr: bytes, time_ns: int) -> None:
+            recording.received += 1
+            if self._paused:
+                self._skipped_while_paused += 1
+            elif self._bag is not None:
+                wall = time.time_ns()
+                try:
+                    self._bag.write(recording.topic_id, time_ns if self._sim_time else wall,
+                                    cdr, publish_time_ns=wall)
+                except BagWriterError as err:
+                    self._fail(err)
+        return take
 
     # -- the crane's parameters --------------------------------------------------------------
     def _on_parameter_event(self, event: ParameterEvent) -> None:
