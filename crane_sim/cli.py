@@ -263,7 +263,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                   record=not args.no_record, plot=not args.no_record,
                   control_overrides=_shaper(args), commander=args.commander,
                   controller_overrides=_overrides(args.controller_param),
-                  trajectory=args.trajectory)
+                  trajectory=args.trajectory, composed=args.composed)
     except LaunchError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
         return 1
@@ -526,6 +526,9 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument('--real-time-factor',
                      help='pace the simulation (default: as fast as the recorder keeps up)')
     run.add_argument('--no-record', action='store_true', help='run without the recorder')
+    run.add_argument('--composed', action='store_true',
+                     help='crane, commander and recorder in one process with one executor '
+                          '(the fastest run; docs/ros.md)')
     _add_shaper(run)
     run.add_argument('-c', dest='controller_param', action='append', default=[],
                      metavar='NAME:=VALUE', help='override an antisway_controller parameter')

@@ -370,6 +370,8 @@ class Recorder(Node):
             if self._paused:
                 self._skipped_while_paused += 1
             elif self._bag is not None:
+                if len(cdr) % 4:   # as on the wire: rmw pads a message to whole 4 bytes
+                    cdr += bytes(-len(cdr) % 4)
                 wall = time.time_ns()
                 try:
                     self._bag.write(recording.topic_id, time_ns if self._sim_time else wall,

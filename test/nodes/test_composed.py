@@ -1,0 +1,139 @@
+"""`crane-sim run --composed` (crane_sim.nodes.composed): crane, commander and recorder in one
+process, the recorder taking the crane's messages as they are published."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from ros_helpers import Observer, short_cycle
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+
+from crane_sim.bag.reader import BagReader
+from crane_sim.contract import STATE_TOPICS
+from crane_sim.launcher import run_graph
+from crane_sim.model.scenario import load_scenario
+from crane_sim.model.system import simulate
+from crane_sim.nodes.composed import parse
+from crane_sim.runs.trajectory import trajectory_from_bag
+from crane_sim.timebase import stamp_ns
+
+CRANE = [f'/{t.name}' for t in STATE_TOPICS] + ['/tf']
+"""The crane's topics serialized by its templates: the same message is the same bytes on
+the wire, whichever process recorded it."""
+
+
+def _messages(bag: Path) -> dict[str, list[tuple[int, int, bytes]]]:
+    """Per topic: (stamp, log time, CDR bytes) of every message, in stamp order."""
+    found: dict[str, list[tuple[int, int, bytes]]] = {}
+    with BagReader(bag) as reader:
+        for msg in reader.messages():
+            decoded = reader.deserialize(msg.cdr, msg.msgtype)
+            if hasattr(decoded, 'clock'):
+                stamp = stamp_ns(decoded.clock)
+            elif hasattr(decoded, 'header'):
+                stamp = stamp_ns(decoded.header.stamp)
+            elif hasattr(decoded, 'transforms'):
+                stamp = stamp_ns(decoded.transforms[0].header.stamp)
+            elif hasattr(decoded, 'markers'):
+                stamp = stamp_ns(decoded.markers[0].header.stamp)
+            else:
+                stamp = 0
+            found.setdefault(msg.topic, []).append((stamp, msg.log_time_ns, bytes(msg.cdr)))
+    return {topic: sorted(items) for topic, items in found.items()}
+
+
+def test_composed_bag_is_the_separate_processes_bag(in_domain, tmp_path):
+    files = short_cycle(tmp_path)
+    separate = run_graph(files, tmp_path / 'separate', log=print)
+    lines: list[str] = []
+    observer = Observer(in_domain, 'listener')
+    observer.subscribe('joint_states', JointState)
+    stop = threading.Event()
+
+    def listen() -> None:   # another ROS tool, in another process than the crane
+        while not stop.is_set():
+            observer.executor.spin_once(timeout_sec=0.05)
+    listener = threading.Thread(target=listen)
+    listener.start()
+    try:
+        composed = run_graph(files, tmp_path / 'composed', log=lines.append, composed=True,
+                             real_time_factor=2.0)
+    finally:
+        stop.set()
+        listener.join(30.0)
+    heard = [msg for _, msg in observer.messages['joint_states']]
+    observer.close()
+    assert composed.steps == separate.steps == 200, lines
+    assert any('every message of the crane recorded' in line for line in lines), lines
+    assert (tmp_path / 'composed' / 'logs' / 'composed.log').exists()
+    assert not (tmp_path / 'composed' / 'logs' / 'recorder.log').exists()   # one process
+
+    one, other = _messages(separate.bag), _messages(composed.bag)
+    assert set(one) == set(other)
+    crane = [topic for topic in CRANE if topic in one]   # /tf: where tf2_msgs is
+    assert len(crane) >= len(STATE_TOPICS)
+    for topic in crane:
+        # Byte for byte (padded as on the wire), stamp for stamp: the same messages; taken
+        # as published, each is logged at its simulation time.
+        assert [(s, cdr) for s, _, cdr in one[topic]] == [
+            (s, cdr) for s, _, cdr in other[topic]], topic
+        assert all(stamp == log for stamp, log, _ in other[topic]), topic
+    for topic in ('/clock', '/crane/command'):
+        # The same, and as many as there were steps; the repeats differ (a lockstep crane
+        # waiting for its first command repeats its clock, control_profiles its command).
+        assert {(s, cdr) for s, _, cdr in one[topic]} == {(s, cdr) for s, _, cdr in
+                                                           other[topic]}, topic
+        assert len({s for s, _, _ in other[topic]}) == 201, topic
+
+    # The crane still publishes for the others: a subscriber in another process heard it.
+    assert heard, 'the listener heard no joint_states of the composed crane'
+    positions = {s: cdr for s, _, cdr in other['/joint_states']}
+    with BagReader(composed.bag) as reader:
+        for msg in heard:
+            recorded = reader.deserialize(positions[stamp_ns(msg.header.stamp)],
+                                          'sensor_msgs/msg/JointState')
+            assert list(recorded.position) == list(msg.position)
+
+    # The composed run is the offline fixed-step run (1e-9 m: the bag's float64 round trip
+    # leaves the lockstep run's 1e-13 m of rounding well inside it).
+    run, params = trajectory_from_bag(composed.bag)
+    offline = simulate(load_scenario(files).dynamics, load_scenario(files).cycle,
+                       method='fixed_step')
+    np.testing.assert_array_equal(run.t_ns, offline.t_ns)
+    np.testing.assert_allclose(run.vector('hook'), offline.vector('hook'), rtol=0, atol=1e-9)
+
+    # Other readers read it: rosbags decodes every message, mcap's reader counts them all.
+    with AnyReader([composed.bag]) as reader:
+        decoded = sum(1 for conn, _, raw in reader.messages()
+                      if reader.deserialize(raw, conn.msgtype) is not None)
+    mcap, = composed.bag.glob('*.mcap')
+    with mcap.open('rb') as stream:
+        counted = sum(1 for _ in make_reader(stream).iter_messages())
+    assert decoded == counted == sum(composed.bag_counts.values())
+
+
+@pytest.mark.parametrize('argv, reason', [
+    (['control_profiles', '--ros-args', '--'], 'one dynamics'),
+    (['dynamics', 'dynamics'], 'one dynamics'),
+    (['dynamics', 'control_profiles', 'trajectory_controller'], 'at most one commander'),
+    (['dynamics', 'replay'], "unknown node 'replay'"),
+])
+def test_composition_refuses_what_it_cannot_hold(argv, reason):
+    with pytest.raises(Exception, match=reason):
+        parse(['composed', *argv])
+
+
+def test_composed_command_line_error_is_one_line(ros_env):
+    done = subprocess.run([sys.executable, '-m', 'crane_sim.nodes.composed', 'dynamics',
+                           'dynamics'], env=ros_env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        'composed: nodes dynamics, dynamics: a composition holds one dynamics, at most one '
+        'recorder and at most one commander']
