@@ -1,7 +1,7 @@
 """Benchmark of the ROS nodes: prints figures, asserts nothing.
 
     python benchmarks/bench_nodes.py [--paced-s 60] [--skip-paced] [--params FILE] [--repeats 3]
-        [--commanders-only] [--rounds 3]
+        [--commanders-only] [--recorded-only] [--rounds 3]
 
 --params runs the graph on another complete params file, e.g.
 config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra topics included).
@@ -22,6 +22,10 @@ config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra top
    trajectory (config/trajectories/paper_cycle.yaml), interleaved in --rounds rounds; each
    run's wall time and real-time factor with the load average beside it, and the ratio of the
    medians.
+5. `crane-sim run` recorded (--recorded-only, --rounds): in separate processes and --composed
+   (crane, commander and recorder in one process, crane_sim.nodes.composed), interleaved; the
+   real-time factor from the 10 s progress line to the end of the cycle, the load average
+   beside each run, the medians.
 
 Each run gets ROS_DOMAIN_ID from the environment (scripts/env.sh sets one) and keeps DDS on
 loopback.
@@ -317,6 +321,38 @@ def commanders(rounds: int) -> None:
     os.environ['ROS_DOMAIN_ID'] = str(base)
 
 
+def recorded(rounds: int) -> None:
+    """crane-sim run recorded, in separate processes and --composed in turn, rounds times
+    (part 5 of the docstring): the real-time factor from the 10 s progress line to the end of
+    the cycle (start-up left out), the load average beside each run."""
+    from crane_sim.launcher import PROGRESS_PERIOD_S, run_graph
+    print('5. crane-sim run of the paper cycle, recorded (lockstep, free running): separate '
+          'processes against --composed, interleaved')
+    factors: dict[str, list[float]] = {'separate': [], 'composed': []}
+    base = int(_env()['ROS_DOMAIN_ID'])
+    for k in range(rounds):
+        for name in ('separate', 'composed') if k % 2 == 0 else ('composed', 'separate'):
+            os.environ['ROS_DOMAIN_ID'] = str(base + 1 + (2 * k + (name == 'composed')) % 20)
+            lines: list[tuple[float, str]] = []
+            with tempfile.TemporaryDirectory(prefix='bench_recorded_') as out:
+                load = os.getloadavg()[0]
+                result = run_graph([PARAMS[0]], Path(out), composed=name == 'composed',
+                                   log=lambda line, kept=lines: kept.append(
+                                       (time.monotonic(), line)))
+            mark = f'{PROGRESS_PERIOD_S:5.1f} / '
+            start = next(t for t, line in lines if line.startswith(mark))
+            end = next(t for t, line in lines if line.startswith('cycle done'))
+            factor = (result.sim_time_s - PROGRESS_PERIOD_S) / (end - start)
+            factors[name].append(factor)
+            print(f'   round {k + 1} {name:8s}  real-time factor {factor:6.2f} from '
+                  f'{PROGRESS_PERIOD_S:g} s to the end ({sum(result.bag_counts.values())} '
+                  f'messages recorded; load average {load:.2f} before, '
+                  f'{os.getloadavg()[0]:.2f} after)')
+    print(f'   median real-time factor: separate {np.median(factors["separate"]):.2f} (goal >= '
+          f'25), composed {np.median(factors["composed"]):.2f} (goal >= 40)')
+    os.environ['ROS_DOMAIN_ID'] = str(base)
+
+
 def main() -> None:
     print(f'load average before: {os.getloadavg()[0]:.2f} (2 cores; other work on the machine '
           'shows in the jitter figures)')
@@ -332,8 +368,13 @@ def main() -> None:
                         help='only part 4: the commanders side by side')
     parser.add_argument('--rounds', type=int, default=3,
                         help='interleaved rounds of part 4 (each runs both commanders)')
+    parser.add_argument('--recorded-only', action='store_true',
+                        help='only part 5: crane-sim run recorded, separate and composed')
     args = parser.parse_args()
     PARAMS[0] = args.params.resolve()
+    if args.recorded_only:
+        recorded(args.rounds)
+        return
     if args.commanders_only:
         commanders(args.rounds)
         return

@@ -8,6 +8,9 @@ is the launch-file equivalent):
     control_profiles  python -m crane_sim.nodes.control_profiles  (or another commander of
                       crane_sim.commanders, such as the trajectory controller)
 
+With composed, the three run in one process instead (crane_sim.nodes.composed), the recorder
+taking the crane's messages as they are published.
+
 The launcher itself is a small rclpy node in the same ROS domain: it waits for the recorder to
 subscribe to the crane's topics before it starts the controller (a lockstep crane does not
 move, and publishes its initial state only, once the first command arrives), follows the

@@ -403,8 +403,15 @@ class Recorder(Node):
                                    f'({PARAMETERS_KEY})')
 
     # -- messages -----------------------------------------------------------------------------
-    def store(self, recording: _TopicRecording, cdr: bytes, info: dict[str, Any]) -> None:
-        """Write one received message (or count it, while paused)."""
+    def now_ns(self) -> int | None:
+        """The log time of what is received now on simulation time, ns (None: on wall time
+        the log time is each message's receipt time). Read once per wake-up: the clock moves
+        only in a callback of this node's own executor, never while one runs."""
+        return self.get_clock().now().nanoseconds if self._sim_time else None
+
+    def store(self, recording: _TopicRecording, cdr: bytes, info: dict[str, Any],
+              now_ns: int | None) -> None:
+        """Write one received message (or count it, while paused); now_ns: see now_ns()."""
         recording.received += 1
         sequence = info.get('publication_sequence_number') or 0
         if recording.single_publisher and recording.last_sequence and \
@@ -414,17 +421,17 @@ class Recorder(Node):
         if self._paused:
             self._skipped_while_paused += 1
             return
-        if self._bag is None:
+        bag = self._bag
+        if bag is None:
             return
-        if self._sim_time:
-            log_time = self.get_clock().now().nanoseconds
-            if log_time == 0 and self._has_stamp(recording.msg_class):
-                log_time = _front_stamp_ns(cdr)
-        else:
+        if now_ns is None:
             log_time = info['received_timestamp']
+        elif now_ns == 0 and self._has_stamp(recording.msg_class):
+            log_time = _front_stamp_ns(cdr)
+        else:
+            log_time = now_ns
         try:
-            self._bag.write(recording.topic_id, log_time, cdr,
-                            publish_time_ns=info['source_timestamp'])
+            bag.write(recording.topic_id, log_time, cdr, publish_time_ns=info['source_timestamp'])
         except BagWriterError as err:
             self._fail(err)
 
@@ -492,6 +499,10 @@ class Recorder(Node):
 
     def _on_stop(self) -> None:
         self.get_logger().info('stopping: finishing the bag')
+        now_ns = self.now_ns()
+        for recording in self._recordings.values():   # what was received and not yet taken
+            if recording.subscription is not None and not self.failure:
+                recording.subscription.callback.take_waiting(self.options.qos_depth, now_ns)
         self.context.try_shutdown()
 
     def close_bag(self) -> None:
@@ -534,16 +545,22 @@ class _Intake:
 
     def __call__(self, cdr: bytes, info: dict[str, Any]) -> None:
         recorder, recording = self._recorder, self._recording
-        recorder.store(recording, cdr, info)
+        now_ns = recorder.now_ns()
+        recorder.store(recording, cdr, info, now_ns)
+        self.take_waiting(recorder.options.max_take_per_wakeup - 1, now_ns)
+
+    def take_waiting(self, most: int, now_ns: int | None) -> None:
+        """Store what waits in the subscription's queue, at most most messages."""
+        recorder, recording = self._recorder, self._recording
         subscription = recording.subscription
         assert subscription is not None
-        handle = subscription.handle
+        handle, store, msg_class = subscription.handle, recorder.store, recording.msg_class
         with handle:
-            for _ in range(recorder.options.max_take_per_wakeup - 1):
-                taken = handle.take_message(recording.msg_class, True)
+            for _ in range(most):
+                taken = handle.take_message(msg_class, True)
                 if taken is None or recorder.failure:
                     return
-                recorder.store(recording, taken[0], taken[1])
+                store(recording, taken[0], taken[1], now_ns)
 
 
 def _spin(node: Recorder) -> None:
