@@ -137,3 +137,22 @@ def test_composed_command_line_error_is_one_line(ros_env):
     assert done.stderr.strip().splitlines() == [
         'composed: nodes dynamics, dynamics: a composition holds one dynamics, at most one '
         'recorder and at most one commander']
+
+
+def test_a_composed_feedback_controller_is_its_offline_run(in_domain, tmp_path):
+    """The closed loop composes too: antisway_controller measuring the crane through its
+    subscriptions in the same process equals the offline loop (1e-9 m at the hook, as in
+    separate processes: test_antisway_node)."""
+    from test_antisway_node import files
+
+    from crane_sim.control.loop import closed_loop, controller_settings
+    params = files(tmp_path)
+    result = run_graph(params, tmp_path / 'run', log=print, commander='feedback',
+                       composed=True)
+    assert result.steps == 150
+    offline = closed_loop(load_scenario(params), controller_settings(
+        params, {'controller': 'feedback'}))
+    ros, _ = trajectory_from_bag(result.bag)
+    assert np.array_equal(ros.t_ns, offline.t_ns)
+    assert np.max(np.abs(ros['slew_rate'])) > 0.1             # it moved
+    assert np.max(np.abs(ros.vector('hook') - offline.vector('hook'))) < 1e-9
