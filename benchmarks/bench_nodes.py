@@ -323,9 +323,9 @@ def commanders(rounds: int) -> None:
 
 def recorded(rounds: int) -> None:
     """crane-sim run recorded, in separate processes and --composed in turn, rounds times
-    (part 5 of the docstring): the real-time factor from the 10 s progress line to the end of
-    the cycle (start-up left out), the load average beside each run."""
-    from crane_sim.launcher import PROGRESS_PERIOD_S, run_graph
+    (part 5 of the docstring): the real-time factor from the first progress line (10 s) to the
+    end of the cycle (start-up left out), the load average beside each run."""
+    from crane_sim.launcher import run_graph
     print('5. crane-sim run of the paper cycle, recorded (lockstep, free running): separate '
           'processes against --composed, interleaved')
     factors: dict[str, list[float]] = {'separate': [], 'composed': []}
@@ -339,13 +339,18 @@ def recorded(rounds: int) -> None:
                 result = run_graph([PARAMS[0]], Path(out), composed=name == 'composed',
                                    log=lambda line, kept=lines: kept.append(
                                        (time.monotonic(), line)))
-            mark = f'{PROGRESS_PERIOD_S:5.1f} / '
-            start = next(t for t, line in lines if line.startswith(mark))
+            # The first progress line (about PROGRESS_PERIOD_S simulated) to the end.
+            first = next(((t, float(line.split('/')[0])) for t, line in lines
+                          if line.endswith('s wall') and ' / ' in line), None)
+            if first is None:
+                print(f'   round {k + 1} {name:8s}  no progress line: no figure')
+                continue
+            start, sim_s = first
             end = next(t for t, line in lines if line.startswith('cycle done'))
-            factor = (result.sim_time_s - PROGRESS_PERIOD_S) / (end - start)
+            factor = (result.sim_time_s - sim_s) / (end - start)
             factors[name].append(factor)
             print(f'   round {k + 1} {name:8s}  real-time factor {factor:6.2f} from '
-                  f'{PROGRESS_PERIOD_S:g} s to the end ({sum(result.bag_counts.values())} '
+                  f'{sim_s:g} s to the end ({sum(result.bag_counts.values())} '
                   f'messages recorded; load average {load:.2f} before, '
                   f'{os.getloadavg()[0]:.2f} after)')
     print(f'   median real-time factor: separate {np.median(factors["separate"]):.2f} (goal >= '
