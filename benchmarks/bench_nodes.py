@@ -321,40 +321,58 @@ def commanders(rounds: int) -> None:
     os.environ['ROS_DOMAIN_ID'] = str(base)
 
 
+def _children_cpu_s() -> float:
+    """CPU seconds used so far by the child processes of this one (a run's nodes)."""
+    total = 0.0
+    for proc in Path('/proc').iterdir():
+        try:
+            fields = (proc / 'stat').read_text().rsplit(')', 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if fields[1] == str(os.getpid()):
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    return total
+
+
 def recorded(rounds: int) -> None:
     """crane-sim run recorded, in separate processes and --composed in turn, rounds times
-    (part 5 of the docstring): the real-time factor from the first progress line (10 s) to the
-    end of the cycle (start-up left out), the load average beside each run."""
+    (part 5 of the docstring): from the first progress line (10 s) to the end of the cycle
+    (start-up left out), the real-time factor, and the CPU seconds the nodes' processes used
+    per simulated second (what a loaded machine does not change much); the load average beside
+    each run."""
     from crane_sim.launcher import run_graph
     print('5. crane-sim run of the paper cycle, recorded (lockstep, free running): separate '
           'processes against --composed, interleaved')
     factors: dict[str, list[float]] = {'separate': [], 'composed': []}
+    costs: dict[str, list[float]] = {'separate': [], 'composed': []}
     base = int(_env()['ROS_DOMAIN_ID'])
     for k in range(rounds):
         for name in ('separate', 'composed') if k % 2 == 0 else ('composed', 'separate'):
             os.environ['ROS_DOMAIN_ID'] = str(base + 1 + (2 * k + (name == 'composed')) % 20)
-            lines: list[tuple[float, str]] = []
+            marks: list[tuple[float, float, str]] = []   # wall, children's CPU, line
+
+            def mark(line: str, kept: list[tuple[float, float, str]] = marks) -> None:
+                if line.startswith('cycle done') or (line.endswith('s wall') and ' / ' in line):
+                    kept.append((time.monotonic(), _children_cpu_s(), line))
             with tempfile.TemporaryDirectory(prefix='bench_recorded_') as out:
                 load = os.getloadavg()[0]
                 result = run_graph([PARAMS[0]], Path(out), composed=name == 'composed',
-                                   log=lambda line, kept=lines: kept.append(
-                                       (time.monotonic(), line)))
-            # The first progress line (about PROGRESS_PERIOD_S simulated) to the end.
-            first = next(((t, float(line.split('/')[0])) for t, line in lines
-                          if line.endswith('s wall') and ' / ' in line), None)
-            if first is None:
+                                   log=mark)
+            if len(marks) < 2:
                 print(f'   round {k + 1} {name:8s}  no progress line: no figure')
                 continue
-            start, sim_s = first
-            end = next(t for t, line in lines if line.startswith('cycle done'))
-            factor = (result.sim_time_s - sim_s) / (end - start)
-            factors[name].append(factor)
-            print(f'   round {k + 1} {name:8s}  real-time factor {factor:6.2f} from '
-                  f'{sim_s:g} s to the end ({sum(result.bag_counts.values())} '
-                  f'messages recorded; load average {load:.2f} before, '
-                  f'{os.getloadavg()[0]:.2f} after)')
-    print(f'   median real-time factor: separate {np.median(factors["separate"]):.2f} (goal >= '
-          f'25), composed {np.median(factors["composed"]):.2f} (goal >= 40)')
+            (start, cpu0, line), (end, cpu1, _) = marks[0], marks[-1]
+            sim_s = result.sim_time_s - float(line.split('/')[0])
+            factors[name].append(sim_s / (end - start))
+            costs[name].append((cpu1 - cpu0) / sim_s)
+            print(f'   round {k + 1} {name:8s}  real-time factor {factors[name][-1]:6.2f}, CPU '
+                  f'{costs[name][-1]:.3f} s per simulated s, over the last {sim_s:g} s '
+                  f'({sum(result.bag_counts.values())} messages recorded; load average '
+                  f'{load:.2f} before, {os.getloadavg()[0]:.2f} after)')
+    for name in factors:
+        print(f'   median {name}: real-time factor {np.median(factors[name]):.2f} (goal >= '
+              f'{25 if name == "separate" else 40}), CPU {np.median(costs[name]):.3f} s per '
+              'simulated s')
     os.environ['ROS_DOMAIN_ID'] = str(base)
 
 
