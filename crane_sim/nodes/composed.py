@@ -15,7 +15,9 @@ CDR bytes of its templates and their simulation time (CraneDynamics.on_published
 Recorder.take_directly), with no subscription and so no executor wake-up; their log time is
 their simulation time. The crane still publishes them, for every other subscriber. What the
 other nodes publish (crane/command, diagnostics, robot_description) the recorder records
-through subscriptions, as in its own process.
+through subscriptions that the executor does not wait on (Recorder(polled=True): each wait
+of the executor costs for every entity in it): the recorder takes what they received at each
+publication of `clock`, at every flush and when it stops.
 
 SIGINT and SIGTERM stop it cleanly, the bag finished. Exit code 0; 2 for a bad argument or
 parameter; 1 if the recorder failed (its ERROR log line says why).
@@ -84,6 +86,7 @@ class Composition:
         self.crane: Any = None
         self.recorder: Any = None
         self._takes: dict[str, Any] = {}
+        self._clock = ''
 
     def make(self) -> Node:
         """Build every node (their parameters checked as in their own processes) and join
@@ -95,7 +98,10 @@ class Composition:
                                      NODES[module])
                 # What a node reads of its own command line (its params files), as if alone.
                 _ros._ARGV[:] = [self._program, *args]
-                node = node_class(cli_args=args)
+                # The recorder's subscriptions are taken at every step (_published), not
+                # waited on: every wait of the one executor costs less.
+                own = {'polled': True} if module == 'recorder' else {}
+                node = node_class(cli_args=args, **own)
                 self.nodes.append(node)
                 if module == 'dynamics':
                     self.crane = node
@@ -113,11 +119,14 @@ class Composition:
                 name = crane.resolve_topic_name(topic.name)
                 if name in published:
                     self._takes[name] = self.recorder.take_directly(name)
+            self._clock = crane.resolve_topic_name(contract.CLOCK.name)
             crane.on_published = self._published
         return self.crane
 
     def _published(self, publisher: Any, cdr: bytes, time_ns: int) -> None:
         name = publisher.topic_name
+        if name == self._clock:   # a step: what the others published since the last one
+            self.recorder.take_waiting()
         if name not in self._takes:   # a topic of a model built by ~/reset
             self._takes[name] = self.recorder.take_directly(name)
         take = self._takes[name]

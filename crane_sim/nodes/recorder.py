@@ -40,6 +40,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.srv import GetParameters
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
@@ -193,11 +194,32 @@ class _TopicRecording:
         return max(self.lost_reported_by_dds, self.sequence_gaps)
 
 
-class Recorder(Node):
-    """Records the chosen topics into an MCAP bag (see the module docstring)."""
+class _Polled(CallbackGroup):
+    """The group of subscriptions the executor never waits on (nor their event handlers):
+    Recorder.take_waiting takes their messages."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
+
+
+class Recorder(Node):
+    """Records the chosen topics into an MCAP bag (see the module docstring).
+
+    Args:
+        polled: subscribe outside the executor's wait set, each wait of which then costs
+            less; whoever runs the node calls take_waiting() (composition: at every step of
+            the crane in the same process), and the flush timer does every flush_period_s.
+    """
+
+    def __init__(self, *, polled: bool = False, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
+        self._polled = _Polled() if polled else None
         self.options = _ros.declare_options(self, RecorderOptions)
         opts = self.options
         self._topics_wanted = {self.resolve_topic_name(t) for t in opts.topics}
@@ -237,6 +259,7 @@ class Recorder(Node):
         self.create_service(Trigger, '~/resume', self._on_resume)
         self.create_service(Trigger, '~/split', self._on_split)
         self._stop_guard = self.create_guard_condition(self._on_stop)
+        self._stopping = False
         self.create_timer(opts.discovery_period_s, self._discover, clock=steady)
         self.create_timer(opts.flush_period_s, self._flush, clock=steady)
         self.get_logger().info(f'recording into {self._bag.path}'
@@ -303,7 +326,7 @@ class Recorder(Node):
         qos = adapted_qos([p.qos_profile for p in publishers], self.options.qos_depth)
         recording.subscription = self.create_subscription(
             recording.msg_class, topic, _Intake(self, recording), qos, raw=True,
-            event_callbacks=SubscriptionEventCallbacks(
+            callback_group=self._polled, event_callbacks=SubscriptionEventCallbacks(
                 message_lost=lambda info, r=recording: self._on_lost(r, info)))
         self.get_logger().info(
             f'recording {topic} [{recording.msgtype}] {qos.reliability.name.lower()} '
@@ -448,6 +471,8 @@ class Recorder(Node):
         recording.lost_reported_by_dds += info.total_count_change
 
     def _flush(self) -> None:
+        if self._polled is not None:
+            self.take_waiting()
         if self._bag is None:
             return
         try:
@@ -497,12 +522,22 @@ class Recorder(Node):
         """Signal handler: wake the executor, which then shuts the context down cleanly."""
         self._stop_guard.trigger()
 
-    def _on_stop(self) -> None:
-        self.get_logger().info('stopping: finishing the bag')
+    def take_waiting(self) -> None:
+        """Store every message received and not yet taken, on every subscription."""
         now_ns = self.now_ns()
-        for recording in self._recordings.values():   # what was received and not yet taken
+        for recording in self._recordings.values():
             if recording.subscription is not None and not self.failure:
                 recording.subscription.callback.take_waiting(self.options.qos_depth, now_ns)
+
+    def _on_stop(self) -> None:
+        if not self._stopping:
+            # First let the callbacks ready now run (in one process, the other nodes' last
+            # ones: a commander's answer to the last clock), then stop at the next wake-up.
+            self._stopping = True
+            self._stop_guard.trigger()
+            return
+        self.get_logger().info('stopping: finishing the bag')
+        self.take_waiting()
         self.context.try_shutdown()
 
     def close_bag(self) -> None:
