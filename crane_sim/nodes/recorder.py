@@ -1,10 +1,12 @@
 """recorder: records topics into an MCAP bag in the rosbag2 layout (crane_sim.bag.writer).
 
-Messages are written as received (raw CDR, never decoded). The node subscribes to the chosen
-topics as their publishers appear (periodic graph discovery), with a QoS adapted to what the
-publishers offer, as `ros2 bag record` does. To keep up with fast publishers, the callback of a
-subscription takes every message waiting in that subscription's queue (up to
-`max_take_per_wakeup`), so the executor wakes once per burst, not once per message.
+Messages are written as received (raw CDR, never decoded); in one process with their
+publisher (crane_sim.nodes.composed) they can be handed over as published (take_directly).
+The node subscribes to the chosen topics as their publishers appear (periodic graph
+discovery), with a QoS adapted to what the publishers offer, as `ros2 bag record` does. To
+keep up with fast publishers, the callback of a subscription takes every message waiting in
+that subscription's queue (up to `max_take_per_wakeup`), so the executor wakes once per burst,
+not once per message.
 
 Parameters (config/recorder.yaml): see RecorderOptions. Services: ~/pause, ~/resume, ~/split
 (std_srvs/Trigger). The crane's parameters (`parameters_from`, default crane_dynamics) are asked
@@ -16,7 +18,9 @@ On simulation time (use_sim_time), a message received before the recorder's cloc
 from 0 (no clock yet) is logged at its header stamp, where its type has one at the front, so
 that the bag's first messages do not all share the log time of the first clock.
 
-SIGINT, SIGTERM and shutdown finish the bag and write metadata.yaml; after SIGKILL,
+SIGINT and SIGTERM stop it one executor wake-up later (the callbacks ready then run first),
+after it has taken what waits in its subscriptions; SIGINT, SIGTERM and shutdown finish the
+bag and write metadata.yaml; after SIGKILL,
 `crane-sim bag recover BAG` rebuilds it up to the last flushed chunk.
 
 A write the file system refuses (a full disk, an I/O error) stops the recorder: one ERROR log
@@ -536,8 +540,9 @@ class Recorder(Node):
             self._stopping = True
             self._stop_guard.trigger()
             return
-        self.get_logger().info('stopping: finishing the bag')
-        self.take_waiting()
+        if not self.failure:   # else its ERROR line stays the last
+            self.get_logger().info('stopping: finishing the bag')
+            self.take_waiting()
         self.context.try_shutdown()
 
     def close_bag(self) -> None:

@@ -159,7 +159,7 @@ def test_a_composed_feedback_controller_is_its_offline_run(in_domain, tmp_path):
 
 
 def test_a_full_disk_stops_the_composed_run_and_leaves_a_readable_bag(in_domain, tmp_path):
-    """The run's folder on a 64 KiB tmpfs: the bag fills it, the recorder fails in the one
+    """The run's folder on a 256 KiB tmpfs: the bag fills it, the recorder fails in the one
     process, which stops (exit 1); the run ends with the reason on one line, and the chunks
     flushed before are recovered into a complete bag elsewhere."""
     from conftest import REPO, small_tmpfs
@@ -169,13 +169,14 @@ def test_a_full_disk_stops_the_composed_run_and_leaves_a_readable_bag(in_domain,
     recorder = tmp_path / 'recorder.yaml'
     recorder.write_text((REPO / 'config' / 'recorder.yaml').read_text().replace(
         'compression: zstd', 'compression: none'))   # about 0.2 MB per simulated second
-    with small_tmpfs(tmp_path, 64) as disk:
+    with small_tmpfs(tmp_path, 256) as disk:
         with pytest.raises(LaunchError) as failed:
             run_graph(short_cycle(tmp_path), disk / 'run', real_time_factor=1.0,
                       recorder_params=recorder, log=print, composed=True)
         message = str(failed.value)
-        assert message.startswith(('composed exited with 1 while waiting for the end of the '
-                                   'cycle', 'the recorder failed: ')), message
+        # In one process the cycle may start before the launcher has seen the crane.
+        assert message.startswith(('composed exited with 1 while waiting for the ',
+                                   'the recorder failed: ')), message
         assert '\n' not in message
         report = recover_bag(disk / 'run' / 'bag', tmp_path / 'recovered')
     assert report.message_count > 0
