@@ -1,10 +1,12 @@
 """recorder: records topics into an MCAP bag in the rosbag2 layout (crane_sim.bag.writer).
 
-Messages are written as received (raw CDR, never decoded). The node subscribes to the chosen
-topics as their publishers appear (periodic graph discovery), with a QoS adapted to what the
-publishers offer, as `ros2 bag record` does. To keep up with fast publishers, the callback of a
-subscription takes every message waiting in that subscription's queue (up to
-`max_take_per_wakeup`), so the executor wakes once per burst, not once per message.
+Messages are written as received (raw CDR, never decoded); in one process with their
+publisher (crane_sim.nodes.composed) they can be handed over as published (take_directly).
+The node subscribes to the chosen topics as their publishers appear (periodic graph
+discovery), with a QoS adapted to what the publishers offer, as `ros2 bag record` does. To
+keep up with fast publishers, the callback of a subscription takes every message waiting in
+that subscription's queue (up to `max_take_per_wakeup`), so the executor wakes once per burst,
+not once per message.
 
 Parameters (config/recorder.yaml): see RecorderOptions. Services: ~/pause, ~/resume, ~/split
 (std_srvs/Trigger). The crane's parameters (`parameters_from`, default crane_dynamics) are asked
@@ -16,7 +18,9 @@ On simulation time (use_sim_time), a message received before the recorder's cloc
 from 0 (no clock yet) is logged at its header stamp, where its type has one at the front, so
 that the bag's first messages do not all share the log time of the first clock.
 
-SIGINT, SIGTERM and shutdown finish the bag and write metadata.yaml; after SIGKILL,
+SIGINT and SIGTERM stop it one executor wake-up later (the callbacks ready then run first),
+after it has taken what waits in its subscriptions; SIGINT, SIGTERM and shutdown finish the
+bag and write metadata.yaml; after SIGKILL,
 `crane-sim bag recover BAG` rebuilds it up to the last flushed chunk.
 
 A write the file system refuses (a full disk, an I/O error) stops the recorder: one ERROR log
@@ -31,6 +35,7 @@ from __future__ import annotations
 import re
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import FrameType
 from typing import Any
@@ -39,6 +44,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.srv import GetParameters
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
@@ -178,6 +184,7 @@ class _TopicRecording:
     name: str
     topic_id: int
     msg_class: type
+    msgtype: str = ''
     subscription: Subscription | None = None
     single_publisher: bool = True
     last_sequence: int = 0
@@ -191,11 +198,32 @@ class _TopicRecording:
         return max(self.lost_reported_by_dds, self.sequence_gaps)
 
 
-class Recorder(Node):
-    """Records the chosen topics into an MCAP bag (see the module docstring)."""
+class _Polled(CallbackGroup):
+    """The group of subscriptions the executor never waits on (nor their event handlers):
+    Recorder.take_waiting takes their messages."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
+
+
+class Recorder(Node):
+    """Records the chosen topics into an MCAP bag (see the module docstring).
+
+    Args:
+        polled: subscribe outside the executor's wait set, each wait of which then costs
+            less; whoever runs the node calls take_waiting() (composition: at every step of
+            the crane in the same process), and the flush timer does every flush_period_s.
+    """
+
+    def __init__(self, *, polled: bool = False, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
+        self._polled = _Polled() if polled else None
         self.options = _ros.declare_options(self, RecorderOptions)
         opts = self.options
         self._topics_wanted = {self.resolve_topic_name(t) for t in opts.topics}
@@ -235,6 +263,7 @@ class Recorder(Node):
         self.create_service(Trigger, '~/resume', self._on_resume)
         self.create_service(Trigger, '~/split', self._on_split)
         self._stop_guard = self.create_guard_condition(self._on_stop)
+        self._stopping = False
         self.create_timer(opts.discovery_period_s, self._discover, clock=steady)
         self.create_timer(opts.flush_period_s, self._flush, clock=steady)
         self.get_logger().info(f'recording into {self._bag.path}'
@@ -295,6 +324,22 @@ class Recorder(Node):
                 self._subscribe(topic, types, publishers)
 
     def _subscribe(self, topic: str, types: list[str], publishers: list[Any]) -> None:
+        recording = self._add_recording(topic, types, publishers)
+        if recording is None:
+            return
+        qos = adapted_qos([p.qos_profile for p in publishers], self.options.qos_depth)
+        recording.subscription = self.create_subscription(
+            recording.msg_class, topic, _Intake(self, recording), qos, raw=True,
+            callback_group=self._polled, event_callbacks=SubscriptionEventCallbacks(
+                message_lost=lambda info, r=recording: self._on_lost(r, info)))
+        self.get_logger().info(
+            f'recording {topic} [{recording.msgtype}] {qos.reliability.name.lower()} '
+            f'{qos.durability.name.lower()} depth {qos.depth}')
+
+    def _add_recording(self, topic: str, types: list[str],
+                       publishers: list[Any]) -> _TopicRecording | None:
+        """Add topic to the bag, with the type and QoS its publishers offer (None: it is
+        not recorded: a type that does not import, or the bag failed)."""
         msgtype = types[0]
         if len(types) > 1:
             self.get_logger().warning(f'{topic} has several types {types}: recording {msgtype}')
@@ -303,14 +348,14 @@ class Recorder(Node):
         except ImportError as err:
             self.get_logger().warning(f'not recording {topic}: {err}')
             self._ignored.add(topic)
-            return
+            return None
         try:
             msgdef, known_hash = msgdef_and_hash(msgtype)
         except BagError as err:
             self.get_logger().warning(f'{topic}: {err}; its bag schema stays empty')
             msgdef, known_hash = '', ''
         if self._bag is None:
-            return
+            return None
         offered_hash = str(publishers[0].topic_type_hash)
         rihs01 = offered_hash if offered_hash.startswith('RIHS01_') else known_hash
         offers = [p.qos_profile for p in publishers]
@@ -319,18 +364,48 @@ class Recorder(Node):
                                            offered_qos_profiles=[qos_to_bag(q) for q in offers])
         except BagWriterError as err:
             self._fail(err)
-            return
+            return None
         recording = _TopicRecording(name=topic, topic_id=topic_id, msg_class=msg_class,
-                                    single_publisher=len(publishers) == 1)
-        qos = adapted_qos(offers, self.options.qos_depth)
-        recording.subscription = self.create_subscription(
-            msg_class, topic, _Intake(self, recording), qos, raw=True,
-            event_callbacks=SubscriptionEventCallbacks(
-                message_lost=lambda info, r=recording: self._on_lost(r, info)))
+                                    msgtype=msgtype, single_publisher=len(publishers) == 1)
         self._recordings[topic] = recording
-        self.get_logger().info(
-            f'recording {topic} [{msgtype}] {qos.reliability.name.lower()} '
-            f'{qos.durability.name.lower()} depth {qos.depth}')
+        return recording
+
+    def take_directly(self, topic: str) -> Callable[[bytes, int], None] | None:
+        """Record a topic published in this process from its messages handed over as they
+        are published, instead of a subscription (composition: crane_sim.nodes.composed).
+
+        Args:
+            topic: the topic's full name; its publisher must exist (it is in the graph).
+        Returns:
+            What takes each message: (its CDR bytes, its time, ns: the log time on
+            simulation time); None when the topic is not recorded, or is through a
+            subscription already.
+        """
+        if topic in self._recordings or topic in self._ignored or not self._wanted(topic):
+            return None
+        publishers = self.get_publishers_info_by_topic(topic)
+        if not publishers:
+            return None
+        recording = self._add_recording(topic, [publishers[0].topic_type], publishers)
+        if recording is None:
+            return None
+        self.get_logger().info(f'recording {topic} [{recording.msgtype}] directly from its '
+                               'publisher in this process')
+
+        def take(cdr: bytes, time_ns: int) -> None:
+            recording.received += 1
+            if self._paused:
+                self._skipped_while_paused += 1
+            elif self._bag is not None:
+                if len(cdr) % 4:   # as on the wire: rmw pads a message to whole 4 bytes
+                    cdr += bytes(-len(cdr) % 4)
+                wall = time.time_ns()
+                try:
+                    self._bag.write(recording.topic_id, time_ns if self._sim_time else wall,
+                                    cdr, publish_time_ns=wall)
+                except BagWriterError as err:
+                    self._fail(err)
+        return take
 
     # -- the crane's parameters --------------------------------------------------------------
     def _on_parameter_event(self, event: ParameterEvent) -> None:
@@ -355,8 +430,15 @@ class Recorder(Node):
                                    f'({PARAMETERS_KEY})')
 
     # -- messages -----------------------------------------------------------------------------
-    def store(self, recording: _TopicRecording, cdr: bytes, info: dict[str, Any]) -> None:
-        """Write one received message (or count it, while paused)."""
+    def now_ns(self) -> int | None:
+        """The log time of what is received now on simulation time, ns (None: on wall time
+        the log time is each message's receipt time). Read once per wake-up: the clock moves
+        only in a callback of this node's own executor, never while one runs."""
+        return self.get_clock().now().nanoseconds if self._sim_time else None
+
+    def store(self, recording: _TopicRecording, cdr: bytes, info: dict[str, Any],
+              now_ns: int | None) -> None:
+        """Write one received message (or count it, while paused); now_ns: see now_ns()."""
         recording.received += 1
         sequence = info.get('publication_sequence_number') or 0
         if recording.single_publisher and recording.last_sequence and \
@@ -366,17 +448,17 @@ class Recorder(Node):
         if self._paused:
             self._skipped_while_paused += 1
             return
-        if self._bag is None:
+        bag = self._bag
+        if bag is None:
             return
-        if self._sim_time:
-            log_time = self.get_clock().now().nanoseconds
-            if log_time == 0 and self._has_stamp(recording.msg_class):
-                log_time = _front_stamp_ns(cdr)
-        else:
+        if now_ns is None:
             log_time = info['received_timestamp']
+        elif now_ns == 0 and self._has_stamp(recording.msg_class):
+            log_time = _front_stamp_ns(cdr)
+        else:
+            log_time = now_ns
         try:
-            self._bag.write(recording.topic_id, log_time, cdr,
-                            publish_time_ns=info['source_timestamp'])
+            bag.write(recording.topic_id, log_time, cdr, publish_time_ns=info['source_timestamp'])
         except BagWriterError as err:
             self._fail(err)
 
@@ -393,6 +475,8 @@ class Recorder(Node):
         recording.lost_reported_by_dds += info.total_count_change
 
     def _flush(self) -> None:
+        if self._polled is not None:
+            self.take_waiting()
         if self._bag is None:
             return
         try:
@@ -442,8 +526,23 @@ class Recorder(Node):
         """Signal handler: wake the executor, which then shuts the context down cleanly."""
         self._stop_guard.trigger()
 
+    def take_waiting(self) -> None:
+        """Store every message received and not yet taken, on every subscription."""
+        now_ns = self.now_ns()
+        for recording in self._recordings.values():
+            if recording.subscription is not None and not self.failure:
+                recording.subscription.callback.take_waiting(self.options.qos_depth, now_ns)
+
     def _on_stop(self) -> None:
-        self.get_logger().info('stopping: finishing the bag')
+        if not self._stopping:
+            # First let the callbacks ready now run (in one process, the other nodes' last
+            # ones: a commander's answer to the last clock), then stop at the next wake-up.
+            self._stopping = True
+            self._stop_guard.trigger()
+            return
+        if not self.failure:   # else its ERROR line stays the last
+            self.get_logger().info('stopping: finishing the bag')
+            self.take_waiting()
         self.context.try_shutdown()
 
     def close_bag(self) -> None:
@@ -486,16 +585,22 @@ class _Intake:
 
     def __call__(self, cdr: bytes, info: dict[str, Any]) -> None:
         recorder, recording = self._recorder, self._recording
-        recorder.store(recording, cdr, info)
+        now_ns = recorder.now_ns()
+        recorder.store(recording, cdr, info, now_ns)
+        self.take_waiting(recorder.options.max_take_per_wakeup - 1, now_ns)
+
+    def take_waiting(self, most: int, now_ns: int | None) -> None:
+        """Store what waits in the subscription's queue, at most most messages."""
+        recorder, recording = self._recorder, self._recording
         subscription = recording.subscription
         assert subscription is not None
-        handle = subscription.handle
+        handle, store, msg_class = subscription.handle, recorder.store, recording.msg_class
         with handle:
-            for _ in range(recorder.options.max_take_per_wakeup - 1):
-                taken = handle.take_message(recording.msg_class, True)
+            for _ in range(most):
+                taken = handle.take_message(msg_class, True)
                 if taken is None or recorder.failure:
                     return
-                recorder.store(recording, taken[0], taken[1])
+                store(recording, taken[0], taken[1], now_ns)
 
 
 def _spin(node: Recorder) -> None:
