@@ -15,6 +15,7 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
 from crane_sim.bag.reader import BagReader
+from crane_sim.commanders import RUN_COMMANDS_AHEAD
 from crane_sim.contract import STATE_TOPICS
 from crane_sim.launcher import run_graph
 from crane_sim.model.scenario import load_scenario
@@ -89,7 +90,10 @@ def test_composed_bag_is_the_separate_processes_bag(in_domain, tmp_path):
         # waiting for its first command repeats its clock, control_profiles its command).
         assert {(s, cdr) for s, _, cdr in one[topic]} == {(s, cdr) for s, _, cdr in
                                                            other[topic]}, topic
-        assert len({s for s, _, _ in other[topic]}) == 201, topic
+        # control_profiles sends its commands RUN_COMMANDS_AHEAD periods ahead: so many past
+        # the end of the run are recorded too.
+        ahead = RUN_COMMANDS_AHEAD if topic == '/crane/command' else 0
+        assert len({s for s, _, _ in other[topic]}) == 201 + ahead, topic
 
     # The crane still publishes for the others: a subscriber in another process heard it.
     assert heard, 'the listener heard no joint_states of the composed crane'
