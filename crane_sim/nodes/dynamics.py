@@ -15,7 +15,9 @@ Pacing: real_time_factor > 0 runs a wall-clock deadline loop (crane_sim.runtime.
 the executor until just before the deadline, sleep, then wait out the last fraction of a
 millisecond); 0 runs free. The loop is the node's own (CraneDynamics.run), not a ROS timer.
 The lockstep queue and the step statistics are crane_sim.runtime's too: this module is the
-ROS wiring.
+ROS wiring. The executor is the one the parameter executor names (_ros.make_executor); a
+lockstep crane takes the commands waiting on its subscription directly before it asks the
+executor (docs/ros.md, "Speed").
 
 Run: python -m crane_sim.nodes.dynamics --ros-args --params-file config/paper_cycle.yaml
 """
@@ -31,7 +33,6 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -64,7 +65,7 @@ NODE_PARAMETERS = schema.DYNAMICS_NODE_ONLY
 
 LIVE_PARAMETERS = frozenset({'real_time_factor', 'lockstep', 'diagnostics_rate_hz',
                              'publish_tf', 'use_sim_time'}
-                            | {spec.name for spec in NODE_PARAMETERS})
+                            | {spec.name for spec in NODE_PARAMETERS}) - _ros.AT_START_ONLY
 """Parameters that take effect at once. Every other one changes the model: it is accepted only
 while the node is paused (or failed) and takes effect at the next ~/reset."""
 
@@ -110,8 +111,7 @@ class CraneDynamics(Node):
                                                        _ros.read(self, NODE_PARAMETERS))
         self._pending: tuple[DynamicsParams, NodeOptions] | None = None
         self._pending_names: list[str] = []
-        self._executor = SingleThreadedExecutor(context=self.context)
-        self._executor.add_node(self)
+        self._executor = _ros.make_executor(self, self._own['executor'])
 
         names = [t.name for t in contract.STATE_TOPICS]
         self._state_pubs: dict[str, Any] = {}
@@ -296,6 +296,9 @@ class CraneDynamics(Node):
         return response
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        fixed = _ros.refuse_fixed(params)
+        if fixed:
+            return SetParametersResult(successful=False, reason=fixed)
         own = {spec.name for spec in NODE_PARAMETERS}
         names = {p.name for p in params}
         later = sorted(names - LIVE_PARAMETERS)
@@ -393,8 +396,19 @@ class CraneDynamics(Node):
         if self._paused or self._failure:
             return False
         if self.options.lockstep:
-            return self._queue.ready(self.sim.t_ns + self._step_ns)
+            target = self.sim.t_ns + self._step_ns
+            if not self._queue.ready(target):
+                self._take_commands()
+            return self._queue.ready(target)
         return True
+
+    def _take_commands(self) -> None:
+        """Take every command waiting, without a round of the executor (its wait set costs
+        more than the take: docs/ros.md, "Speed")."""
+        handle = self._command_sub.handle
+        with handle:
+            while (taken := handle.take_message(JointState, False)) is not None:
+                self._on_command(taken[0])
 
     def _idle(self) -> None:
         """Not stepping: serve callbacks, keep the clock and the diagnostics alive."""
