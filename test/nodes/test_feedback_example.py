@@ -64,11 +64,14 @@ def test_the_documented_feedback_controller_runs_in_lockstep(ros_env, tmp_path, 
             timeout=120.0, what=f'the crane paused at stop_at_s = {STOP_S}',
             children=[crane, controller])
         final = diag_values(observer.last('diagnostics'))
-        # The pause may overtake the last steps' states on the way here (a fast crane).
+        # The pause may overtake the last steps' states and commands on the way here (a fast
+        # crane; they come from two processes on connections of their own).
         steps = round(STOP_S * NS / STEP_NS)
-        observer.spin_until(lambda: len({stamp_ns(m) for _, m in
-                                         observer.messages['joint_states']}) > steps,
-                            what='every joint_states', children=[crane, controller])
+        observer.spin_until(lambda: all(len({stamp_ns(m) for _, m in observer.messages[t]})
+                                        >= steps for t in ('joint_states', 'crane/command'))
+                            and len({stamp_ns(m) for _, m in
+                                     observer.messages['joint_states']}) > steps,
+                            what='every joint_states and command', children=[crane, controller])
     states = {stamp_ns(m): m for _, m in observer.messages['joint_states']}
     commands: dict[int, JointState] = {}
     for _, m in observer.messages['crane/command']:
