@@ -55,6 +55,8 @@ def test_composed_bag_is_the_separate_processes_bag(in_domain, tmp_path):
     lines: list[str] = []
     observer = Observer(in_domain, 'listener')
     observer.subscribe('joint_states', JointState)
+    listened = tmp_path / 'listened.yaml'
+    listened.write_text('/**/crane_dynamics:\n  ros__parameters:\n    wait_for_subscribers: 1\n')
     stop = threading.Event()
 
     def listen() -> None:   # another ROS tool, in another process than the crane
@@ -63,8 +65,10 @@ def test_composed_bag_is_the_separate_processes_bag(in_domain, tmp_path):
     listener = threading.Thread(target=listen)
     listener.start()
     try:
-        composed = run_graph(files, tmp_path / 'composed', log=lines.append, composed=True,
-                             real_time_factor=2.0)
+        # The crane waits for the listener (its one subscription of joint_states: the
+        # recorder takes them directly), which would otherwise race the 2 s run's discovery.
+        composed = run_graph([*files, listened], tmp_path / 'composed', log=lines.append,
+                             composed=True, real_time_factor=2.0)
     finally:
         stop.set()
         listener.join(30.0)

@@ -13,6 +13,7 @@ from control_msgs.msg import JointTolerance, JointTrajectoryControllerState
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.action import ActionClient
+from rclpy.qos import QoSProfile
 from ros_helpers import CONFIG, PAPER, Children, Observer, node_argv, stamp_ns
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -62,9 +63,14 @@ class Client:
 
     def __init__(self, observer: Observer, children) -> None:
         self.observer, self.children = observer, children
-        self.client = ActionClient(observer.node, FollowJointTrajectory, ACTION)
+        # A deep feedback queue: the observer spins slowly on a loaded machine (100 a second).
+        self.client = ActionClient(observer.node, FollowJointTrajectory, ACTION,
+                                   feedback_sub_qos_profile=QoSProfile(depth=1000))
         observer.spin_until(self.client.server_is_ready, what='the action server',
                             children=children)
+        # server_is_ready is its services; the feedback comes on a topic discovered apart.
+        observer.spin_until(lambda: observer.node.count_publishers(f'{ACTION}/_action/feedback'),
+                            what="the action server's feedback", children=children)
         self.feedback: list = []
 
     def send(self, goal):
