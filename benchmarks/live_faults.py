@@ -373,16 +373,22 @@ def fault_disk(folder: Path) -> None:
 HOUR = """/**/control_profiles:
   ros__parameters:
     cycle_duration_s: 3600.0
+    executor: {executor}
+/**/crane_dynamics:
+  ros__parameters:
+    executor: {executor}
 """
 
 
-def fault_hour(folder: Path) -> None:
+def fault_hour(folder: Path, executor: str = 'single_threaded') -> None:
+    """The paced hour, its crane and control_profiles on executor (docs/ros.md)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from ros_helpers import Observer, diag_values
     extra = folder / 'hour.yaml'
-    extra.write_text(HOUR)
+    extra.write_text(HOUR.format(executor=executor))
     out = folder / 'hour'
-    print(f'\none simulated hour at real-time factor 10, recorded (load at start {load()})')
+    print(f'\none simulated hour at real-time factor 10, recorded, executor {executor} '
+          f'(load at start {load()})')
     run = Run(out, '--real-time-factor', '10', params=[PAPER, extra])
     observer = Observer(run.env, 'hour_observer')
     observer.subscribe('diagnostics', DiagnosticArray, depth=100)
@@ -460,12 +466,18 @@ def main() -> None:
                          help='comma-separated faults (default all but hour): '
                          + ', '.join(FAULTS))
     options.add_argument('--keep', type=Path, help='folder for the runs (default: a temp one)')
+    options.add_argument('--executor', choices=('single_threaded', 'events'),
+                         default='single_threaded',
+                         help="the hour's crane and control_profiles executor (docs/ros.md)")
     args = options.parse_args()
     folder = args.keep or Path(tempfile.mkdtemp(prefix='live_faults_'))
     folder.mkdir(parents=True, exist_ok=True)
     print(f'runs in {folder}; load average {load()}')
-    for name in args.only.split(','):
-        FAULTS[name.strip()](folder)
+    for name in (n.strip() for n in args.only.split(',')):
+        if name == 'hour':
+            fault_hour(folder, args.executor)
+        else:
+            FAULTS[name](folder)
 
 
 if __name__ == '__main__':
