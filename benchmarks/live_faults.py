@@ -1,7 +1,7 @@
 """Live faults of a recorded lockstep `crane-sim run`, and a paced hour: what each process does,
 what the bag keeps (read by mcap's own reader, not crane_sim's), how `crane-sim run` ends.
 
-    python benchmarks/live_faults.py [--only kill,stop,flood,disk,hour]
+    python benchmarks/live_faults.py [--only kill,stop,flood,disk,hour] [--executor events]
 
 kill   SIGKILL of each node in turn (recorder, crane_dynamics, control_profiles) 10 s into the
        paper's cycle at real-time factor 2
