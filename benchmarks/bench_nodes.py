@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import fcntl
 import inspect
 import os
 import subprocess
@@ -52,45 +51,33 @@ from pathlib import Path
 
 import numpy as np
 
-from crane_sim.timebase import NS
-
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / 'test'))
+
+from conftest import _claim_domain  # noqa: E402
+
+from crane_sim.timebase import NS  # noqa: E402
+
 PAPER = REPO / 'config' / 'paper_cycle.yaml'
 PARAMS = [PAPER]
 """The params file the graph runs (--params)."""
 
 
-DOMAIN_LOCKS = Path(tempfile.gettempdir()) / 'crane_sim_ros_domains'
-"""Lock files of the ROS domains in use (test/conftest.py takes its domains here too)."""
-
-
 @contextlib.contextmanager
 def own_domain():
-    """ROS_DOMAIN_ID set to a domain no one else holds (1..100, 61 left to crane-sim run),
-    for the block."""
-    DOMAIN_LOCKS.mkdir(exist_ok=True)
+    """ROS_DOMAIN_ID set to a domain no one else holds (the tests' domain locks,
+    test/conftest.py), for the block."""
+    domain, lock = _claim_domain()
     before = os.environ.get('ROS_DOMAIN_ID')
-    while True:
-        for domain in [1 + (i + os.getpid()) % 100 for i in range(100)]:
-            if domain == 61:
-                continue
-            handle = (DOMAIN_LOCKS / f'{domain}.lock').open('w')
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                handle.close()
-                continue
-            os.environ['ROS_DOMAIN_ID'] = str(domain)
-            try:
-                yield domain
-            finally:
-                handle.close()
-                if before is None:
-                    os.environ.pop('ROS_DOMAIN_ID', None)
-                else:
-                    os.environ['ROS_DOMAIN_ID'] = before
-            return
-        time.sleep(0.5)
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    try:
+        yield domain
+    finally:
+        lock.close()
+        if before is None:
+            os.environ.pop('ROS_DOMAIN_ID', None)
+        else:
+            os.environ['ROS_DOMAIN_ID'] = before
 
 
 @contextlib.contextmanager
