@@ -489,7 +489,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def parser() -> argparse.ArgumentParser:
     """The command line."""
-    top = _Parser(prog='crane-sim', description=__doc__.split('\n')[0])
+    top = _Parser(prog='crane-sim', description=__doc__.split('\n')[0],
+                  epilog='also: python -m crane_sim.cli ..., or ros2 run crane_sim crane-sim ... '
+                         '(after colcon build, where ros2 exists); crane-sim COMMAND --help '
+                         "describes a command's options")
     sub = top.add_subparsers(dest='command', required=True)
 
     sim = sub.add_parser('simulate', help='run one scenario offline into a bag')

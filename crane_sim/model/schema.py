@@ -564,6 +564,20 @@ TRAJECTORY_CONTROLLER: tuple[ParamSpec, ...] = (
               ' first clock tick (crane-sim run --commander trajectory); empty: none'),
     ParamSpec('wait_for_subscribers', 'int', 0, '', 'start trajectory_file only once this'
               ' many subscriptions have matched crane/command (as control_profiles)', 0, 1000),
+    _s('invalid_goals', 'reject', 'what a goal that fails its checks gets: reject (refused at'
+       ' goal time, accepted = False, the reason in the log, as joint_trajectory_controller) or'
+       ' abort (accepted, then aborted at once with its result code and error_string)',
+       ('reject', 'abort')),
+    _f('state_timeout', 2.0, 's', "wall time without the crane's joint_states after which an"
+       ' active goal is aborted (INVALID_GOAL) and the crane held; goals are rejected until'
+       ' joint_states arrive again', 0.05, 3600.0),
+    _f('cmd_timeout', 0.0, 's', 'crane time after the last forward command on'
+       ' crane_velocity_controller/commands after which the controller stops within max_accel.*'
+       ' and holds (0: off, the last command holds until the next)', 0.0, 1e6),
+    _f('constraints.unchecked_goal_warning', 0.01, 'rad or m', 'a goal whose joint has no goal'
+       ' tolerance (0) and ends farther than this from its target still succeeds (as'
+       ' joint_trajectory_controller), but its error_string and a WARN line say so'
+       ' (0: never)', 0.0, 1e3),
 )
 """Parameters of the trajectory controller; names as ros2_controllers'
 joint_trajectory_controller has them where it has them."""

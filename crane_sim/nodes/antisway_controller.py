@@ -180,7 +180,12 @@ class AntiswayController(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run antisway_controller (python -m crane_sim.nodes.antisway_controller --ros-args ...)."""
-    return _ros.run_main(AntiswayController, args)
+    parameters = ('parameters (tabled with their meaning in docs/interface.md#parameters; the '
+                  "crane's and the duty cycle's come from the crane_dynamics and "
+                  'control_profiles sections of the same params files):\n'
+                  + _ros.spec_lines(schema.ANTISWAY_CONTROLLER))
+    return _ros.run_main(AntiswayController, args,
+                         help_text=_ros.usage('antisway_controller', __doc__ or '', parameters))
 
 
 if __name__ == '__main__':

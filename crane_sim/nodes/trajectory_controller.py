@@ -15,22 +15,35 @@ Offers:
   crane_velocity_controller/commands  std_msgs/msg/Float64MultiArray (the rates, in the order
                                       of the joints parameter)
 
-A goal that fails its checks is accepted and aborted at once with its result code and
-error_string (Jazzy's controller rejects it without a result). A new goal, a trajectory on the
-topic or a forward command preempts the active goal (ABORTED, INVALID_GOAL, saying by what).
+  diagnostics                     diagnostic_msgs/msg/DiagnosticArray, once a wall second:
+                                  goals, forward commands refused, limit stops, timeouts
+
+Like a joint_trajectory_controller whose hardware is not up, it accepts no goal before the
+crane's joint_states arrive (it says once every few seconds that it waits for them), and aborts
+the active goal (INVALID_GOAL) when they stop arriving for state_timeout wall seconds. A goal
+that fails its checks is rejected at goal time (accepted = False, the reason logged), as Jazzy's
+controller does; with invalid_goals: abort it is accepted and aborted at once with its result
+code and error_string. A new goal, a trajectory on the topic or a forward command preempts the
+active goal (ABORTED, INVALID_GOAL, saying by what). The goal follows the crane's clock at any
+pace: each tick answers the newest clock waiting, and a goal starts at the crane's time now.
 
 Run: python -m crane_sim.nodes.trajectory_controller --ros-args --params-file config/X.yaml
+    --params-file config/trajectory_controller.yaml
 """
 from __future__ import annotations
 
 import struct
+import time
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from control_msgs.action import FollowJointTrajectory
 from control_msgs.msg import JointTrajectoryControllerState
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -46,12 +59,19 @@ from crane_sim.nodes import _ros, conversions
 from crane_sim.nodes.control_profiles import crane_parameters
 from crane_sim.nodes.serialized import Template
 from crane_sim.runtime import trajectory as tr
+from crane_sim.runtime.throttle import Throttle
 
 NS = tr.NS
 HISTORY_TICKS = 500
 """How many ticks of commanded state are kept to advance a late joint_states to now."""
 FORWARD_TOPIC = 'crane_velocity_controller/commands'
 """forward_command_controller's topic (relative, like every name of the contract)."""
+WATCH_PERIOD_S = 0.1
+"""Period of the wall-clock watch (the crane's state, diagnostics), s."""
+WAITING_LOG_PERIOD_S = 5.0
+"""How often the controller says that it is still waiting for the crane's state, wall s."""
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Period of the controller's diagnostics, wall s."""
 
 
 def joint_state_arrays(data: bytes) -> tuple[list[str], tuple[float, ...], tuple[float, ...]]:
@@ -148,12 +168,23 @@ class TrajectoryController(Node):
         self._ticks = 0
         self._active: tuple[Any, Future] | None = None
         self.commands_published = 0
+        self._state_wall: float | None = None   # when joint_states last arrived (monotonic s)
+        self._waiting_said = -float('inf')
+        self._diagnosed = -float('inf')
+        self.counts = {'goals_accepted': 0, 'goals_rejected': 0, 'goals_aborted_state_timeout': 0,
+                       'forward_commands': 0, 'forward_cmd_timeouts': 0}
+        self._refused = Throttle()      # forward commands refused
+        self._topic_refused = Throttle()  # trajectories refused on ~/joint_trajectory
+        self._stops = Throttle()        # joints held back at a position limit
+        self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                               _ros.TOPIC_QOS)
         self._pub = self.create_publisher(JointState, contract.COMMAND.name, _ros.TOPIC_QOS)
         self._template: Template | None = None
         self._state_template: Template | None = None
         self._state_pub = self.create_publisher(JointTrajectoryControllerState,
                                                 '~/controller_state', _ros.TOPIC_QOS)
-        self.create_subscription(Clock, contract.CLOCK.name, self._on_clock, _ros.TOPIC_QOS)
+        self._clock_sub = self.create_subscription(Clock, contract.CLOCK.name, self._on_clock,
+                                                   _ros.TOPIC_QOS)
         # joint_states are taken at each tick by a reader node the executor never waits on:
         # a wake of the executor for every state (one a step) cost about 0.4 ms of this
         # process's CPU a step, more than the rest of the tick.
@@ -168,13 +199,17 @@ class TrajectoryController(Node):
                                  _ros.TOPIC_QOS)
         self._server = ActionServer(
             self, FollowJointTrajectory, '~/follow_joint_trajectory',
-            execute_callback=self._execute, goal_callback=lambda _: GoalResponse.ACCEPT,
+            execute_callback=self._execute, goal_callback=self._on_goal,
             cancel_callback=self._on_cancel)
+        # Wall time: the crane's clock stops with the crane, and that is what is watched.
+        self.create_timer(WATCH_PERIOD_S, self._watch, clock=RosClock(
+            clock_type=ClockType.STEADY_TIME))
         what = (f'following {self.setup.trajectory_file} from the first clock tick'
                 if self._file_plan is not None else 'holding until a goal arrives')
         self.get_logger().info(
             f'joints {", ".join(self.setup.joints)}, {self.setup.settings.rate_hz:g} Hz, '
-            f'shaper {self.setup.shaper}; {what}; waiting for the clock')
+            f'shaper {self.setup.shaper}, invalid goals {self.setup.invalid_goals}ed; {what}; '
+            "waiting for the crane's clock and joint_states")
 
     # --- inputs -------------------------------------------------------------------------
     def _take_states(self) -> None:
@@ -185,6 +220,17 @@ class TrajectoryController(Node):
                 if len(data) >= 12:   # CDR: the encapsulation, then header.stamp
                     sec, nanosec = struct.unpack_from('<iI', data, 4)
                     self._measured = (sec * NS + nanosec, data)
+                    self._state_wall = time.monotonic()
+
+    def _state_age_s(self) -> float | None:
+        """Wall s since the crane's joint_states last arrived (None: never)."""
+        self._take_states()
+        return None if self._state_wall is None else time.monotonic() - self._state_wall
+
+    def _now_ns(self) -> int:
+        """The crane's time now, ns: the newest of its clock and its joint_states' stamps."""
+        measured = self._measured[0] if self._measured is not None else 0
+        return max(self._last_clock_ns, measured, 0)
 
     def _state_now(self) -> tuple[Any, Any]:
         """The joints' positions and rates now: the newest joint_states, advanced by what the
@@ -192,13 +238,17 @@ class TrajectoryController(Node):
         one, where the commands drove the joints."""
         q, r = self.follower.q_commanded, self.follower.rates
         self._take_states()
-        if self._measured is not None and self._measured[0] in self._history:
+        if self._measured is not None:
             if self._decoded_at is None or self._decoded_at[0] != self._measured[0]:
                 self._decoded_at = (self._measured[0], self._decoded(self._measured[1]))
             state = self._decoded_at[1]
-            if state is not None:
+            if state is not None and self._measured[0] in self._history:
                 q_then, r_then = self._history[self._measured[0]]
                 return state[0] + (q - q_then), state[1] + (r - r_then)
+            if state is not None:
+                # Not a tick of this controller (a free-running crane ahead of it, ticks
+                # skipped to catch up): the crane's state as measured.
+                return state[0].copy(), state[1].copy()
         return q.copy(), r.copy()
 
     @staticmethod
@@ -223,24 +273,61 @@ class TrajectoryController(Node):
                 future.set_result(tr.Outcome(tr.ResultCode.INVALID_GOAL,
                                              f'Current goal preempted by {by}.'))
 
+    def _no_crane(self) -> str:
+        """Why goals cannot be taken now ('' : they can): the crane's state is missing."""
+        age = self._state_age_s()
+        if age is None or self._now_ns() <= 0:
+            return ("no joint_states from the crane yet (is crane_dynamics running, in this "
+                    "ROS domain?); goals are taken once the crane's state arrives")
+        if age > self.setup.state_timeout:
+            return (f'no joint_states from the crane for {age:.1f} s (state_timeout '
+                    f'{self.setup.state_timeout:g} s); goals are taken once they arrive again')
+        return ''
+
+    def _plan_of(self, request: Any) -> tr.Plan:
+        """The plan of a FollowJointTrajectory goal from the crane's state now.
+
+        Raises:
+            TrajectoryRefused: the goal fails its checks.
+        """
+        goal = goal_of(request.trajectory, request)
+        q, _ = self._state_now()
+        return self.setup.plan(goal, self._now_ns(), q, self.follower.rates)
+
+    def _on_goal(self, request: Any) -> GoalResponse:
+        """Accept or reject a goal (Jazzy's controller checks it here, before accepting)."""
+        why = self._no_crane()
+        if why:
+            self.counts['goals_rejected'] += 1
+            self.get_logger().warn(f'goal rejected: {why}')
+            return GoalResponse.REJECT
+        if self.setup.invalid_goals == 'reject':
+            try:
+                self._plan_of(request)
+            except tr.TrajectoryRefused as err:
+                self.counts['goals_rejected'] += 1
+                self.get_logger().warn(f'goal rejected: {err.code.name}: {err}')
+                return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
     async def _execute(self, goal_handle: Any) -> Any:
         result = FollowJointTrajectory.Result()
         try:
-            goal = goal_of(goal_handle.request.trajectory, goal_handle.request)
-            q, _ = self._state_now()
-            plan = self.setup.plan(goal, self._last_clock_ns if self._last_clock_ns > 0 else
-                                   self.get_clock().now().nanoseconds, q,
-                                   self.follower.rates)
+            # Planned again from the state now: the goal's start is the crane's time now.
+            plan = self._plan_of(goal_handle.request)
         except tr.TrajectoryRefused as err:
             result.error_code, result.error_string = int(err.code), str(err)
-            self.get_logger().warn(f'goal refused: {err.code.name}: {err}')
+            self.get_logger().warn(f'goal aborted: {err.code.name}: {err}')
             goal_handle.abort()
             return result
+        goal = goal_of(goal_handle.request.trajectory, goal_handle.request)
+        self.counts['goals_accepted'] += 1
         self._preempt('new incoming action')
         future = Future()
         self._active = (goal_handle, future)
         self.follower.follow(plan)
-        self.get_logger().info(f'goal accepted: {len(goal.points)} points, ends '
+        self.get_logger().info(f'goal accepted: {len(goal.points)} points, from t = '
+                               f'{plan.start_ns / NS:.3f} s of the crane, ends '
                                f'{plan.end_s:.3f} s after its start')
         outcome: tr.Outcome = await future
         result.error_string = outcome.message
@@ -266,12 +353,17 @@ class TrajectoryController(Node):
             self.follower.stop()
             self.get_logger().info('empty trajectory: stopping and holding')
             return
+        why = self._no_crane()
         try:
+            if why:
+                raise tr.TrajectoryRefused(tr.ResultCode.INVALID_GOAL, why)
             q, _ = self._state_now()
-            plan = self.setup.plan(goal_of(msg), self._last_clock_ns, q, self.follower.rates)
+            plan = self.setup.plan(goal_of(msg), self._now_ns(), q, self.follower.rates)
         except tr.TrajectoryRefused as err:
-            self.get_logger().warn(f'~/joint_trajectory refused: {err.code.name}: {err}',
-                                   throttle_duration_sec=1.0)
+            line = self._topic_refused.note(f'~/joint_trajectory refused: {err.code.name}: '
+                                            f'{err}', time.monotonic())
+            if line:
+                self.get_logger().warn(line)
             return
         self._preempt('a trajectory on ~/joint_trajectory')
         self.follower.follow(plan)
@@ -281,14 +373,22 @@ class TrajectoryController(Node):
             rates = tr.check_forward_command(list(msg.data), self.setup.joints,
                                              self.setup.limits)
         except ValueError as err:
-            self.get_logger().warn(f'{FORWARD_TOPIC} refused: {err}; the last command holds',
-                                   throttle_duration_sec=1.0)
+            line = self._refused.note(f'{FORWARD_TOPIC} refused: {err}; the last command '
+                                      'holds', time.monotonic())
+            if line:
+                self.get_logger().warn(line)
             return
+        self.counts['forward_commands'] += 1
         self._preempt('a forward command')
-        self.follower.command(rates)
+        self.follower.command(rates, self._now_ns())
 
     # --- the tick ---------------------------------------------------------------------------
     def _on_clock(self, msg: Clock) -> None:
+        # The newest clock waiting: a controller behind a fast crane catches up at once
+        # instead of answering old ticks (whose commands would come too late).
+        with self._clock_sub.handle:
+            while (taken := self._clock_sub.handle.take_message(Clock, False)) is not None:
+                msg = taken[0]
         t = int(msg.clock.sec) * NS + int(msg.clock.nanosec)
         if t == self._last_clock_ns and self._last_command is not None:
             self._pub.publish(self._last_command)   # a lockstep crane waiting: the same command
@@ -318,12 +418,75 @@ class TrajectoryController(Node):
         tick = self.follower.tick(t, q, v)
         self.publish_command(t + self.setup.settings.period_ns, tick.rates)
         self._publish_state(t, tick)
+        if tick.note:
+            self.counts['forward_cmd_timeouts'] += 1
+            self.get_logger().warn(tick.note)
+        for i in tick.limit_stops:
+            line = self._stops.note(
+                f'{tr.JOINTS[i]} held at its position limit at t = {t / NS:.3f} s: the '
+                f'{"forward command" if self.follower.mode == tr.Mode.FORWARD else "command"} '
+                f'would drive it past [{self.setup.limits.q_low[i]:g}, '
+                f'{self.setup.limits.q_high[i]:g}] {tr.POSITION_UNITS[i]} (it is at '
+                f'{q[i]:.6g}); limit stops', time.monotonic())
+            if line:
+                self.get_logger().warn(line)
         if tick.outcome is not None:
             self._finish(tick.outcome)
 
+    def _watch(self) -> None:
+        """Every WATCH_PERIOD_S of wall time: the crane's state (waiting for it, a goal
+        aborted when it stops) and the diagnostics."""
+        age = self._state_age_s()
+        now = time.monotonic()
+        if age is None and now - self._waiting_said >= WAITING_LOG_PERIOD_S:
+            self._waiting_said = now
+            self.get_logger().info("waiting for the crane: no joint_states yet (goals are "
+                                   "rejected until the crane's state arrives)")
+        if (age is not None and age > self.setup.state_timeout
+                and self.follower.mode != tr.Mode.HOLD):
+            self.follower.stop()
+            if self._active is not None:
+                self.counts['goals_aborted_state_timeout'] += 1
+            self._preempt(f"the crane's joint_states stopping (none for {age:.1f} s, "
+                          f'state_timeout {self.setup.state_timeout:g} s): holding')
+            self.get_logger().warn(f'no joint_states from the crane for {age:.1f} s '
+                                   f'(state_timeout {self.setup.state_timeout:g} s): the '
+                                   'active goal or command is ended, holding')
+        if now - self._diagnosed >= DIAGNOSTICS_PERIOD_S:
+            self._diagnosed = now
+            self._publish_diagnostics(age)
+
+    def _publish_diagnostics(self, age: float | None) -> None:
+        values: dict[str, float | str] = {
+            'mode': self.follower.mode.name.lower(),
+            'state_age_s': -1.0 if age is None else age,
+            **{k: float(v) for k, v in self.counts.items()},
+            'forward_commands_refused': float(self._refused.total),
+            'trajectories_refused': float(self._topic_refused.total),
+            'limit_stops': float(self.follower.limit_stops),
+            'commands_published': float(self.commands_published)}
+        if age is None:
+            level, message = contract.DIAGNOSTIC_WARN, 'waiting for the crane (no joint_states)'
+        elif age > self.setup.state_timeout:
+            level, message = contract.DIAGNOSTIC_WARN, (
+                f'no joint_states for {age:.1f} s (state_timeout '
+                f'{self.setup.state_timeout:g} s): holding, goals rejected')
+        else:
+            level, message = contract.DIAGNOSTIC_OK, (
+                f'{self.follower.mode.name.lower()}; {self.follower.limit_stops} limit stops, '
+                f'{self._refused.total} forward commands refused')
+        fields = {'header': {'stamp': contract.stamp(self._now_ns()), 'frame_id': ''},
+                  'status': [{'level': level, 'name': self.get_name(), 'message': message,
+                              'hardware_id': 'crane_sim', 'values': [
+                                  {'key': k, 'value': v if isinstance(v, str) else f'{v:.9g}'}
+                                  for k, v in values.items()]}]}
+        self._diag_pub.publish(conversions.build(DiagnosticArray, fields))
+
     def _finish(self, outcome: tr.Outcome) -> None:
         # rclpy refuses two severities at one call site: one call per severity.
-        if outcome.code in (None, tr.ResultCode.SUCCESSFUL):
+        if outcome.warn:
+            self.get_logger().warn(outcome.message)
+        elif outcome.code in (None, tr.ResultCode.SUCCESSFUL):
             self.get_logger().info(outcome.message)
         else:
             self.get_logger().warn(outcome.message)
@@ -390,7 +553,12 @@ class TrajectoryController(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the trajectory controller (python -m crane_sim.nodes.trajectory_controller)."""
-    return _ros.run_main(TrajectoryController, args)
+    parameters = ('parameters (tabled with their meaning in docs/interface.md#parameters; the '
+                  "crane's limits and initial state come from the crane_dynamics section of "
+                  'the same params files):\n' + _ros.spec_lines(schema.TRAJECTORY_CONTROLLER))
+    return _ros.run_main(TrajectoryController, args,
+                         help_text=_ros.usage('trajectory_controller', __doc__ or '',
+                                              parameters))
 
 
 if __name__ == '__main__':

@@ -158,6 +158,12 @@ class Settings:
     position_gain: Vec = field(default_factory=lambda: np.zeros(4))
     """k_p (4,), 1/s: the command adds k_p (desired - measured position) to the desired
     velocity (0: feed-forward only)."""
+    cmd_timeout_s: float = 0.0
+    """Crane time after the last forward command after which the follower stops and holds,
+    s (0: off)."""
+    unchecked_goal_warning: float = 0.01
+    """A joint without a goal tolerance that ends farther than this from its target makes the
+    SUCCESSFUL outcome say so, rad or m (0: never)."""
 
     @property
     def period_ns(self) -> int:
@@ -182,7 +188,9 @@ def settings_from_parameters(values: Any) -> Settings:
         goal_position=np.array([values.num(f'constraints.{j}.goal') for j in JOINTS]),
         stopped_velocity_tolerance=values.num('constraints.stopped_velocity_tolerance'),
         goal_time_s=values.num('constraints.goal_time'),
-        position_gain=np.array([values.num(f'gains.{j}.p') for j in JOINTS]))
+        position_gain=np.array([values.num(f'gains.{j}.p') for j in JOINTS]),
+        cmd_timeout_s=values.num('cmd_timeout'),
+        unchecked_goal_warning=values.num('constraints.unchecked_goal_warning'))
 
 
 def _hermite_coefficients(dt: float, p0: Vec, v0: Vec, a0: Vec, p1: Vec, v1: Vec,
@@ -739,6 +747,8 @@ class Outcome:
 
     code: ResultCode | None
     message: str
+    warn: bool = False
+    """A SUCCESSFUL outcome that the log should still show as a warning."""
 
 
 @dataclass
@@ -752,6 +762,11 @@ class Tick:
     actual_q: Vec
     actual_v: Vec
     outcome: Outcome | None = None
+    limit_stops: tuple[int, ...] = ()
+    """Indices in JOINTS of the joints this tick began to hold back at a position limit (the
+    command would have driven them past it)."""
+    note: str = ''
+    """Something the follower did of its own this tick (a forward command timed out)."""
 
 
 class Follower:
@@ -777,6 +792,11 @@ class Follower:
         self.q_commanded = np.array(q0, dtype=float)
         """Where the commands drive the joints (4,): the measured state's stand-in until
         joint_states arrive."""
+        self.forward_at_ns: int | None = None
+        self.held_at_limit = np.zeros(4, dtype=bool)
+        """Joints whose command the position limits hold back now (4,)."""
+        self.limit_stops = 0
+        """How many times a joint began to be held back at a position limit."""
 
     def follow(self, new_plan: Plan) -> None:
         """Follow a plan from the next tick (replacing whatever was followed)."""
@@ -788,9 +808,11 @@ class Follower:
         (a cancel's), or None."""
         self.mode, self.plan, self._stop_outcome = Mode.STOP, None, outcome
 
-    def command(self, rates: Vec) -> None:
-        """Follow a forward command's rates (4,) from the next tick."""
+    def command(self, rates: Vec, at_ns: int | None = None) -> None:
+        """Follow a forward command's rates (4,) from the next tick; at_ns: the crane's time
+        when it arrived (ns), from which Settings.cmd_timeout_s counts (None: no timeout)."""
         self.mode, self.plan, self.forward = Mode.FORWARD, None, np.array(rates, dtype=float)
+        self.forward_at_ns = at_ns
 
     def tick(self, t_ns: int, q: Vec, v: Vec) -> Tick:
         """The command for t_k + period of the measured positions q and rates v (4,) at t_ns."""
@@ -798,6 +820,7 @@ class Follower:
         dt = dt_ns / NS
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         outcome: Outcome | None = None
+        note = ''
         wanted = np.zeros(4)
         desired_q, desired_v, desired_a = self.q_hold.copy(), np.zeros(4), np.zeros(4)
         if self.mode == Mode.FOLLOW and self.plan is not None:
@@ -825,9 +848,23 @@ class Follower:
                               if p.end_s > p.raw_end_s else '')
                     errors = ', '.join(f'{JOINTS[i]} {error[i]:+.3g} {POSITION_UNITS[i]}'
                                        for i in range(4))
+                    warn = self.settings.unchecked_goal_warning
+                    far = [i for i in range(4) if p.goal_tolerance[i] <= 0 and warn > 0
+                           and abs(error[i]) > warn]
+                    caveat = ''
+                    if far:
+                        caveat = (
+                            ' BUT FAR FROM ITS TARGET: '
+                            + ', '.join(f'{JOINTS[i]} {error[i]:+.6g} {POSITION_UNITS[i]}'
+                                        for i in far)
+                            + f' off (beyond constraints.unchecked_goal_warning {warn:g}); '
+                            'no goal tolerance was set for '
+                            + ', '.join(JOINTS[i] for i in far)
+                            + ', so this was not checked (set constraints.JOINT.goal or the '
+                            "goal's goal_tolerance to make it fail)")
                     outcome = Outcome(ResultCode.SUCCESSFUL,
-                                      f'Goal successfully reached{shaped}; joint errors: '
-                                      f'{errors}')
+                                      f'Goal successfully reached{shaped}{caveat}; joint '
+                                      f'errors: {errors}', warn=bool(far))
                     self.mode, self.plan = Mode.HOLD, None
                     self.q_hold = desired_q.copy()
                 elif p.goal_time_tolerance_s > 0 and late > p.goal_time_tolerance_s:
@@ -840,20 +877,34 @@ class Follower:
                         f'{p.goal_velocity_tolerance[i]:g} {ACTUATOR_UNITS[JOINTS[i]]}'))
                     self.stop()
         elif self.mode == Mode.FORWARD:
-            wanted = self.forward
-            desired_q, desired_v = q.copy(), self.forward.copy()
+            timeout_ns = int(round(self.settings.cmd_timeout_s * NS))
+            if (timeout_ns > 0 and self.forward_at_ns is not None
+                    and t_ns - self.forward_at_ns > timeout_ns):
+                note = (f'no forward command for {(t_ns - self.forward_at_ns) / NS:.3f} s '
+                        f'(cmd_timeout {self.settings.cmd_timeout_s:g} s): stopping and holding')
+                self.stop()
+                wanted = np.zeros(4)
+                desired_q = q.copy()
+            else:
+                wanted = self.forward
+                desired_q, desired_v = q.copy(), self.forward.copy()
         elif self.mode in (Mode.STOP, Mode.HOLD):
             desired_q = q.copy() if self.mode == Mode.STOP else self.q_hold.copy()
         previous = self.rates
-        self.rates = brake_for_limits(q, previous, limit_rates(previous, wanted, self.limits,
-                                                               dt), self.limits, dt)
+        limited = limit_rates(previous, wanted, self.limits, dt)
+        self.rates = brake_for_limits(q, previous, limited, self.limits, dt)
+        held = np.abs(self.rates) < np.abs(limited)
+        stops = tuple(int(i) for i in np.nonzero(held & ~self.held_at_limit)[0])
+        self.held_at_limit = held
+        self.limit_stops += len(stops)
         self.q_commanded = self.q_commanded + 0.5 * dt * (previous + self.rates)
         if self.mode == Mode.STOP and not self.rates.any():
             if self._stop_outcome is not None:
                 outcome, self._stop_outcome = self._stop_outcome, None
             self.mode = Mode.HOLD
             self.q_hold = q + 0.5 * dt * v
-        return Tick(self.rates.copy(), desired_q, desired_v, desired_a, q, v, outcome)
+        return Tick(self.rates.copy(), desired_q, desired_v, desired_a, q, v, outcome, stops,
+                    note)
 
 
 def design_shapers(params: Any, shaper: InputShaper, ei_tolerance: float, rope_length_m: float,
@@ -1081,6 +1132,11 @@ class ControllerSetup:
     ei_tolerance: float
     trajectory_file: str
     wait_for_subscribers: int
+    invalid_goals: str = 'reject'
+    """reject: a goal that fails its checks is refused at goal time; abort: accepted, then
+    aborted with its result code."""
+    state_timeout: float = 2.0
+    """Wall s without the crane's joint_states after which the active goal is aborted."""
 
     def shapers_for(self) -> Callable[[Vec], ShaperTable] | None:
         """The shaper table of a trajectory's middle positions (None: shaper none)."""
@@ -1117,7 +1173,8 @@ def controller_setup(crane: dict[str, Any], controller: dict[str, Any]) -> Contr
                             values.choice('shaper', InputShaper),
                             values.num('shaper_ei_tolerance'),
                             values.text('trajectory_file'),
-                            values.integer('wait_for_subscribers'))
+                            values.integer('wait_for_subscribers'),
+                            values.text('invalid_goals'), values.num('state_timeout'))
     if setup.shaper is not InputShaper.NONE:   # refuse a shaper the load cannot take now
         design_shapers(dynamics, setup.shaper, setup.ei_tolerance, dynamics.q0[3],
                        dynamics.q0[0], setup.settings.rate_hz)
