@@ -66,6 +66,10 @@ HISTORY_TICKS = 500
 """How many ticks of commanded state are kept to advance a late joint_states to now."""
 FORWARD_TOPIC = 'crane_velocity_controller/commands'
 """forward_command_controller's topic (relative, like every name of the contract)."""
+CATCH_UP_PERIODS = 250
+"""A clock this many command periods older than the crane's newest joint_states is skipped, with
+every clock waiting but the newest (each tick answered in turn keeps a free-running crane's
+command integral exact; far behind, answering old ticks only delays the motion more)."""
 WATCH_PERIOD_S = 0.1
 """Period of the wall-clock watch (the crane's state, diagnostics), s."""
 WAITING_LOG_PERIOD_S = 5.0
@@ -169,6 +173,7 @@ class TrajectoryController(Node):
         self._active: tuple[Any, Future] | None = None
         self.commands_published = 0
         self._state_wall: float | None = None   # when joint_states last arrived (monotonic s)
+        self._state_lost = False   # no joint_states for state_timeout: goal ended, holding
         self._waiting_said = -float('inf')
         self._diagnosed = -float('inf')
         self.counts = {'goals_accepted': 0, 'goals_rejected': 0, 'goals_aborted_state_timeout': 0,
@@ -246,9 +251,10 @@ class TrajectoryController(Node):
                 q_then, r_then = self._history[self._measured[0]]
                 return state[0] + (q - q_then), state[1] + (r - r_then)
             if state is not None:
-                # Not a tick of this controller (a free-running crane ahead of it, ticks
-                # skipped to catch up): the crane's state as measured.
-                return state[0].copy(), state[1].copy()
+                # Not a tick of this controller (ticks skipped to catch up with a fast crane):
+                # the crane's state as measured, advanced at its rates to now.
+                ahead = (self._now_ns() - self._measured[0]) / NS
+                return state[0] + state[1] * ahead, state[1].copy()
         return q.copy(), r.copy()
 
     @staticmethod
@@ -384,12 +390,16 @@ class TrajectoryController(Node):
 
     # --- the tick ---------------------------------------------------------------------------
     def _on_clock(self, msg: Clock) -> None:
-        # The newest clock waiting: a controller behind a fast crane catches up at once
-        # instead of answering old ticks (whose commands would come too late).
-        with self._clock_sub.handle:
-            while (taken := self._clock_sub.handle.take_message(Clock, False)) is not None:
-                msg = taken[0]
         t = int(msg.clock.sec) * NS + int(msg.clock.nanosec)
+        self._take_states()
+        if self._measured is not None and (self._measured[0] - t
+                                           > CATCH_UP_PERIODS * self.setup.settings.period_ns):
+            # Behind a fast crane by more than CATCH_UP_PERIODS ticks: answer the newest
+            # clock waiting at once instead of old ticks, whose commands would come too late.
+            with self._clock_sub.handle:
+                while (taken := self._clock_sub.handle.take_message(Clock, False)) is not None:
+                    msg = taken[0]
+            t = int(msg.clock.sec) * NS + int(msg.clock.nanosec)
         if t == self._last_clock_ns and self._last_command is not None:
             self._pub.publish(self._last_command)   # a lockstep crane waiting: the same command
             return
@@ -442,8 +452,12 @@ class TrajectoryController(Node):
             self._waiting_said = now
             self.get_logger().info("waiting for the crane: no joint_states yet (goals are "
                                    "rejected until the crane's state arrives)")
-        if (age is not None and age > self.setup.state_timeout
-                and self.follower.mode != tr.Mode.HOLD):
+        lost = age is not None and age > self.setup.state_timeout
+        if not lost and self._state_lost:
+            self._state_lost = False
+            self.get_logger().info("the crane's joint_states arrive again: goals are taken")
+        if lost and not self._state_lost:
+            self._state_lost = True
             self.follower.stop()
             if self._active is not None:
                 self.counts['goals_aborted_state_timeout'] += 1
