@@ -576,8 +576,9 @@ def parser() -> argparse.ArgumentParser:
                       help='a JointTrajectory in YAML (config/trajectories/)')
     send.add_argument('--namespace', help="the crane's namespace (default: the root)")
     send.add_argument('--timeout', type=float, metavar='S',
-                      help='wall seconds to wait for the result (default: 60 plus ten times '
-                           'the trajectory)')
+                      help='wall seconds to wait in all: for the action server, the goal '
+                           'response and the result (default: 30 for the server, then 60 plus '
+                           'ten times the trajectory for the result)')
     send.set_defaults(func=cmd_trajectory)
 
     met = sub.add_parser('metrics', help='sway metrics of each motion of a bag or run')

@@ -40,7 +40,8 @@ class Commanded:
     node_section: (node name, parameters) of a params file written for the node after the
     run's (so that a node with no section of its own in them still has one); controller: the
     closed-loop controller an offline run puts in the loop (crane_sim.control.loop), None for
-    a feed-forward commander.
+    a feed-forward commander; recorded: the commander's own topics (relative names) that a
+    recorded run records beside the recorder's.
     """
 
     node: str
@@ -49,6 +50,7 @@ class Commanded:
     segments: Any = None
     node_section: tuple[str, dict[str, Any]] | None = None
     controller: str | None = None
+    recorded: tuple[str, ...] = ()
 
 
 RUN_COMMANDS_AHEAD = 1
@@ -91,7 +93,8 @@ def _trajectory(request: Request, scenario: Any) -> Commanded:
     if request.shaper is not None:
         section['shaper'] = request.shaper
     return Commanded('trajectory_controller', (), duration, segments,
-                     (TRAJECTORY_NODE, section))
+                     (TRAJECTORY_NODE, section),
+                     recorded=(f'{TRAJECTORY_NODE}/controller_state',))
 
 
 def _controller(name: str, request: Request, scenario: Any) -> Commanded:

@@ -315,6 +315,9 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
     try:
         rec_args = ['-p', f'output:={bag}', '-p', 'use_sim_time:=true']
         rec_files = [recorder_params or config_file('recorder.yaml')]
+        if commander.recorded:   # the commander's own topics beside the recorder's
+            rec_args += ['-p', 'topics:=[' + ', '.join(
+                _recorded_topics(recorder_params) + list(commander.recorded)) + ']']
         dyn_args = ['-p', 'lockstep:=true', '-p', f'real_time_factor:={rtf!r}',
                     '-p', f'stop_at_s:={float(duration)!r}']
         # Recorded: the cycle starts once crane and recorder both hear its commands.

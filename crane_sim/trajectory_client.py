@@ -1,7 +1,9 @@
 """`crane-sim trajectory send FILE.yaml`: a FollowJointTrajectory client for users without
 ros2cli. It reads a JointTrajectory (or a whole goal with tolerances) written in YAML, sends it
-to the trajectory controller's action, shows progress once a second, and prints the result
-code, its error_string and the joints' final errors.
+to the trajectory controller's action, shows progress once a second (the crane's clock and the
+time into the trajectory), and prints the result code, its error_string and the joints' final
+errors. --timeout bounds the whole wait: for the action server, the goal response and the
+result.
 """
 from __future__ import annotations
 
@@ -52,12 +54,13 @@ def send(path: Path, *, action: str = '/crane_trajectory_controller/follow_joint
     Args:
         path: the trajectory (crane_sim.runtime.trajectory.goal_from_mapping's YAML).
         action: the action's name.
-        server_timeout_s: how long to wait for the action server, wall s.
-        timeout_s: how long to wait for the result, wall s (default: 60 s plus ten times the
-            trajectory's length).
+        server_timeout_s: how long to wait for the action server, wall s (without timeout_s).
+        timeout_s: how long to wait in all (for the server, the goal response and the result),
+            wall s (default: server_timeout_s for the server, then 60 s plus ten times the
+            trajectory's length for the result).
         say: where progress and the result go.
     Returns:
-        0 for SUCCESSFUL, 1 for any other result code.
+        0 for SUCCESSFUL, 1 for any other result code or a rejected goal.
     Raises:
         ParameterError: the file is not a trajectory.
         ClientError: no action server, or no result in time.
@@ -70,7 +73,9 @@ def send(path: Path, *, action: str = '/crane_trajectory_controller/follow_joint
 
     goal = load_trajectory_file(path)
     length_s = goal.points[-1].time_from_start_ns / NS if goal.points else 0.0
-    limit = 60.0 + 10.0 * length_s if timeout_s is None else timeout_s
+    started = time.monotonic()
+    if timeout_s is not None:
+        server_timeout_s = timeout_s
     context = Context()
     rclpy.init(context=context, args=[])
     node = rclpy.create_node('crane_sim_trajectory_client', context=context,
@@ -80,10 +85,12 @@ def send(path: Path, *, action: str = '/crane_trajectory_controller/follow_joint
     last: dict[str, Any] = {}
 
     def spin_until(future: Any, what: str, seconds: float) -> Any:
-        end = time.monotonic() + seconds
+        end = time.monotonic() + seconds if timeout_s is None else started + timeout_s
         while not future.done():
             if time.monotonic() > end:
-                raise ClientError(f'no {what} within {seconds:g} s from {action}')
+                within = seconds if timeout_s is None else timeout_s
+                raise ClientError(f'no {what} within {within:g} s from {action}'
+                                  + (' (--timeout)' if timeout_s is not None else ''))
             executor.spin_once(timeout_sec=0.1)
         return future.result()
 
@@ -94,25 +101,30 @@ def send(path: Path, *, action: str = '/crane_trajectory_controller/follow_joint
         if now - last.get('said', 0.0) >= 1.0:
             last['said'] = now
             t = fb.header.stamp.sec + fb.header.stamp.nanosec / NS
+            into = fb.desired.time_from_start.sec + fb.desired.time_from_start.nanosec / NS
             worst = max((abs(e) for e in fb.error.positions), default=0.0)
-            say(f'  t = {t:8.3f} s  largest joint error {worst:.3g}')
+            say(f'  crane clock {t:9.3f} s, {into:7.3f} s into the trajectory, largest joint '
+                f'error {worst:.3g}')
 
     try:
         client = ActionClient(node, FollowJointTrajectory, action)
-        end = time.monotonic() + server_timeout_s
+        end = started + server_timeout_s
         while not client.server_is_ready():
             if time.monotonic() > end:
                 raise ClientError(f'no action server {action} within {server_timeout_s:g} s '
-                                  '(is the trajectory controller running, in this ROS domain?)')
+                                  + ('(--timeout) ' if timeout_s is not None else '')
+                                  + '(is the trajectory controller running, in this ROS '
+                                  'domain?)')
             executor.spin_once(timeout_sec=0.1)
         say(f'sending {len(goal.points)} points over {length_s:g} s to {action}')
         handle = spin_until(client.send_goal_async(goal_message(goal),
                                                    feedback_callback=on_feedback),
                             'goal response', 30.0)
         if not handle.accepted:
-            say('goal rejected')
+            say('goal rejected by the controller: the crane is not running (no joint_states) '
+                "or the goal fails its checks; the controller's log says which")
             return 1
-        response = spin_until(handle.get_result_async(), 'result', limit)
+        response = spin_until(handle.get_result_async(), 'result', 60.0 + 10.0 * length_s)
         result = response.result
         code = ResultCode(result.error_code) if result.error_code in set(
             ResultCode) else result.error_code

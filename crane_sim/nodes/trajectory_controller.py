@@ -527,8 +527,11 @@ class TrajectoryController(Node):
 
         def floats(values: Any) -> list[float]:
             return [float(x) for x in values]
+        plan = self.follower.plan
+        into = max(0, t_ns - plan.start_ns) if plan is not None else 0
         desired = {'positions': floats(tick.desired_q), 'velocities': floats(tick.desired_v),
-                   'accelerations': floats(tick.desired_a)}
+                   'accelerations': floats(tick.desired_a),
+                   'time_from_start': {'sec': into // NS, 'nanosec': into % NS}}
         actual = {'positions': floats(tick.actual_q), 'velocities': floats(tick.actual_v)}
         error = {'positions': floats(tick.desired_q - tick.actual_q),
                  'velocities': floats(tick.desired_v - tick.actual_v)}

@@ -1014,7 +1014,10 @@ def goal_from_mapping(doc: Any, where: str = 'trajectory') -> Goal:
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
         raise ParameterError(f'{where}.joint_names = {names!r}: allowed: a list of names')
     header = traj.get('header') or {}
-    if not isinstance(header, dict) or set(header) - {'stamp', 'frame_id'}:
+    if isinstance(header, dict) and set(header) - {'stamp', 'frame_id'}:
+        bad = sorted(map(str, set(header) - {'stamp', 'frame_id'}))[0]
+        raise ParameterError(f'{where}.header: unknown key {bad!r}; allowed: frame_id, stamp')
+    if not isinstance(header, dict):
         raise ParameterError(f'{where}.header = {header!r}: allowed: a mapping of stamp')
     stamp = _duration_ns(header.get('stamp', 0), f'{where}.header.stamp')
     raw_points = traj.get('points', [])
@@ -1027,7 +1030,11 @@ def goal_from_mapping(doc: Any, where: str = 'trajectory') -> Goal:
     points = []
     for i, raw in enumerate(raw_points):
         at = f'{where}.points[{i}]'
-        if not isinstance(raw, dict) or set(raw) - point_keys:
+        if isinstance(raw, dict) and set(raw) - point_keys:
+            bad = sorted(map(str, set(raw) - point_keys))[0]
+            raise ParameterError(f'{at}: unknown key {bad!r}; allowed: '
+                                 f'{", ".join(sorted(point_keys))}')
+        if not isinstance(raw, dict):
             raise ParameterError(f'{at} = {raw!r}: allowed: a mapping of '
                                  f'{", ".join(sorted(point_keys))}')
         arrays = [_floats(raw.get(k), f'{at}.{k}') for k in (

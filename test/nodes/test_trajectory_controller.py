@@ -73,11 +73,11 @@ class Client:
                             what="the action server's feedback", children=children)
         self.feedback: list = []
 
-    def send(self, goal):
+    def send(self, goal, accepted=True):
         future = self.client.send_goal_async(goal, feedback_callback=self.feedback.append)
         self.observer.spin_until(future.done, what='the goal response', children=self.children)
         handle = future.result()
-        assert handle.accepted   # every goal is accepted, then checked (docs/ros.md)
+        assert accepted is None or handle.accepted == accepted
         return handle
 
     def result(self, handle, timeout=90.0):
@@ -88,8 +88,10 @@ class Client:
 
 
 @pytest.fixture
-def graph(ros_env, tmp_path, observer):
-    """crane_dynamics (lockstep, paced at twice real time) and the trajectory controller."""
+def graph(ros_env, tmp_path, observer, request):
+    """crane_dynamics (lockstep, paced at twice real time) and the trajectory controller (its
+    extra ROS arguments: the test's parametrized `controller_args`, if any)."""
+    extra = getattr(request, 'param', ())
     observer.subscribe('joint_states', JointState, depth=10000)
     observer.subscribe('crane/command', JointState, depth=10000)
     observer.subscribe('/crane_trajectory_controller/controller_state',
@@ -100,7 +102,7 @@ def graph(ros_env, tmp_path, observer):
             '-p', 'real_time_factor:=2.0'))
         ctl = kids.start('controller', node_argv(
             'trajectory_controller', '--params-file', str(DEMO), '--params-file',
-            str(CONTROLLER)))
+            str(CONTROLLER), *extra))
         client = Client(observer, [dyn, ctl])
         # The tests read the crane's state: wait until this observer hears it (its
         # subscription may match the crane's publisher after the action server is ready).
@@ -109,7 +111,9 @@ def graph(ros_env, tmp_path, observer):
         yield client, [dyn, ctl]
 
 
+@pytest.mark.parametrize('graph', [('-p', 'invalid_goals:=abort')], indirect=True)
 def test_goals_earn_the_codes_control_msgs_defines(graph, observer):
+    """With invalid_goals: abort, every invalid goal is accepted, then aborted with its code."""
     client, children = graph
     handle = client.send(goal_of(move([0.3, 0.05, 0.1, 0.2], 3.0)))
     response = client.result(handle)
@@ -300,7 +304,9 @@ def test_generated_goals_and_messages_get_a_code_or_a_warning_and_never_pass_a_l
         if kind == 'goal':
             g = FollowJointTrajectory.Goal()
             g.trajectory = traj
-            handles.append(client.send(g))
+            handle = client.send(g, accepted=None)   # an invalid goal is rejected at once
+            if handle.accepted:
+                handles.append(handle)
         elif kind == 'topic':
             pubs[0].publish(traj)
         else:
@@ -359,3 +365,174 @@ def test_joint_states_read_from_their_bytes_as_rclpy_reads_them(frame, names, po
     assert np.array_equal(got[1], back.position, equal_nan=True)
     assert np.array_equal(got[2], back.velocity, equal_nan=True)
     assert TrajectoryController._decoded(garbage) is None
+
+
+def wait_for_log(child, words, observer, children):
+    observer.spin_until(lambda: words in child.output, what=f'the log line {words!r}',
+                        children=children)
+
+
+def test_invalid_goals_are_rejected_at_goal_time_as_jazzy_does(graph, observer):
+    """By default (invalid_goals: reject) a goal that fails its checks gets accepted = False,
+    and the controller's log names why; a good goal after them is accepted and succeeds."""
+    client, children = graph
+    ctl = children[1]
+    cases = [(goal_of(move([0.1, 0, 0, 0], 1.0), names=['slew', 'luff_cylinder', 'jib',
+                                                        'winch']),
+              "goal rejected: INVALID_JOINTS: unknown joint 'jib'"),
+             (goal_of([point([math.nan, *Q0[1:]], 1.0)]), 'goal rejected: INVALID_GOAL: point 0'),
+             (goal_of(move([2.0, 0, 0, 0], 1.0)), "goal rejected: INVALID_GOAL: joint 'slew' "
+                                                  'would move at')]
+    for g, words in cases:
+        client.send(g, accepted=False)
+        wait_for_log(ctl, words, observer, children)
+    response = client.result(client.send(goal_of(move([0.1, 0, 0, 0], 2.0))))
+    assert response.result.error_code == ResultCode.SUCCESSFUL, response.result.error_string
+
+
+def test_no_goal_before_the_crane_and_none_kept_when_it_stops(ros_env, tmp_path, observer):
+    """Started without a crane, the controller says it waits for it and rejects goals; a crane
+    started later is held where it starts (no stale goal moves it); a goal whose crane stops
+    is aborted after state_timeout, naming why, and goals are rejected until it is back."""
+    observer.subscribe('joint_states', JointState, depth=10000)
+    observer.subscribe('crane/command', JointState, depth=10000)
+    with Children(ros_env, tmp_path) as kids:
+        ctl = kids.start('controller', node_argv(
+            'trajectory_controller', '--params-file', str(DEMO), '--params-file',
+            str(CONTROLLER), '-p', 'state_timeout:=1.0'))
+        client = Client(observer, [ctl])
+        wait_for_log(ctl, 'waiting for the crane: no joint_states yet', observer, [ctl])
+        client.send(goal_of(move([0.3, 0, 0, 0], 3.0)), accepted=False)
+        wait_for_log(ctl, 'goal rejected: no joint_states from the crane yet', observer, [ctl])
+
+        dyn = kids.start('dynamics', node_argv(
+            'dynamics', '--params-file', str(DEMO), '-p', 'lockstep:=true',
+            '-p', 'real_time_factor:=2.0'))
+        observer.spin_until(lambda: observer.messages['joint_states']
+                            and stamp_ns(observer.last('joint_states')) > 3 * NS,
+                            what='3 s of the crane', children=[dyn, ctl])
+        assert all(not any(m.velocity) for _, m in observer.messages['crane/command'])
+        assert observer.last('joint_states').position[0] == Q0[0]
+
+        handle = client.send(goal_of(move([0.5, 0, 0, 0], 20.0)))
+        observer.spin_until(lambda: len(client.feedback) > 10, what='feedback',
+                            children=[dyn, ctl])
+        dyn.stop()
+        response = client.result(handle)
+        assert response.result.error_code == ResultCode.INVALID_GOAL
+        assert "the crane's joint_states stopping" in response.result.error_string
+        assert 'state_timeout 1 s' in response.result.error_string
+        client.send(goal_of(move([0.1, 0, 0, 0], 3.0)), accepted=False)
+        wait_for_log(ctl, 'goal rejected: no joint_states from the crane for', observer, [ctl])
+        assert ctl.alive()
+
+
+TWO_POINTS = [[0.15, 0.025, 0.025, 0.025], [0.3, 0.05, 0.05, 0.05]]
+"""The issue's goal: all four joints, half way at 4 s, there at 8 s (rad, m)."""
+GOAL_TOLERANCE = np.array([0.005, 0.002, 0.005, 0.005])
+"""config/trajectory_controller.yaml's constraints.<joint>.goal, rad or m."""
+
+
+def two_point_goal(q0, scale_s=1.0):
+    return goal_of([point(np.add(q0, TWO_POINTS[0]), 4.0 * scale_s, [0.05, 0.01, 0.01, 0.01]),
+                    point(np.add(q0, TWO_POINTS[1]), 8.0 * scale_s, [0.0] * 4)])
+
+
+@pytest.mark.parametrize('pace', ['real_time_factor:=4.0', 'real_time_factor:=0.5',
+                                  'lockstep:=true'])
+def test_goals_follow_the_crane_clock_at_any_pace(pace, ros_env, tmp_path, observer):
+    """Free running at 4 and 0.5 times real time, and lockstep (as fast as it goes): the goal
+    takes its 8 s of crane time (4 s at 0.5), ends SUCCESSFUL with the crane within
+    config/trajectory_controller.yaml's goal tolerances of the target; a crane slower than the
+    controller believes (its own max_accel of the slew 0.002 rad/s^2) cannot follow: its goal is
+    GOAL_TOLERANCE_VIOLATED, not SUCCESSFUL."""
+    scale = 0.5 if pace.endswith('0.5') else 1.0
+    observer.subscribe('joint_states', JointState, depth=10000)
+    for slow in (False, True):
+        with Children(ros_env, tmp_path) as kids:
+            crane = ['-p', 'max_accel.slew_rad_per_s2:=0.002'] if slow else []
+            dyn = kids.start('dynamics', node_argv('dynamics', '--params-file', str(DEMO),
+                                                   '-p', pace, *crane))
+            ctl = kids.start('controller', node_argv(
+                'trajectory_controller', '--params-file', str(DEMO), '--params-file',
+                str(CONTROLLER)))
+            client = Client(observer, [dyn, ctl])
+            observer.spin_until(lambda: observer.last('joint_states') is not None,
+                                what='the first joint_states', children=[dyn, ctl])
+            handle = client.send(two_point_goal(Q0, scale))
+            response = client.result(handle)
+            text = response.result.error_string
+            if slow:
+                assert response.result.error_code == ResultCode.GOAL_TOLERANCE_VIOLATED, text
+                assert "'slew'" in text
+                continue
+            assert response.result.error_code == ResultCode.SUCCESSFUL, text
+            stamps = [stamp_ns(f.feedback) for f in client.feedback]
+            took = (stamps[-1] - stamps[0]) / NS
+            assert 8.0 * scale - 0.1 < took < 8.0 * scale + 2.5, took   # + goal_time 2 s
+            here = observer.last('joint_states').position
+            reached = np.array([here[i] for i in (0, 1, 3, 4)])
+            error = np.abs(reached - np.add(Q0, TWO_POINTS[1]))
+            print(f'{pace}: goal {took:.3f} s of crane time, final errors {error}')
+            assert np.all(error <= GOAL_TOLERANCE), error
+        observer.messages['joint_states'].clear()
+
+
+def test_forward_commands_meet_the_limits_counted_and_named(ros_env, tmp_path, observer):
+    """A forward command that drives the winch to its stroke limit is held there, counted on
+    diagnostics (limit_stops) and named in the log; refused commands are counted
+    (forward_commands_refused) and the throttled log says how many a line stands for;
+    cmd_timeout stops and holds when the commands stop."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    observer.subscribe('joint_states', JointState, depth=10000)
+    observer.subscribe('diagnostics', DiagnosticArray, depth=10000)
+    with Children(ros_env, tmp_path) as kids:
+        dyn = kids.start('dynamics', node_argv('dynamics', '--params-file', str(DEMO), '-p',
+                                               'lockstep:=true', '-p', 'real_time_factor:=4.0'))
+        ctl = kids.start('controller', node_argv(
+            'trajectory_controller', '--params-file', str(DEMO), '--params-file',
+            str(CONTROLLER), '-p', 'cmd_timeout:=0.5'))
+        children = [dyn, ctl]
+        fwd = observer.node.create_publisher(Float64MultiArray,
+                                             'crane_velocity_controller/commands', 10)
+        observer.spin_until(lambda: fwd.get_subscription_count() > 0
+                            and observer.last('joint_states') is not None,
+                            what='forward match', children=children)
+
+        def controller_diagnostics():
+            for _, msg in reversed(observer.messages['diagnostics']):
+                for status in msg.status:
+                    if status.name == 'crane_trajectory_controller':
+                        return {v.key: v.value for v in status.values}
+            return {}
+        # The winch pays out at 1 m/s, resent every 0.1 s: held at its stroke limit.
+        high = 3.0   # crane.winch_limits_m's upper end in config/antisway_demo.yaml, m
+
+        def winch_held():
+            fwd.publish(Float64MultiArray(data=[0.0, 0.0, 0.0, 1.0]))
+            state = observer.last('joint_states')
+            return state.velocity[4] == 0.0 and state.position[4] > high - 0.01
+        observer.spin_until(winch_held, what='the winch held at its limit', children=children)
+        assert observer.last('joint_states').position[4] <= high + 1e-9
+        wait_for_log(ctl, 'winch held at its position limit', observer, children)
+        observer.spin_until(lambda: float(controller_diagnostics().get('limit_stops', 0)) >= 1,
+                            what='limit_stops on diagnostics', children=children)
+        for _ in range(5):
+            fwd.publish(Float64MultiArray(data=[math.nan, 0.0, 0.0, 0.0]))
+        observer.spin_until(lambda: float(controller_diagnostics().get(
+            'forward_commands_refused', 0)) == 5, what='5 refusals counted', children=children)
+        assert "crane_velocity_controller/commands refused: rate of 'slew' is nan" in ctl.output
+
+        def refused_again():   # until a line stands for the refusals inside its throttle
+            fwd.publish(Float64MultiArray(data=[math.nan, 0.0, 0.0, 0.0]))
+            return 'this line stands for' in ctl.output
+        observer.spin_until(refused_again, what='a throttled line with its count',
+                            children=children)
+        # One command, then none: cmd_timeout stops the slew 0.5 s of crane time later.
+        fwd.publish(Float64MultiArray(data=[0.1, 0.0, 0.0, 0.0]))
+        observer.spin_until(lambda: observer.last('joint_states').velocity[0] > 0.05,
+                            what='the slew moving', children=children)
+        observer.spin_until(lambda: observer.last('joint_states').velocity[0] == 0.0,
+                            what='the slew stopped by cmd_timeout', children=children)
+        wait_for_log(ctl, 'cmd_timeout 0.5 s', observer, children)
+        assert all(child.alive() for child in children)
