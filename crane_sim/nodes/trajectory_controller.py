@@ -66,10 +66,11 @@ HISTORY_TICKS = 500
 """How many ticks of commanded state are kept to advance a late joint_states to now."""
 FORWARD_TOPIC = 'crane_velocity_controller/commands'
 """forward_command_controller's topic (relative, like every name of the contract)."""
-CATCH_UP_PERIODS = 250
+CATCH_UP_PERIODS = 5
 """A clock this many command periods older than the crane's newest joint_states is skipped, with
-every clock waiting but the newest (each tick answered in turn keeps a free-running crane's
-command integral exact; far behind, answering old ticks only delays the motion more)."""
+every clock waiting but the newest: behind a fast free-running crane (a loaded machine), old
+ticks' commands only come later and later (the clock's queue holds 2 s of a 50 Hz crane), and
+the position feedback needs the crane's state of now."""
 WATCH_PERIOD_S = 0.1
 """Period of the wall-clock watch (the crane's state, diagnostics), s."""
 WAITING_LOG_PERIOD_S = 5.0
@@ -172,8 +173,10 @@ class TrajectoryController(Node):
         self._ticks = 0
         self._active: tuple[Any, Future] | None = None
         self.commands_published = 0
+        self.catch_ups = 0
         self._state_wall: float | None = None   # when joint_states last arrived (monotonic s)
         self._state_lost = False   # no joint_states for state_timeout: goal ended, holding
+        self._crane_seen = False
         self._waiting_said = -float('inf')
         self._diagnosed = -float('inf')
         self.counts = {'goals_accepted': 0, 'goals_rejected': 0, 'goals_aborted_state_timeout': 0,
@@ -282,7 +285,7 @@ class TrajectoryController(Node):
     def _no_crane(self) -> str:
         """Why goals cannot be taken now ('' : they can): the crane's state is missing."""
         age = self._state_age_s()
-        if age is None or self._now_ns() <= 0:
+        if age is None:
             return ("no joint_states from the crane yet (is crane_dynamics running, in this "
                     "ROS domain?); goals are taken once the crane's state arrives")
         if age > self.setup.state_timeout:
@@ -400,6 +403,11 @@ class TrajectoryController(Node):
                 while (taken := self._clock_sub.handle.take_message(Clock, False)) is not None:
                     msg = taken[0]
             t = int(msg.clock.sec) * NS + int(msg.clock.nanosec)
+            # Where the commands drove the joints is known tick by tick only: across the gap
+            # the crane's state is taken as measured (advanced at its rates) until the ticks
+            # from here on are in the history.
+            self._history.clear()
+            self.catch_ups += 1
         if t == self._last_clock_ns and self._last_command is not None:
             self._pub.publish(self._last_command)   # a lockstep crane waiting: the same command
             return
@@ -452,6 +460,10 @@ class TrajectoryController(Node):
             self._waiting_said = now
             self.get_logger().info("waiting for the crane: no joint_states yet (goals are "
                                    "rejected until the crane's state arrives)")
+        if age is not None and not self._crane_seen:
+            self._crane_seen = True
+            self.get_logger().info(f"the crane's joint_states arrive (t = "
+                                   f'{self._now_ns() / NS:.3f} s): goals are taken')
         lost = age is not None and age > self.setup.state_timeout
         if not lost and self._state_lost:
             self._state_lost = False
@@ -478,7 +490,8 @@ class TrajectoryController(Node):
             'forward_commands_refused': float(self._refused.total),
             'trajectories_refused': float(self._topic_refused.total),
             'limit_stops': float(self.follower.limit_stops),
-            'commands_published': float(self.commands_published)}
+            'commands_published': float(self.commands_published),
+            'catch_ups': float(self.catch_ups)}
         if age is None:
             level, message = contract.DIAGNOSTIC_WARN, 'waiting for the crane (no joint_states)'
         elif age > self.setup.state_timeout:

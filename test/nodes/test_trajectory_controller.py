@@ -27,6 +27,8 @@ ACTION = '/crane_trajectory_controller/follow_joint_trajectory'
 Q0 = [0.0, 1.3692771582990166, 2.0, 1.5]
 MAX_ACCEL = np.array([1.0, 0.4, 1.0, 2.0])   # the schema's max_accel.* defaults
 STEP_S = 0.02
+CRANE_HEARD = "the crane's joint_states arrive"
+"""The controller's log line once the crane's state has arrived: goals are taken from then."""
 
 
 @pytest.fixture
@@ -108,6 +110,7 @@ def graph(ros_env, tmp_path, observer, request):
         # subscription may match the crane's publisher after the action server is ready).
         observer.spin_until(lambda: observer.last('joint_states') is not None,
                             what='the first joint_states', children=[dyn, ctl])
+        wait_for_log(ctl, CRANE_HEARD, observer, [dyn, ctl])   # no goal is taken before
         yield client, [dyn, ctl]
 
 
@@ -411,6 +414,7 @@ def test_no_goal_before_the_crane_and_none_kept_when_it_stops(ros_env, tmp_path,
         observer.spin_until(lambda: observer.messages['joint_states']
                             and stamp_ns(observer.last('joint_states')) > 3 * NS,
                             what='3 s of the crane', children=[dyn, ctl])
+        wait_for_log(ctl, CRANE_HEARD, observer, [dyn, ctl])
         assert all(not any(m.velocity) for _, m in observer.messages['crane/command'])
         assert observer.last('joint_states').position[0] == Q0[0]
 
@@ -449,7 +453,9 @@ def test_goals_follow_the_crane_clock_at_any_pace(pace, ros_env, tmp_path, obser
     scale = 0.5 if pace.endswith('0.5') else 1.0
     observer.subscribe('joint_states', JointState, depth=10000)
     for slow in (False, True):
-        with Children(ros_env, tmp_path) as kids:
+        folder = tmp_path / ('slow' if slow else 'crane')
+        folder.mkdir()
+        with Children(ros_env, folder) as kids:
             crane = ['-p', 'max_accel.slew_rad_per_s2:=0.002'] if slow else []
             dyn = kids.start('dynamics', node_argv('dynamics', '--params-file', str(DEMO),
                                                    '-p', pace, *crane))
@@ -459,6 +465,7 @@ def test_goals_follow_the_crane_clock_at_any_pace(pace, ros_env, tmp_path, obser
             client = Client(observer, [dyn, ctl])
             observer.spin_until(lambda: observer.last('joint_states') is not None,
                                 what='the first joint_states', children=[dyn, ctl])
+            wait_for_log(ctl, CRANE_HEARD, observer, [dyn, ctl])
             handle = client.send(two_point_goal(Q0, scale))
             response = client.result(handle)
             text = response.result.error_string
@@ -474,7 +481,9 @@ def test_goals_follow_the_crane_clock_at_any_pace(pace, ros_env, tmp_path, obser
             reached = np.array([here[i] for i in (0, 1, 3, 4)])
             error = np.abs(reached - np.add(Q0, TWO_POINTS[1]))
             print(f'{pace}: goal {took:.3f} s of crane time, final errors {error}')
-            assert np.all(error <= GOAL_TOLERANCE), error
+            # Within the goal tolerance when it succeeded, and then stopped from below the
+            # stopped velocity tolerance (0.01) at max_accel (>= 0.4): 0.01^2 / 0.8 more.
+            assert np.all(error <= GOAL_TOLERANCE + 1.25e-4), error
         observer.messages['joint_states'].clear()
 
 
