@@ -103,7 +103,66 @@ def test_bad_inputs_through_the_executables(tmp_path: Path, ros_env: dict[str, s
     assert not failures, '\n'.join(failures)
 
 
-NODES = ('dynamics', 'control_profiles', 'recorder', 'replay')
+NODES = ('dynamics', 'control_profiles', 'recorder', 'replay', 'trajectory_controller',
+         'antisway_controller')
+"""Every node of setup.py's entry points (crane-sim is the eighth executable)."""
+VENV_BIN = Path(sys.executable).parent
+"""Where the installed entry points are (setup.py's console_scripts in the venv)."""
+
+
+def declared_parameters(name: str) -> list[str]:
+    """The names of the parameters a node declares, from its schema or options."""
+    from crane_sim.model import schema
+    if name == 'dynamics':
+        from crane_sim.nodes.dynamics import NODE_PARAMETERS
+        return [p.name for p in schema.DYNAMICS + NODE_PARAMETERS]
+    if name == 'recorder':
+        from crane_sim.nodes.recorder import RecorderOptions
+        return list(RecorderOptions.__dataclass_fields__)
+    if name == 'replay':
+        from crane_sim.nodes.replay import ReplayOptions
+        return list(ReplayOptions.__dataclass_fields__)
+    table = {'control_profiles': schema.CONTROL_PROFILES,
+             'trajectory_controller': schema.TRAJECTORY_CONTROLLER,
+             'antisway_controller': schema.ANTISWAY_CONTROLLER}[name]
+    return [p.name for p in table]
+
+
+def test_every_executable_prints_its_usage_ros2_run_form_and_parameters(
+        ros_env: dict[str, str]) -> None:
+    """Each node, as `python -m crane_sim.nodes.NAME --help` and as its installed entry point
+    (the console script of setup.py, importing this tree through PYTHONPATH), prints the usage
+    line, the `ros2 run crane_sim NAME` form and every parameter it declares, and exits 0;
+    crane-sim (both ways) prints its usage, its commands and its ros2 run form."""
+    env = dict(ros_env, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    runs = []
+    for name in NODES:
+        for argv in ([sys.executable, '-m', f'crane_sim.nodes.{name}', '--help'],
+                     [str(VENV_BIN / name), '-h']):
+            wanted = [f'usage: python -m crane_sim.nodes.{name} [-h] [--ros-args',
+                      f'or: ros2 run crane_sim {name} ...'] + [
+                f'  {p} (' for p in declared_parameters(name)]
+            runs.append((argv, wanted))
+    for argv in ([sys.executable, '-m', 'crane_sim.cli', '--help'],
+                 [str(VENV_BIN / 'crane-sim'), '--help']):
+        runs.append((argv, ['usage: crane-sim [-h]', 'simulate', 'trajectory',
+                            'ros2 run crane_sim crane-sim']))
+    procs = [(argv, wanted, subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
+                                             stderr=subprocess.PIPE, text=True))
+             for argv, wanted in runs]
+    failures = []
+    for argv, wanted, proc in procs:
+        try:
+            out, err = proc.communicate(timeout=DEADLINE_S)
+        except subprocess.TimeoutExpired:
+            stop_process(proc)
+            failures.append(f'{argv}: still running after {DEADLINE_S:g} s')
+            continue
+        missing = [w for w in wanted if w not in out]
+        if proc.returncode != 0 or missing or not out.startswith('usage:'):
+            failures.append(f'{argv}: exit {proc.returncode}, missing {missing}, '
+                            f'out {out[:200]!r}, err {err[-300:]!r}')
+    assert not failures, '\n'.join(failures)
 
 
 def test_every_executable_answers_help_and_refuses_plain_arguments(
@@ -115,7 +174,9 @@ def test_every_executable_answers_help_and_refuses_plain_arguments(
     runs = []
     for name in NODES:
         first = {'dynamics': 'max_accel.slew_rad_per_s2', 'control_profiles': 'ramp_time_s',
-                 'recorder': 'topics', 'replay': 'start_offset_s'}[name]
+                 'recorder': 'topics', 'replay': 'start_offset_s',
+                 'trajectory_controller': 'state_timeout',
+                 'antisway_controller': 'controller'}[name]
         for flag in ('--help', '-h'):
             runs.append((module + [f'crane_sim.nodes.{name}', flag], 0, first))
         runs.append((module + [f'crane_sim.nodes.{name}', 'foo', '--ros-args', '-p', 'x:=1'], 2,

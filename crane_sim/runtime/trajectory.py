@@ -794,6 +794,7 @@ class Follower:
         joint_states arrive."""
         self.forward_at_ns: int | None = None
         self.held_at_limit = np.zeros(4, dtype=bool)
+        self._held_sign = np.zeros(4)
         """Joints whose command the position limits hold back now (4,)."""
         self.limit_stops = 0
         """How many times a joint began to be held back at a position limit."""
@@ -893,8 +894,14 @@ class Follower:
         previous = self.rates
         limited = limit_rates(previous, wanted, self.limits, dt)
         self.rates = brake_for_limits(q, previous, limited, self.limits, dt)
-        held = np.abs(self.rates) < np.abs(limited)
+        # Held back: braked this tick, or braked before and still pushed the same way (the
+        # brake lets go a tick now and then as it settles: one stop, counted once).
+        pushed = np.sign(wanted) == self._held_sign
+        held = (np.abs(self.rates) < np.abs(limited)) | (self.held_at_limit & pushed
+                                                          & (wanted != 0.0))
         stops = tuple(int(i) for i in np.nonzero(held & ~self.held_at_limit)[0])
+        self._held_sign = np.where(held & ~self.held_at_limit, np.sign(wanted),
+                                   np.where(held, self._held_sign, 0.0))
         self.held_at_limit = held
         self.limit_stops += len(stops)
         self.q_commanded = self.q_commanded + 0.5 * dt * (previous + self.rates)

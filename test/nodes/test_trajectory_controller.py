@@ -251,6 +251,11 @@ def test_the_paper_cycle_as_a_trajectory_runs_as_control_profiles(in_domain, tmp
         for msg in reader.messages(topics=['/load/hook']):
             m = reader.deserialize(msg.cdr, msg.msgtype)
             hooks[stamp_ns(m)] = (m.point.x, m.point.y, m.point.z)
+        # The controller's state is recorded by default in a trajectory run (issue 26).
+        states = [reader.deserialize(msg.cdr, msg.msgtype) for msg in reader.messages(
+            topics=['/crane_trajectory_controller/controller_state'])]
+    assert len(states) > 0.9 * len(hooks), (len(states), len(hooks))
+    assert list(states[-1].joint_names) == list(JOINTS)
     scenario = load_scenario([PAPER])
     run = simulate(scenario.dynamics, scenario.cycle, method='fixed_step')
     assert sorted(hooks) == [int(t) for t in run.t_ns]

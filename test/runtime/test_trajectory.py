@@ -13,12 +13,13 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from crane_sim.errors import ParameterError
 from crane_sim.model.commanded import command_segments
 from crane_sim.model.enums import InputShaper
 from crane_sim.model.profiles import cycle_segments, to_ns
 from crane_sim.model.scenario import load_scenario
 from crane_sim.runtime import trajectory as tr
-from crane_sim.runtime.trajectory import Goal, Point, ResultCode, TrajectoryRefused
+from crane_sim.runtime.trajectory import JOINTS, Goal, Point, ResultCode, TrajectoryRefused
 
 REPO = Path(__file__).resolve().parents[2]
 PAPER = REPO / 'config' / 'paper_cycle.yaml'
@@ -351,3 +352,75 @@ def test_a_forward_command_held_never_drives_a_joint_past_its_limit(fraction, of
         previous = tick.rates
         assert np.all(f.q_commanded >= LIMITS.q_low - 1e-9)
         assert np.all(f.q_commanded <= LIMITS.q_high + 1e-9)
+
+
+def test_a_throttled_line_says_how_many_events_it_stands_for() -> None:
+    from crane_sim.runtime.throttle import Throttle
+    throttle = Throttle(1.0)
+    assert throttle.note('refused', 0.0) == 'refused (1 so far)'
+    assert throttle.note('refused', 0.5) is None
+    assert throttle.note('refused', 0.9) is None
+    line = throttle.note('refused', 1.2)
+    assert line == 'refused (this line stands for 3: 2 more since the last line; 4 so far)'
+    assert throttle.note('x', 1.3) is None and throttle.total == 5
+
+
+def test_a_forward_command_meets_the_stroke_limit_and_times_out() -> None:
+    """A forward command that pays the winch out is held back at its limit (one limit stop,
+    counted once while it pushes), never past it; with cmd_timeout the follower stops and holds
+    once no command came for that long (crane time), saying so in the tick's note."""
+    settings = tr.Settings(cmd_timeout_s=0.5)
+    follower = tr.Follower(LIMITS, settings, Q0)
+    follower.command(np.array([0.0, 0.0, 0.0, 1.0]), 0)
+    dt_ns = settings.period_ns
+    q, stops, t = np.array(Q0, dtype=float), [], 0
+    for k in range(400):
+        t = k * dt_ns
+        follower.forward_at_ns = t   # a command every tick: no timeout
+        tick = follower.tick(t, q, follower.rates)
+        stops.extend(tick.limit_stops)
+        q = follower.q_commanded.copy()
+    assert stops == [3] and follower.limit_stops == 1
+    assert q[3] <= LIMITS.q_high[3] + 1e-12 and q[3] > LIMITS.q_high[3] - 0.05
+    follower.command(np.array([0.1, 0.0, 0.0, 0.0]), t)
+    notes = []
+    for k in range(1, 100):
+        tick = follower.tick(t + k * dt_ns, follower.q_commanded, follower.rates)
+        notes += [(k, tick.note)] if tick.note else []
+    assert len(notes) == 1 and 'cmd_timeout 0.5 s' in notes[0][1]
+    assert notes[0][0] * dt_ns / NS == pytest.approx(0.52, abs=1e-9)   # the first tick past
+    assert not follower.rates.any() and follower.mode == tr.Mode.HOLD
+
+
+def test_an_unchecked_goal_that_ends_far_says_so() -> None:
+    """Goal tolerances 0 (unchecked, as joint_trajectory_controller): a crane that never moved
+    still ends SUCCESSFUL, but the error_string says FAR FROM ITS TARGET with the joint and the
+    error, and the outcome is marked for a WARN line; with a goal tolerance it is violated."""
+    for tolerance, code in ((0.0, tr.ResultCode.SUCCESSFUL),
+                            (0.005, tr.ResultCode.GOAL_TOLERANCE_VIOLATED)):
+        settings = tr.Settings(goal_position=np.full(4, tolerance), goal_time_s=0.1)
+        g = tr.Goal(JOINTS, (tr.Point(tuple(np.add(Q0, [0.3, 0, 0, 0])), (0.0,) * 4, (), (),
+                                      2 * NS),))
+        plan = tr.plan(g, 0, Q0, np.zeros(4), settings, LIMITS)
+        follower = tr.Follower(LIMITS, settings, Q0)
+        follower.follow(plan)
+        outcome = None
+        for k in range(200):
+            outcome = follower.tick(k * settings.period_ns, np.array(Q0), np.zeros(4)).outcome
+            if outcome is not None:
+                break
+        assert outcome is not None and outcome.code == code, outcome
+        if code == tr.ResultCode.SUCCESSFUL:
+            assert 'FAR FROM ITS TARGET: slew +0.3 rad off' in outcome.message
+            assert outcome.warn
+
+
+def test_a_misspelt_key_of_a_trajectory_file_is_named(tmp_path) -> None:
+    path = tmp_path / 'bad.yaml'
+    path.write_text('joint_names: [slew]\npoints:\n- positions: [0.1]\n  time_form_start: 1\n')
+    with pytest.raises(ParameterError, match=r"unknown key 'time_form_start'; allowed: "
+                       r'accelerations, effort, positions, time_from_start, velocities'):
+        tr.load_trajectory_file(path)
+    path.write_text('joint_names: [slew]\nheader: {stmp: 0}\npoints: []\n')
+    with pytest.raises(ParameterError, match=r"header: unknown key 'stmp'; allowed: frame_id"):
+        tr.load_trajectory_file(path)
