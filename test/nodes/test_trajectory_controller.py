@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 from control_msgs.action import FollowJointTrajectory
 from control_msgs.msg import JointTolerance, JointTrajectoryControllerState
 from hypothesis import HealthCheck, given, settings
@@ -550,3 +551,59 @@ def test_forward_commands_meet_the_limits_counted_and_named(ros_env, tmp_path, o
                             what='the slew stopped by cmd_timeout', children=children)
         wait_for_log(ctl, 'cmd_timeout 0.5 s', observer, children)
         assert all(child.alive() for child in children)
+
+
+def test_the_example_client_and_trajectory_send_against_a_real_crane(ros_env, tmp_path,
+                                                                     observer):
+    """docs/examples/follow_joint_trajectory.py, run as the docs show, moves the crane where it
+    asks (SUCCESSFUL, exit 0); `crane-sim trajectory send` prints the crane's clock and the time
+    into the trajectory, and its --timeout bounds the wait for a server that is not there."""
+    import subprocess
+    import sys
+
+    from ros_helpers import REPO
+    observer.subscribe('joint_states', JointState, depth=10000)
+    cli = [sys.executable, '-m', 'crane_sim.cli', 'trajectory', 'send']
+    # No controller in this domain yet: --timeout 2 ends the wait for the server.
+    lonely = subprocess.run([*cli, str(CONFIG / 'trajectories' / 'four_joints.yaml'),
+                             '--timeout', '2'], env=ros_env, capture_output=True, text=True,
+                            timeout=60)
+    assert lonely.returncode == 1
+    assert 'no action server /crane_trajectory_controller/follow_joint_trajectory within 2 s ' \
+           '(--timeout)' in lonely.stderr, lonely.stderr
+    with Children(ros_env, tmp_path) as kids:
+        dyn = kids.start('dynamics', node_argv('dynamics', '--params-file', str(DEMO), '-p',
+                                               'lockstep:=true', '-p', 'real_time_factor:=2.0'))
+        ctl = kids.start('controller', node_argv(
+            'trajectory_controller', '--params-file', str(DEMO), '--params-file',
+            str(CONTROLLER)))
+        children = [dyn, ctl]
+        observer.spin_until(lambda: observer.last('joint_states') is not None,
+                            what='the first joint_states', children=children)
+        wait_for_log(ctl, CRANE_HEARD, observer, children)
+        example = kids.start('example', [sys.executable, str(REPO / 'docs' / 'examples' /
+                                                         'follow_joint_trajectory.py'),
+                                         '--ros-args', '-p', 'move:=[0.3, 0.05, 0.1, 0.2]',
+                                         '-p', 'duration_s:=3.0'])
+        observer.spin_until(lambda: not example.alive(), timeout=120,
+                            what='the example client to finish', children=children)
+        assert example.wait() == 0, example.output
+        assert 'result: error_code 0: Goal successfully reached' in example.output
+        assert 's into the trajectory' in example.output
+        here = observer.last('joint_states').position
+        reached = np.array([here[i] for i in (0, 1, 3, 4)])
+        assert np.all(np.abs(reached - np.add(Q0, [0.3, 0.05, 0.1, 0.2])) <= GOAL_TOLERANCE
+                      + 1.25e-4), reached
+
+        goal = tmp_path / 'back.yaml'
+        goal.write_text(yaml.safe_dump({'joint_names': list(JOINTS), 'points': [
+            {'positions': [float(x) for x in Q0], 'velocities': [0.0] * 4,
+             'time_from_start': 3.0}]}))
+        sent = subprocess.run([*cli, str(goal), '--timeout', '120'], env=ros_env,
+                              capture_output=True, text=True, timeout=180)
+        assert sent.returncode == 0, sent.stdout + sent.stderr
+        assert 'result: SUCCESSFUL (0)' in sent.stdout
+        lines = [line for line in sent.stdout.splitlines() if 'crane clock' in line]
+        assert lines and 's into the trajectory' in lines[0], sent.stdout
+        into = [float(line.split(',')[1].split()[0]) for line in lines]
+        assert into == sorted(into) and 0.0 <= into[0] < 3.0 + 2.0, into
