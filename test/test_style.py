@@ -19,7 +19,7 @@ def test_ruff_is_clean() -> None:
 def test_mypy_is_clean_on_the_core() -> None:
     result = subprocess.run([sys.executable, '-m', 'mypy', '--ignore-missing-imports',
                              '--no-error-summary', 'crane_sim/model', 'crane_sim/contract.py',
-                             'crane_sim/runtime/trajectory.py', 'crane_sim/commanders.py'],
+                             'crane_sim/runtime/trajectory', 'crane_sim/commanders.py'],
                             cwd=REPO, capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 
