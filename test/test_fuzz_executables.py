@@ -110,6 +110,30 @@ VENV_BIN = Path(sys.executable).parent
 """Where the installed entry points are (setup.py's console_scripts in the venv)."""
 
 
+BATCH = 4
+"""Processes started at once by run_batched: each imports rclpy and numpy (a few s of CPU), and
+two shared cores under a load of 15 or more let a few dozen at once miss DEADLINE_S."""
+
+
+def run_batched(argvs: list[list[str]], env: dict[str, str]
+                ) -> list[tuple[int | None, str, str]]:
+    """(exit code, stdout, stderr) of each command line, BATCH at a time; the code None for
+    one still running after DEADLINE_S (then stopped)."""
+    results: list[tuple[int | None, str, str]] = []
+    for start in range(0, len(argvs), BATCH):
+        procs = [subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True)
+                 for argv in argvs[start:start + BATCH]]
+        for proc in procs:
+            try:
+                out, err = proc.communicate(timeout=DEADLINE_S)
+                results.append((proc.returncode, out, err))
+            except subprocess.TimeoutExpired:
+                stop_process(proc)
+                results.append((None, '', ''))
+    return results
+
+
 def declared_parameters(name: str) -> list[str]:
     """The names of the parameters a node declares, from its schema or options."""
     from crane_sim.model import schema
@@ -147,20 +171,15 @@ def test_every_executable_prints_its_usage_ros2_run_form_and_parameters(
                  [str(VENV_BIN / 'crane-sim'), '--help']):
         runs.append((argv, ['usage: crane-sim [-h]', 'simulate', 'trajectory',
                             'ros2 run crane_sim crane-sim']))
-    procs = [(argv, wanted, subprocess.Popen(argv, env=env, stdout=subprocess.PIPE,
-                                             stderr=subprocess.PIPE, text=True))
-             for argv, wanted in runs]
     failures = []
-    for argv, wanted, proc in procs:
-        try:
-            out, err = proc.communicate(timeout=DEADLINE_S)
-        except subprocess.TimeoutExpired:
-            stop_process(proc)
+    for argv, wanted, (code, out, err) in zip(
+            [r[0] for r in runs], [r[1] for r in runs], run_batched([r[0] for r in runs], env)):
+        if code is None:
             failures.append(f'{argv}: still running after {DEADLINE_S:g} s')
             continue
         missing = [w for w in wanted if w not in out]
-        if proc.returncode != 0 or missing or not out.startswith('usage:'):
-            failures.append(f'{argv}: exit {proc.returncode}, missing {missing}, '
+        if code != 0 or missing or not out.startswith('usage:'):
+            failures.append(f'{argv}: exit {code}, missing {missing}, '
                             f'out {out[:200]!r}, err {err[-300:]!r}')
     assert not failures, '\n'.join(failures)
 
@@ -184,22 +203,17 @@ def test_every_executable_answers_help_and_refuses_plain_arguments(
     runs.append((node('dynamics', '-p', 'rate_hz:=50.0', '--', 'bar'), 2,
                  "unknown argument 'bar'"))
     runs.append((cli('--help'), 0, 'simulate'))
-    procs = [(argv, code, text, subprocess.Popen(argv, env=ros_env, stdout=subprocess.PIPE,
-                                                  stderr=subprocess.PIPE, text=True))
-             for argv, code, text in runs]
     failures = []
-    for argv, code, text, proc in procs:
-        try:
-            out, err = proc.communicate(timeout=DEADLINE_S)
-        except subprocess.TimeoutExpired:
-            stop_process(proc)
+    for (argv, code, text), (got, out, err) in zip(runs, run_batched([r[0] for r in runs],
+                                                                     ros_env)):
+        if got is None:
             failures.append(f'{argv[2:]}: still running after {DEADLINE_S:g} s')
             continue
         shown = out if code == 0 else err
-        if proc.returncode != code or text not in shown or (
+        if got != code or text not in shown or (
                 code == 0 and not out.startswith('usage:')) or (
                 code == 2 and len(error_lines(err)) != 1):
-            failures.append(f'{argv[2:]}: exit {proc.returncode}, out {out[:300]!r}, '
+            failures.append(f'{argv[2:]}: exit {got}, out {out[:300]!r}, '
                             f'err {err[-300:]!r}')
     assert not failures, '\n'.join(failures)
 
