@@ -30,6 +30,7 @@ import shutil
 import signal
 import sys
 import time
+import traceback
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -145,12 +146,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                            method=args.method, progress=_progress('simulate'),
                            segments=command.segments)
         else:
-            from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
-            settings = controller_settings(args.params, _overrides(args.controller_param))
+            from crane_sim.control.loop import ControllerRunError, closed_loop
             try:
-                run = closed_loop(scenario, settings, name=command.controller,
+                run = closed_loop(scenario, command.settings, name=command.controller,
                                   duration_s=command.duration_s,
-                                  progress=_progress('simulate'))
+                                  progress=_progress('simulate'), controller=command.built)
             except ControllerRunError as err:
                 run, stopped = err.trajectory, err
     output.mkdir(parents=True, exist_ok=True)
@@ -162,7 +162,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
     if stopped is not None:
         print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
-        print(f'crane-sim: the run stopped: {stopped}', file=sys.stderr)
+        log = _write_traceback(stopped, output / RUN_LOG)
+        print(f'crane-sim: the run stopped: {stopped} (traceback: {log})', file=sys.stderr)
+        if args.debug:
+            traceback.print_exception(stopped, file=sys.stderr)
         return 1
     good = _good_steps(run)
     print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
@@ -174,6 +177,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f'crane-sim: the run stopped early: {run.message}', file=sys.stderr)
         return 1
     return 0
+
+
+RUN_LOG = 'run.log'
+"""simulate's log in its --output folder: the traceback of a controller that stopped the run."""
+
+
+def _write_traceback(err: BaseException, path: Path) -> Path:
+    """Write err's traceback (its causes first: a user's controller's own frames) to path."""
+    path.write_text(''.join(traceback.format_exception(err)))
+    return path
 
 
 def _commanded(scenario: Any, args: argparse.Namespace) -> Any:
@@ -642,6 +655,11 @@ def parser() -> argparse.ArgumentParser:
                        'config/paper_cycle.yaml)')
     cosim.add_argument('--duration', help='simulated time, s (default: the commander cycle)')
     cosim.set_defaults(func=cmd_cosim)
+    debug = "on an error, also print its traceback (a controller's own frames included)"
+    top.add_argument('--debug', action='store_true', help=debug)
+    for command in sub.choices.values():
+        command.add_argument('--debug', action='store_true', default=argparse.SUPPRESS,
+                             help=debug)
     return top
 
 
@@ -672,6 +690,8 @@ def main(argv: list[str] | None = None) -> int:
             return int(args.func(args))
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
+        if args.debug:
+            traceback.print_exception(err, file=sys.stderr)
         return 2
     except OSError as err:
         # The output was checked first; this is a write the file system refused later (a

@@ -40,7 +40,9 @@ class Commanded:
     node_section: (node name, parameters) of a params file written for the node after the
     run's (so that a node with no section of its own in them still has one); controller: the
     closed-loop controller an offline run puts in the loop (crane_sim.control.loop), None for
-    a feed-forward commander.
+    a feed-forward commander; built, settings: that controller as built here (once, to check
+    it before anything runs) and its checked antisway_controller parameters, which an offline
+    run uses as they are (a ROS run's node builds its own in its process).
     """
 
     node: str
@@ -49,6 +51,8 @@ class Commanded:
     segments: Any = None
     node_section: tuple[str, dict[str, Any]] | None = None
     controller: str | None = None
+    built: Any = None
+    settings: Any = None
 
 
 RUN_COMMANDS_AHEAD = 1
@@ -104,14 +108,14 @@ def _controller(name: str, request: Request, scenario: Any) -> Commanded:
         raise ParameterError(f'--trajectory: the controller {name} follows the duty cycle of '
                              'the params files; allowed: --commander trajectory with it')
     over = {'controller': name} | dict(request.controller_overrides)
-    build_controller(name, control_setup(scenario, controller_settings(
-        list(request.params_files), over)))
+    settings = controller_settings(list(request.params_files), over)
+    built = build_controller(name, control_setup(scenario, settings))
     duration = scenario.cycle.duration_s if request.duration_s is None else request.duration_s
     section = None if request.shaper is None else ('control_profiles',
                                                    {'shaper': request.shaper})
     args = tuple(arg for k, v in over.items() for arg in ('-p', f'{k}:={v}'))
     return Commanded('antisway_controller', args, duration, node_section=section,
-                     controller=name)
+                     controller=name, built=built, settings=settings)
 
 
 COMMANDERS: dict[str, tuple[str, Callable[[Request, Any], Commanded]]] = {

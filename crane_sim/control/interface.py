@@ -8,9 +8,16 @@ t_k + period holds. Hosts (the offline loop, the antisway_controller node) call 
 and check what it returns with checked_command: NaN, infinity, a wrong length, a rate beyond
 the actuator's max_rate.* limit, or an exception stop the run (the node holds and reports
 ERROR), naming the controller and what it returned. The crane is never moved by such a command.
+
+A user's controller may declare parameters of its own: a class attribute PARAMETERS, a sequence
+of parameter(name, default, unit, description, low, high, choices) records, each then an
+antisway_controller parameter NAME.name (NAME: the class attribute NAME, default the last part
+of its module's name), set by params files and `-c NAME.name:=VALUE` and checked as every
+other parameter (controller_parameters); the controller reads it from setup.settings.
 """
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 from collections.abc import Callable, Sequence
@@ -22,7 +29,7 @@ import numpy.typing as npt
 from crane_sim.control.feedback import Feedback
 from crane_sim.control.measurement import CONTROLLER_NODE, ControlSetup, Measurement
 from crane_sim.errors import CraneSimError, ParameterError
-from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
+from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS, ANTISWAY_CONTROLLER, ParamSpec
 
 Vec = npt.NDArray[np.float64]
 
@@ -82,6 +89,72 @@ def controller_factory(name: str) -> ControllerFactory:
         raise ParameterError(f'{CONTROLLER_NODE}: parameter controller = {name!r}: not a '
                              f'class or function; {allowed}')
     return found  # type: ignore[no-any-return]
+
+
+def parameter(name: str, default: bool | int | float | str | list[float], unit: str = '',
+              description: str = '', low: float = -math.inf, high: float = math.inf,
+              choices: tuple[str, ...] = ()) -> ParamSpec:
+    """A parameter a controller declares (its class attribute PARAMETERS): the kind follows the
+    default (bool, int, float, str, or a list of floats); low and high bound a number (every
+    element of a list), choices a string.
+
+    Raises:
+        ParameterError: a default of another kind, or outside the bounds it declares.
+    """
+    kinds = {bool: 'bool', int: 'int', float: 'float', str: 'str', list: 'float_array'}
+    kind = kinds.get(type(default))
+    if kind is None:
+        raise ParameterError(f'controller parameter {name} = {default!r}: a default of kind '
+                             f'{type(default).__name__}; allowed: a bool, int, float, str or '
+                             'list of floats')
+    spec = ParamSpec(name, kind, default, unit, description, low, high, choices=choices)
+    spec.check(default)
+    return spec
+
+
+RESERVED_PREFIXES = tuple(sorted({s.name.partition('.')[0] for s in ANTISWAY_CONTROLLER
+                                  if '.' in s.name}))
+"""Prefixes of antisway_controller's own parameters, which no user's controller may take."""
+
+
+def controller_prefix(name: str) -> str:
+    """The prefix NAME of controller name's parameters NAME.PARAM: its class attribute NAME,
+    else the last part of its module's name ('' for a built-in controller)."""
+    if name in CONTROLLERS:
+        return ''
+    factory = controller_factory(name)
+    own = getattr(factory, 'NAME', None)
+    return str(own) if own else name.partition(':')[0].rpartition('.')[2]
+
+
+def controller_parameters(name: str) -> tuple[ParamSpec, ...]:
+    """The parameters controller name declares (its PARAMETERS), named NAME.PARAM: extra
+    antisway_controller parameters, checked as the others (none for a built-in controller,
+    whose parameters are in schema.ANTISWAY_CONTROLLER).
+
+    Raises:
+        ParameterError: as controller_factory; PARAMETERS not a sequence of parameter()
+            records, a name twice, or a prefix antisway_controller's own parameters use.
+    """
+    if name in CONTROLLERS:
+        return ()
+    declared: Any = getattr(controller_factory(name), 'PARAMETERS', ())
+    prefix = controller_prefix(name)
+    where = f'{CONTROLLER_NODE}: controller {name!r}: PARAMETERS'
+    if isinstance(declared, (str, bytes)) or not isinstance(declared, Sequence) or not all(
+            isinstance(spec, ParamSpec) for spec in declared):
+        raise ParameterError(f'{where} = {declared!r}; allowed: a tuple of '
+                             'crane_sim.control.interface.parameter(...) records')
+    if declared and prefix in RESERVED_PREFIXES:
+        raise ParameterError(f"{where}: prefix {prefix!r} (its NAME, or its module's name) is "
+                             f"taken by antisway_controller's own parameters; allowed: any "
+                             f'but {", ".join(RESERVED_PREFIXES)} (set the class attribute '
+                             'NAME)')
+    names = [spec.name for spec in declared]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ParameterError(f'{where}: {twice[0]!r} declared twice; allowed: each name once')
+    return tuple(dataclasses.replace(spec, name=f'{prefix}.{spec.name}') for spec in declared)
 
 
 def build_controller(name: str, setup: ControlSetup) -> Controller:

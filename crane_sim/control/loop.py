@@ -18,10 +18,12 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.control.interface import (
+    Controller,
     ControllerError,
     ControlSetup,
     build_controller,
     checked_command,
+    controller_parameters,
 )
 from crane_sim.control.measurement import CONTROLLER_NODE, Sensors, SensorSettings, measure
 from crane_sim.errors import ModelError
@@ -44,17 +46,34 @@ class ControllerRunError(ControllerError):
         self.trajectory = trajectory
 
 
+_DEFAULT_CONTROLLER = next(spec.default for spec in schema.ANTISWAY_CONTROLLER
+                           if spec.name == 'controller')
+
+
+def controller_specs(given: dict[str, Any]) -> tuple[schema.ParamSpec, ...]:
+    """The antisway_controller parameter table for given parameters: schema's, and those the
+    controller they name (given['controller'], default feedback) declares (NAME.PARAM).
+
+    Raises:
+        ParameterError: as controller_parameters.
+    """
+    name = given.get('controller', _DEFAULT_CONTROLLER)
+    extra = controller_parameters(name) if isinstance(name, str) else ()
+    return schema.ANTISWAY_CONTROLLER + extra
+
+
 def controller_settings(paths: list[str | Path] | tuple[str | Path, ...],
                         overrides: dict[str, Any] | None = None) -> schema.Values:
     """The checked antisway_controller parameters of params files (defaults where they have no
-    such section), overrides last.
+    such section), overrides last: schema's and those the controller declares.
 
     Raises:
         ParameterError: naming the parameter, its value and what is allowed.
     """
     given = node_parameters(read_params_files(paths), CONTROLLER_NODE) | (overrides or {})
-    schema.check_ros_types(schema.ANTISWAY_CONTROLLER, given, CONTROLLER_NODE)
-    return schema.resolve(schema.ANTISWAY_CONTROLLER, given, CONTROLLER_NODE)
+    specs = controller_specs(given)
+    schema.check_ros_types(specs, given, CONTROLLER_NODE)
+    return schema.resolve(specs, given, CONTROLLER_NODE)
 
 
 def control_setup(scenario: Scenario, settings: schema.Values) -> ControlSetup:
@@ -74,13 +93,15 @@ class LoopCommander:
         name: the controller (controller_factory).
         setup: what it is built from.
         settings: antisway_controller parameters (the sensors' noise and delay).
+        controller: the controller already built from setup (None: built here).
     Raises:
         ParameterError: as build_controller; ControllerError: it raised while being built.
     """
 
-    def __init__(self, name: str, setup: ControlSetup, settings: schema.Values) -> None:
+    def __init__(self, name: str, setup: ControlSetup, settings: schema.Values,
+                 controller: Controller | None = None) -> None:
         self.name, self.setup = name, setup
-        self.controller = build_controller(name, setup)
+        self.controller = build_controller(name, setup) if controller is None else controller
         self.sensors = Sensors(SensorSettings.from_values(settings))
 
     def rates(self, row: Vec, t_ns: int) -> Vec:
@@ -99,7 +120,8 @@ class LoopCommander:
 
 def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None = None,
                 duration_s: float | None = None,
-                progress: Callable[[float, float], None] | None = None) -> Trajectory:
+                progress: Callable[[float, float], None] | None = None,
+                controller: Controller | None = None) -> Trajectory:
     """Run a controller in the loop offline (the fixed-step integrator, as the node).
 
     Args:
@@ -108,6 +130,9 @@ def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None
         name: the controller (default: the parameter controller).
         duration_s: how long to run; default the duty cycle's duration.
         progress: called with (simulated s, total s) every 5 s of simulated time.
+        controller: the controller, already built from control_setup(scenario, settings)
+            (None: built here, once); crane-sim simulate builds it once, to check it before
+            the run, and passes it on.
     Returns:
         The trajectory at every control period, its last row the state at the end; on a
         model failure (the stepper's ModelError: NaN, a rigid rope that would push, a position
@@ -120,7 +145,7 @@ def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None
     """
     name = name or settings.text('controller')
     setup = control_setup(scenario, settings)
-    commander = LoopCommander(name, setup, settings)
+    commander = LoopCommander(name, setup, settings, controller)
     sim = CraneSimulator(scenario.dynamics, np.array(setup.max_accels))
     step = setup.period_ns
     end_ns = to_ns(scenario.cycle.duration_s if duration_s is None else duration_s)

@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 
 from crane_sim import contract
 from crane_sim.control.interface import ControllerError, build_controller, checked_command
-from crane_sim.control.loop import control_setup
+from crane_sim.control.loop import control_setup, controller_specs
 from crane_sim.control.measurement import (
     CONTROLLER_NODE,
     Measurement,
@@ -74,11 +74,14 @@ class AntiswayController(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(CONTROLLER_NODE, **kwargs)
-        _ros.declare(self, schema.ANTISWAY_CONTROLLER)
+        # The controller named by the overrides may declare parameters of its own (NAME.PARAM).
+        named = _ros._override(self, 'controller')
+        specs = controller_specs({} if named is None else {'controller': named})
+        _ros.declare(self, specs)
         if 'use_sim_time' not in _ros._overrides(self):
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        flat = _ros.read(self, schema.ANTISWAY_CONTROLLER)
-        settings = schema.resolve(schema.ANTISWAY_CONTROLLER, flat, CONTROLLER_NODE)
+        flat = _ros.read(self, specs)
+        settings = schema.resolve(specs, flat, CONTROLLER_NODE)
         scenario = load_scenario(_ros.params_files(_ros.argv()))
         self.setup = control_setup(scenario, settings)
         self.name = settings.text('controller')

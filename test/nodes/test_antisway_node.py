@@ -4,6 +4,7 @@ controller that returns NaN stops the run with the reason, the crane not moved b
 commander on crane/command stops the node, naming it."""
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -35,6 +36,8 @@ import math
 
 import numpy as np
 
+from crane_sim.control.interface import parameter
+
 
 class Damper:
     """The reference's rates, the slew's plus gain times the tangential sway."""
@@ -53,6 +56,16 @@ class Broken(Damper):
 
     def command(self, m):
         return [math.nan] * 4 if m.t_s >= 1.0 else Damper.command(self, m)
+
+
+class Gained(Damper):
+    """Damper with its gain a parameter of its own: user_controllers.gain."""
+
+    PARAMETERS = (parameter('gain', 1.0, 'rad/s per rad', 'slew rate per rad of sway', 0.0,
+                            10.0),)
+
+    def __init__(self, setup):
+        self.gain = setup.settings.num('user_controllers.gain')
 '''
 
 
@@ -68,7 +81,8 @@ def user_module(tmp_path, monkeypatch):
     folder.mkdir()
     (folder / 'user_controllers.py').write_text(USER)
     monkeypatch.syspath_prepend(str(folder))
-    monkeypatch.setenv('PYTHONPATH', str(folder))
+    monkeypatch.setenv('PYTHONPATH', os.pathsep.join(
+        [str(folder)] + [p for p in os.environ.get('PYTHONPATH', '').split(os.pathsep) if p]))
     return folder
 
 
@@ -78,7 +92,8 @@ NOISY = {'noise.seed': 3, 'noise.sway_std_rad': 1e-3, 'noise.sway_rate_std_rad_p
 
 
 @pytest.mark.parametrize('commander, over', [
-    ('feedback', {}), ('user_controllers:Damper', {}), ('feedback', NOISY)])
+    ('feedback', {}), ('user_controllers:Damper', {}), ('feedback', NOISY),
+    ('user_controllers:Gained', {'user_controllers.gain': 2.5})])
 def test_the_ros_run_of_a_controller_is_its_offline_run(in_domain, tmp_path, user_module,
                                                         commander, over):
     # The node measures from the topics the numbers the offline loop takes from the model's
