@@ -111,7 +111,7 @@ def fmt(value: float | None, spec: str = '.3f') -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('--figure', type=Path, default=ROOT / 'docs' / 'antisway_rope_angle.png')
     parser.add_argument('--json', type=Path, help='also write the table as JSON')
     parser.add_argument('--markdown', type=Path, help='also write the table as Markdown')

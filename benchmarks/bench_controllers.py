@@ -96,7 +96,7 @@ def fmt(x: float | None, spec: str) -> str:
 
 def main() -> None:
     """Run the benchmark and print the table, the goals, and draw the figure."""
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap = argparse.ArgumentParser(description=' '.join(__doc__.split('\n\n')[0].split()))
     ap.add_argument('--figure', type=Path, default=ROOT / 'docs' / 'control_rope_angle.png')
     ap.add_argument('--json', type=Path)
     ap.add_argument('--quick', action='store_true')

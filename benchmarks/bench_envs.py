@@ -118,7 +118,7 @@ def ros_graph(sim_s: float) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('--steps', type=int, default=20_000)
     parser.add_argument('--num-envs', type=int, default=256)
     parser.add_argument('--skip-ros', action='store_true')

@@ -9,7 +9,7 @@
     crane-sim plot BAG --output DIR [--params FILES] [-p NAME:=VALUE]
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1] [--window START:END ...]
         [--at-rest FRACTION] [--params FILES] [-p NAME:=VALUE]
-    crane-sim score BAG_OR_RUN [--json FILE] [--params PARAMS.yaml ...]
+    crane-sim score BAG_OR_RUN [...] [--raw BAG_OR_RUN] [--json FILE] [--params PARAMS.yaml ...]
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
     crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N] [--batch RUNS]
@@ -284,8 +284,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _shaper(args: argparse.Namespace) -> dict[str, Any]:
-    """--shaper as a control_profiles override ({} without it)."""
-    return {} if args.shaper is None else {'shaper': args.shaper}
+    """-s NAME:=VALUE and --shaper (last) as control_profiles overrides ({} without them)."""
+    given = _overrides(getattr(args, 'profiles_param', []))
+    return given | ({} if args.shaper is None else {'shaper': args.shaper})
 
 
 def _add_param(sub: argparse.ArgumentParser) -> None:
@@ -313,15 +314,26 @@ def cmd_trajectory(args: argparse.Namespace) -> int:
 
 def cmd_score(args: argparse.Namespace) -> int:
     """A controller's scores per motion of the reference motion and per gust
-    (crane_sim.report.score)."""
+    (crane_sim.report.score); with --raw, each residual's share of the raw run's; several runs
+    side by side."""
     from crane_sim.report import metrics, score
     if args.json:
         _output_file(args.json, '--json')
+    raw = None
+    if args.raw is not None:
+        raw_bags = metrics.find_bags(args.raw)
+        if len(raw_bags) != 1:
+            raise ParameterError(f'--raw {args.raw}: {len(raw_bags)} bags; allowed: one run')
+        raw = score.score_run(*score.run_from_bag(raw_bags[0], args.params))
     reports = []
-    for bag in metrics.find_bags(args.bag):
-        run, params, reference, given = score.run_from_bag(bag, args.params)
-        reports.append((str(bag), score.score_run(run, params, reference, given)))
-        print(score.format_scores(*reports[-1]))
+    for given in args.bag:
+        for bag in metrics.find_bags(given):
+            run, params, reference, parameters = score.run_from_bag(bag, args.params)
+            reports.append((str(bag), score.score_run(run, params, reference, parameters)))
+            print(score.format_scores(*reports[-1], raw=raw))
+            print()
+    if len(reports) > 1:
+        print(score.format_side_by_side(reports, raw))
     if args.json:
         print(f'json: {score.write_scores_json(reports, args.json)}')
     return 0
@@ -523,6 +535,9 @@ def parser() -> argparse.ArgumentParser:
                      help='with --commands: hold each row until the next (as an FMU holds its '
                      'inputs), instead of ramping to it')
     _add_shaper(sim)
+    sim.add_argument('-s', dest='profiles_param', action='append', default=[],
+                     metavar='NAME:=VALUE', help='override a control_profiles parameter (the '
+                     'duty cycle and its shaper: -s tuning_rope_length_factor:=2.0)')
     sim.add_argument('-c', dest='controller_param', action='append', default=[],
                      metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     sim.set_defaults(func=cmd_simulate)
@@ -606,8 +621,12 @@ def parser() -> argparse.ArgumentParser:
                      '(default 0: only a zero rate)')
     met.set_defaults(func=cmd_metrics)
     sco = sub.add_parser('score', help="a controller's scores per motion and per gust")
-    sco.add_argument('bag', type=Path, metavar='BAG_OR_RUN',
-                     help='a bag, a run output folder (holding bag/), or a folder of bags')
+    sco.add_argument('bag', type=Path, metavar='BAG_OR_RUN', nargs='+',
+                     help='a bag, a run output folder (holding bag/), or a folder of bags; '
+                     'several: also side by side')
+    sco.add_argument('--raw', type=Path, metavar='BAG_OR_RUN',
+                     help='the raw run of the same reference (--commander profiles, no '
+                     "shaper): each residual's share of its residual")
     sco.add_argument('--json', type=Path, help='also write the scores as JSON')
     sco.add_argument('--params', nargs='+', type=Path,
                      help='params files of the run (default: those stored in the bag)')

@@ -51,7 +51,7 @@ def evaluate(env: gym.Env, policy, episodes: int) -> list[dict]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=' '.join(__doc__.split('\n\n')[0].split()))
     parser.add_argument('--task', default='slew')
     parser.add_argument('--timesteps', type=int, default=400_000)
     parser.add_argument('--envs', type=int, default=8)

@@ -1,7 +1,10 @@
 # Controller benchmark (benchmarks/bench_controllers.py, docs/control.md): the demo's slew and 10 s
 # of rest, the shaper and the feedback tuned for a rope length off by tuning_rope_length_factor
-# (0.5 here; the benchmark sweeps it from 0.5 to 2 with -p). A complete params file: crane-sim
-# simulate config/benchmarks/rope_mistuned.yaml --output DIR [--shaper zvd] [--commander feedback];
+# (0.5 here; benchmarks/bench_controllers.py sweeps it from 0.5 to 2, setting it in both
+# sections). A complete params file: crane-sim simulate config/benchmarks/rope_mistuned.yaml
+# --output DIR [--shaper zvd] [--commander feedback]; the factor from the command line:
+# -s tuning_rope_length_factor:=2.0 (the shaper's, control_profiles) and
+# -c feedback.tuning_rope_length_factor:=2.0 (the feedback's, antisway_controller);
 # crane-sim score DIR scores the run. Units in the names.
 /**/crane_dynamics:
   ros__parameters:

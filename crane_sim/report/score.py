@@ -10,7 +10,8 @@ reference start to the start of the next motion (or the end of the run):
   stops): where the motion as the controller carried it out ends (a shaper's or a
   controller's later end included), the corrections after it being small;
 - residual sway: the mean of the rope angle's envelope (crane_sim.report.metrics.envelope, one
-  value per sway period) from arrival to the window's end; peak sway over the window;
+  value per sway period) from arrival to the window's end, and of the radial and tangential
+  sway's; peak sway over the window;
 - settle time: from the reference's stop until the rope angle stays below 1 deg (for at
   least a sway period before the window ends; else None: not settled);
 - move time: from the reference's start until the actuator stays within 1 % of its travel
@@ -74,6 +75,8 @@ class WindowScore:
     arrival_s: float | None = None
     peak_sway_deg: float | None = None
     residual_sway_deg: float | None = None
+    residual_radial_deg: float | None = None
+    residual_tangential_deg: float | None = None
     settle_time_s: float | None = None
     move_time_s: float | None = None
     penalty_s: float | None = None
@@ -117,6 +120,7 @@ def score_run(run: Trajectory, params: DynamicsParams, reference: DutyCycle,
     q, rates, accel = (np.column_stack([run[a + suffix] for a in ACTUATORS])
                        for suffix in ('', '_rate', '_accel'))
     sway = np.degrees(np.abs(run['rope_angle']))
+    planes = np.degrees(np.abs(np.column_stack([run['sway_radial'], run['sway_tangential']])))
     limits = np.array([v for _, v in max_rates(parameters or {})])
     pulses = sorted(((p.start_s, p.stop_s, abs(p.peak_velocity), i)
                      for i, own in enumerate(reference.pulses) for p in own))
@@ -146,8 +150,7 @@ def score_run(run: Trajectory, params: DynamicsParams, reference: DutyCycle,
         _common(row, tw, sway[lo:hi + 1], calm, stop, params, float(q[lo, 3]))
         if row.arrival_s is not None:
             a_lo, _ = _span(t, row.arrival_s, end)
-            row.residual_sway_deg = _residual(t[a_lo:hi + 1], sway[a_lo:hi + 1],
-                                              row.sway_period_s, row)
+            _residuals(row, t[a_lo:hi + 1], sway[a_lo:hi + 1], planes[a_lo:hi + 1])
         both = _stays_from(tw, near & calm, row.sway_period_s or 0.0)
         if both is not None:
             row.move_time_s = max(both, stop) - start
@@ -169,8 +172,7 @@ def score_run(run: Trajectory, params: DynamicsParams, reference: DutyCycle,
             _common(row, tw, sway[lo:hi + 1], sway[lo:hi + 1] < SETTLE_DEG, stop, params,
                     float(q[lo, 3]))
             r_lo, _ = _span(t, stop + DISTURBANCE_RESIDUAL_AFTER_S, end)
-            row.residual_sway_deg = _residual(t[r_lo:hi + 1], sway[r_lo:hi + 1],
-                                              row.sway_period_s, row)
+            _residuals(row, t[r_lo:hi + 1], sway[r_lo:hi + 1], planes[r_lo:hi + 1])
             _effort(row, tw, rates[lo:hi + 1], accel[lo:hi + 1], q[lo:hi + 1], limits, params)
         else:
             row.notes.append('the run does not cover this gust')
@@ -193,13 +195,31 @@ def _common(row: WindowScore, tw: Vec, sway: Vec, calm: npt.NDArray[np.bool_], s
                else None)
     row.settle_time_s = None if settled is None else settled - stop
     if settled is None:
-        row.notes.append(f'sway still above {SETTLE_DEG:g} deg at the end of the window')
+        if not calm[-1]:
+            row.notes.append(f'sway still above {SETTLE_DEG:g} deg at the end of the window '
+                             f'({float(sway[-1]):.3f} deg)')
+        elif after.any():
+            below = _stays_from(tw[after], calm[after]) or float(tw[-1])
+            row.notes.append(
+                f'sway below {SETTLE_DEG:g} deg at the end of the window ({float(sway[-1]):.3f} '
+                f'deg), but only for the last {float(tw[-1]) - below:.2f} s, less than one sway '
+                f'period ({row.sway_period_s:.2f} s): settle time not measured')
+
+
+def _residuals(row: WindowScore, tw: Vec, sway: Vec, planes: Vec) -> None:
+    """The residual sway of the rope angle and of its radial and tangential parts (deg)."""
+    row.residual_sway_deg = _residual(tw, sway, row.sway_period_s, row)
+    if row.residual_sway_deg is not None:
+        row.residual_radial_deg = _residual(tw, planes[:, 0], row.sway_period_s, row)
+        row.residual_tangential_deg = _residual(tw, planes[:, 1], row.sway_period_s, row)
 
 
 def _residual(tw: Vec, sway: Vec, period: float | None, row: WindowScore) -> float | None:
     values = envelope(tw, sway, period) if period else np.zeros(0)
     if len(values) == 0:
-        row.notes.append('residual window shorter than one sway period')
+        note = 'residual window shorter than one sway period'
+        if note not in row.notes:
+            row.notes.append(note)
         return None
     return float(values.mean())
 
@@ -217,28 +237,88 @@ def _effort(row: WindowScore, tw: Vec, rates: Vec, accel: Vec, q: Vec, limits: V
             row.limits_reached.append(f'position limit of {name}')
 
 
-def format_scores(source: str, scores: list[WindowScore]) -> str:
-    """The scores as a text table, then the notes."""
-    def f(x: float | None, spec: str) -> str:
-        return 'n/a' if x is None else format(x, spec)
+def _f(x: float | None, spec: str) -> str:
+    return 'n/a' if x is None or not math.isfinite(x) else format(x, spec)
 
+
+def _share(x: float | None, raw: float | None) -> str:
+    """x as a share of raw's, %."""
+    return 'n/a' if x is None or not raw else f'{100.0 * x / raw:.1f} %'
+
+
+def format_scores(source: str, scores: list[WindowScore],
+                  raw: list[WindowScore] | None = None) -> str:
+    """The scores as text tables (the sway and times; the effort and peak rate per actuator),
+    then the notes; with raw (the scores of the raw run of the same reference), each residual's
+    share of raw's for the same window."""
+    raw_of = {w.label: w for w in raw or []}
     lines = [f'{source}: motions from the reference motion; sway = rope angle from the '
-             f'vertical, settled below {SETTLE_DEG:g} deg',
-             f'{"window":<14}{"start":>7}{"stop":>7}{"end":>7} {"peak":>7} {"resid.":>7} '
-             f'{"settle":>7} {"move":>7} {"penalty":>8} {"max |error|":>12}  limits',
-             f'{"":<14}{"s":>7}{"s":>7}{"s":>7} {"deg":>7} {"deg":>7} {"s":>7} {"s":>7} '
-             f'{"s":>8} {"rad or m":>12}']
+             f'vertical, settled below {SETTLE_DEG:g} deg; residual: total (radial, tangential)'
+             + ('; share: of the raw run\'s residual' if raw is not None else ''),
+             f'{"window":<14}{"start":>7}{"stop":>7}{"arrive":>7}{"end":>7} {"peak":>7} '
+             f'{"resid.":>7} {"(rad.":>7} {"tang.)":>7} '
+             + (f'{"share":>8} ' if raw is not None else '')
+             + f'{"settle":>7} {"move":>7} {"penalty":>8} {"max |error|":>12}  limits',
+             f'{"":<14}{"s":>7}{"s":>7}{"s":>7}{"s":>7} {"deg":>7} {"deg":>7} {"deg":>7} '
+             f'{"deg":>7} ' + (f'{"":>8} ' if raw is not None else '')
+             + f'{"s":>7} {"s":>7} {"s":>8} {"rad or m":>12}']
     for w in scores:
         err = max((abs(e) for e in w.final_error), default=None)
+        share = ''
+        if raw is not None:
+            other = raw_of.get(w.label)
+            share = f'{_share(w.residual_sway_deg, other and other.residual_sway_deg):>8} '
         lines.append(
-            f'{w.label:<14}{w.start_s:7.2f}{w.stop_s:7.2f}{w.end_s:7.2f} '
-            f'{f(w.peak_sway_deg, ".3f"):>7} {f(w.residual_sway_deg, ".3f"):>7} '
-            f'{f(w.settle_time_s, ".2f"):>7} {f(w.move_time_s, ".2f"):>7} '
-            f'{f(w.penalty_s, ".2f"):>8} {f(err, ".2e"):>12}  '
+            f'{w.label:<14}{w.start_s:7.2f}{w.stop_s:7.2f}{_f(w.arrival_s, ".2f"):>7}'
+            f'{w.end_s:7.2f} {_f(w.peak_sway_deg, ".3f"):>7} '
+            f'{_f(w.residual_sway_deg, ".3f"):>7} {_f(w.residual_radial_deg, ".3f"):>7} '
+            f'{_f(w.residual_tangential_deg, ".3f"):>7} {share}'
+            f'{_f(w.settle_time_s, ".2f"):>7} {_f(w.move_time_s, ".2f"):>7} '
+            f'{_f(w.penalty_s, ".2f"):>8} {_f(err, ".2e"):>12}  '
             f'{", ".join(w.limits_reached) or "none"}')
+    short = {'slew': 'slew', 'luff_cylinder': 'luff', 'telescope': 'tele', 'winch': 'winch'}
+    lines.append('effort (integral of |acceleration|, rad/s or m/s) and peak |rate| (rad/s or '
+                 'm/s) per actuator:')
+    lines.append(f'{"window":<14}' + ''.join(f'{"effort " + short[a]:>13}' for a in ACTUATORS)
+                 + ''.join(f'{"peak " + short[a]:>12}' for a in ACTUATORS))
+    for w in scores:
+        if not w.peak_rate:
+            continue
+        lines.append(f'{w.label:<14}' + ''.join(f'{x:13.4f}' for x in w.effort_accel_integral)
+                     + ''.join(f'{x:12.4f}' for x in w.peak_rate))
     for w in scores:
         for note in w.notes:
             lines.append(f'  {w.label}: {note}')
+    return '\n'.join(lines)
+
+
+def format_side_by_side(reports: list[tuple[str, list[WindowScore]]],
+                        raw: list[WindowScore] | None = None) -> str:
+    """Several runs of the same reference side by side: per window, each run's residual sway
+    (its share of raw's, with raw), peak sway and move-time penalty; runs named 1, 2, ... in the
+    order given (the key below the table)."""
+    labels = list(dict.fromkeys(w.label for _, ws in reports for w in ws))
+    by = [{w.label: w for w in ws} for _, ws in reports]
+    raw_of = {w.label: w for w in raw or []}
+    head = 'residual deg' + (' (share of raw)' if raw is not None else '') + \
+        ', peak deg, penalty s'
+    lines = [f'side by side: {head}', f'{"window":<14}' + ''.join(
+        f' | {"run " + str(i + 1):<30}' for i in range(len(reports)))]
+    for label in labels:
+        cells = []
+        for runs in by:
+            w = runs.get(label)
+            if w is None:
+                cells.append(f' | {"(no such window)":<30}')
+                continue
+            share = ''
+            if raw is not None:
+                other = raw_of.get(label)
+                share = f' ({_share(w.residual_sway_deg, other and other.residual_sway_deg)})'
+            cells.append(f' | {_f(w.residual_sway_deg, ".3f") + share + ", "}'
+                         f'{_f(w.peak_sway_deg, ".2f")}, {_f(w.penalty_s, ".2f"):<6}'.ljust(33))
+        lines.append(f'{label:<14}' + ''.join(cells))
+    lines += [f'  run {i + 1}: {source}' for i, (source, _) in enumerate(reports)]
     return '\n'.join(lines)
 
 

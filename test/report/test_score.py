@@ -85,3 +85,63 @@ def test_crane_sim_score_of_an_offline_bag(tmp_path, capsys):
     assert gust['kind'] == 'disturbance' and (gust['start_s'], gust['stop_s']) == (5.0, 9.0)
     assert 1.0 < gust['peak_sway_deg'] < 3.0
     assert 'gust #1' in capsys.readouterr().out
+
+
+def _exact_slew(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from crane_sim.model.profiles import actuator_state
+    q = [actuator_state(REFERENCE, PARAMS.q0, x) for x in t]
+    return np.array([s[0][0] for s in q]), np.array([s[1][0] for s in q])
+
+
+def test_the_residual_splits_into_its_radial_and_tangential_parts():
+    # A swing of amplitude A in a plane at 53.13 deg from the radial: radial 0.6 A, tangential
+    # 0.8 A (the envelope within 1e-4 of the amplitude, as above).
+    t = np.arange(0, 1501) * 0.02
+    slew, rate = _exact_slew(t)
+    period = slowest_period(PARAMS, PARAMS.q0[3])
+    swing = np.where(t >= 10.0, np.radians(0.5) * np.sin(2 * math.pi / period * (t - 10.0)),
+                     0.0)
+    run = run_of(t, slew, rate, np.abs(swing))
+    col = {n: i for i, n in enumerate(kn.OUTPUT_COLUMNS)}
+    run.table[:, col['sway_radial']] = 0.6 * swing
+    run.table[:, col['sway_tangential']] = 0.8 * swing
+    (w,) = score_run(run, PARAMS, REFERENCE)
+    assert w.residual_sway_deg == pytest.approx(0.5, rel=1e-4)
+    assert w.residual_radial_deg == pytest.approx(0.3, rel=1e-4)
+    assert w.residual_tangential_deg == pytest.approx(0.4, rel=1e-4)
+
+
+@pytest.mark.parametrize('last_deg, said, not_said', [
+    (0.041, 'sway below 1 deg at the end of the window (0.041 deg), but only for the last '
+            '0.50 s', 'still above'),
+    (3.0, 'sway still above 1 deg at the end of the window (3.000 deg)', 'only for the last'),
+])
+def test_the_settle_note_says_what_is_true(last_deg, said, not_said):
+    # 3 deg of sway until 10.5 s, then last_deg to the run's end at 11 s: shorter than a sway
+    # period (2.46 s) below 1 deg, so the settle time is not measured either way.
+    t = np.arange(0, 551) * 0.02
+    slew, rate = _exact_slew(t)
+    angle = np.radians(np.where(t < 10.5, 3.0, last_deg))
+    (w,) = score_run(run_of(t, slew, rate, angle), PARAMS, REFERENCE)
+    assert w.settle_time_s is None
+    text = ' '.join(w.notes)
+    assert said in text and not_said not in text, text
+
+
+def test_crane_sim_score_side_by_side_with_the_raw_run(tmp_path, capsys):
+    params = REPO / 'config' / 'benchmarks' / 'rope_mistuned.yaml'
+    over = ('-p', 'load.model:=particle', '-s', 'tuning_rope_length_factor:=1.0')
+    for name, extra in (('raw', ()), ('zvd', ('--shaper', 'zvd'))):
+        assert main(['simulate', str(params), '--output', str(tmp_path / name), *over,
+                     *extra]) == 0
+    capsys.readouterr()
+    assert main(['score', str(tmp_path / 'zvd'), str(tmp_path / 'raw'), '--raw',
+                 str(tmp_path / 'raw')]) == 0
+    out = capsys.readouterr().out
+    assert "share: of the raw run's residual" in out and 'arrive' in out
+    assert 'effort slew' in out and 'peak slew' in out
+    # The raw run against itself is 100 %; ZVD leaves 2.5 % of it on the particle
+    # (docs/control.md's table: 0.234 of 9.191 deg).
+    side = out[out.index('side by side'):]
+    row = next(line for line in side.splitlines() if line.startswith('slew #1'))
+    assert '0.234 (2.5 %)' in row and '9.191 (100.0 %)' in row, side
