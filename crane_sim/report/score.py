@@ -254,7 +254,7 @@ def format_scores(source: str, scores: list[WindowScore],
     raw_of = {w.label: w for w in raw or []}
     lines = [f'{source}: motions from the reference motion; sway = rope angle from the '
              f'vertical, settled below {SETTLE_DEG:g} deg; residual: total (radial, tangential)'
-             + ('; share: of the raw run\'s residual' if raw is not None else ''),
+             + ("; share: of the raw run's residual" if raw is not None else ''),
              f'{"window":<14}{"start":>7}{"stop":>7}{"arrive":>7}{"end":>7} {"peak":>7} '
              f'{"resid.":>7} {"(rad.":>7} {"tang.)":>7} '
              + (f'{"share":>8} ' if raw is not None else '')
