@@ -13,6 +13,13 @@ measured, and draws the rope angle against time, one panel per scenario (body 1)
 
     python benchmarks/bench_controllers.py [--figure docs/control_rope_angle.png] [--json F]
         [--quick]   (the demo and the gust at rest only)
+        [--controller my_pd:PD ...] [--compare raw,zvd,feedback] [--scenario STEM ...]
+
+--controller module:attribute (repeatable) runs your controller class (docs/control.md) in the
+loop on every scenario, its reference the raw duty cycle, beside the built-in controllers of
+--compare (default with --controller: raw, zvd, feedback; else all six); --scenario keeps only
+the scenarios of those config/benchmarks/ files. With --controller the figure is drawn only
+where --figure says.
 """
 from __future__ import annotations
 
@@ -29,7 +36,9 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from crane_sim.control.interface import controller_factory  # noqa: E402
 from crane_sim.control.loop import closed_loop, controller_settings  # noqa: E402
+from crane_sim.errors import CraneSimError  # noqa: E402
 from crane_sim.model.params import DutyCycle  # noqa: E402
 from crane_sim.model.scenario import load_scenario  # noqa: E402
 from crane_sim.model.schema import CONTROL_NODE  # noqa: E402
@@ -44,8 +53,17 @@ LOADS = (('particle', {'load.model': 'particle'}), ('body 1', {}))
 FACTORS = (0.5, 0.7, 1.0, 1.4, 2.0)
 
 
-def scenarios(quick: bool) -> list[tuple[str, str, dict[str, Any], float]]:
-    """(scenario label, file stem, load overrides, tuning factor)."""
+def scenarios(quick: bool, only: list[str] | None = None) -> list[
+        tuple[str, str, dict[str, Any], float]]:
+    """(scenario label, file stem, load overrides, tuning factor); only: those file stems."""
+    out = [row for row in _scenarios(quick) if not only or row[1] in only]
+    if only and not out:
+        raise SystemExit(f'--scenario {" ".join(only)}: no such scenario; allowed: '
+                         + ', '.join(dict.fromkeys(row[1] for row in _scenarios(False))))
+    return out
+
+
+def _scenarios(quick: bool) -> list[tuple[str, str, dict[str, Any], float]]:
     out = []
     for stem in ('antisway_demo', 'gust_at_rest', 'gust_during_slew'):
         if quick and stem == 'gust_during_slew':
@@ -69,14 +87,18 @@ def run_one(stem: str, over: dict[str, Any], factor: float,
             controller: str) -> tuple[Trajectory, list[WindowScore], float]:
     """One run: trajectory, scores, wall time (s)."""
     files = [BENCH / f'{stem}.yaml']
-    shaper = {'raw': 'none', 'feedback': 'none', 'zvd+feedback': 'zvd'}.get(controller,
-                                                                         controller)
+    own = controller not in CONTROLLERS
+    shaper = 'none' if own else {'raw': 'none', 'feedback': 'none',
+                                 'zvd+feedback': 'zvd'}.get(controller, controller)
     control = {'shaper': shaper, 'tuning_rope_length_factor': factor}
     scenario = load_scenario(files, overrides=over, control_overrides=control)
     reference = DutyCycle.from_parameters(node_parameters(read_params_files(files),
                                                           CONTROL_NODE))
     start = time.perf_counter()
-    if controller.endswith('feedback'):
+    if own:
+        run = closed_loop(scenario, controller_settings(files, {'controller': controller}),
+                          name=controller)
+    elif controller.endswith('feedback'):
         settings = controller_settings(files, {
             'feedback.tuning_rope_length_factor': factor,
             'feedback.reference_shaper': 'zv' if controller == 'feedback' else 'none'})
@@ -97,19 +119,47 @@ def fmt(x: float | None, spec: str) -> str:
 def main() -> None:
     """Run the benchmark and print the table, the goals, and draw the figure."""
     ap = argparse.ArgumentParser(description=' '.join(__doc__.split('\n\n')[0].split()))
-    ap.add_argument('--figure', type=Path, default=ROOT / 'docs' / 'control_rope_angle.png')
-    ap.add_argument('--json', type=Path)
-    ap.add_argument('--quick', action='store_true')
+    ap.add_argument('--figure', type=Path,
+                    help='the figure (default: docs/control_rope_angle.png, without '
+                    '--controller)')
+    ap.add_argument('--json', type=Path, help='also write every score as JSON')
+    ap.add_argument('--quick', action='store_true',
+                    help='the demo and the gust at rest only')
+    ap.add_argument('--controller', action='append', default=[], metavar='MODULE:ATTRIBUTE',
+                    help='your controller class on the Python path (repeatable)')
+    ap.add_argument('--compare', metavar='LIST',
+                    help=f'the built-in controllers beside it, comma separated, of '
+                    f'{", ".join(CONTROLLERS)} (default: raw,zvd,feedback with --controller, '
+                    'else all)')
+    ap.add_argument('--scenario', action='append', metavar='STEM',
+                    help='only this config/benchmarks/ scenario (repeatable)')
     args = ap.parse_args()
+    builtin = (args.compare.split(',') if args.compare else
+               ['raw', 'zvd', 'feedback'] if args.controller else list(CONTROLLERS))
+    bad = [c for c in builtin if c not in CONTROLLERS]
+    if bad or 'raw' not in builtin:
+        raise SystemExit(f'--compare {args.compare}: allowed: a comma-separated list of '
+                         f'{", ".join(CONTROLLERS)} that includes raw (the shares are of it)')
+    for name in args.controller:
+        try:
+            controller_factory(name)
+        except CraneSimError as err:
+            raise SystemExit(f'--controller {name}: {err}') from err
+    run_these = builtin + args.controller
+    if args.figure is None and not args.controller:
+        args.figure = ROOT / 'docs' / 'control_rope_angle.png'
     results: dict[tuple[str, str, str], list[WindowScore]] = {}
     traces: dict[tuple[str, str], Trajectory] = {}
     print('| scenario | load | controller | window: residual deg (% of raw), peak deg, settle s, '
           'penalty s | wall s |')
     print('| --- | --- | --- | --- | --- |')
-    for label, stem, over, factor in scenarios(args.quick):
+    for label, stem, over, factor in scenarios(args.quick, args.scenario):
         load = load_label(stem, over)
-        for controller in CONTROLLERS:
-            run, scores, wall = run_one(stem, over, factor, controller)
+        for controller in run_these:
+            try:
+                run, scores, wall = run_one(stem, over, factor, controller)
+            except CraneSimError as err:
+                raise SystemExit(f'{label} {load} {controller}: {err}') from err
             results[(label, load, controller)] = scores
             if load != 'particle':
                 traces[(label, controller)] = run
@@ -123,8 +173,10 @@ def main() -> None:
                              f'{fmt(w.settle_time_s, ".2f")}, {fmt(w.penalty_s, ".2f")}')
             print(f'| {label} | {load} | {controller} | {"; ".join(cells)} | {wall:.1f} |',
                   flush=True)
-    goals(results)
-    figure(traces, args.figure)
+    if {'zvd', 'feedback'} <= set(run_these):
+        goals(results)
+    if args.figure is not None:
+        figure(traces, args.figure, run_these)
     if args.json:
         from dataclasses import asdict
         args.json.write_text(json.dumps(
@@ -175,7 +227,8 @@ def goals(results: dict[tuple[str, str, str], list[WindowScore]]) -> None:
                   + ' (goal < 10 % at every factor)')
 
 
-def figure(traces: dict[tuple[str, str], Trajectory], path: Path) -> None:
+def figure(traces: dict[tuple[str, str], Trajectory], path: Path,
+           controllers: list[str]) -> None:
     """Rope angle against time, one panel per scenario (body 1; body 3 on slings)."""
     labels = [k for k in dict.fromkeys(k[0] for k in traces)
               if not k.startswith('rope_mistuned') or k.endswith(('x0.5', 'x2'))]
@@ -183,11 +236,11 @@ def figure(traces: dict[tuple[str, str], Trajectory], path: Path) -> None:
     colours = {'raw': 'tab:red', 'zv': 'tab:orange', 'zvd': 'tab:blue', 'ei': 'tab:cyan',
                'feedback': 'tab:green', 'zvd+feedback': 'black'}
     for ax, label in zip(axes[:, 0], labels):
-        for controller in CONTROLLERS:
+        for controller in controllers:
             run = traces.get((label, controller))
             if run is not None:
-                ax.plot(run.t, np.degrees(run['rope_angle']), lw=0.8, color=colours[controller],
-                        label=controller)
+                ax.plot(run.t, np.degrees(run['rope_angle']), lw=0.8,
+                        color=colours.get(controller), label=controller)
         ax.set_title(label, fontsize=9)
         ax.set_ylabel('rope angle, deg')
     axes[0, 0].legend(fontsize=7, ncol=6, loc='upper right')

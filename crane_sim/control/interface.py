@@ -76,7 +76,7 @@ def controller_factory(name: str) -> ControllerFactory:
         return CONTROLLERS[name]
     module, sep, attr = name.partition(':')
     allowed = (f'allowed: one of {", ".join(CONTROLLER_NAMES)}, or module:attribute of a '
-               'controller class on the Python path')
+               'controller class on the Python path (PYTHONPATH=FOLDER for a module in FOLDER)')
     if not sep or not module or not attr:
         raise ParameterError(f'{CONTROLLER_NODE}: parameter controller = {name!r}: unknown '
                              f'controller; {allowed}')

@@ -131,3 +131,34 @@ def test_parameter_records_are_checked_where_they_are_declared(my_pd):
         parameter('kp', 20.0, '', '', 0.0, 10.0)
     with pytest.raises(ParameterError, match='a default of kind dict'):
         parameter('kp', {}, '')  # type: ignore[arg-type]
+
+
+def test_the_benchmark_scores_it_beside_raw_zvd_and_feedback(my_pd, tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(my_pd), str(REPO)]))
+    out = subprocess.run([sys.executable, str(REPO / 'benchmarks' / 'bench_controllers.py'),
+                          '--controller', 'my_pd:PD', '--scenario', 'antisway_demo'],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    rows = [line.split(' | ') for line in out.stdout.splitlines()
+            if line.startswith('| antisway_demo')]
+    assert [r[2] for r in rows] == ['raw', 'zvd', 'feedback', 'my_pd:PD'] * 2
+    # The built-in controllers' figures as docs/control.md tables them (particle, slew #1).
+    assert rows[2][3].startswith('slew #1: 0.068 (0.7 %), 3.26, ')
+    assert 'slew #1: ' in rows[3][3] and '%' in rows[3][3]
+    assert not (tmp_path / 'docs').exists() and 'figure:' not in out.stdout
+    bad = subprocess.run([sys.executable, str(REPO / 'benchmarks' / 'bench_controllers.py'),
+                          '--controller', 'nowhere:PD'], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert bad.returncode == 1 and bad.stderr.count('\n') == 1
+    assert "--controller nowhere:PD: antisway_controller: parameter controller = 'nowhere:PD':" \
+        ' cannot import it' in bad.stderr
+
+
+@pytest.mark.parametrize('script', ['benchmarks/bench_controllers.py', 'examples/train_ppo.py',
+                                    'benchmarks/bench_envs.py'])
+def test_help_says_whole_sentences(script):
+    out = subprocess.run([sys.executable, str(REPO / script), '--help'], cwd=REPO,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    description = out.stdout.split('\n\n')[1]
+    assert description.rstrip().endswith('.'), description
