@@ -27,7 +27,7 @@ setup(
     maintainer_email='crane-sim@example.com',
     description='Simulator of the load carried by a mobile (truck) crane.',
     license='Apache-2.0',
-    extras_require={'test': ['pytest'], 'envs': ['gymnasium>=1.1,<2']},
+    extras_require={'test': ['pytest'], 'envs': ['gymnasium>=1.1,<2', 'moviepy>=1.0.3,<3']},
     entry_points={
         'console_scripts': [
             'dynamics = crane_sim.nodes.dynamics:main',

@@ -166,16 +166,22 @@ class Feedback:
         radius, d_radius = tip_radius(self.params, s, telescope)
         omega_t = self.sway_frequency(length, radial=False)
         omega_r = self.sway_frequency(length, radial=True)
-        # The radial split: directions in (s, L) scaled by the rate limits.
+        # The radial split: directions in (s, L) scaled by the rate limits. A drive whose
+        # limit is 0 (held still: an environment driving only some actuators) takes no part;
+        # with one radial drive left there is no combination that keeps the radius, with none
+        # no radial command at all.
         scale = self.limits[1:3]
         jz = d_radius * scale
-        along = scale * jz / float(jz @ jz)           # moves the radius by 1 m
+        reach = float(jz @ jz)
+        along = scale * jz / reach if reach > 0.0 else np.zeros(2)   # the radius by 1 m
         across = scale * np.array([-jz[1], jz[0]])     # leaves the radius unchanged
-        across /= float(np.linalg.norm(across))
+        norm = float(np.linalg.norm(across))
+        across = across / norm if norm > 0.0 else np.zeros(2)
         split = np.column_stack([along, across])       # (s, L) = split @ (e_R, e_N)
+        unsplit = np.linalg.inv(split) if norm > 0.0 else np.linalg.pinv(split)
         return Design(self.plane(omega_t, radius), self.plane(omega_r, 1.0),
                       self.tracking_gain(omega_r), self.tracking_gain(omega_t), split,
-                      np.linalg.inv(split), radius, d_radius, min(omega_t, omega_r))
+                      unsplit, radius, d_radius, min(omega_t, omega_r))
 
     # -- the command --------------------------------------------------------------------------
 

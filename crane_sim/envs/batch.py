@@ -131,9 +131,12 @@ class CraneBatch:
         self.episodes: list[Episode | None] = [None] * n
         self._scratch = np.zeros(3)
 
-    def reset_one(self, i: int, rng: np.random.Generator) -> None:
-        """Draw crane i's next episode with rng and put it at its start."""
-        episode = draw(self.task, self.params, rng)
+    def reset_one(self, i: int, rng: np.random.Generator,
+                  task: TaskSettings | None = None) -> None:
+        """Draw crane i's next episode with rng (of task: the batch's task with a reset's
+        options; None: the batch's) and put it at its start."""
+        task = task or self.task
+        episode = draw(task, self.params, rng)
         self.episodes[i] = episode
         sim = CraneSimulator(dataclasses.replace(episode.params, substeps=self.substeps))
         self.ys[i] = initial_state(episode.params)
@@ -141,7 +144,7 @@ class CraneBatch:
         self.rates[i] = 0.0
         self.targets[i] = episode.target_m
         self.f[i, kernel.F_REF:kernel.F_REF + 2] = (episode.distance_ref_m,
-                                                    math.radians(self.task.sway_scale_deg))
+                                                    math.radians(task.sway_scale_deg))
         self.g[i] = (0, episode.end_ns, episode.done_from_ns, kernel.RUNNING)
         self.ps[i] = episode.p
         self.rows[i] = sim.outputs()

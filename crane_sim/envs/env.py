@@ -4,6 +4,7 @@ i of a vector reset with seed + i gives exactly what a single environment reset 
 gives (docs/envs.md)."""
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from gymnasium.vector.utils import batch_space
 from crane_sim.envs import kernel
 from crane_sim.envs.batch import CraneBatch, choose_substeps, load_params, observation_bounds
 from crane_sim.envs.errors import EnvArgumentError
+from crane_sim.envs.render import RENDER_MODES
 from crane_sim.envs.tasks import TaskSettings, task_settings
 from crane_sim.errors import CraneSimError
 from crane_sim.model import schema
@@ -32,6 +34,13 @@ ACTIONS = ('rate', 'normalized', 'accel')
 +-max_rate.*; 'normalized': the same as fractions of max_rate.* in [-1, 1]; 'accel': the four
 actuator accelerations over the step (rad/s^2, m/s^2, m/s^2, m/s^2), a Box of +-max_accel.*,
 the rate at the step's end kept within +-max_rate.*."""
+
+RESET_OPTIONS = ('rope_length_m', 'initial_sway_deg', 'slew_rad', 'transfer_fraction',
+                 'gust_speed_m_per_s', 'gust_start_s', 'gust_duration_s', 'reference_rates',
+                 'ramp_s', 'sway_scale_deg')
+"""The task options reset(options=...) takes for the episodes it starts (what an episode
+draws from); the others (time_limit_s and the tolerances: the action and observation spaces
+and the end of every episode rest on them) are the constructor's task_options."""
 
 END_TEXT = {kernel.RUNNING: 'running', kernel.DONE: 'done', kernel.LIMIT: 'position limit',
             kernel.FAILED: 'model failure', kernel.TIME_UP: 'time limit'}
@@ -53,12 +62,12 @@ class Setup:
         where = ENV_ID
         paths = [params] if isinstance(params, (str, Path)) else list(params or [])
         try:
-            self.params, given = load_params(paths, overrides)
+            self.params, given = load_params(paths, python_values(overrides))
             self.task: TaskSettings = task_settings(task, task_options, self.params, where)
             self.max_rates = np.array([v for _, v in schema.max_rates(given)])
             self.max_accels = np.array([v for _, v in schema.max_accels(given)])
         except CraneSimError as err:
-            raise EnvArgumentError(f'{where}: {err}') from err
+            raise EnvArgumentError(_prefixed(err)) from err
         if action not in ACTIONS:
             raise EnvArgumentError(f'{where}: action = {action!r}: unknown; allowed: one of '
                                    f'{", ".join(ACTIONS)}')
@@ -87,6 +96,33 @@ class Setup:
         low, high = observation_bounds(self.params, self.task, self.max_rates)
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32),
                                             dtype=np.float32)
+
+    def episode_task(self, options: Any) -> TaskSettings | None:
+        """The task of the episodes a reset with options starts: the constructor's with
+        options (RESET_OPTIONS) over it; None for no options.
+
+        Raises:
+            EnvArgumentError: options not a mapping, an option not in RESET_OPTIONS, or a
+                value the task refuses, naming it and what is allowed.
+        """
+        if options is None or (isinstance(options, dict) and not options):
+            return None
+        if not isinstance(options, dict):
+            raise EnvArgumentError(f'{ENV_ID}: reset options = {options!r}: not a dict; '
+                                   f'allowed: a dict of {", ".join(RESET_OPTIONS)}')
+        unknown = sorted(set(map(str, options)) - set(RESET_OPTIONS))
+        if unknown:
+            raise EnvArgumentError(
+                f'{ENV_ID}: reset option {unknown[0]!r}: unknown; allowed: '
+                f'{", ".join(RESET_OPTIONS)} (time_limit_s and the tolerances are the '
+                "constructor's task_options)")
+        current = {f.name: getattr(self.task, f.name) for f in dataclasses.fields(self.task)
+                   if f.name != 'name'}
+        try:
+            return task_settings(self.task.name, current | options, self.params,
+                                 f'{ENV_ID}: reset')
+        except CraneSimError as err:
+            raise EnvArgumentError(str(err).replace('task_options', 'options', 1)) from err
 
     def _action_high(self) -> Vec:
         """The action box's bound of each actuator (4,), in the action's units."""
@@ -139,6 +175,42 @@ class Setup:
                                       f'{high:g} ({units})')
 
 
+_FLOATS = {spec.name: spec.kind for spec in schema.DYNAMICS + schema.DYNAMICS_NODE_ONLY
+           if spec.kind in ('float', 'float_array')}
+
+
+def python_values(overrides: dict[str, Any] | None) -> dict[str, Any] | None:
+    """overrides as Python means them: an int (or a list or tuple of ints) where a double (or
+    a list of doubles) is meant becomes a float (a list of floats), as Python's own
+    arithmetic takes it; a params file or -p keeps ROS 2's stricter typing. Anything else is
+    left for the parameters' check."""
+    if overrides is None or not isinstance(overrides, dict):
+        return overrides
+    out = dict(overrides)
+    for name, value in overrides.items():
+        kind = _FLOATS.get(name)
+        if kind == 'float' and isinstance(value, int) and not isinstance(value, bool):
+            out[name] = float(value)
+        elif kind == 'float_array' and isinstance(value, (list, tuple)) and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            out[name] = [float(v) for v in value]
+    return out
+
+
+def _check_render_mode(render_mode: Any) -> None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise EnvArgumentError(
+            f'{ENV_ID}: render_mode = {render_mode!r}: not offered; allowed: None or '
+            f'{", ".join(map(repr, RENDER_MODES))} (no window: crane_sim draws off screen; '
+            "show the 'rgb_array' frames in one of your own)")
+
+
+def _prefixed(err: Exception) -> str:
+    """err's message beginning with ENV_ID once."""
+    text = str(err)
+    return text if text.startswith(ENV_ID) else f'{ENV_ID}: {text}'
+
+
 def _info(batch: CraneBatch, i: int) -> dict[str, Any]:
     return {'t_s': batch.time_s(i), 'end': END_TEXT[int(batch.ends[i])],
             'hook_distance_m': float(batch.f[i, kernel.F_DISTANCE]),
@@ -162,18 +234,18 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
             of schema.ACTUATORS); the others hold still.
     """
 
-    metadata = {'render_modes': [], 'render_fps': 50}
+    metadata = {'render_modes': RENDER_MODES, 'render_fps': 50}
 
     def __init__(self, params: Any = None, task: str = 'slew',
                  task_options: dict[str, Any] | None = None,
                  overrides: dict[str, Any] | None = None, action: str = 'rate',
                  substeps: int | None = None, record: str | Path | None = None,
                  actuators: Any = None, render_mode: str | None = None) -> None:
-        if render_mode is not None:
-            raise EnvArgumentError(f'{ENV_ID}: render_mode = {render_mode!r}: no rendering; '
-                                   'allowed: None')
+        _check_render_mode(render_mode)
+        self.render_mode = render_mode
         self.setup = Setup(params, task, task_options, overrides, action, substeps,
                            actuators)
+        self._renderer: Any = None
         self.action_space = self.setup.action_space
         self.observation_space = self.setup.observation_space
         self.metadata = {**self.metadata, 'render_fps': self.setup.params.rate_hz}
@@ -204,13 +276,16 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[npt.NDArray[np.float32],
                                                              dict[str, Any]]:
+        task = self.setup.episode_task(options)
         super().reset(seed=seed)
         if self._recorder is not None:
             self._recorder.close_episode()
-        self.batch.reset_one(0, self.np_random)
+        self.batch.reset_one(0, self.np_random, task)
         self._needs_reset = False
         if self._recorder is not None:
             self._recorder.start_episode()
+        if self.render_mode is not None:
+            self._rendering().start(self.row)
         return self.batch.obs[0].copy(), _info(self.batch, 0)
 
     def step(self, action: Any) -> tuple[npt.NDArray[np.float32], float, bool, bool,
@@ -228,8 +303,30 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         self._needs_reset = terminated or truncated
         if self._recorder is not None and end not in (kernel.LIMIT, kernel.FAILED):
             self._recorder.add()
+        if self._renderer is not None:
+            self._renderer.add(self.row)
         return (self.batch.obs[0].copy(), float(self.batch.rewards[0]), terminated, truncated,
                 _info(self.batch, 0))
+
+    def render(self) -> npt.NDArray[np.uint8] | None:
+        """With render_mode 'rgb_array': the current state as an RGB image (480, 640, 3),
+        uint8 (crane_sim.envs.render); None without a render_mode (as Gymnasium's own
+        environments).
+
+        Raises:
+            gymnasium.error.ResetNeeded: before the first reset.
+        """
+        if self.render_mode is None:
+            return None
+        if self._renderer is None or self._renderer.row is None:
+            raise gym.error.ResetNeeded(f'{ENV_ID}: render() before reset(); call reset()')
+        return self._renderer.frame(self.batch.time_s(0))  # type: ignore[no-any-return]
+
+    def _rendering(self) -> Any:
+        if self._renderer is None:
+            from crane_sim.envs.render import Renderer
+            self._renderer = Renderer(self.setup.params, self.setup.params.step_ns / 1e9)
+        return self._renderer
 
     def close(self) -> None:
         if self._recorder is not None:
@@ -242,7 +339,7 @@ class CraneSwayVectorEnv(VectorEnv):
     CraneSwayEnv reset with that seed; autoresets draw from the sub-environment's own
     generator, as SyncVectorEnv's do. Arguments as CraneSwayEnv's (no recording)."""
 
-    metadata = {'autoreset_mode': AutoresetMode.NEXT_STEP, 'render_modes': []}
+    metadata = {'autoreset_mode': AutoresetMode.NEXT_STEP, 'render_modes': RENDER_MODES}
 
     def __init__(self, num_envs: int = 1, params: Any = None, task: str = 'slew',
                  task_options: dict[str, Any] | None = None,
@@ -252,11 +349,11 @@ class CraneSwayVectorEnv(VectorEnv):
         if not isinstance(num_envs, int) or num_envs < 1:
             raise EnvArgumentError(f'{ENV_ID}: num_envs = {num_envs!r}; allowed: an integer '
                                    '>= 1')
-        if render_mode is not None:
-            raise EnvArgumentError(f'{ENV_ID}: render_mode = {render_mode!r}: no rendering; '
-                                   'allowed: None')
+        _check_render_mode(render_mode)
+        self.render_mode = render_mode
         self.setup = Setup(params, task, task_options, overrides, action, substeps,
                            actuators)
+        self._renderers: list[Any] = []
         self.num_envs = num_envs
         self.single_action_space = self.setup.action_space
         self.single_observation_space = self.setup.observation_space
@@ -269,6 +366,7 @@ class CraneSwayVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict[str, Any] | None = None) -> tuple[npt.NDArray[np.float32],
                                                              dict[str, Any]]:
+        task = self.setup.episode_task(options)
         seeds = ([None] * self.num_envs if seed is None else
                  [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else
                  list(seed))
@@ -277,8 +375,10 @@ class CraneSwayVectorEnv(VectorEnv):
                                    f'{self.num_envs}; allowed: one per sub-environment')
         self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
         for i, rng in enumerate(self._rngs):
-            self.batch.reset_one(i, rng)
+            self.batch.reset_one(i, rng, task)
         self._autoreset[:] = False
+        if self.render_mode is not None:
+            self._render_rows(range(self.num_envs))
         return self.batch.obs.copy(), self._infos()
 
     def step(self, actions: Any) -> tuple[npt.NDArray[np.float32], Vec, npt.NDArray[np.bool_],
@@ -299,9 +399,40 @@ class CraneSwayVectorEnv(VectorEnv):
         terminated = (ends == kernel.DONE) | (ends == kernel.LIMIT) | (ends == kernel.FAILED)
         truncated = ends == kernel.TIME_UP
         self._autoreset = terminated | truncated
+        if self.render_mode is not None:
+            self._render_rows(np.nonzero(resetting)[0], start=True)
+            self._render_rows(np.nonzero(~resetting)[0])
         return (batch.obs.copy(), batch.rewards.copy(), terminated, truncated,
                 self._infos())
 
+    def _render_rows(self, which: Any, start: bool | None = None) -> None:
+        from crane_sim.envs.render import Renderer
+        if not self._renderers:
+            self._renderers = [Renderer(self.setup.params, self.setup.params.step_ns / 1e9)
+                               for _ in range(self.num_envs)]
+            start = True
+        for i in which:
+            if start is None or start:
+                self._renderers[int(i)].start(self.batch.rows[int(i)])
+            else:
+                self._renderers[int(i)].add(self.batch.rows[int(i)])
+
+    def render(self) -> tuple[npt.NDArray[np.uint8], ...] | None:
+        """With render_mode 'rgb_array': one RGB image (480, 640, 3) per sub-environment, as
+        CraneSwayEnv.render (Gymnasium's vector environments return such a tuple); None
+        without a render_mode.
+
+        Raises:
+            gymnasium.error.ResetNeeded: before the first reset.
+        """
+        if self.render_mode is None:
+            return None
+        if not self._renderers:
+            raise gym.error.ResetNeeded(f'{ENV_ID}: render() before reset(); call reset()')
+        return tuple(r.frame(self.batch.time_s(i)) for i, r in enumerate(self._renderers))
+
     def _infos(self) -> dict[str, Any]:
         batch = self.batch
-        return {'t_s': batch.t_ns / 1e9, 'end': batch.ends.copy()}
+        return {'t_s': batch.t_ns / 1e9, 'end': batch.ends.copy(),
+                'hook_distance_m': batch.f[:, kernel.F_DISTANCE].copy(),
+                'sway_amplitude_rad': batch.f[:, kernel.F_AMPLITUDE].copy()}

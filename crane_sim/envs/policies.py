@@ -15,7 +15,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.control.interface import ControlSetup, build_controller, checked_command
+from crane_sim.control.interface import (
+    ControlSetup,
+    build_controller,
+    checked_command,
+    controller_factory,
+)
 from crane_sim.control.loop import controller_settings
 from crane_sim.control.measurement import Sensors, SensorSettings, measure
 from crane_sim.envs.env import CraneSwayEnv
@@ -39,23 +44,38 @@ class ControllerPolicy:
     """A controller of crane_sim.control as a policy of a CraneSwayEnv.
 
     Args:
-        name: one of POLICIES.
+        name: one of POLICIES, or module:attribute of a controller class on the Python path
+            (as crane-sim simulate --commander takes it; docs/control.md).
         params: params files whose antisway_controller section sets the controller's
             parameters (none: their defaults).
-        settings: antisway_controller parameters (dotted names) over those.
+        settings: antisway_controller parameters (dotted names) over those (a controller's
+            own: NAME.PARAM).
     Raises:
-        EnvArgumentError: an unknown name, or settings the controller refuses.
+        EnvArgumentError: an unknown name, a controller that cannot be imported, or settings
+            the controller refuses.
+
+    On an environment that drives only some actuators (actuators=[...]), the controller is
+    built with max_rate 0 for the others (the crane holds them still), so that what it
+    commands is what the environment carries out; the action holds the driven actuators'
+    rates.
     """
 
     def __init__(self, name: str = 'feedback', params: Any = None,
                  settings: dict[str, Any] | None = None) -> None:
-        if name not in POLICIES:
+        own = isinstance(name, str) and ':' in name and not name.startswith('shaper:')
+        if not own and name not in POLICIES:
             raise EnvArgumentError(f'policy {name!r}: unknown; allowed: one of '
-                                   f'{", ".join(POLICIES)}')
+                                   f'{", ".join(POLICIES)}, or module:attribute of a '
+                                   'controller class on the Python path')
         self.name = name
+        self._controller_name = name if own else ('feedback' if name == 'feedback'
+                                                  else 'profiles')
         paths = [params] if isinstance(params, str) else list(params or [])
+        over = {'controller': self._controller_name} | (settings or {})
         try:
-            self.settings = controller_settings(paths, settings)
+            if own:
+                controller_factory(name)
+            self.settings = controller_settings(paths, over)
         except CraneSimError as err:
             raise EnvArgumentError(f'policy {name!r}: {err}') from err
         self._controller: Any = None
@@ -63,21 +83,21 @@ class ControllerPolicy:
     def reset(self, env: Any) -> None:
         """Build the controller for env's current episode (call after env.reset)."""
         base: Any = env.unwrapped
-        if not base.setup.full:
-            raise EnvArgumentError(f'policy {self.name!r}: the environment drives only '
-                                   f'{[ACTUATORS[i] for i in base.setup.indices]}; a '
-                                   'controller commands all four actuators')
         episode = base.episode
         cycle = episode.reference
-        controller = 'feedback' if self.name == 'feedback' else 'profiles'
+        controller = self._controller_name
         if self.name.startswith('shaper:'):
             shaper = InputShaper.from_text(self.name.partition(':')[2])
             cycle = shape_cycle(cycle, episode.params, shaper, EI_TOLERANCE)
         params = dataclasses.replace(episode.params, substeps=base.setup.substeps)
-        self.setup = ControlSetup(params, cycle, params.step_ns,
-                                  tuple(float(x) for x in base.setup.max_rates), self.settings)
-        self._controller = build_controller(controller, self.setup)
-        self._controller_name = controller
+        limits = np.zeros(4)
+        limits[base.setup.indices] = base.setup.max_rates[base.setup.indices]
+        try:
+            self.setup = ControlSetup(params, cycle, params.step_ns,
+                                      tuple(float(x) for x in limits), self.settings)
+            self._controller = build_controller(controller, self.setup)
+        except CraneSimError as err:
+            raise EnvArgumentError(f'policy {self.name!r}: {err}') from err
         self._sensors = Sensors(SensorSettings.from_values(self.settings))
         self._env = base
 
@@ -96,13 +116,14 @@ class ControllerPolicy:
         observation is not needed (the controller reads the full measurement)."""
         del observation
         setup = self._env.setup
+        driven = setup.indices
         if setup.action == 'accel':
             # The acceleration that reaches the controller's rate at the step's end, within
             # the drives' limits (which the crane would apply anyway).
             step_s = setup.params.step_ns / 1e9
             wanted = (self.rates() - self._env.batch.rates[0]) / step_s
-            return np.clip(wanted, -setup.max_accels, setup.max_accels)
-        return self.rates() / setup.scale
+            return np.clip(wanted, -setup.max_accels, setup.max_accels)[driven]
+        return (self.rates() / setup.scale)[driven]
 
 
 def run_episode(env: CraneSwayEnv, policy: Any, seed: int | None = None) -> dict[str, Any]:

@@ -305,35 +305,125 @@ def animate_bag(bag: str | Path, output: str | Path, *, speed: float = 1.0, fps:
                            note)
 
 
+class FrameDrawer:
+    """Draws one frame of the crane, its rope, the load and the hook's trail, as `crane-sim
+    animate` draws every frame (and the environments' render() theirs).
+
+    Args:
+        description: the crane's URDF (links placed by ForwardKinematics).
+        box_m: the load box's size (3,), m.
+        four_slings: draw four slings from the hook (the hook block) to the box's top corners.
+        half_m: half the view's width in x and y, m; z_low_m, z_high_m: its floor and top, m.
+        figure_in: the figure's size, inches; dpi: its dots per inch.
+    """
+
+    def __init__(self, description: CraneDescription, box_m: tuple[float, float, float],
+                 four_slings: bool, half_m: float, z_low_m: float, z_high_m: float,
+                 figure_in: tuple[float, float], dpi: int) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        from matplotlib.ticker import MaxNLocator
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+        self.fk = ForwardKinematics(description)
+        self.links = [(link.name, [(face, vis.rgba) for vis in link.visuals
+                                   for face in _visual_faces(vis)])
+                      for link in description.links if link.visuals]
+        self.box_faces = _box_faces(box_m)
+        self.tip_link = next(j.child for j in description.joints
+                             if j.child.endswith('boom_tip'))
+        self.corners = np.array([[sx * box_m[0] / 2, sy * box_m[1] / 2, box_m[2] / 2]
+                                 for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
+        self.four_slings = four_slings
+        self.half, self.z_low, self.z_high = half_m, z_low_m, z_high_m
+        fig = Figure(figsize=figure_in, dpi=dpi)
+        self.canvas = FigureCanvasAgg(fig)
+        self.fig = fig
+        ax: Any = fig.add_axes((0.04, 0.03, 0.94, 0.90), projection='3d')   # an Axes3D
+        ax.set_box_aspect((2 * half_m, 2 * half_m, z_high_m - z_low_m), zoom=1.0)
+        ax.computed_zorder = False
+        ax.zaxis.set_pane_color((0.80, 0.85, 0.78, 1.0))   # the floor: the ground, or below
+        ax.set_xlabel('x, m', labelpad=0)
+        ax.set_ylabel('y, m', labelpad=0)
+        ax.set_zlabel('z, m', labelpad=0)
+        ax.tick_params(labelsize=7, pad=0)
+        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):   # few ticks: axis text is most of a frame
+            axis.set_major_locator(MaxNLocator(4))
+        self.ax = ax
+        self.trail = Line3DCollection([], linewidths=1.5, zorder=1)
+        self.bodies = Poly3DCollection([], edgecolor=(0.15, 0.15, 0.15, 0.35), linewidths=0.3,
+                                       zorder=2)
+        ax.add_collection3d(self.trail, autolim=False)
+        ax.add_collection3d(self.bodies, autolim=False)
+        (self.rope,) = ax.plot([], [], [], color='black', linewidth=1.0, zorder=3)
+        self.slings = Line3DCollection([], colors='black', linewidths=0.7, zorder=3)
+        ax.add_collection3d(self.slings, autolim=False)
+        self.title = fig.text(0.02, 0.95, '', fontsize=10, family='monospace')
+
+    def crane_points(self, positions: dict[str, float]) -> Vec:
+        """Every vertex of the crane's visuals at joint positions (k, 3), m."""
+        poses = self.fk.link_poses(positions)
+        return np.concatenate([face @ poses[name][:3, :3].T + poses[name][:3, 3]
+                               for name, link_faces in self.links for face, _ in link_faces])
+
+    def draw(self, positions: dict[str, float], com: Vec, rotation: Vec, hook: Vec,
+             slew_rad: float, trail: Vec, title: str) -> None:
+        """Draw one frame: the crane at joint positions, the load's centre of mass com (3,) and
+        rotation (3, 3) (body to world), the rope's end hook (3,), the view turned with the
+        slew, the hook's recent path trail (m, 3) (oldest first), the title text."""
+        poses = self.fk.link_poses(positions)
+        faces, colors = [], []
+        for name, link_faces in self.links:
+            pose = poses[name]
+            for face, rgba in link_faces:
+                world = face @ pose[:3, :3].T + pose[:3, 3]
+                faces.append(world)
+                colors.append(_shade(rgba, _normal(world)))
+        for face in self.box_faces:
+            world = face @ rotation.T + com
+            faces.append(world)
+            colors.append(_shade(BOX_RGBA, _normal(world)))
+        self.bodies.set_verts(faces)
+        self.bodies.set_facecolor(colors)
+        tip = poses[self.tip_link][:3, 3]
+        self.rope.set_data_3d([tip[0], hook[0]], [tip[1], hook[1]], [tip[2], hook[2]])
+        if self.four_slings:
+            self.slings.set_segments([[hook, com + rotation @ c] for c in self.corners])
+        segments = np.stack([trail[:-1], trail[1:]], axis=1) if len(trail) > 1 \
+            else np.zeros((0, 2, 3))
+        alpha = np.linspace(0.05, 0.9, len(segments)) if len(segments) else np.zeros(0)
+        self.trail.set_segments(list(segments))
+        self.trail.set_color([(0.85, 0.15, 0.1, a) for a in alpha])
+        cx, cy = _centre(np.vstack(faces))
+        self.ax.set_xlim(cx - self.half, cx + self.half)
+        self.ax.set_ylim(cy - self.half, cy + self.half)
+        self.ax.set_zlim(self.z_low, self.z_high)
+        self.ax.view_init(elev=22.0, azim=math.degrees(slew_rad) - 60.0)
+        self.title.set_text(title)
+
+    def rgb(self) -> npt.NDArray[np.uint8]:
+        """The frame drawn last as an RGB image (height, width, 3)."""
+        self.canvas.draw()
+        return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()
+
+
+BOX_RGBA = (0.2, 0.4, 0.85, 1.0)
+"""The load box's colour."""
+
+
+def _centre(points: Vec) -> Vec:
+    return 0.5 * (points[:, :2].min(axis=0) + points[:, :2].max(axis=0))
+
+
 def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, *, fps: int,
             speed: float, gif: bool, ffmpeg: str | None, figure_in: tuple[float, float],
             dpi: int, progress: bool) -> None:
     import matplotlib
     from matplotlib.animation import FFMpegWriter
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.ticker import MaxNLocator
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
     from tqdm import tqdm
 
-    fk = ForwardKinematics(run.description)
-    links = [(link.name, [(face, vis.rgba) for vis in link.visuals
-                          for face in _visual_faces(vis)])
-             for link in run.description.links if link.visuals]
-    box_faces = _box_faces(run.box_m)
-    box_rgba = (0.2, 0.4, 0.85, 1.0)
-    tip_link = next(j.child for j in run.description.joints if j.child.endswith('boom_tip'))
-    corners = np.array([[sx * run.box_m[0] / 2, sy * run.box_m[1] / 2, run.box_m[2] / 2]
-                        for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
-
-    def crane_points(k: int) -> Vec:
-        poses = fk.link_poses(run.positions[k])
-        return np.concatenate([face @ poses[name][:3, :3].T + poses[name][:3, 3]
-                               for name, link_faces in links for face, _ in link_faces])
-
-    def centre(points: Vec) -> Vec:
-        return 0.5 * (points[:, :2].min(axis=0) + points[:, :2].max(axis=0))
-
+    drawer = FrameDrawer(run.description, run.box_m, run.four_slings, 1.0, 0.0, 1.0,
+                         figure_in, dpi)
     # The view follows the load and the crane in x and y (centred on the box around both), the
     # ground at its floor, on one scale in x, y, z, large enough to hold them at every
     # (sampled) step.
@@ -341,35 +431,15 @@ def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, 
     z_low = min(0.0, float(run.com[:, 2].min()) - max(run.box_m))
     half, z_high = 0.0, 0.0
     for k in sample:
-        points = np.vstack([crane_points(int(k)), run.com[k] - max(run.box_m),
-                            run.com[k] + max(run.box_m)])
-        half = max(half, float(np.abs(points[:, :2] - centre(points)).max()))
+        points = np.vstack([drawer.crane_points(run.positions[int(k)]),
+                            run.com[k] - max(run.box_m), run.com[k] + max(run.box_m)])
+        half = max(half, float(np.abs(points[:, :2] - _centre(points)).max()))
         z_high = max(z_high, float(points[:, 2].max()))
     half *= 1.05
     z_high += 0.05 * (z_high - z_low)
-
-    fig = Figure(figsize=figure_in, dpi=dpi)
-    FigureCanvasAgg(fig)
-    ax: Any = fig.add_axes((0.04, 0.03, 0.94, 0.90), projection='3d')   # an Axes3D
-    ax.set_box_aspect((2 * half, 2 * half, z_high - z_low), zoom=1.0)
-    ax.computed_zorder = False
-    ax.zaxis.set_pane_color((0.80, 0.85, 0.78, 1.0))   # the floor: the ground, or below it
-    ax.set_xlabel('x, m', labelpad=0)
-    ax.set_ylabel('y, m', labelpad=0)
-    ax.set_zlabel('z, m', labelpad=0)
-    ax.tick_params(labelsize=7, pad=0)
-    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):   # few ticks: axis text is most of a frame
-        axis.set_major_locator(MaxNLocator(4))
-    trail = Line3DCollection([], linewidths=1.5, zorder=1)
-    bodies = Poly3DCollection([], edgecolor=(0.15, 0.15, 0.15, 0.35), linewidths=0.3,
-                              zorder=2)
-    ax.add_collection3d(trail, autolim=False)
-    ax.add_collection3d(bodies, autolim=False)
-    rope: Any
-    (rope,) = ax.plot([], [], [], color='black', linewidth=1.0, zorder=3)
-    slings = Line3DCollection([], colors='black', linewidths=0.7, zorder=3)
-    ax.add_collection3d(slings, autolim=False)
-    title = fig.text(0.02, 0.95, '', fontsize=10, family='monospace')
+    drawer.half, drawer.z_low, drawer.z_high = half, z_low, z_high
+    drawer.ax.set_box_aspect((2 * half, 2 * half, z_high - z_low), zoom=1.0)
+    fig = drawer.fig
 
     writer: Any
     if gif:
@@ -382,38 +452,8 @@ def _render(run: BagRun, rows: npt.NDArray[np.int64], frame_t: Vec, path: Path, 
     writer.setup(fig, str(path), dpi)
     for frame, (k, t) in enumerate(tqdm(list(zip(rows, frame_t)), desc='animate',
                                         unit='frame', disable=not progress, mininterval=1.0)):
-        poses = fk.link_poses(run.positions[k])
-        faces, colors = [], []
-        for name, link_faces in links:
-            pose = poses[name]
-            for face, rgba in link_faces:
-                world = face @ pose[:3, :3].T + pose[:3, 3]
-                faces.append(world)
-                colors.append(_shade(rgba, _normal(world)))
-        rot, com = run.rotation[k], run.com[k]
-        for face in box_faces:
-            world = face @ rot.T + com
-            faces.append(world)
-            colors.append(_shade(box_rgba, _normal(world)))
-        bodies.set_verts(faces)
-        bodies.set_facecolor(colors)
-        tip = poses[tip_link][:3, 3]
-        hook = run.hook[k]
-        rope.set_data_3d([tip[0], hook[0]], [tip[1], hook[1]], [tip[2], hook[2]])
-        if run.four_slings:
-            slings.set_segments([[hook, com + rot @ c] for c in corners])
-        first = max(0, k - trail_steps)
-        path_pts = run.hook[first:k + 1]
-        segments = np.stack([path_pts[:-1], path_pts[1:]], axis=1) if len(path_pts) > 1 \
-            else np.zeros((0, 2, 3))
-        alpha = np.linspace(0.05, 0.9, len(segments)) if len(segments) else np.zeros(0)
-        trail.set_segments(list(segments))
-        trail.set_color([(0.85, 0.15, 0.1, a) for a in alpha])
-        cx, cy = centre(np.vstack(faces))
-        ax.set_xlim(cx - half, cx + half)
-        ax.set_ylim(cy - half, cy + half)
-        ax.set_zlim(z_low, z_high)
-        ax.view_init(elev=22.0, azim=math.degrees(run.slew[k]) - 60.0)
-        title.set_text(f't = {t:5.1f} s   x{speed:g}   frame {frame + 1}/{len(rows)}')
+        drawer.draw(run.positions[k], run.com[k], run.rotation[k], run.hook[k],
+                    float(run.slew[k]), run.hook[max(0, k - trail_steps):k + 1],
+                    f't = {t:5.1f} s   x{speed:g}   frame {frame + 1}/{len(rows)}')
         writer.grab_frame()
     writer.finish()

@@ -270,8 +270,11 @@ def test_an_action_on_some_actuators_holds_the_others_still() -> None:
         env.step(np.zeros(4))
     with pytest.raises(EnvArgumentError, match="actuators = \\['hoist'\\]"):
         CraneSwayEnv(actuators=['hoist'])
-    with pytest.raises(EnvArgumentError, match='commands all four'):
-        ControllerPolicy('feedback').reset(env)
+    # A controller on it is built with the held actuators' max_rate at 0 (test_env_api.py).
+    policy = ControllerPolicy('feedback')
+    env.reset(seed=0)
+    policy.reset(env)
+    assert np.asarray(policy(None)).shape == (1,)
 
 
 def test_a_rate_jump_ramps_at_max_accel_as_in_the_stepper() -> None:
