@@ -27,7 +27,7 @@ from crane_sim.envs.env import CraneSwayEnv
 from crane_sim.envs.errors import EnvArgumentError
 from crane_sim.errors import CraneSimError
 from crane_sim.model.enums import InputShaper
-from crane_sim.model.schema import ACTUATORS, SHAPERS
+from crane_sim.model.schema import SHAPERS
 from crane_sim.model.shaping import shape_cycle
 
 Vec = npt.NDArray[np.float64]

@@ -131,7 +131,7 @@ def test_vector_info_has_what_the_single_info_has() -> None:
     assert many['sway_amplitude_rad'][0] == one['sway_amplitude_rad']
 
 
-MY_PD = '''
+MY_PD = """
 import numpy as np
 
 
@@ -143,7 +143,7 @@ class PD:
         rates = np.array(m.reference_next.rate)
         rates[0] += self.kp * m.sway[1]
         return rates
-'''
+"""
 
 
 def test_a_users_controller_is_a_policy_by_module_attribute(tmp_path, monkeypatch) -> None:
