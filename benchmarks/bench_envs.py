@@ -1,6 +1,7 @@
 """Benchmark of the Gymnasium environments (crane_sim.envs): prints figures, asserts nothing.
 
     python benchmarks/bench_envs.py [--steps 20000] [--num-envs 256] [--skip-ros] [--ros-sim-s 10]
+    python benchmarks/bench_envs.py --accuracy    (the accuracy table of docs/envs.md only)
 
 For the particle, the rigid body (full coupling) and four slings, at 50 Hz control with the
 substeps the environment chooses (stable, hook within 1 mm of the adaptive run):
@@ -111,6 +112,18 @@ def vector(name: str, num_envs: int, calls: int) -> tuple[float, float]:
     return calls * num_envs / wall, calls * num_envs / cpu
 
 
+def accuracy() -> None:
+    """The table of docs/envs.md: per model the substeps the environment chooses and the
+    hook's largest distance from the adaptive run over the slew task's reference episode."""
+    import crane_sim.envs  # noqa: F401
+    from crane_sim.envs.env import CraneSwayEnv
+    print('| model | substeps | hook error |')
+    print('|---|---|---|')
+    for name, (paths, overrides) in CONFIGS.items():
+        setup = CraneSwayEnv(params=paths, overrides=overrides).setup
+        print(f'| {name} | {setup.substeps} | {setup.hook_error_m * 1e3:.4f} mm |')
+
+
 def ros_graph(sim_s: float) -> float:
     sys.path.insert(0, str(REPO / 'benchmarks'))
     from bench_nodes import lockstep_free
@@ -123,7 +136,12 @@ def main() -> None:
     parser.add_argument('--num-envs', type=int, default=256)
     parser.add_argument('--skip-ros', action='store_true')
     parser.add_argument('--ros-sim-s', type=float, default=10.0)
+    parser.add_argument('--accuracy', action='store_true',
+                        help='print the accuracy table only (a few seconds)')
     args = parser.parse_args()
+    if args.accuracy:
+        accuracy()
+        return
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     print(f'load average at the start: {_loadavg()}; pinned to one core')
     calls = max(4, args.steps // args.num_envs * 4)

@@ -36,6 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crane_sim.errors import ParameterError
+from crane_sim.model.enums import HookDepth
 from crane_sim.model.params import DutyCycle, DynamicsParams, Pulse
 from crane_sim.model.profiles import NS, to_ns
 from crane_sim.model.registry import initial_hook, parameter_vector
@@ -189,7 +190,7 @@ def _pulse(travel: float, speed: float, ramp: float) -> tuple[Pulse, ...]:
 def rest_hook(params: DynamicsParams, q: tuple[float, float, float, float]) -> Vec:
     """Where the hook hangs at rest below the tip at actuator positions q (3,), m."""
     rest = dataclasses.replace(params, q0=q, initial=dataclasses.replace(
-        params.initial, eta_m=0.0, xi_m=0.0, hook_depth='static'))
+        params.initial, eta_m=0.0, xi_m=0.0, hook_depth=HookDepth.STATIC))
     hook, _ = initial_hook(rest, parameter_vector(rest))
     return hook
 
@@ -203,7 +204,7 @@ def draw(s: TaskSettings, params: DynamicsParams, rng: np.random.Generator) -> E
     q0 = (params.q0[0], params.q0[1], params.q0[2], length)
     offset = length * math.sin(sway)
     initial = dataclasses.replace(params.initial, eta_m=offset * math.cos(heading),
-                                  xi_m=offset * math.sin(heading), hook_depth='static',
+                                  xi_m=offset * math.sin(heading), hook_depth=HookDepth.STATIC,
                                   hook_velocity_m_per_s=(0.0, 0.0, 0.0))
     overrides: dict[str, Any] = {
         'crane.initial_rope_length_m': length, 'initial_load.eta_m': initial.eta_m,

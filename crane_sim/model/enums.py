@@ -133,3 +133,54 @@ STATUS_TEXT: dict[int, str] = {
     Status.FAIL_STEP_SIZE: 'the adaptive step size fell below its floor',
     Status.FAIL_MAX_STEPS: 'the adaptive integrator took more steps than allowed',
 }
+
+
+def typed_fields(record: object) -> None:
+    """Make a frozen parameter record's choice fields members of their enum, at construction
+    (its __post_init__): a field annotated with a Choice takes its member, the member's text
+    ('full') or its value, converted; a field annotated with another record class must hold
+    one. So dataclasses.replace(load, coupling='full') gives Coupling.FULL, never the text.
+
+    Raises:
+        ParameterError: a value that is no member's text or value, or a record of another
+            kind, naming the record's field, the value and what is allowed.
+    """
+    from crane_sim.errors import ParameterError
+    owner = type(record)
+    for name, kind in _choice_fields(owner):
+        value = getattr(record, name)
+        if isinstance(value, kind):
+            continue
+        where = f'{owner.__name__}.{name} = {value!r}'
+        if not isinstance(kind, type) or not issubclass(kind, Choice):
+            raise ParameterError(f'{where}: not a {kind.__name__}; allowed: a {kind.__name__}')
+        allowed = ', '.join(repr(m.text) for m in kind)
+        try:
+            if isinstance(value, str):
+                member = kind.from_text(value)
+            elif isinstance(value, int) and not isinstance(value, bool):
+                member = kind(value)
+            else:
+                raise ValueError(value)
+        except ValueError:
+            raise ParameterError(f'{where}: no {kind.__name__}; allowed: {kind.__name__} '
+                                 f'members or their text, one of {allowed}') from None
+        object.__setattr__(record, name, member)
+
+
+_FIELDS: dict[type, tuple[tuple[str, type], ...]] = {}
+
+
+def _choice_fields(owner: type) -> tuple[tuple[str, type], ...]:
+    """The fields of a dataclass annotated with a Choice or with another dataclass (cached)."""
+    found = _FIELDS.get(owner)
+    if found is None:
+        import dataclasses
+        import typing
+        hints = typing.get_type_hints(owner)
+        found = tuple((f.name, hints[f.name]) for f in dataclasses.fields(owner)
+                      if isinstance(hints.get(f.name), type) and (
+                          issubclass(hints[f.name], Choice)
+                          or dataclasses.is_dataclass(hints[f.name])))
+        _FIELDS[owner] = found
+    return found

@@ -24,6 +24,7 @@ from crane_sim.model.enums import (
     Orientation,
     RopeModel,
     Suspension,
+    typed_fields,
 )
 from crane_sim.model.loads import four_slings
 from crane_sim.model.schema import ACTUATORS
@@ -92,6 +93,9 @@ class RopeParams:
     damping_n_s_per_m: float
     constraint_stabilisation_rad_per_s: float
 
+    def __post_init__(self) -> None:
+        typed_fields(self)
+
 
 @dataclass(frozen=True)
 class LoadParams:
@@ -103,6 +107,9 @@ class LoadParams:
     mass_kg: float
     size_m: tuple[float, float, float]
     min_cos_theta: float
+
+    def __post_init__(self) -> None:
+        typed_fields(self)
 
     def inertia_centre(self) -> Vec:
         """J_C (kg m^2), 3x3, about the centre of mass in the body frame."""
@@ -133,6 +140,9 @@ class InitialLoad:
     bryant_angles_rad: tuple[float, float, float]
     angular_velocity_rad_per_s: tuple[float, float, float]
 
+    def __post_init__(self) -> None:
+        typed_fields(self)
+
 
 @dataclass(frozen=True)
 class DynamicsParams:
@@ -155,6 +165,9 @@ class DynamicsParams:
     suspension: four_slings.SlingParams = four_slings.SlingParams()
     wind: WindParams = WindParams()
     torsion: TorsionParams = TorsionParams()
+
+    def __post_init__(self) -> None:
+        typed_fields(self)
 
     @property
     def step_ns(self) -> int:

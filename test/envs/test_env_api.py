@@ -175,3 +175,37 @@ def test_the_env_imports_no_matplotlib_until_it_renders() -> None:
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          timeout=600, check=True)
     assert out.stdout.strip() == 'False'
+
+
+def test_the_accuracy_table_of_the_docs_is_what_the_benchmark_prints() -> None:
+    repo = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, str(repo / 'benchmarks' / 'bench_envs.py'),
+                          '--accuracy'], capture_output=True, text=True, timeout=600,
+                         check=True).stdout
+    printed = {row.split(' | ')[0].strip('| '): row.split(' | ')[1:] for row in
+               out.splitlines() if row.startswith('| ') and 'mm' in row}
+    docs = (repo / 'docs' / 'envs.md').read_text()
+    table = docs[docs.index('| model | substeps | hook'):].split('\n\n')[0].splitlines()[2:]
+    quoted = {}
+    for row in table:
+        cells = [c.strip() for c in row.strip('|').split('|')]
+        name = 'four slings' if cells[0].startswith('four slings') else \
+            'rigid body' if cells[0].startswith('rigid body') else cells[0]
+        quoted[name] = (cells[1].split()[0], cells[2])
+    assert set(quoted) == set(printed) == {'particle', 'rigid body', 'four slings'}
+    for name, (substeps, error) in quoted.items():
+        assert printed[name][0].strip() == substeps
+        assert printed[name][1].strip(' |') == error, (name, printed[name], error)
+
+
+def test_an_episode_starts_on_the_ropes_static_stretch() -> None:
+    # hook_depth static: the rope stretched by the load's weight (m g / k for the particle at
+    # rest below the tip; here with up to 2 deg of sway: cos 2 deg = 0.9994 of it), so no
+    # axial rope oscillation starts. Within 1e-3 of m g / k.
+    env = CraneSwayEnv(overrides={'load.model': 'particle'})
+    env.reset(seed=0)
+    params = env.setup.params
+    from crane_sim.model import kernels as kn
+    stretch = env.row[kn.OUTPUT_COLUMNS.index('stretch')]
+    weight = params.load.mass_kg * params.gravity_m_per_s2 / params.rope.stiffness_n_per_m
+    assert stretch == pytest.approx(weight, rel=1e-3)

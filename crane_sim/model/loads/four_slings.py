@@ -28,6 +28,7 @@ from crane_sim.model.enums import (
     Orientation,
     RopeModel,
     Suspension,
+    typed_fields,
 )
 from crane_sim.model.forces import point_mass_rates, slung_wrench
 from crane_sim.model.layout import Layout
@@ -79,6 +80,9 @@ class SlingParams:
     stiffness_n_per_m: float = 1.0e5
     damping_n_s_per_m: float = 200.0
     length_m: float = 0.60
+
+    def __post_init__(self) -> None:
+        typed_fields(self)
 
     def corners(self, size_m: tuple[float, float, float]) -> Vec:
         """r_1..r_4 (4, 3), m, in the body frame."""
