@@ -226,7 +226,8 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         task: one of tasks.TASKS.
         task_options: TaskSettings' fields over the task's defaults.
         overrides: crane_dynamics parameters (dotted names) applied last.
-        action: one of ACTIONS.
+        action: one of ACTIONS; default 'normalized' (a Box of [-1, 1], as RL libraries
+            expect: docs/envs.md says why).
         substeps: RK4 substeps per control period; None: the fewest that are stable and keep
             the hook within batch.HOOK_ACCURACY_M of the adaptive run.
         record: a folder to write every episode into as a bag (crane_sim.envs.recording).
@@ -238,7 +239,7 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
 
     def __init__(self, params: Any = None, task: str = 'slew',
                  task_options: dict[str, Any] | None = None,
-                 overrides: dict[str, Any] | None = None, action: str = 'rate',
+                 overrides: dict[str, Any] | None = None, action: str = 'normalized',
                  substeps: int | None = None, record: str | Path | None = None,
                  actuators: Any = None, render_mode: str | None = None) -> None:
         _check_render_mode(render_mode)
@@ -343,7 +344,7 @@ class CraneSwayVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, params: Any = None, task: str = 'slew',
                  task_options: dict[str, Any] | None = None,
-                 overrides: dict[str, Any] | None = None, action: str = 'rate',
+                 overrides: dict[str, Any] | None = None, action: str = 'normalized',
                  substeps: int | None = None, actuators: Any = None,
                  render_mode: str | None = None) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:

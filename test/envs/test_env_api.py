@@ -209,3 +209,24 @@ def test_an_episode_starts_on_the_ropes_static_stretch() -> None:
     stretch = env.row[kn.OUTPUT_COLUMNS.index('stretch')]
     weight = params.load.mass_kg * params.gravity_m_per_s2 / params.rope.stiffness_n_per_m
     assert stretch == pytest.approx(weight, rel=1e-3)
+
+
+def test_the_default_action_box_is_the_one_stable_baselines3_asks_for() -> None:
+    # Stable-Baselines3's check_env (stable_baselines3/common/env_checker.py) warns for a Box
+    # action space unless low == -1 and high == 1 everywhere (symmetric and normalised); its
+    # condition, as it writes it:
+    for task in ('slew', 'transfer', 'hold_in_gust'):
+        space = CraneSwayEnv(task=task).action_space
+        assert not (np.any(np.abs(space.low) != np.abs(space.high))
+                    or np.any(space.low != -1) or np.any(space.high != 1))
+    rate = CraneSwayEnv(action='rate')
+    assert np.allclose(rate.action_space.high, rate.setup.max_rates)
+    # The same step either way: the normalised action times max_rate.* is the rate.
+    a, b = CraneSwayEnv(), CraneSwayEnv(action='rate')
+    a.reset(seed=2)
+    b.reset(seed=2)
+    for _ in range(10):
+        fraction = np.array([0.5, -0.25, 0.1, 0.2], dtype=np.float32)
+        obs_a, *_ = a.step(fraction)
+        obs_b, *_ = b.step((fraction * b.setup.max_rates).astype(np.float32))
+    assert np.allclose(obs_a, obs_b, rtol=0, atol=1e-6)

@@ -123,7 +123,7 @@ def test_episode_equals_the_offline_closed_loop_bit_for_bit(task: str, tmp_path,
     """The feedback policy in the environment against crane_sim.control.loop.closed_loop (the
     run of `crane-sim simulate --commander feedback`) on the episode's crane and reference;
     then the episode recorded as a bag scores as the offline run."""
-    env = CraneSwayEnv(task=task, substeps=2, record=tmp_path / 'bags')
+    env = CraneSwayEnv(task=task, substeps=2, record=tmp_path / 'bags', action='rate')
     policy = ControllerPolicy('feedback')
     env.reset(seed=3)
     policy.reset(env)
@@ -224,7 +224,7 @@ def test_bad_arguments_raise_gymnasium_errors_that_say_what_is_wrong(tmp_path) -
         CraneSwayEnv(params=[tmp_path / 'no_such.yaml'])
     with pytest.raises(gym.error.Error, match=r'substeps = 0'):
         CraneSwayEnv(substeps=0)
-    env = CraneSwayEnv()
+    env = CraneSwayEnv(action='rate')
     with pytest.raises(gym.error.ResetNeeded):
         env.step(np.zeros(4))
     env.reset(seed=0)
@@ -281,7 +281,7 @@ def test_a_rate_jump_ramps_at_max_accel_as_in_the_stepper() -> None:
     # The vector kernel limits each drive as drives.limit_rate does in CraneSimulator.step:
     # from rest, the slew's largest action (0.5 rad/s) is reached at 1 rad/s^2, 0.02 rad/s
     # a 20 ms step; the model's slew rate then equals the observation's, to the bit.
-    env = CraneSwayEnv(overrides={'max_accel.slew_rad_per_s2': 1.0})
+    env = CraneSwayEnv(overrides={'max_accel.slew_rad_per_s2': 1.0}, action='rate')
     env.reset(seed=3)
     seen = []
     for _ in range(30):
