@@ -376,7 +376,9 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
                     _check_recorder(msg, sim_now[0])
                 for own in msg.status:
                     if own.name == CONTROLLER_NODE and own.level[0] == ERROR:
-                        raise LaunchError(f'the controller failed: {own.message}')
+                        raise LaunchError(
+                            f'the controller failed: {own.message} (traceback: '
+                            f"{logs / (CONTROLLER_NODE + '.log')})")
                 status = next((s for s in msg.status if s.name == CRANE_STATUS), None)
                 if status is None:
                     continue

@@ -21,6 +21,7 @@ antisway_demo.yaml [-p controller:=feedback]
 """
 from __future__ import annotations
 
+import traceback
 from typing import Any
 
 import numpy as np
@@ -158,6 +159,8 @@ class AntiswayController(Node):
         except ControllerError as err:
             self.failure = f'{err}; holding: no more commands'
             self.get_logger().error(self.failure)
+            # The controller's own frames, for whoever reads the node's log.
+            self.get_logger().error(''.join(traceback.format_exception(err)).rstrip())
             report = conversions.build(DiagnosticArray, {
                 'header': {'stamp': contract.stamp(t), 'frame_id': ''},
                 'status': [{'level': contract.DIAGNOSTIC_ERROR, 'name': CONTROLLER_NODE,

@@ -121,8 +121,11 @@ def test_a_controller_returning_nan_stops_the_ros_run_with_the_reason(in_domain,
     text = str(caught.value)
     assert "the controller failed: controller 'user_controllers:Broken' returned slew " \
            'rate nan at t = 1.000 s' in text, text
-    log = (tmp_path / 'run' / 'logs' / 'antisway_controller.log').read_text()
+    log_path = tmp_path / 'run' / 'logs' / 'antisway_controller.log'
+    assert f'(traceback: {log_path})' in text
+    log = log_path.read_text()
     assert 'holding: no more commands' in log
+    assert 'Traceback (most recent call last)' in log and 'in checked_command' in log
 
 
 def test_another_commander_stops_the_node_naming_it(ros_env, tmp_path):
