@@ -145,9 +145,16 @@ class Setup:
         k = len(self.indices)
         shape = (k,) if n == 0 else (n, k)
         try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise gym.error.InvalidAction(f'{ENV_ID}: action {actions!r}: not numbers') from err
+            given = np.asarray(actions)
+        except (TypeError, ValueError) as err:    # a ragged nesting
+            raise gym.error.InvalidAction(f'{ENV_ID}: action {actions!r}: not an array of '
+                                          f'numbers; allowed: shape {shape}') from err
+        if given.dtype.kind not in 'iuf':
+            # bool, complex (its imaginary part would be dropped), text, objects: no rates
+            raise gym.error.InvalidAction(
+                f'{ENV_ID}: action {actions!r}: of dtype {given.dtype}, not real numbers; '
+                f'allowed: floats (or integers) of shape {shape}')
+        a = np.asarray(given, dtype=np.float64)
         if a.shape != shape:
             raise gym.error.InvalidAction(
                 f'{ENV_ID}: action of shape {a.shape}; allowed: shape {shape} '
@@ -368,6 +375,12 @@ class CraneSwayVectorEnv(VectorEnv):
               options: dict[str, Any] | None = None) -> tuple[npt.NDArray[np.float32],
                                                              dict[str, Any]]:
         task = self.setup.episode_task(options)
+        if not (seed is None or isinstance(seed, int) or (
+                isinstance(seed, (list, tuple)) and all(
+                    s is None or isinstance(s, int) for s in seed))):
+            raise EnvArgumentError(f'{ENV_ID}: seed = {seed!r}; allowed: None, an integer >= 0 '
+                                   '(sub-environment i gets seed + i), or a list of one '
+                                   'integer or None per sub-environment')
         seeds = ([None] * self.num_envs if seed is None else
                  [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else
                  list(seed))

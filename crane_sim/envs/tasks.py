@@ -98,7 +98,7 @@ def task_settings(name: str, options: dict[str, Any] | None, params: DynamicsPar
         default = getattr(TaskSettings, key)
         if isinstance(default, tuple):
             try:
-                values[key] = tuple(float(x) for x in value)
+                values[key] = tuple(float(x) + 0.0 for x in value)   # -0.0: 0.0
             except (TypeError, ValueError):
                 values[key] = None
             if values[key] is None or len(values[key]) != len(default):
@@ -106,7 +106,7 @@ def task_settings(name: str, options: dict[str, Any] | None, params: DynamicsPar
                                      f'{len(default)} numbers')
         else:
             try:
-                values[key] = float(value)
+                values[key] = float(value) + 0.0     # -0.0 as 0.0 (numpy's draws)
             except (TypeError, ValueError) as err:
                 raise ParameterError(f'{where}: task_options {key} = {value!r}: not a '
                                      'number') from err

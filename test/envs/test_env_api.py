@@ -230,3 +230,16 @@ def test_the_default_action_box_is_the_one_stable_baselines3_asks_for() -> None:
         obs_a, *_ = a.step(fraction)
         obs_b, *_ = b.step((fraction * b.setup.max_rates).astype(np.float32))
     assert np.allclose(obs_a, obs_b, rtol=0, atol=1e-6)
+
+
+def test_odd_values_the_generated_sequences_found() -> None:
+    # initial_sway_deg = -0.0 passed the check (-0.0 >= 0) and numpy's uniform(0, -0.0) then
+    # raised "high - low < 0" deep inside reset; a complex action lost its imaginary part.
+    env = CraneSwayEnv()
+    env.reset(seed=0, options={'initial_sway_deg': -0.0})
+    assert env.episode.params.initial.eta_m == 0.0
+    for bad in (np.zeros(4, dtype=np.complex128), np.zeros(4, dtype=bool), [[0.0], [0.0, 0.0]]):
+        with pytest.raises(gym.error.InvalidAction, match='allowed: '):
+            env.step(bad)
+    with pytest.raises(EnvArgumentError, match="seed = 'x'; allowed: None, an integer"):
+        CraneSwayVectorEnv(2).reset(seed='x')
