@@ -267,7 +267,8 @@ def format_scores(source: str, scores: list[WindowScore],
         share = ''
         if raw is not None:
             other = raw_of.get(w.label)
-            share = f'{_share(w.residual_sway_deg, other and other.residual_sway_deg):>8} '
+            base = other.residual_sway_deg if other else None
+            share = f'{_share(w.residual_sway_deg, base):>8} '
         lines.append(
             f'{w.label:<14}{w.start_s:7.2f}{w.stop_s:7.2f}{_f(w.arrival_s, ".2f"):>7}'
             f'{w.end_s:7.2f} {_f(w.peak_sway_deg, ".3f"):>7} '
@@ -314,7 +315,8 @@ def format_side_by_side(reports: list[tuple[str, list[WindowScore]]],
             share = ''
             if raw is not None:
                 other = raw_of.get(label)
-                share = f' ({_share(w.residual_sway_deg, other and other.residual_sway_deg)})'
+                base = other.residual_sway_deg if other else None
+                share = f' ({_share(w.residual_sway_deg, base)})'
             cells.append(f' | {_f(w.residual_sway_deg, ".3f") + share + ", "}'
                          f'{_f(w.peak_sway_deg, ".2f")}, {_f(w.penalty_s, ".2f"):<6}'.ljust(33))
         lines.append(f'{label:<14}' + ''.join(cells))
