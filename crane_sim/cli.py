@@ -9,7 +9,7 @@
     crane-sim plot BAG --output DIR [--params FILES] [-p NAME:=VALUE]
     crane-sim metrics BAG_OR_RUN [--json FILE] [--threshold-deg 1] [--window START:END ...]
         [--at-rest FRACTION] [--params FILES] [-p NAME:=VALUE]
-    crane-sim score BAG_OR_RUN [--json FILE] [--params PARAMS.yaml ...]
+    crane-sim score BAG_OR_RUN [...] [--raw BAG_OR_RUN] [--json FILE] [--params PARAMS.yaml ...]
     crane-sim urdf PARAMS.yaml [...] [-p NAME:=VALUE]
     crane-sim animate BAG --output FILE.mp4|FILE.gif [--speed X] [--fps N]
     crane-sim sweep STUDY.yaml --output DIR [--scheduler ADDRESS] [--workers N] [--batch RUNS]
@@ -30,6 +30,7 @@ import shutil
 import signal
 import sys
 import time
+import traceback
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -145,12 +146,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                            method=args.method, progress=_progress('simulate'),
                            segments=command.segments)
         else:
-            from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
-            settings = controller_settings(args.params, _overrides(args.controller_param))
+            from crane_sim.control.loop import ControllerRunError, closed_loop
             try:
-                run = closed_loop(scenario, settings, name=command.controller,
+                run = closed_loop(scenario, command.settings, name=command.controller,
                                   duration_s=command.duration_s,
-                                  progress=_progress('simulate'))
+                                  progress=_progress('simulate'), controller=command.built)
             except ControllerRunError as err:
                 run, stopped = err.trajectory, err
     output.mkdir(parents=True, exist_ok=True)
@@ -162,7 +162,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
     if stopped is not None:
         print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
-        print(f'crane-sim: the run stopped: {stopped}', file=sys.stderr)
+        log = _write_traceback(stopped, output / RUN_LOG)
+        print(f'crane-sim: the run stopped: {stopped} (traceback: {log})', file=sys.stderr)
+        if args.debug:
+            traceback.print_exception(stopped, file=sys.stderr)
         return 1
     good = _good_steps(run)
     print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
@@ -174,6 +177,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f'crane-sim: the run stopped early: {run.message}', file=sys.stderr)
         return 1
     return 0
+
+
+RUN_LOG = 'run.log'
+"""simulate's log in its --output folder: the traceback of a controller that stopped the run."""
+
+
+def _write_traceback(err: BaseException, path: Path) -> Path:
+    """Write err's traceback (its causes first: a user's controller's own frames) to path."""
+    path.write_text(''.join(traceback.format_exception(err)))
+    return path
 
 
 def _commanded(scenario: Any, args: argparse.Namespace) -> Any:
@@ -271,8 +284,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _shaper(args: argparse.Namespace) -> dict[str, Any]:
-    """--shaper as a control_profiles override ({} without it)."""
-    return {} if args.shaper is None else {'shaper': args.shaper}
+    """-s NAME:=VALUE and --shaper (last) as control_profiles overrides ({} without them)."""
+    given = _overrides(getattr(args, 'profiles_param', []))
+    return given | ({} if args.shaper is None else {'shaper': args.shaper})
 
 
 def _add_param(sub: argparse.ArgumentParser) -> None:
@@ -300,15 +314,26 @@ def cmd_trajectory(args: argparse.Namespace) -> int:
 
 def cmd_score(args: argparse.Namespace) -> int:
     """A controller's scores per motion of the reference motion and per gust
-    (crane_sim.report.score)."""
+    (crane_sim.report.score); with --raw, each residual's share of the raw run's; several runs
+    side by side."""
     from crane_sim.report import metrics, score
     if args.json:
         _output_file(args.json, '--json')
+    raw = None
+    if args.raw is not None:
+        raw_bags = metrics.find_bags(args.raw)
+        if len(raw_bags) != 1:
+            raise ParameterError(f'--raw {args.raw}: {len(raw_bags)} bags; allowed: one run')
+        raw = score.score_run(*score.run_from_bag(raw_bags[0], args.params))
     reports = []
-    for bag in metrics.find_bags(args.bag):
-        run, params, reference, given = score.run_from_bag(bag, args.params)
-        reports.append((str(bag), score.score_run(run, params, reference, given)))
-        print(score.format_scores(*reports[-1]))
+    for given in args.bag:
+        for bag in metrics.find_bags(given):
+            run, params, reference, parameters = score.run_from_bag(bag, args.params)
+            reports.append((str(bag), score.score_run(run, params, reference, parameters)))
+            print(score.format_scores(*reports[-1], raw=raw))
+            print()
+    if len(reports) > 1:
+        print(score.format_side_by_side(reports, raw))
     if args.json:
         print(f'json: {score.write_scores_json(reports, args.json)}')
     return 0
@@ -513,6 +538,9 @@ def parser() -> argparse.ArgumentParser:
                      help='with --commands: hold each row until the next (as an FMU holds its '
                      'inputs), instead of ramping to it')
     _add_shaper(sim)
+    sim.add_argument('-s', dest='profiles_param', action='append', default=[],
+                     metavar='NAME:=VALUE', help='override a control_profiles parameter (the '
+                     'duty cycle and its shaper: -s tuning_rope_length_factor:=2.0)')
     sim.add_argument('-c', dest='controller_param', action='append', default=[],
                      metavar='NAME:=VALUE', help='override an antisway_controller parameter')
     sim.set_defaults(func=cmd_simulate)
@@ -597,8 +625,12 @@ def parser() -> argparse.ArgumentParser:
                      '(default 0: only a zero rate)')
     met.set_defaults(func=cmd_metrics)
     sco = sub.add_parser('score', help="a controller's scores per motion and per gust")
-    sco.add_argument('bag', type=Path, metavar='BAG_OR_RUN',
-                     help='a bag, a run output folder (holding bag/), or a folder of bags')
+    sco.add_argument('bag', type=Path, metavar='BAG_OR_RUN', nargs='+',
+                     help='a bag, a run output folder (holding bag/), or a folder of bags; '
+                     'several: also side by side')
+    sco.add_argument('--raw', type=Path, metavar='BAG_OR_RUN',
+                     help='the raw run of the same reference (--commander profiles, no '
+                     "shaper): each residual's share of its residual")
     sco.add_argument('--json', type=Path, help='also write the scores as JSON')
     sco.add_argument('--params', nargs='+', type=Path,
                      help='params files of the run (default: those stored in the bag)')
@@ -646,6 +678,11 @@ def parser() -> argparse.ArgumentParser:
                        'config/paper_cycle.yaml)')
     cosim.add_argument('--duration', help='simulated time, s (default: the commander cycle)')
     cosim.set_defaults(func=cmd_cosim)
+    debug = "on an error, also print its traceback (a controller's own frames included)"
+    top.add_argument('--debug', action='store_true', help=debug)
+    for command in sub.choices.values():
+        command.add_argument('--debug', action='store_true', default=argparse.SUPPRESS,
+                             help=debug)
     return top
 
 
@@ -676,6 +713,8 @@ def main(argv: list[str] | None = None) -> int:
             return int(args.func(args))
     except CraneSimError as err:
         print(f'crane-sim: error: {err}', file=sys.stderr)
+        if args.debug:
+            traceback.print_exception(err, file=sys.stderr)
         return 2
     except OSError as err:
         # The output was checked first; this is a write the file system refused later (a

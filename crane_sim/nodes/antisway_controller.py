@@ -21,6 +21,7 @@ antisway_demo.yaml [-p controller:=feedback]
 """
 from __future__ import annotations
 
+import traceback
 from typing import Any
 
 import numpy as np
@@ -35,7 +36,7 @@ from sensor_msgs.msg import JointState
 
 from crane_sim import contract
 from crane_sim.control.interface import ControllerError, build_controller, checked_command
-from crane_sim.control.loop import control_setup
+from crane_sim.control.loop import control_setup, controller_specs
 from crane_sim.control.measurement import (
     CONTROLLER_NODE,
     Measurement,
@@ -74,11 +75,14 @@ class AntiswayController(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(CONTROLLER_NODE, **kwargs)
-        _ros.declare(self, schema.ANTISWAY_CONTROLLER)
+        # The controller named by the overrides may declare parameters of its own (NAME.PARAM).
+        named = _ros._override(self, 'controller')
+        specs = controller_specs({} if named is None else {'controller': named})
+        _ros.declare(self, specs)
         if 'use_sim_time' not in _ros._overrides(self):
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        flat = _ros.read(self, schema.ANTISWAY_CONTROLLER)
-        settings = schema.resolve(schema.ANTISWAY_CONTROLLER, flat, CONTROLLER_NODE)
+        flat = _ros.read(self, specs)
+        settings = schema.resolve(specs, flat, CONTROLLER_NODE)
         scenario = load_scenario(_ros.params_files(_ros.argv()))
         self.setup = control_setup(scenario, settings)
         self.name = settings.text('controller')
@@ -155,6 +159,8 @@ class AntiswayController(Node):
         except ControllerError as err:
             self.failure = f'{err}; holding: no more commands'
             self.get_logger().error(self.failure)
+            # The controller's own frames, for whoever reads the node's log.
+            self.get_logger().error(''.join(traceback.format_exception(err)).rstrip())
             report = conversions.build(DiagnosticArray, {
                 'header': {'stamp': contract.stamp(t), 'frame_id': ''},
                 'status': [{'level': contract.DIAGNOSTIC_ERROR, 'name': CONTROLLER_NODE,
