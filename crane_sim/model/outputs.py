@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from crane_sim.model import forces, wind
+from crane_sim.model import forces, outriggers, wind
 from crane_sim.model._jit import borrow, local, local_matrix, njit
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.equations import rotating
@@ -31,6 +31,7 @@ from crane_sim.model.rotations import (
 from crane_sim.model.vectors import (
     AUX,
     AUX_STRETCH,
+    AUX_TENSION,
     P_G,
     P_HOOK_MASS,
     P_JC,
@@ -79,7 +80,8 @@ CRANE_AND_LOAD = Layout(
 )
 """The columns every load model fills."""
 
-OUTPUTS = CRANE_AND_LOAD + four_slings.COLUMNS + wind.COLUMNS + forces.COLUMNS
+OUTPUTS = (CRANE_AND_LOAD + four_slings.COLUMNS + wind.COLUMNS + forces.COLUMNS
+           + outriggers.COLUMNS)
 """The output table's columns (docs/model.md section 7): names, units, widths; SI units and
 radians. Each load or force model declares its own columns (four_slings.COLUMNS,
 wind.COLUMNS, forces.COLUMNS); every reader takes positions from here by name. Actuator
@@ -89,7 +91,10 @@ rope's end: the hook block with four slings, else the hook-up point (hook_*); th
 are zero with a single rope; drag_* (on the load), block_drag_* and wind_* (the wind in effect)
 are zero with air drag off; rope_torque_* (the rope's torque on the load about the hook-up
 point) is zero without a torque model. Energy and angular momentum include the
-hook block."""
+hook block. The stability columns (outriggers.COLUMNS: pad forces, centre of pressure, margin,
+tipping load, utilisation) are zero with stability.outputs off; their parts' accelerations
+take q'' as its left limit at a breakpoint (the step ending there; at t = 0 the first
+step's)."""
 OUTPUT_COLUMNS = OUTPUTS.names()
 """The column names, in order (the CSV header after t_s)."""
 COLUMN: dict[str, int] = OUTPUTS.index()
@@ -114,6 +119,7 @@ C_ENERGY = OUTPUTS.offset('energy')
 C_MOMENTUM = OUTPUTS.offset('angular_momentum_z')
 C_BLOCK = OUTPUTS.offset('block')
 C_BLOCK_VEL = OUTPUTS.offset('block_vel')
+C_STABILITY = OUTPUTS.offset('pad_force')
 N_OUT = OUTPUTS.size
 MIRRORED = np.array([(OUTPUTS.offset(f.name), AUX.offset(f.name), f.width)
                      for f in OUTPUTS.fields if f.name in AUX], dtype=np.int64)
@@ -242,6 +248,12 @@ def _fill(t_out, states, auxes, seg_t, seg_q, seg_v, seg_a, p, table):
         for i in range(3):
             row[C_BLOCK + i] = row[C_HOOK + i]
             row[C_BLOCK_VEL + i] = row[C_HOOK_VEL + i]
+        if outriggers.stability_on(p):
+            if j > 0 and t == seg_t[j]:
+                # The left limit at a breakpoint: the acceleration of the step ending there.
+                for i in range(4):
+                    qdd[i] = seg_a[j - 1, i]
+            outriggers.fill(p, q, qd, qdd, kin, aux[AUX_TENSION], hook, row, C_STABILITY)
 
 
 @njit

@@ -26,6 +26,8 @@ from crane_sim.model.enums import (
     Suspension,
 )
 from crane_sim.model.loads import four_slings
+from crane_sim.model.outriggers import StabilityParams
+from crane_sim.model.outriggers import check as check_outriggers
 from crane_sim.model.schema import ACTUATORS
 from crane_sim.model.torsion import TorsionParams
 from crane_sim.model.torsion import check as check_torsion
@@ -155,6 +157,7 @@ class DynamicsParams:
     suspension: four_slings.SlingParams = four_slings.SlingParams()
     wind: WindParams = WindParams()
     torsion: TorsionParams = TorsionParams()
+    stability: StabilityParams = StabilityParams()
 
     @property
     def step_ns(self) -> int:
@@ -240,8 +243,21 @@ class DynamicsParams:
             stiffness_n_m_per_rad=v.num('rope.torsion_stiffness_n_m_per_rad'),
             damping_n_m_s_per_rad=v.num('rope.torsion_damping_n_m_s_per_rad'))
         check_torsion(torsion, load.model, suspension.kind)
+        stability = StabilityParams(
+            outputs=v.flag('stability.outputs'), pad_x_m=v.num('stability.pad_x_m'),
+            pad_y_m=v.num('stability.pad_y_m'),
+            carrier_mass_kg=v.num('stability.carrier_mass_kg'),
+            carrier_position_m=_vec3(v.vec('stability.carrier_position_m')),
+            superstructure_mass_kg=v.num('stability.superstructure_mass_kg'),
+            superstructure_position_m=_vec3(v.vec('stability.superstructure_position_m')),
+            boom_base_mass_kg=v.num('stability.boom_base_mass_kg'),
+            boom_fly_mass_kg=v.num('stability.boom_fly_mass_kg'),
+            luff_cylinder_mass_kg=v.num('stability.luff_cylinder_mass_kg'),
+            rated_fraction=v.num('stability.rated_fraction'),
+            limiter=v.flag('stability.limiter'), limit=v.num('stability.limit'),
+            hysteresis=v.num('stability.hysteresis'))
         params = cls(
-            suspension=suspension, wind=wind, torsion=torsion,
+            suspension=suspension, wind=wind, torsion=torsion, stability=stability,
             rate_hz=v.num('rate_hz'), substeps=v.integer('substeps'),
             gravity_m_per_s2=v.num('gravity_m_per_s2'),
             crane=crane, q0=q0,
@@ -258,7 +274,20 @@ class DynamicsParams:
             load=load, initial=initial,
             method=v.choice('integrator.method', Method), rtol=v.num('integrator.rtol'),
             atol=v.num('integrator.atol'))
+        check_stability(params)
         return params
+
+
+def check_stability(params: DynamicsParams) -> None:
+    """The stability parameters against the crane (outriggers.check).
+
+    Raises:
+        ParameterError: as outriggers.check.
+    """
+    crane = params.crane
+    check_outriggers(params.stability, crane.heel_pivot_m,
+                     (crane.cylinder_base_distance_m, crane.cylinder_base_angle_rad,
+                      crane.cylinder_boom_distance_m), params.q0)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from types import ModuleType
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.model import torsion, wind
+from crane_sim.model import outriggers, torsion, wind
 from crane_sim.model import vectors as v
 from crane_sim.model.enums import (
     Body,
@@ -73,6 +73,7 @@ def parameter_vector(params: DynamicsParams) -> Vec:
     four_slings.pack(params.suspension, params.load.size_m, p)
     wind.pack(params.wind, params.load.size_m, p)
     torsion.pack(params.torsion, p)
+    outriggers.pack(params.stability, p)
     return p
 
 

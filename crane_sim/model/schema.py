@@ -242,6 +242,37 @@ DYNAMICS: tuple[ParamSpec, ...] = (
     _f('wind.live_timeout_s', 2.0, 's', 'crane_dynamics: a message on `wind` overrides the'
        ' configured wind for this long (simulation time) after it arrives', 0.0, 1e6,
        low_open=True),
+    # The crane on its outriggers (docs/model.md, "The crane on its outriggers").
+    ParamSpec('stability.outputs', 'bool', True, '', 'the support outputs: pad forces, centre of'
+              ' pressure, tipping margin, tipping load, utilisation (one-way: the trajectory is'
+              ' the same with them off, to the bit); a run stops where the crane tips'),
+    _f('stability.pad_x_m', 1.20, 'm', "x_o: half the outrigger pads' spacing along world x",
+       0.0, 100.0, low_open=True),
+    _f('stability.pad_y_m', 0.90, 'm', "y_o: half the outrigger pads' spacing along world y",
+       0.0, 100.0, low_open=True),
+    _f('stability.carrier_mass_kg', 400.0, 'kg', 'the carrier (chassis, outrigger beams)',
+       0.0, 1e7),
+    _v('stability.carrier_position_m', [-0.25, 0.0, 0.40], 'm', "the carrier's centre of"
+       ' gravity, world', -100.0, 100.0, 3),
+    _f('stability.superstructure_mass_kg', 160.0, 'kg', 'the superstructure (platform, cab,'
+       ' counterweight), slewing', 0.0, 1e7),
+    _v('stability.superstructure_position_m', [-0.40, 0.0, 1.10], 'm', "the superstructure's"
+       ' centre of gravity, platform frame', -100.0, 100.0, 3),
+    _f('stability.boom_base_mass_kg', 30.0, 'kg', 'the boom base section, at h + 0.90 m'
+       ' u(alpha)', 0.0, 1e7),
+    _f('stability.boom_fly_mass_kg', 15.0, 'kg', 'the telescopic fly section, at'
+       ' h + (L - 0.80 m) u(alpha)', 0.0, 1e7),
+    _f('stability.luff_cylinder_mass_kg', 10.0, 'kg', 'the luffing cylinder, at the midpoint'
+       ' of its pins', 0.0, 1e7),
+    _f('stability.rated_fraction', 0.85, '', 'f_r: the share of the static tipping load rated'
+       " (the utilisation is the rope's vertical pull over f_r P_tip)", 0.0, 1.0,
+       low_open=True),
+    ParamSpec('stability.limiter', 'bool', False, '', 'the load moment limiter: while active,'
+              ' a command that would raise the utilisation is replaced by zero'),
+    _f('stability.limit', 1.0, '', 'u_lim: the limiter is active from u >= this', 0.0, 10.0,
+       low_open=True),
+    _f('stability.hysteresis', 0.05, '', 'the limiter stays active until u < limit -'
+       ' hysteresis (below the limit)', 0.0, 10.0),
 )
 
 EXECUTORS: tuple[str, ...] = ('single_threaded', 'events')

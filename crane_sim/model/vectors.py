@@ -48,6 +48,14 @@ PARAMS = Layout(
     ('torsion_on', 1, '1 with the rope torsion spring and damper, 0 without'),
     ('torsion_k', 1, 'k_t, N m/rad'),
     ('torsion_c', 1, 'c_t, N m s/rad'),
+    # the crane on its outriggers (outriggers.py)
+    ('stability_on', 1, '1 with the stability outputs, 0 without'),
+    ('pads', 2, "x_o, y_o: half the pads' spacings along world x and y, m"),
+    ('part_mass', 5, 'carrier, superstructure, boom base, boom fly, luffing cylinder, kg'),
+    ('carrier_position', 3, "the carrier's centre of gravity, world, m"),
+    ('superstructure_position', 3, "the superstructure's, platform frame, m"),
+    ('rated_fraction', 1, 'f_r: the share of P_tip rated'),
+    ('limiter_state', 1, '1 while the load moment limiter is active (the host sets it)'),
 )
 """Layout of the parameter vector p."""
 
@@ -87,6 +95,13 @@ P_WIND_LIVE = PARAMS.offset('wind_live')
 P_TORSION_ON = PARAMS.offset('torsion_on')
 P_TORSION_K = PARAMS.offset('torsion_k')
 P_TORSION_C = PARAMS.offset('torsion_c')
+P_STABILITY_ON = PARAMS.offset('stability_on')
+P_PAD = PARAMS.offset('pads')
+P_PART_MASS = PARAMS.offset('part_mass')
+P_CARRIER_POS = PARAMS.offset('carrier_position')
+P_SUPER_POS = PARAMS.offset('superstructure_position')
+P_RATED = PARAMS.offset('rated_fraction')
+P_LIMITER_STATE = PARAMS.offset('limiter_state')
 N_P = PARAMS.size
 
 AUX = Layout(

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from crane_sim.model import forces, outputs, registry, vectors, wind
+from crane_sim.model import forces, outputs, outriggers, registry, vectors, wind
 from crane_sim.model.enums import LoadModel, Orientation, RopeModel
 from crane_sim.model.layout import Field, Layout
 from crane_sim.model.loads import four_slings, full, one_way, particle
@@ -27,7 +27,8 @@ def test_parameter_vector_fields_do_not_overlap() -> None:
             assert not covered[i]
             covered[i] = True
     assert all(covered)
-    assert vectors.N_P == 54 + 1 + 3 + 12 + 1 + 1 + 2 + 3 + 3 + 1 + 1 + 3 + 3
+    assert vectors.N_P == (54 + 1 + 3 + 12 + 1 + 1 + 2 + 3 + 3 + 1 + 1 + 3 + 3
+                           + 1 + 2 + 5 + 3 + 3 + 1 + 1)
 
 
 @pytest.mark.parametrize(('module', 'orientation', 'size'), [
@@ -66,7 +67,8 @@ def test_output_table_is_its_models_columns() -> None:
     unit."""
     assert outputs.OUTPUTS.names() == (outputs.CRANE_AND_LOAD.names()
                                        + four_slings.COLUMNS.names() + wind.COLUMNS.names()
-                                       + forces.COLUMNS.names())
+                                       + forces.COLUMNS.names()
+                                       + outriggers.COLUMNS.names())
     assert outputs.N_OUT == len(OUTPUT_COLUMNS) == outputs.OUTPUTS.size
     assert [outputs.COLUMN[n] for n in OUTPUT_COLUMNS] == list(range(outputs.N_OUT))
     assert outputs.OUTPUTS.slice('sling_tension') == slice(
