@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.errors import ParameterError
+from crane_sim.errors import ParameterError, TippingError
 from crane_sim.model._jit import local, local_matrix, njit
 from crane_sim.model.layout import Layout
 from crane_sim.model.vectors import (
@@ -31,6 +31,9 @@ from crane_sim.model.vectors import (
     P_CYL_D,
     P_G,
     P_HEEL,
+    P_HYSTERESIS,
+    P_LIMIT,
+    P_LIMITER_ON,
     P_LIMITER_STATE,
     P_PAD,
     P_PART_MASS,
@@ -123,6 +126,9 @@ def pack(stability: StabilityParams, p: Vec) -> None:
     p[P_CARRIER_POS:P_CARRIER_POS + 3] = stability.carrier_position_m
     p[P_SUPER_POS:P_SUPER_POS + 3] = stability.superstructure_position_m
     p[P_RATED] = stability.rated_fraction
+    p[P_LIMITER_ON] = 1.0 if stability.limiter else 0.0
+    p[P_LIMIT] = stability.limit
+    p[P_HYSTERESIS] = stability.hysteresis
     p[P_LIMITER_STATE] = 0.0
 
 
@@ -440,3 +446,39 @@ def fill(p, q, qd, qdd, tip, tension, end, row, at):
     row[at + C_FRICTION + 1] = 0.0 - f[1]
     row[at + C_LIMITER] = p[P_LIMITER_STATE]
 
+
+
+def first_tipping(margins: Vec) -> int | None:
+    """The index of the first row whose tipping margin is negative (the tipping step), None
+    where the crane stands throughout."""
+    below = np.flatnonzero(np.asarray(margins) < 0.0)
+    return int(below[0]) if below.size else None
+
+
+def tipping_error(t_s: float, margin_m: float, edge: float,
+                  trajectory: object = None) -> TippingError:
+    """The TippingError of a row at t_s (s) with its margin d < 0 (m) and critical edge 1..4."""
+    k = int(edge) - 1
+    return TippingError(t_s, EDGES[k], EDGE_PADS[k], -float(margin_m), trajectory)
+
+
+def refuse_tipped_start(margin_m: float, cop_m: tuple[float, float], edge: float,
+                        names: str) -> None:
+    """Refuse a run whose initial state already stands outside the pads (its tipping margin at
+    t = 0 below zero), before it runs a step.
+
+    Args:
+        margin_m, cop_m, edge: the tipping margin (m), centre of pressure (m) and critical edge
+            (1..4) of the output row at t = 0; names: the parameters that set the initial
+            state, for the message.
+    Raises:
+        ParameterError: naming the margin, the edge, and the parameters.
+    """
+    if margin_m < 0.0:
+        k = int(edge) - 1
+        raise ParameterError(
+            f'the initial state tips the crane: at t = 0 the centre of pressure '
+            f"({cop_m[0]:.4f}, {cop_m[1]:.4f}) m is {-margin_m:.4f} m outside the pads' "
+            f'rectangle about edge {EDGES[k]} (pads {EDGE_PADS[k][0]} and {EDGE_PADS[k][1]}); '
+            f'refused before the run ({names}); allowed: an initial state whose centre of '
+            'pressure is inside |x| <= stability.pad_x_m, |y| <= stability.pad_y_m')

@@ -14,9 +14,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy.integrate._ivp import dop853_coefficients as dop853
 
-from crane_sim.errors import ModelError
+from crane_sim.errors import ModelError, TippingError
 from crane_sim.model import kernels as kn
-from crane_sim.model.drives import limit_rates
+from crane_sim.model import outriggers
+from crane_sim.model.drives import LimiterLog, LoadMomentLimiter, limit_rates
 from crane_sim.model.enums import Method, Orientation
 from crane_sim.model.params import DutyCycle, DynamicsParams
 from crane_sim.model.profiles import (
@@ -32,8 +33,9 @@ from crane_sim.model.registry import (  # noqa: F401 (the system's public names)
     tip_state,
 )
 from crane_sim.model.rotations import bryant_matrix, bryant_quaternion  # noqa: F401
-from crane_sim.model.schema import ACTUATORS
+from crane_sim.model.schema import ACTUATORS, max_accels
 from crane_sim.model.stability import check_output_steps, check_run_cost, fast_modes
+from crane_sim.model.vectors import P_LIMITER_STATE
 from crane_sim.model.wind import LiveWind, apply_live
 from crane_sim.timebase import NS, to_ns
 
@@ -52,7 +54,8 @@ class Trajectory:
     """Output of a run: times (n,) in ns and the section 7 quantities by column name.
 
     status is kernels.OK or a FAIL_* code; message says why a run stopped early; stats holds
-    integrator counters (steps, rejected, rhs_evals) and the wall time (s).
+    integrator counters (steps, rejected, rhs_evals) and the wall time (s); limiter is what
+    the load moment limiter did (a run with stability.limiter on), else None.
     """
 
     t_ns: npt.NDArray[np.int64]
@@ -60,6 +63,7 @@ class Trajectory:
     status: int = kn.OK
     message: str = ''
     stats: dict[str, float] = field(default_factory=dict)
+    limiter: LimiterLog | None = None
 
     def __getitem__(self, name: str) -> Vec:
         return self.table[:, kn.COLUMN[name]]
@@ -143,7 +147,8 @@ between pieces) stops them within a second even inside the compiled integrator."
 def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | None = None,
              method: Method | str | None = None,
              progress: Callable[[float, float], None] | None = None,
-             segments: SegmentTable | None = None) -> Trajectory:
+             segments: SegmentTable | None = None,
+             max_accel: Vec | None = None) -> Trajectory:
     """Integrate a duty cycle offline and return the section 7 quantities at rate_hz.
 
     The run is integrated in pieces of about CHUNK_WALL_S wall time; the pieces join exactly
@@ -160,12 +165,21 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
         segments: the actuator motion to integrate instead of the cycle's (another
             commander's, from 0 to at least the end; the cycle then gives only the default
             duration).
+        max_accel: the drives' largest accelerations (4,), rad/s^2 or m/s^2, which the load
+            moment limiter's cuts brake within (default: the max_accel.* defaults); used only
+            with stability.limiter on.
     Returns:
         The trajectory; on a model failure its status and message say why and it ends at the
-        last good output step.
+        last good output step. With stability.limiter on the motion is commanded step by step
+        as the dynamics node is (limited_run: the rates of the cycle or segments at every
+        step end, through the limiter and the drives, fixed-step RK4), and the trajectory's
+        limiter says what the limiter cut.
     Raises:
         ParameterError: the run would need more than MAX_OUTPUT_STEPS output steps or, fixed
-            step, more than MAX_RK4_STEPS RK4 steps (stability).
+            step, more than MAX_RK4_STEPS RK4 steps (stability); the initial state already
+            outside the pads (outriggers.refuse_tipped_start).
+        TippingError: the crane tips (its tipping margin below zero): the run stops at that
+            step, and the error's trajectory holds every row up to and including it.
     """
     end_ns = to_ns(cycle.duration_s if duration_s is None else duration_s)
     step_ns = params.step_ns
@@ -182,6 +196,10 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
     segs = cycle_segments(cycle, params.q0, end_ns) if segments is None else segments
     p = parameter_vector(params)
     y = initial_state(params)
+    if params.stability.outputs:
+        _refuse_tipped_start(params, p, y, t_ns, segs)
+    if params.stability.limiter:
+        return limited_run(params, segs, end_ns, max_accel=max_accel, progress=progress)
     states = np.zeros((len(t_ns), len(y)))
     auxes = np.zeros((len(t_ns), kn.N_AUX))
     pieces = _adaptive_pieces if method is Method.ADAPTIVE else _fixed_pieces
@@ -193,7 +211,107 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
     if status != kn.OK:
         message = (f'{kn.STATUS_TEXT[status]} at t = {t_ns[rows - 1] / NS:.6f} s '
                    f'(load.model = {params.load.model}, rope.model = {params.rope.model})')
-    return Trajectory(t_ns[:rows], table, status, message, stats)
+    return stop_at_tipping(Trajectory(t_ns[:rows], table, status, message, stats))
+
+
+INITIAL_STATE_NAMES = ('crane.initial_*, initial_load.*, load.mass_kg, the first step of the '
+                       'motion')
+"""What sets a run's initial state, for the message refusing one that stands tipped."""
+
+
+def _refuse_tipped_start(params: DynamicsParams, p: Vec, y: Vec,
+                         t_ns: npt.NDArray[np.int64], segs: SegmentTable) -> None:
+    """Refuse a run whose output row at t = 0 (the first step's q'') stands outside the
+    pads (outriggers.refuse_tipped_start)."""
+    _, _, _, auxes, _ = integrate(params, p, y, t_ns[:1], segs, Method.FIXED_STEP)
+    row = output_table(t_ns[:1], y[None, :], auxes[:1], segs, p, unwrap=False)[0]
+    outriggers.refuse_tipped_start(
+        float(row[kn.COLUMN['tipping_margin']]),
+        (float(row[kn.COLUMN['cop_x']]), float(row[kn.COLUMN['cop_y']])),
+        float(row[kn.COLUMN['critical_edge']]), INITIAL_STATE_NAMES)
+
+
+def stop_at_tipping(run: Trajectory) -> Trajectory:
+    """The run itself where the crane stands throughout (or the stability outputs are off:
+    the margin column is zero); else raise at its first row with a negative tipping margin.
+
+    Raises:
+        TippingError: its trajectory the rows up to and including the tipping step.
+    """
+    if not len(run.t_ns):
+        return run
+    k = outriggers.first_tipping(run['tipping_margin'])
+    if k is None:
+        return run
+    kept = Trajectory(run.t_ns[:k + 1], run.table[:k + 1], run.status, run.message, run.stats,
+                      run.limiter)
+    raise outriggers.tipping_error(float(run.t_ns[k]) / NS, float(run['tipping_margin'][k]),
+                                   float(run['critical_edge'][k]), kept)
+
+
+def limited_run(params: DynamicsParams, segs: SegmentTable, end_ns: int, *,
+                max_accel: Vec | None = None,
+                progress: Callable[[float, float], None] | None = None) -> Trajectory:
+    """The motion of segs commanded step by step through the drives and the load moment
+    limiter, as the dynamics node follows its commands (CraneSimulator): the command of each
+    step is the rate of segs at the step's end (trapezoid pulses on the step grid are then
+    followed exactly while the limiter does not cut).
+
+    Args:
+        params: the crane and load (stability.limiter on or off); segs: the motion commanded;
+        end_ns: the run's end (rounded up to a whole step); max_accel: the drives' limits
+            (4,), default the max_accel.* defaults; progress: as simulate's.
+    Returns:
+        The trajectory at every step (fixed-step RK4 with params.substeps), its limiter what
+        the limiter did; on a model failure its status is FAIL_NAN and it ends at the step
+        that failed (a row of NaN), as the offline closed loop's.
+    Raises:
+        TippingError: the crane tips; its trajectory holds the rows up to and including the
+            tipping step.
+    """
+    if max_accel is None:
+        max_accel = np.array([value for _, value in max_accels({})])
+    sim = CraneSimulator(params, max_accel)
+    step = params.step_ns
+    steps = -(-end_ns // step)
+    table = np.zeros((steps + 1, kn.N_OUT))
+    t_ns = np.arange(steps + 1, dtype=np.int64) * step
+    table[0] = sim.outputs()
+    status, message = kn.OK, ''
+    start, reported = time.perf_counter(), 0.0
+    for k in range(steps):
+        rates = segs.state_at(float(t_ns[k + 1]) / NS)[1]
+        try:
+            sim.step(rates)
+        except TippingError as err:
+            table[k] = sim.previous_outputs
+            table[k + 1] = sim.outputs()
+            err.trajectory = Trajectory(t_ns[:k + 2], table[:k + 2],
+                                        stats=_stepped_stats(k + 1, start),
+                                        limiter=_log(sim))
+            raise
+        except ModelError as err:
+            status, message = kn.FAIL_NAN, str(err)
+            table[k] = sim.previous_outputs
+            table[k + 1] = np.nan
+            steps = k + 1
+            break
+        table[k] = sim.previous_outputs
+        table[k + 1] = sim.outputs()
+        done = (k + 1) * step / NS
+        if progress is not None and (done >= reported + CHUNK_S or k + 1 == steps):
+            reported = done
+            progress(done, end_ns / NS)
+    return Trajectory(t_ns[:steps + 1], table[:steps + 1], status, message,
+                      _stepped_stats(steps, start), _log(sim))
+
+
+def _log(sim: CraneSimulator) -> LimiterLog | None:
+    return None if sim.load_moment_limiter is None else sim.load_moment_limiter.log
+
+
+def _stepped_stats(steps: int, start: float) -> dict[str, float]:
+    return {'steps': float(steps), 'rejected': 0.0, 'wall_s': time.perf_counter() - start}
 
 
 Progress = Callable[[float, float], None] | None
@@ -273,7 +391,10 @@ class CraneSimulator:
     rates ramp linearly from the previous command, so trapezoid pulses sampled on the step grid
     are followed exactly. A command that asks a drive for more than its largest acceleration
     (max_accel (4,), rad/s^2 or m/s^2; infinity: none) is followed at that acceleration
-    (drives.limit_rates).
+    (drives.limit_rates). With stability.limiter on, each command first passes the load moment
+    limiter (drives.limit_load_moment, at the utilisation of the step's start); limiter logs
+    what it did. With stability.outputs on, a step at whose end the crane tips raises
+    TippingError after the step (its state, and outputs(), are the tipping step's).
     """
 
     def __init__(self, params: DynamicsParams, max_accel: Vec | None = None) -> None:
@@ -293,33 +414,63 @@ class CraneSimulator:
         return True
 
     def reset(self) -> None:
-        """Back to the initial state at t = 0, crane at rest."""
+        """Back to the initial state at t = 0, crane at rest.
+
+        Raises:
+            ParameterError: the initial state stands outside the pads (stability.outputs on:
+                outriggers.refuse_tipped_start).
+        """
         self.t_ns = 0
         self.q = np.array(self.params.q0, dtype=float)
         self.rates = np.zeros(4)
         self.accel = np.zeros(4)
         self.y = initial_state(self.params)
+        self._p[P_LIMITER_STATE] = 0.0
+        self.load_moment_limiter = (
+            LoadMomentLimiter(self._p, self.params.step_ns / NS)
+            if self.params.stability.limiter else None)
+        """The load moment limiter (None with stability.limiter off): its log says what it
+        did since the reset, its cut what it cut in the last step."""
         segs = command_segment(self.q, self.rates, self.rates, 0, self.params.step_ns)
         status, _, states, auxes, _ = integrate(self.params, self._p, self.y,
                                                 np.array([0], dtype=np.int64), segs,
                                                 Method.FIXED_STEP)
         self.aux = auxes[0]
         self._segs = segs
+        self._row_state = self.y
+        self._row = self._output_row()
+        self.previous_outputs = self._row.copy()
+        """The output row at the start of the last step, its limiter_active as the limiter
+        decided there."""
+        if self.params.stability.outputs:
+            outriggers.refuse_tipped_start(
+                float(self._row[_C_MARGIN]),
+                (float(self._row[_C_COP]), float(self._row[_C_COP + 1])),
+                float(self._row[_C_EDGE]), INITIAL_STATE_NAMES)
 
     def step(self, rates_end: Vec) -> Vec:
         """Advance one period with the rates ramping to rates_end (4,), rad/s or m/s, as far
-        as max_accel lets them.
+        as the load moment limiter (stability.limiter) and max_accel let them.
 
         Returns:
-            The rates reached at the end of the step (4,): rates_end, or short of it where a
-            drive's acceleration was limited.
+            The rates reached at the end of the step (4,): rates_end, or short of it where
+            the limiter cut a command or a drive's acceleration was limited.
         Raises:
             ModelError: an actuator would pass its limit, or the model failed (NaN, a rigid
                 rope that would push, the Bryant-angle singularity); the state is left at the
                 start of the step.
+            TippingError: the crane tips at the end of the step (the state has advanced to
+                it; outputs() is the tipping step's row).
         """
         step_ns = self.params.step_ns
-        rates_end = limit_rates(self.rates, rates_end, step_ns / NS, self.max_accel)
+        dt = step_ns / NS
+        self.previous_outputs = self._row.copy()
+        limiter = self.load_moment_limiter
+        if limiter is not None:
+            rates_end = limiter.apply(self.t_ns / NS, self.q, float(self._row[_C_UTIL]),
+                                      rates_end)
+            self.previous_outputs[_C_LIMITER] = 1.0 if limiter.active else 0.0
+        rates_end = limit_rates(self.rates, rates_end, dt, self.max_accel)
         segs = command_segment(self.q, self.rates, rates_end, self.t_ns, step_ns)
         hit = limit_violation(segs, self.params.q_low, self.params.q_high)
         if hit is not None:
@@ -340,10 +491,27 @@ class CraneSimulator:
         self.rates = rates_end
         self.t_ns += step_ns
         self._segs = segs
+        self._row = self._output_row()
+        if self.params.stability.outputs and self._row[_C_MARGIN] < 0.0:
+            raise outriggers.tipping_error(self.t_ns / NS, float(self._row[_C_MARGIN]),
+                                           float(self._row[_C_EDGE]))
         return rates_end
+
+    def _output_row(self) -> Vec:
+        table = output_table(np.array([self.t_ns], dtype=np.int64), self.y[None, :],
+                             self.aux[None, :], self._segs, self._p, unwrap=False)
+        self._row_state = self.y.copy()
+        return table[0]
 
     def outputs(self) -> Vec:
         """Section 7 quantities (N_OUT,) of the current state; q'' as the last step's."""
-        table = output_table(np.array([self.t_ns], dtype=np.int64), self.y[None, :],
-                             self.aux[None, :], self._segs, self._p, unwrap=False)
-        return table[0]
+        if not np.array_equal(self._row_state, self.y):
+            self._row = self._output_row()
+        return self._row.copy()
+
+
+_C_MARGIN = kn.COLUMN['tipping_margin']
+_C_EDGE = kn.COLUMN['critical_edge']
+_C_COP = kn.COLUMN['cop_x']
+_C_UTIL = kn.COLUMN['utilisation']
+_C_LIMITER = kn.COLUMN['limiter_active']

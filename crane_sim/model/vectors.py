@@ -55,7 +55,11 @@ PARAMS = Layout(
     ('carrier_position', 3, "the carrier's centre of gravity, world, m"),
     ('superstructure_position', 3, "the superstructure's, platform frame, m"),
     ('rated_fraction', 1, 'f_r: the share of P_tip rated'),
-    ('limiter_state', 1, '1 while the load moment limiter is active (the host sets it)'),
+    ('limiter_on', 1, '1 with the load moment limiter, 0 without'),
+    ('limiter_limit', 1, 'u_lim: the limiter is active from u >= this'),
+    ('limiter_hysteresis', 1, 'it stays active until u < u_lim - this'),
+    ('limiter_state', 1, '1 while the load moment limiter is active (drives.limit_load_moment '
+     'keeps it)'),
 )
 """Layout of the parameter vector p."""
 
@@ -101,6 +105,9 @@ P_PART_MASS = PARAMS.offset('part_mass')
 P_CARRIER_POS = PARAMS.offset('carrier_position')
 P_SUPER_POS = PARAMS.offset('superstructure_position')
 P_RATED = PARAMS.offset('rated_fraction')
+P_LIMITER_ON = PARAMS.offset('limiter_on')
+P_LIMIT = PARAMS.offset('limiter_limit')
+P_HYSTERESIS = PARAMS.offset('limiter_hysteresis')
 P_LIMITER_STATE = PARAMS.offset('limiter_state')
 N_P = PARAMS.size
 

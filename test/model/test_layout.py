@@ -28,7 +28,7 @@ def test_parameter_vector_fields_do_not_overlap() -> None:
             covered[i] = True
     assert all(covered)
     assert vectors.N_P == (54 + 1 + 3 + 12 + 1 + 1 + 2 + 3 + 3 + 1 + 1 + 3 + 3
-                           + 1 + 2 + 5 + 3 + 3 + 1 + 1)
+                           + 1 + 2 + 5 + 3 + 3 + 1 + 4)
 
 
 @pytest.mark.parametrize(('module', 'orientation', 'size'), [
