@@ -38,7 +38,7 @@ from typing import Any, NoReturn
 import yaml
 
 from crane_sim.configuration import config_dir
-from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning
+from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning, TippingError
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
@@ -120,9 +120,7 @@ def _progress(label: str) -> Callable[[float, float], None]:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """One scenario offline: a bag of the contract's topics, and CSV and figures on request."""
-    from crane_sim.commanders import Request, commanded
     from crane_sim.model.scenario import load_scenario
-    from crane_sim.model.system import simulate
     from crane_sim.report.score import REFERENCE_KEY, reference_yaml
     from crane_sim.runs.offline import write_trajectory_bag
     from crane_sim.runs.trajectory import parameters_custom_data, write_csv
@@ -131,49 +129,86 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.params, overrides=_overrides(args.param),
                              control_overrides=_shaper(args))
     stopped = None
-    if args.commands is not None:
-        if args.commander != 'profiles' or args.trajectory is not None:
-            raise ParameterError(f'--commands and --commander {args.commander}: one of them '
-                                 'commands the crane; allowed: either')
-        run = _commanded(scenario, args)
-    else:
-        command = commanded(args.commander, Request(
-            tuple(args.params), args.shaper, args.trajectory, _duration(args.duration),
-            tuple(_overrides(args.controller_param).items())), scenario)
-        if command.controller is None:
-            run = simulate(scenario.dynamics, scenario.cycle, duration_s=command.duration_s,
-                           method=args.method, progress=_progress('simulate'),
-                           segments=command.segments)
-        else:
-            from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
-            settings = controller_settings(args.params, _overrides(args.controller_param))
-            try:
-                run = closed_loop(scenario, settings, name=command.controller,
-                                  duration_s=command.duration_s,
-                                  progress=_progress('simulate'))
-            except ControllerRunError as err:
-                run, stopped = err.trajectory, err
+    tipped = None
+    try:
+        run, stopped = _simulate_run(scenario, args)
+    except TippingError as err:
+        run, tipped = err.trajectory, err
     output.mkdir(parents=True, exist_ok=True)
     bag = output / 'bag'
     if bag.exists():
         shutil.rmtree(bag)
-    write_trajectory_bag(bag, scenario.dynamics, run, options=scenario.options, custom_data={
-        **parameters_custom_data(scenario.parameters),
-        REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
+    custom = {**parameters_custom_data(scenario.parameters),
+              REFERENCE_KEY: reference_yaml(args.params, _shaper(args))}
+    if tipped is not None:
+        import yaml
+
+        from crane_sim.runs.offline import FAILURE_KEY
+        custom[FAILURE_KEY] = yaml.safe_dump({'time_s': tipped.t_s, 'reason': str(tipped)})
+    if run.limiter is not None:
+        import yaml
+        custom[LIMITER_KEY] = yaml.safe_dump(run.limiter.summary())
+    write_trajectory_bag(bag, scenario.dynamics, run, options=scenario.options,
+                         custom_data=custom)
     if stopped is not None:
         print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
         print(f'crane-sim: the run stopped: {stopped}', file=sys.stderr)
         return 1
     good = _good_steps(run)
-    print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
+    upto = ', up to the tipping step' if tipped is not None else ''
+    print(f'bag: {bag} ({len(good.t_ns)} steps{upto}, {run.stats["wall_s"]:.3f} s integration)')
+    if run.limiter is not None:
+        print(run.limiter.describe())
     if args.csv:
         print(f'csv: {write_csv(good, output / "trajectory.csv")}')
     if args.plot and len(good.t_ns) > 1:
         _plot(good, scenario.dynamics.load.size_m, output / 'figures', 'simulate')
+    if tipped is not None:
+        print(f'crane-sim: error: {tipped}', file=sys.stderr)
+        return 1
     if run.status != 0:
         print(f'crane-sim: the run stopped early: {run.message}', file=sys.stderr)
         return 1
     return 0
+
+
+LIMITER_KEY = 'crane_sim.load_moment_limiter'
+"""A bag's custom_data key holding what the load moment limiter did (drives.LimiterLog's
+summary, YAML), where it was on."""
+
+
+def _simulate_run(scenario: Any, args: argparse.Namespace) -> tuple[Any, Any]:
+    """simulate's run: (trajectory, the controller's error that stopped it or None).
+
+    Raises:
+        TippingError: the crane tipped (its trajectory: the rows up to the tipping step).
+    """
+    import numpy as np
+
+    from crane_sim.commanders import Request, commanded
+    from crane_sim.model.schema import max_accels
+    from crane_sim.model.system import simulate
+    if args.commands is not None:
+        if args.commander != 'profiles' or args.trajectory is not None:
+            raise ParameterError(f'--commands and --commander {args.commander}: one of them '
+                                 'commands the crane; allowed: either')
+        return _commanded(scenario, args), None
+    command = commanded(args.commander, Request(
+        tuple(args.params), args.shaper, args.trajectory, _duration(args.duration),
+        tuple(_overrides(args.controller_param).items())), scenario)
+    if command.controller is None:
+        accels = np.array([value for _, value in max_accels(scenario.parameters)])
+        return simulate(scenario.dynamics, scenario.cycle, duration_s=command.duration_s,
+                        method=args.method, progress=_progress('simulate'),
+                        segments=command.segments, max_accel=accels), None
+    from crane_sim.control.loop import ControllerRunError, closed_loop, controller_settings
+    settings = controller_settings(args.params, _overrides(args.controller_param))
+    try:
+        return closed_loop(scenario, settings, name=command.controller,
+                           duration_s=command.duration_s,
+                           progress=_progress('simulate')), None
+    except ControllerRunError as err:
+        return err.trajectory, err
 
 
 def _commanded(scenario: Any, args: argparse.Namespace) -> Any:

@@ -24,9 +24,10 @@ from crane_sim.control.interface import (
     checked_command,
 )
 from crane_sim.control.measurement import CONTROLLER_NODE, Sensors, SensorSettings, measure
-from crane_sim.errors import ModelError
+from crane_sim.errors import ModelError, TippingError
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
+from crane_sim.model.drives import LimiterLog
 from crane_sim.model.profiles import NS, to_ns
 from crane_sim.model.scenario import Scenario
 from crane_sim.model.system import CraneSimulator, Trajectory
@@ -112,8 +113,12 @@ def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None
         The trajectory at every control period, its last row the state at the end; on a
         model failure (the stepper's ModelError: NaN, a rigid rope that would push, a position
         limit) its status is FAIL_NAN, its message says which, and it ends at the step that
-        failed (a row of NaN, which bags leave out).
+        failed (a row of NaN, which bags leave out). With stability.limiter on the stepper's
+        load moment limiter filters the controller's commands; the trajectory's limiter says
+        what it cut.
     Raises:
+        TippingError: the crane tips; its trajectory the rows up to and including the
+            tipping step.
         ControllerRunError: the controller raised, or returned NaN, a wrong length or a rate
             beyond its limit: the message names it and what it returned; the trajectory up to
             the last good step is attached. ParameterError: as build_controller.
@@ -140,18 +145,31 @@ def closed_loop(scenario: Scenario, settings: schema.Values, *, name: str | None
                                      f't = {now / NS:.3f} s)', run) from err
         try:
             sim.step(rates)
+        except TippingError as err:
+            # The tipping step's row is kept: the state has advanced to it.
+            table[k] = sim.previous_outputs
+            table[k + 1] = sim.outputs()
+            err.trajectory = Trajectory(t_ns[:k + 2], table[:k + 2], stats=_stats(k + 1, start),
+                                        limiter=_limiter_log(sim))
+            raise
         except ModelError as err:
             status, message = kn.FAIL_NAN, str(err)
             table[k + 1] = np.nan
             steps = k + 1
             break
+        table[k] = sim.previous_outputs   # its limiter_active as decided for this step
         table[k + 1] = sim.outputs()
         done = (k + 1) * step / NS
         if progress is not None and (done >= reported + 5.0 or k + 1 == steps):
             reported = done
             progress(done, end_ns / NS)
     return Trajectory(t_ns[:steps + 1], table[:steps + 1], status, message,
-                      _stats(steps, start))
+                      _stats(steps, start), _limiter_log(sim))
+
+
+def _limiter_log(sim: CraneSimulator) -> LimiterLog | None:
+    """What the stepper's load moment limiter did (None with it off)."""
+    return None if sim.load_moment_limiter is None else sim.load_moment_limiter.log
 
 
 def _stats(steps: int, start: float) -> dict[str, float]:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from crane_sim.errors import ModelError, ParameterError
+from crane_sim.errors import ModelError, ParameterError, TippingError
 from crane_sim.model import kernels as kn
 from crane_sim.model.drives import limit_rates
 from crane_sim.model.enums import Method, Orientation
@@ -28,11 +28,14 @@ from crane_sim.model.profiles import NS, SegmentTable, limit_violation, to_ns
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
 from crane_sim.model.stability import check_output_steps
 from crane_sim.model.system import (
+    CraneSimulator,
     Trajectory,
     initial_state,
     integrate,
     output_table,
     parameter_vector,
+    refuse_tipped_start,
+    stop_at_tipping,
 )
 
 Vec = npt.NDArray[np.float64]
@@ -152,9 +155,13 @@ def simulate_commands(params: DynamicsParams, t_ns: npt.NDArray[np.int64], rates
     Returns:
         The trajectory (integrator.method is not used: RK4 with the params' substeps per
         output step, split at every row); on a model failure it ends at the failing step.
+        With stability.limiter on the commands are applied step by step on the output grid
+        through the load moment limiter (limited_commands).
     Raises:
         ModelError: an actuator commanded past its position limit.
-        ParameterError: more output steps than an offline run holds.
+        ParameterError: more output steps than an offline run holds; the initial state
+            already outside the pads.
+        TippingError: the crane tips; its trajectory the rows up to the tipping step.
     """
     step_ns = params.step_ns
     end_ns = to_ns(duration_s) if duration_s is not None else int(t_ns[-1]) + step_ns
@@ -162,7 +169,12 @@ def simulate_commands(params: DynamicsParams, t_ns: npt.NDArray[np.int64], rates
     out_ns = np.arange(0, end_ns + 1, step_ns, dtype=np.int64)
     if out_ns[-1] != end_ns:
         out_ns = np.append(out_ns, end_ns)
+    if params.stability.limiter:
+        return limited_commands(params, t_ns, rates, end_ns, hold=hold, max_accel=max_accel)
     segs = command_segments(params.q0, t_ns, rates, end_ns, hold=hold, max_accel=max_accel)
+    if params.stability.outputs:
+        refuse_tipped_start(params, parameter_vector(params), initial_state(params), out_ns,
+                            segs)
     hit = limit_violation(segs, params.q_low, params.q_high)
     if hit is not None:
         i, t, x, limit = hit
@@ -175,4 +187,55 @@ def simulate_commands(params: DynamicsParams, t_ns: npt.NDArray[np.int64], rates
                          unwrap=params.load.orientation is Orientation.QUATERNION)
     message = '' if status == kn.OK else (
         f'{kn.STATUS_TEXT[status]} at t = {out_ns[rows - 1] / NS:.6f} s')
-    return Trajectory(out_ns[:rows], table, status, message, stats)
+    return stop_at_tipping(Trajectory(out_ns[:rows], table, status, message, stats))
+
+
+def limited_commands(params: DynamicsParams, t_ns: npt.NDArray[np.int64], rates: Vec,
+                     end_ns: int, *, hold: bool, max_accel: Vec | None = None) -> Trajectory:
+    """The commands table applied step by step on the output grid through the load moment
+    limiter and the drives (CraneSimulator.step): at each step the rates of the row in force
+    at its start (hold, held from the step's start where the drive reaches them) or the
+    table's rates at its end (ramped). Outputs at every step up to end_ns (rounded up to a
+    whole step).
+
+    Raises:
+        TippingError: the crane tips; its trajectory the rows up to the tipping step.
+        ModelError: an actuator commanded past its position limit.
+    """
+    sim = CraneSimulator(params, max_accel)
+    step = params.step_ns
+    steps = -(-end_ns // step)
+    out_ns = np.arange(steps + 1, dtype=np.int64) * step
+    table = np.zeros((steps + 1, kn.N_OUT))
+    table[0] = sim.outputs()
+    times = t_ns / NS
+    status, message = kn.OK, ''
+    for k in range(steps):
+        if hold:
+            row = int(np.searchsorted(t_ns, out_ns[k], side='right')) - 1
+            command = rates[row]
+        else:
+            at = out_ns[k + 1] / NS
+            command = np.array([np.interp(at, times, rates[:, i]) for i in range(4)])
+        try:
+            sim.step(command, hold=hold)
+        except TippingError as err:
+            table[k] = sim.previous_outputs
+            table[k + 1] = sim.outputs()
+            err.trajectory = Trajectory(out_ns[:k + 2], table[:k + 2],
+                                        limiter=sim.load_moment_limiter.log
+                                        if sim.load_moment_limiter else None)
+            raise
+        except ModelError as err:
+            if 'commanded past its limit' in str(err):
+                raise
+            status, message = kn.FAIL_NAN, str(err)
+            table[k] = sim.previous_outputs
+            table[k + 1] = np.nan
+            steps = k + 1
+            break
+        table[k] = sim.previous_outputs
+        table[k + 1] = sim.outputs()
+    log = sim.load_moment_limiter.log if sim.load_moment_limiter else None
+    return Trajectory(out_ns[:steps + 1], table[:steps + 1], status, message,
+                      {'steps': float(steps), 'rejected': 0.0, 'wall_s': 0.0}, log)

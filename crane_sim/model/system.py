@@ -197,16 +197,21 @@ def simulate(params: DynamicsParams, cycle: DutyCycle, *, duration_s: float | No
     p = parameter_vector(params)
     y = initial_state(params)
     if params.stability.outputs:
-        _refuse_tipped_start(params, p, y, t_ns, segs)
+        refuse_tipped_start(params, p, y, t_ns, segs)
     if params.stability.limiter:
         return limited_run(params, segs, end_ns, max_accel=max_accel, progress=progress)
     states = np.zeros((len(t_ns), len(y)))
     auxes = np.zeros((len(t_ns), kn.N_AUX))
+    table = np.zeros((len(t_ns), kn.N_OUT))
+    watch = _RowWatch(t_ns, states, auxes, segs, p, table, params.stability.outputs)
     pieces = _adaptive_pieces if method is Method.ADAPTIVE else _fixed_pieces
-    status, rows, stats = pieces(params, p, y, t_ns, segs, states, auxes, progress)
-    states, auxes = states[:rows], auxes[:rows]
-    table = output_table(t_ns[:rows], states, auxes, segs, p,
-                         unwrap=params.load.orientation is Orientation.QUATERNION)
+    status, rows, stats = pieces(params, p, y, t_ns, segs, states, auxes, progress, watch)
+    watch(rows)
+    table = table[:rows]
+    if params.load.orientation is Orientation.QUATERNION and rows > 1:
+        for name in ('psi', 'phi'):
+            col = kn.COLUMN[name]
+            table[:, col] = np.unwrap(table[:, col])
     message = ''
     if status != kn.OK:
         message = (f'{kn.STATUS_TEXT[status]} at t = {t_ns[rows - 1] / NS:.6f} s '
@@ -219,7 +224,7 @@ INITIAL_STATE_NAMES = ('crane.initial_*, initial_load.*, load.mass_kg, the first
 """What sets a run's initial state, for the message refusing one that stands tipped."""
 
 
-def _refuse_tipped_start(params: DynamicsParams, p: Vec, y: Vec,
+def refuse_tipped_start(params: DynamicsParams, p: Vec, y: Vec,
                          t_ns: npt.NDArray[np.int64], segs: SegmentTable) -> None:
     """Refuse a run whose output row at t = 0 (the first step's q'') stands outside the
     pads (outriggers.refuse_tipped_start)."""
@@ -317,11 +322,37 @@ def _stepped_stats(steps: int, start: float) -> dict[str, float]:
 Progress = Callable[[float, float], None] | None
 
 
+class _RowWatch:
+    """Fills the output rows of a run as its pieces come (output_table's values, row by row
+    the same), and says when the crane has tipped in them (the stability outputs on), so
+    that the run stops at the tipping step's piece."""
+
+    def __init__(self, t_ns: npt.NDArray[np.int64], states: Vec, auxes: Vec,
+                 segs: SegmentTable, p: Vec, table: Vec, stability: bool) -> None:
+        self.t = t_ns / NS
+        self.states, self.auxes, self.segs, self.p, self.table = states, auxes, segs, p, table
+        self.stability = stability
+        self.filled = 0
+
+    def __call__(self, rows: int) -> bool:
+        """Fill the rows up to rows; True where one of them tips the crane."""
+        a = self.filled
+        if rows <= a:
+            return False
+        segs = self.segs
+        kn.fill_outputs(self.t[a:rows], self.states[a:rows], self.auxes[a:rows], segs.t,
+                        segs.q, segs.v, segs.a, self.p, self.table[a:rows])
+        self.filled = rows
+        return self.stability and outriggers.first_tipping(
+            self.table[a:rows, _C_MARGIN]) is not None
+
+
 def _fixed_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[np.int64],
-                  segs: SegmentTable, states: Vec, auxes: Vec,
-                  progress: Progress) -> tuple[int, int, dict[str, float]]:
+                  segs: SegmentTable, states: Vec, auxes: Vec, progress: Progress,
+                  watch: Callable[[int], bool]) -> tuple[int, int, dict[str, float]]:
     """RK4 over t_ns in pieces of a few output steps (each restarts at an output: RK4's
-    substeps are per output step), filling states and auxes; (status, rows, stats)."""
+    substeps are per output step), filling states and auxes; (status, rows, stats). watch is
+    called with the rows filled after every piece; the run stops where it returns True."""
     stats: dict[str, float] = {}
     chunk, first, rows, status = 1, 0, 0, kn.OK
     reported = 0.0
@@ -338,7 +369,7 @@ def _fixed_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[np.i
         for key, value in part_stats.items():
             stats[key] = stats.get(key, 0.0) + value
         rows = first + filled
-        if status != kn.OK:
+        if status != kn.OK or watch(rows):
             break
         y = part[filled - 1]
         first = last
@@ -351,12 +382,12 @@ def _fixed_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[np.i
 
 
 def _adaptive_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[np.int64],
-                     segs: SegmentTable, states: Vec, auxes: Vec,
-                     progress: Progress) -> tuple[int, int, dict[str, float]]:
+                     segs: SegmentTable, states: Vec, auxes: Vec, progress: Progress,
+                     watch: Callable[[int], bool]) -> tuple[int, int, dict[str, float]]:
     """DOP853 over t_ns in pieces of a number of accepted steps, filling states and auxes;
-    (status, rows, stats). A piece ends at a step end, and the next starts there with the
-    state, the step size and the drift carried over: the steps, hence the outputs, are those
-    of one call, bit for bit."""
+    (status, rows, stats); watch as _fixed_pieces'. A piece ends at a step end, and the next
+    starts there with the state, the step size and the drift carried over: the steps, hence
+    the outputs, are those of one call, bit for bit."""
     t_out = t_ns / NS
     y = y.copy()
     counters = np.zeros(3, dtype=np.int64)
@@ -372,7 +403,7 @@ def _adaptive_pieces(params: DynamicsParams, p: Vec, y: Vec, t_ns: npt.NDArray[n
         wall = time.perf_counter() - start
         wall_s += wall
         rows += int(filled)
-        if status != kn.OK:
+        if status != kn.OK or watch(rows):
             break
         budget = max(1, min(2 * budget, int(budget * CHUNK_WALL_S / max(wall, 1e-6))))
         done = float(carry[2])
@@ -448,9 +479,11 @@ class CraneSimulator:
                 (float(self._row[_C_COP]), float(self._row[_C_COP + 1])),
                 float(self._row[_C_EDGE]), INITIAL_STATE_NAMES)
 
-    def step(self, rates_end: Vec) -> Vec:
+    def step(self, rates_end: Vec, *, hold: bool = False) -> Vec:
         """Advance one period with the rates ramping to rates_end (4,), rad/s or m/s, as far
-        as the load moment limiter (stability.limiter) and max_accel let them.
+        as the load moment limiter (stability.limiter) and max_accel let them; with hold, a
+        rate the drive reaches within the step is held from the step's start (as an FMU holds
+        an input, commanded.py), one further away ramps at max_accel across the step.
 
         Returns:
             The rates reached at the end of the step (4,): rates_end, or short of it where
@@ -470,8 +503,10 @@ class CraneSimulator:
             rates_end = limiter.apply(self.t_ns / NS, self.q, float(self._row[_C_UTIL]),
                                       rates_end)
             self.previous_outputs[_C_LIMITER] = 1.0 if limiter.active else 0.0
-        rates_end = limit_rates(self.rates, rates_end, dt, self.max_accel)
-        segs = command_segment(self.q, self.rates, rates_end, self.t_ns, step_ns)
+        asked = np.asarray(rates_end, dtype=float)
+        rates_end = limit_rates(self.rates, asked, dt, self.max_accel)
+        start = np.where(rates_end == asked, asked, self.rates) if hold else self.rates
+        segs = command_segment(self.q, start, rates_end, self.t_ns, step_ns)
         hit = limit_violation(segs, self.params.q_low, self.params.q_high)
         if hit is not None:
             i, t, x, limit = hit
