@@ -21,6 +21,7 @@ from crane_sim.envs.errors import EnvArgumentError
 from crane_sim.envs.tasks import TaskSettings, task_settings
 from crane_sim.errors import CraneSimError
 from crane_sim.model import schema
+from crane_sim.model.outriggers import tipping_error
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS
 from crane_sim.model.stability import required_substeps
 
@@ -34,7 +35,8 @@ actuator accelerations over the step (rad/s^2, m/s^2, m/s^2, m/s^2), a Box of +-
 the rate at the step's end kept within +-max_rate.*."""
 
 END_TEXT = {kernel.RUNNING: 'running', kernel.DONE: 'done', kernel.LIMIT: 'position limit',
-            kernel.FAILED: 'model failure', kernel.TIME_UP: 'time limit'}
+            kernel.FAILED: 'model failure', kernel.TIME_UP: 'time limit',
+            kernel.TIPPED: 'tipped'}
 
 
 class Setup:
@@ -140,9 +142,14 @@ class Setup:
 
 
 def _info(batch: CraneBatch, i: int) -> dict[str, Any]:
-    return {'t_s': batch.time_s(i), 'end': END_TEXT[int(batch.ends[i])],
+    info = {'t_s': batch.time_s(i), 'end': END_TEXT[int(batch.ends[i])],
             'hook_distance_m': float(batch.f[i, kernel.F_DISTANCE]),
             'sway_amplitude_rad': float(batch.f[i, kernel.F_AMPLITUDE])}
+    if int(batch.ends[i]) == kernel.TIPPED:
+        row = batch.rows[i]
+        info['reason'] = str(tipping_error(batch.time_s(i), float(row[kernel.MARGIN_AT]),
+                                           float(row[kernel.EDGE_AT])))
+    return info
 
 
 class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
@@ -223,7 +230,7 @@ class CraneSwayEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         if fault[0] != kernel.ACTION_OK:
             self.setup.refuse(fault, actions)
         end = int(self.batch.ends[0])
-        terminated = end in (kernel.DONE, kernel.LIMIT, kernel.FAILED)
+        terminated = end in (kernel.DONE, kernel.LIMIT, kernel.FAILED, kernel.TIPPED)
         truncated = end == kernel.TIME_UP
         self._needs_reset = terminated or truncated
         if self._recorder is not None and end not in (kernel.LIMIT, kernel.FAILED):
@@ -296,7 +303,8 @@ class CraneSwayVectorEnv(VectorEnv):
         batch.step(a, ~resetting)
         batch.rewards[resetting] = 0.0
         ends = batch.ends
-        terminated = (ends == kernel.DONE) | (ends == kernel.LIMIT) | (ends == kernel.FAILED)
+        terminated = ((ends == kernel.DONE) | (ends == kernel.LIMIT) | (ends == kernel.FAILED)
+                      | (ends == kernel.TIPPED))
         truncated = ends == kernel.TIME_UP
         self._autoreset = terminated | truncated
         return (batch.obs.copy(), batch.rewards.copy(), terminated, truncated,

@@ -14,7 +14,8 @@ import numpy as np
 
 from crane_sim.model import kernels as kn
 from crane_sim.model._jit import njit
-from crane_sim.model.drives import limit_rate
+from crane_sim.model.drives import limit_load_moment, limit_rate
+from crane_sim.model.outriggers import stability_on
 from crane_sim.model.profiles import NS
 
 Q_AT = kn.OUTPUTS.offset('q')
@@ -29,10 +30,13 @@ N_OBS = 17
 """Observation: actuator positions (4), rates (4), sway radial/tangential/rope angle (3),
 their rates (3), hook minus target (3)."""
 
-RUNNING, DONE, LIMIT, FAILED, TIME_UP = 0, 1, 2, 3, 4
+RUNNING, DONE, LIMIT, FAILED, TIME_UP, TIPPED = 0, 1, 2, 3, 4, 5
 """What a step ended with: still running, the task done (terminated), an actuator commanded
 past its position limit (terminated), the model failed (terminated), the time limit
-(truncated)."""
+(truncated), the crane tipped at the step's end (terminated; its row is the tipping step's)."""
+MARGIN_AT = kn.COLUMN['tipping_margin']
+EDGE_AT = kn.COLUMN['critical_edge']
+UTILISATION_AT = kn.COLUMN['utilisation']
 
 COST_CAP = 10.0
 """The cost rate (1/s) is capped here; a step that ends the episode by a limit or a failure
@@ -118,7 +122,7 @@ def step_batch(active, ys, f, g, commands, ps, k, rows, obs, rewards, step_ns, s
             task cannot be done (a gust still blowing, ns), and how the step ended (RUNNING,
             DONE, LIMIT, FAILED or TIME_UP), updated.
         commands: (N, 4) the rates commanded for the step's end (rad/s, m/s); replaced by
-            the rates the drives reach (drives.limit_rate).
+            the rates the drives reach (drives.limit_load_moment, then drives.limit_rate).
         ps: (N, N_P) parameter vectors.
         k: (N_K,) constants: position limits low and high (4 each), max rates (4), done
             tolerances (hook distance m, sway amplitude rad, rate fraction of max rate,
@@ -156,6 +160,9 @@ def step_batch(active, ys, f, g, commands, ps, k, rows, obs, rewards, step_ns, s
             if k[K_ACCEL_ACTION] > 0.0:
                 rate = f[e, F_RATE + i] + commands[e, i] * dt
                 commands[e, i] = min(max(rate, -k[K_MAX_RATE + i]), k[K_MAX_RATE + i])
+        # The load moment limiter (stability.limiter; its state in p), at the step's start.
+        limit_load_moment(p, f[e, F_Q:F_Q + 4], rows[e, UTILISATION_AT], commands[e], dt)
+        for i in range(4):
             # The drive ramps at its max_accel towards the commanded rate, as the stepper's.
             commands[e, i] = limit_rate(f[e, F_RATE + i], commands[e, i],
                                         k[K_MAX_ACCEL + i] * dt)
@@ -189,6 +196,10 @@ def step_batch(active, ys, f, g, commands, ps, k, rows, obs, rewards, step_ns, s
                                       obs_low, obs_high, obs[e], sway_rate)
         f[e, F_DISTANCE] = distance
         f[e, F_AMPLITUDE] = amplitude
+        if stability_on(p) and rows[e, MARGIN_AT] < 0.0:
+            rewards[e] = -COST_CAP * remaining
+            g[e, I_END] = TIPPED
+            continue
         cost = 1.0 + (distance / f[e, F_REF]) ** 2 + (amplitude / f[e, F_REF + 1]) ** 2
         rewards[e] = -min(cost, COST_CAP) * dt
         still = True

@@ -2,16 +2,22 @@
 outriggers"."""
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import numpy as np
 import pytest
-from model_helpers import PAPER
+from model_helpers import CONFIG, PAPER, at_rest, dynamics
 
+from crane_sim.errors import TippingError
+from crane_sim.model import kernels as kn
 from crane_sim.model import outriggers
 from crane_sim.model.outputs import OUTPUTS
 from crane_sim.model.scenario import load_scenario
-from crane_sim.model.system import simulate
+from crane_sim.model.system import parameter_vector, simulate
 
 STABILITY = OUTPUTS.slice('pad_force').start
+HEAVY = CONFIG / 'scenarios' / 'heavy_lift_over_side.yaml'
 
 
 def test_worked_value_at_t0_of_the_paper_cycle() -> None:
@@ -44,3 +50,219 @@ def test_other_outputs_bit_identical_with_stability_off(method: str) -> None:
     np.testing.assert_array_equal(a.table[:, :STABILITY], b.table[:, :STABILITY])
     assert not np.any(b.table[:, STABILITY:])
     assert np.all(a.table[:, OUTPUTS.slice('support_load')] > 0.0)
+
+
+# --- helpers: section 11 in plain numpy, from its formulas (independent of the kernels) ---
+
+G = 9.81
+PADS = np.array([[1.2, 0.9], [-1.2, 0.9], [-1.2, -0.9], [1.2, -0.9]])
+PART_MASS = np.array([400.0, 160.0, 30.0, 15.0, 10.0])
+HEEL = np.array([0.30, 0.0, 1.50])
+A_PIN, BETA, D_PIN = 0.90, math.radians(60.0), 1.20
+
+
+def _rz(phi: float) -> np.ndarray:
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def parts_positions(q: np.ndarray) -> np.ndarray:
+    """The five parts' positions (5, 3), world, m, at the pose q (section 11's table)."""
+    phi, s, boom = q[0], q[1], q[2]
+    alpha = math.acos((A_PIN ** 2 + D_PIN ** 2 - s * s) / (2 * A_PIN * D_PIN)) - BETA
+    u = np.array([math.cos(alpha), 0.0, math.sin(alpha)])
+    pin_a = HEEL + A_PIN * np.array([math.cos(BETA), 0.0, -math.sin(BETA)])
+    in_p = [np.array([-0.40, 0.0, 1.10]), HEEL + 0.90 * u, HEEL + (boom - 0.80) * u,
+            0.5 * (pin_a + HEEL + D_PIN * u)]
+    rz = _rz(phi)
+    return np.array([[-0.25, 0.0, 0.40]] + [rz @ r for r in in_p])
+
+
+def tip_position(q: np.ndarray) -> np.ndarray:
+    alpha = math.acos((A_PIN ** 2 + D_PIN ** 2 - q[1] ** 2) / (2 * A_PIN * D_PIN)) - BETA
+    return _rz(q[0]) @ (HEEL + q[2] * np.array([math.cos(alpha), 0.0, math.sin(alpha)]))
+
+
+def parts_accelerations(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+                        h: float = 1e-3) -> np.ndarray:
+    """The parts' accelerations (5, 3) by a central difference of order h^4 along the
+    motion q(t) = q + qd t + qdd t^2 / 2 (a polynomial: exact q'' at t = 0)."""
+    def at(t: float) -> np.ndarray:
+        return parts_positions(q + qd * t + 0.5 * qdd * t * t)
+    return (-at(2 * h) + 16 * at(h) - 30 * at(0.0) + 16 * at(-h) - at(-2 * h)) / (12 * h * h)
+
+
+def support(q: np.ndarray, acc: np.ndarray, pull: np.ndarray) -> tuple[float, np.ndarray]:
+    """W (N) and p (2,) m of the parts at q with accelerations acc (5, 3) and the rope's pull
+    on the tip (3,), N."""
+    r = parts_positions(q)
+    f_i = PART_MASS[:, None] * (np.array([0.0, 0.0, -G]) - acc)
+    tip = tip_position(q)
+    force = f_i.sum(axis=0) + pull
+    moment = np.cross(r, f_i).sum(axis=0) + np.cross(tip, pull)
+    w = -force[2]
+    return w, np.array([moment[1] / w, -moment[0] / w])
+
+
+def pads_of(w: float, p: np.ndarray) -> np.ndarray:
+    """R_1..R_4 (N) by the section's two forms: four pads in the kern, else three."""
+    x_o, y_o = 1.2, 0.9
+    if abs(p[0]) / x_o + abs(p[1]) / y_o <= 1.0:
+        return w / 4 * (1 + p[0] * PADS[:, 0] / x_o ** 2 + p[1] * PADS[:, 1] / y_o ** 2)
+    return three_pads(w, p)
+
+
+def three_pads(w: float, p: np.ndarray) -> np.ndarray:
+    """The three-pad form: barycentric coordinates of p in the triangle of the pads but the
+    one opposite p's quadrant."""
+    quadrant = np.array([np.sign(p[0]) or 1.0, np.sign(p[1]) or 1.0])
+    lifted = int(np.argmin(PADS @ quadrant))
+    keep = [j for j in range(4) if j != lifted]
+    tri = np.vstack([PADS[keep].T, np.ones(3)])
+    out = np.zeros(4)
+    out[keep] = w * np.linalg.solve(tri, np.array([p[0], p[1], 1.0]))
+    return out
+
+
+def four_pads(w: float, p: np.ndarray) -> np.ndarray:
+    return w / 4 * (1 + p[0] * PADS[:, 0] / 1.2 ** 2 + p[1] * PADS[:, 1] / 0.9 ** 2)
+
+
+def at_rest_particle(**over: object) -> tuple[object, object]:
+    """The paper's crane at rest, a particle on its static stretch straight below the tip."""
+    flat = {'load.model': 'particle', 'initial_load.eta_m': 0.0,
+            'initial_load.hook_depth': 'static', **over}
+    return dynamics(**{k.replace('.', '__'): v for k, v in flat.items()}), at_rest()
+
+
+def test_static_equilibrium_carries_every_weight() -> None:
+    # Crane and load at rest, the load hanging still on its static stretch: the pads carry
+    # g (sum m_i + m) (to 1e-9 relative: the static stretch puts T = m g to rounding), and p
+    # is the projection of the common centre of gravity (to 1e-9 m).
+    for mass in (50.0, 240.0):
+        params, cycle = at_rest_particle(**{'load.mass_kg': mass})
+        run = simulate(params, cycle, duration_s=0.2)
+        total = PART_MASS.sum() + mass
+        w = run['support_load']
+        np.testing.assert_allclose(run.vector('pad_force').sum(axis=1), G * total, rtol=1e-9)
+        np.testing.assert_allclose(w, G * total, rtol=1e-9)
+        q = np.array(params.q0)
+        r = parts_positions(q)
+        centre = (PART_MASS @ r[:, :2] + mass * tip_position(q)[:2]) / total
+        np.testing.assert_allclose(run.vector('cop'), np.tile(centre, (len(w), 1)), atol=1e-9)
+
+
+def test_symmetry_with_the_boom_along_x() -> None:
+    # Boom along +x, at rest, load below the tip: R_1 = R_4, R_2 = R_3 (to 1e-9 relative:
+    # p_y is zero to rounding) and p_y = 0.
+    params, cycle = at_rest_particle()
+    run = simulate(params, cycle, duration_s=0.2)
+    r = run.vector('pad_force')
+    np.testing.assert_allclose(r[:, 0], r[:, 3], rtol=1e-9)
+    np.testing.assert_allclose(r[:, 1], r[:, 2], rtol=1e-9)
+    np.testing.assert_allclose(run['cop_y'], 0.0, atol=1e-12)
+    assert np.all(r[:, 0] != r[:, 1])     # front and rear pads do differ
+
+
+@pytest.mark.parametrize('quadrant', [(1, 1), (-1, 1), (-1, -1), (1, -1)])
+def test_kern_edge_four_and_three_pad_forms_agree(quadrant: tuple[int, int]) -> None:
+    # On the diamond |p_x|/x_o + |p_y|/y_o = 1 both forms give the same forces, the pad
+    # opposite p's quadrant carries zero, all are >= 0; just outside the kern the three-pad
+    # form is used (the compiled pad_forces against the numpy forms, to 1e-9 W).
+    p_vec = parameter_vector(dynamics())
+    w = 6000.0
+    out = np.zeros(4)
+    for frac in np.linspace(0.05, 0.95, 7):
+        p = np.array([quadrant[0] * 1.2 * frac, quadrant[1] * 0.9 * (1 - frac)])
+        four, three = four_pads(w, p), three_pads(w, p)
+        np.testing.assert_allclose(four, three, atol=1e-9 * w)
+        outriggers.pad_forces(p_vec, w, p[0], p[1], out)
+        np.testing.assert_allclose(out, four, atol=1e-9 * w)
+        assert np.min(out) >= -1e-9 * w
+        lifted = int(np.argmin(PADS @ np.array(quadrant, dtype=float)))
+        assert abs(out[lifted]) < 1e-9 * w
+        beyond = p * 1.05
+        outriggers.pad_forces(p_vec, w, beyond[0], beyond[1], out)
+        np.testing.assert_allclose(out, three_pads(w, beyond), atol=1e-9 * w)
+        assert out[lifted] == 0.0 and np.all(out >= 0.0)
+
+
+def test_pad_moments_equal_the_load_moment_in_every_state() -> None:
+    # sum R_j = W and sum R_j p_j = W p in every row of the paper's cycle (full coupling) and of
+    # the heavy lift up to the tipping step (four and three pads); to 1e-9 W (m for moments).
+    runs = [simulate(*_scenario([PAPER], {'load.coupling': 'full'}), duration_s=20.0)]
+    try:
+        simulate(*_scenario([HEAVY], {}))
+    except TippingError as err:
+        runs.append(err.trajectory)
+    for run in runs:
+        r, w, cop = run.vector('pad_force'), run['support_load'], run.vector('cop')
+        standing = run['tipping_margin'] >= 0.0
+        np.testing.assert_allclose(r.sum(axis=1), w, rtol=1e-9)
+        moments = r @ PADS
+        np.testing.assert_allclose(moments[standing], (w[:, None] * cop)[standing],
+                                   atol=1e-9 * w.max())
+    assert np.any(runs[1].vector('pad_force')[:-1].min(axis=1) == 0.0)   # three pads too
+
+
+def _scenario(files: list[Path], over: dict[str, object]) -> tuple[object, object]:
+    sc = load_scenario(files, overrides=over)
+    return sc.dynamics, sc.cycle
+
+
+@pytest.mark.parametrize('q', [(0.0, 1.369277, 2.0, 1.5), (1.2, 1.60, 2.9, 1.5),
+                               (2.4, 1.25, 3.1, 2.0)])
+def test_static_tipping_load_by_bisection(q: tuple[float, ...]) -> None:
+    # The parts at rest under gravity and a vertical force P at the tip: bisect P for d = 0 and
+    # compare with P_tip (to 1e-9 relative, 60 halvings of [0, 1e6] N); at P_tip, d = 0 to the
+    # rounding (1e-12 m).
+    p_vec = parameter_vector(dynamics())
+    qa, zero = np.array(q), np.zeros(4)
+    row = np.zeros(kn.N_OUT)
+    tip = tip_position(qa)
+
+    def margin(force: float) -> float:
+        outriggers.fill(p_vec, qa, zero, zero, tip, force, tip - np.array([0.0, 0.0, 1.0]),
+                        row, STABILITY)
+        return float(row[kn.COLUMN['tipping_margin']])
+
+    low, high = 0.0, 1e6
+    assert margin(low) > 0.0 > margin(high)
+    for _ in range(60):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if margin(mid) > 0.0 else (low, mid)
+    p_tip = outriggers.tipping_load(p_vec, qa)
+    assert p_tip == pytest.approx(0.5 * (low + high), rel=1e-9)
+    assert abs(margin(p_tip)) < 1e-12
+
+
+def test_tipping_load_is_infinite_with_the_tip_inside() -> None:
+    # Boom steep and short: the tip above the rectangle, no vertical tip force tips the crane.
+    p_vec = parameter_vector(dynamics())
+    assert outriggers.tipping_load(p_vec, np.array([0.0, 1.95, 1.8, 1.5])) == math.inf
+
+
+def test_parts_accelerations_against_finite_differences() -> None:
+    # The compiled parts' accelerations (exact from q, q', q'') against a fourth-order central
+    # difference of the numpy positions (h = 1 ms: truncation ~ h^4 q^(6), rounding ~ 1e-16 /
+    # h^2 = 1e-10 m/s^2): agree to 1e-7 m/s^2; the positions to 1e-12 m.
+    p_vec = parameter_vector(dynamics())
+    rng = np.random.default_rng(25)
+    pos, acc = np.zeros((5, 3)), np.zeros((5, 3))
+    for _ in range(20):
+        q = np.array([rng.uniform(-3, 3), rng.uniform(1.25, 1.95), rng.uniform(1.8, 3.2), 1.5])
+        qd = rng.uniform(-0.3, 0.3, 4)
+        qdd = rng.uniform(-0.5, 0.5, 4)
+        outriggers.parts(p_vec, q, qd, qdd, pos, acc)
+        np.testing.assert_allclose(pos, parts_positions(q), atol=1e-12)
+        np.testing.assert_allclose(acc, parts_accelerations(q, qd, qdd), atol=1e-7)
+        # The boom fly section's point c + r u(alpha) with r = L is the tip: same as the
+        # tip's acceleration of crane_kinematics, to rounding.
+        kin = np.zeros(12)
+        kn.crane_kinematics(p_vec, q, qd, qdd, kin)
+        out = np.zeros(6)
+        alpha = np.zeros(3)
+        outriggers.boom_angle(p_vec, q, qd, qdd, alpha)
+        outriggers.platform_point(q, qd, qdd, *HEEL, q[2], qd[2], qdd[2], math.cos(alpha[0]),
+                                  math.sin(alpha[0]), alpha[1], alpha[2], out)
+        np.testing.assert_allclose(out[3:], kin[6:9], atol=1e-12)
