@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from model_helpers import CONFIG, PAPER, at_rest, dynamics
 
-from crane_sim.errors import TippingError
+from crane_sim.errors import ParameterError, TippingError
+from crane_sim.model import drives, outriggers
 from crane_sim.model import kernels as kn
-from crane_sim.model import outriggers
 from crane_sim.model.outputs import OUTPUTS
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import parameter_vector, simulate
@@ -266,3 +266,163 @@ def test_parts_accelerations_against_finite_differences() -> None:
         outriggers.platform_point(q, qd, qdd, *HEEL, q[2], qd[2], qdd[2], math.cos(alpha[0]),
                                   math.sin(alpha[0]), alpha[1], alpha[2], out)
         np.testing.assert_allclose(out[3:], kin[6:9], atol=1e-12)
+
+
+LOAD_MODELS = {
+    'particle': {'load.model': 'particle'},
+    'one_way': {'load.coupling': 'one_way'},
+    'full': {'load.coupling': 'full'},
+    'four_slings': {'load.coupling': 'full', 'load.suspension': 'four_slings',
+                    'substeps': 10},
+    'rigid_rope': {'load.model': 'particle', 'rope.model': 'rigid'},
+}
+
+
+@pytest.mark.parametrize('model', sorted(LOAD_MODELS))
+def test_every_other_output_bit_identical_per_load_model(model: str) -> None:
+    # Every load model and suspension, adaptive: the stability outputs off change no other
+    # column by a bit, and are zero; on, they are filled (W > 0 in every row).
+    over = LOAD_MODELS[model]
+    a = simulate(*_scenario([PAPER], over), duration_s=2.0)
+    b = simulate(*_scenario([PAPER], {**over, 'stability.outputs': False}), duration_s=2.0)
+    np.testing.assert_array_equal(a.table[:, :STABILITY], b.table[:, :STABILITY])
+    assert not np.any(b.table[:, STABILITY:])
+    assert np.all(a['support_load'] > 0.0)
+
+
+def test_rope_pull_is_the_tension_along_the_rope() -> None:
+    # F_tip = T u_r: the pads' friction is the horizontal load, which at rest is the rope's
+    # horizontal pull alone (the parts do not move): T u_r's x, y to 1e-9 N, per load model.
+    for model in ('particle', 'full', 'four_slings', 'rigid_rope'):
+        params, cycle = _scenario([PAPER], {**LOAD_MODELS[model], 'initial_load.eta_m': 0.3})
+        run = simulate(params, at_rest(), duration_s=0.5)
+        rope = run.vector('block') - run.vector('tip')
+        u_r = rope / np.linalg.norm(rope, axis=1)[:, None]
+        pull = run['tension'][:, None] * u_r
+        np.testing.assert_allclose(run.vector('pad_friction'), -pull[:, :2], atol=1e-9)
+        assert np.max(np.abs(pull[:, 0])) > 10.0
+
+
+def _limiter_p(**over: object) -> np.ndarray:
+    flat = {'stability.limiter': True, **over}
+    return parameter_vector(dynamics(**{k.replace('.', '__'): v for k, v in flat.items()}))
+
+
+# A pose with the tip over the side's pads (slew 60 deg, boom 2.9 m out): P_tip finite.
+POSE = np.array([math.radians(60.0), 1.45, 2.9, 1.5])
+MOVES = [  # actuator, rate raising u (P_tip smaller after it), rate lowering it
+    (0, 0.1, -0.1),       # slewing towards the side (+y, the short pad spacing)
+    (1, -0.04, 0.04),     # luffing down (cylinder shorter: the tip goes out)
+    (2, 0.1, -0.1),       # telescope out
+    (3, -0.1, 0.1),       # winch: hoisting (l' < 0) raises it, paying out does not
+]
+
+
+@pytest.mark.parametrize('actuator,raising,lowering', MOVES)
+def test_limiter_cuts_a_move_that_raises_u_and_passes_one_that_lowers_it(
+        actuator: int, raising: float, lowering: float) -> None:
+    p = _limiter_p()
+    dt = 0.02
+    if actuator != 3:
+        moved = POSE.copy()
+        moved[actuator] += raising * dt
+        assert outriggers.tipping_load(p, moved) < outriggers.tipping_load(p, POSE)
+    for rate, cut in ((raising, True), (lowering, False)):
+        command = np.zeros(4)
+        command[actuator] = rate
+        mask = drives.limit_load_moment(p, POSE, 1.02, command, dt)
+        assert bool(mask & (1 << actuator)) is cut
+        assert command[actuator] == (0.0 if cut else rate)
+        # Below the limit (and the limiter inactive) nothing is cut.
+        p_quiet = _limiter_p()
+        command[actuator] = rate
+        assert drives.limit_load_moment(p_quiet, POSE, 0.9, command, dt) == 0
+        assert command[actuator] == rate
+
+
+def test_limiter_hysteresis() -> None:
+    # Active from u >= 1.0, until u < 1.0 - 0.05; a hoisting command shows the state.
+    p = _limiter_p()
+    states = []
+    for u in (0.99, 1.0, 0.97, 0.9501, 0.9499, 0.99, 1.0):
+        command = np.array([0.0, 0.0, 0.0, -0.1])
+        states.append(bool(drives.limit_load_moment(p, POSE, u, command, 0.02)))
+    assert states == [False, True, True, True, False, False, True]
+    # Off, it never acts.
+    p_off = parameter_vector(dynamics())
+    command = np.array([0.1, -0.04, 0.1, -0.1])
+    assert drives.limit_load_moment(p_off, POSE, 5.0, command, 0.02) == 0
+    np.testing.assert_array_equal(command, [0.1, -0.04, 0.1, -0.1])
+
+
+def test_limiter_cut_brakes_within_max_accel() -> None:
+    # The heavy lift with the limiter: where it first cuts the slew, the slew rate falls at
+    # the slewing drive's max_accel (1 rad/s^2: 0.02 rad/s per 20 ms step) to rest, and the
+    # crane stands; the limiter's log and the column agree.
+    params, cycle = _scenario([HEAVY], {'stability.limiter': True})
+    run = simulate(params, cycle, max_accel=np.array([1.0, 0.4, 1.0, 2.0]))
+    log = run.limiter
+    assert log is not None and log.cut_steps[0] > 0 and sum(log.cut_steps[1:]) == 0
+    first = int(np.searchsorted(run.t, log.first_cut_s[0] - 1e-9))
+    rate = run['slew_rate'][first:first + 8]
+    assert rate[0] == pytest.approx(0.1, abs=1e-12)
+    np.testing.assert_allclose(np.diff(rate)[:5], -0.02, atol=1e-12)
+    assert np.all(run['tipping_margin'] > 0.0)
+    # A row's limiter_active is the state decided there for the step it starts (the last
+    # row's: the state it ends in).
+    active = run['limiter_active'][:-1] == 1.0
+    assert active.sum() * 0.02 == pytest.approx(log.active_s(), abs=1e-9)
+    assert run.t[np.argmax(active)] == pytest.approx(log.active_intervals[0][0], abs=1e-9)
+
+
+def test_heavy_lift_tips_about_edge_1_2_between_27_58_and_27_60_s() -> None:
+    # Section 11's acceptance figures: without the limiter the run stops at the step where
+    # d < 0, between 27.58 and 27.60 s, about edge 1-2 at a slew near 70.7 deg (to 0.1 deg);
+    # the error keeps every row up to and including it.
+    with pytest.raises(TippingError) as caught:
+        simulate(*_scenario([HEAVY], {}))
+    err = caught.value
+    assert 27.58 < err.t_s <= 27.60 and err.edge == '1-2' and err.pads == (1, 2)
+    assert err.outside_m > 0.0
+    run = err.trajectory
+    assert run.t[-1] == err.t_s and run['tipping_margin'][-1] < 0.0
+    assert np.all(run['tipping_margin'][:-1] >= 0.0)
+    assert math.degrees(run['slew'][-1]) == pytest.approx(70.7, abs=0.1)
+    assert str(err).startswith('the crane tips at t = 27.600 s about edge 1-2 (pads 1 and 2)')
+    # u is still near 1.1 when it tips: why the margin stands beside the utilisation.
+    assert 1.0 < run['utilisation'][-1] < 1.2
+
+
+def test_heavy_lift_stands_with_the_limiter() -> None:
+    # With the limiter: the slew stopped near 60.9 deg (to 0.2 deg), the least margin about
+    # 6 cm (to 1 cm).
+    params, cycle = _scenario([HEAVY], {'stability.limiter': True})
+    run = simulate(params, cycle)
+    assert math.degrees(run['slew'][-1]) == pytest.approx(60.9, abs=0.2)
+    assert run['tipping_margin'].min() == pytest.approx(0.06, abs=0.01)
+    assert run.limiter is not None and 'slew cut' in run.limiter.describe()
+
+
+def test_a_tipped_start_is_refused_before_running() -> None:
+    # The paper's literal start (8.1 kN on the tip) with the stability outputs on.
+    with pytest.raises(ParameterError, match='the initial state tips the crane.*edge 4-1'):
+        simulate(*_scenario([PAPER, CONFIG / 'paper_literal_start.yaml'],
+                            {'stability.outputs': True}))
+
+
+@pytest.mark.parametrize('name,value,allowed', [
+    ('stability.pad_x_m', 0.15, 'not inside the pads'),
+    ('stability.pad_y_m', 0.0, r'allowed: a number in \(0'),
+    ('stability.carrier_mass_kg', -1.0, 'out of range'),
+    ('stability.boom_fly_mass_kg', math.nan, 'not finite'),
+    ('stability.superstructure_mass_kg', math.inf, 'not finite'),
+    ('stability.rated_fraction', 0.0, r'allowed: a number in \(0, 1\]'),
+    ('stability.rated_fraction', 1.01, 'out of range'),
+    ('stability.limit', 0.0, 'allowed: a number in'),
+    ('stability.hysteresis', -0.01, 'out of range'),
+    ('stability.hysteresis', 1.0, 'not below stability.limit'),
+])
+def test_bad_stability_input_is_refused(name: str, value: float, allowed: str) -> None:
+    with pytest.raises(ParameterError, match=allowed) as caught:
+        load_scenario([PAPER], overrides={name: value})
+    assert name in str(caught.value) or 'pad_x_m' in str(caught.value)
