@@ -14,7 +14,9 @@ and outputs after every step.
 ``against`` checks the ref out into a temporary worktree, runs this script's ``save`` there (its
 crane_sim first on the path) and compares. Prints the largest absolute difference per
 configuration and array; exits 1 when anything differs by a bit. Output columns appended since
-the base (a new model's, outputs.OUTPUTS) must be zero in every configuration (its model off).
+the base (a new model's, outputs.OUTPUTS) must be zero in every configuration (its model off),
+but for the one-way outputs on by default (ON_BY_DEFAULT). A scenario the base cannot load (of a
+newer model's parameters) is run by the new tree only and reported, not compared.
 """
 from __future__ import annotations
 
@@ -29,6 +31,13 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SHAPERS = ('none', 'zv', 'zvd', 'ei', 'zvd2')
+ON_BY_DEFAULT = frozenset((
+    'pad_force_1', 'pad_force_2', 'pad_force_3', 'pad_force_4', 'support_load', 'cop_x', 'cop_y',
+    'tipping_margin', 'critical_edge', 'tipping_load', 'utilisation', 'pad_friction_x',
+    'pad_friction_y', 'limiter_active'))
+"""Appended output columns that are on by default: the stability outputs (stability.outputs,
+one-way: they never enter the trajectory; test/model/test_outriggers.py checks every other
+column to the bit with them off)."""
 
 
 def _runs(config: Path) -> dict[str, tuple[list[Path], dict, dict, tuple[str, ...]]]:
@@ -63,10 +72,22 @@ def save(path: Path) -> None:
     from crane_sim.model.scenario import load_scenario
     arrays: dict[str, np.ndarray] = {}
     config = Path(os.environ.get('BIT_FOR_BIT_CONFIG', ROOT / 'config'))
+    arrays['meta/columns'] = np.array(system.kn.OUTPUT_COLUMNS)
     for name, (files, over, control, methods) in _runs(config).items():
-        sc = load_scenario(files, overrides=over, control_overrides=control)
+        try:
+            sc = load_scenario(files, overrides=over, control_overrides=control)
+        except ValueError as err:
+            # A scenario of parameters this tree does not know (a newer model's): not run.
+            print(f'skipped {name}: {err}'[:160], file=sys.stderr, flush=True)
+            continue
         for method in methods:
-            run = system.simulate(sc.dynamics, sc.cycle, method=method)
+            try:
+                run = system.simulate(sc.dynamics, sc.cycle, method=method)
+            except Exception as err:
+                # A run that stops where the crane tips keeps its rows up to that step.
+                run = getattr(err, 'trajectory', None)
+                if run is None:
+                    raise
             key = f'{name}/{method}'
             arrays[f'{key}/t_ns'] = run.t_ns
             arrays[f'{key}/outputs'] = run.table
@@ -95,13 +116,21 @@ def compare(base_path: Path, new_path: Path) -> int:
     """Print the largest difference of each configuration; 1 if any bit differs, else 0."""
     base, new = np.load(base_path), np.load(new_path)
     bad = 0
-    if set(base.files) != set(new.files):
+    base_configs = {key.rsplit('/', 1)[0] for key in base.files}
+    added = sorted(k for k in set(new.files) - set(base.files)
+                   if k.rsplit('/', 1)[0] not in base_configs)
+    if added:
+        print(f'new configurations, not in base (not compared): '
+              f'{sorted({k.rsplit("/", 1)[0] for k in added})}')
+    if set(base.files) - set(new.files) or set(new.files) - set(base.files) - set(added):
         print(f'arrays differ: only in base {sorted(set(base.files) - set(new.files))}, only in '
-              f'new {sorted(set(new.files) - set(base.files))}')
+              f'new {sorted(set(new.files) - set(base.files) - set(added))}')
         bad = 1
+    names = [str(c) for c in new['meta/columns']] if 'meta/columns' in new.files else []
     configs: dict[str, list[str]] = {}
     for key in sorted(set(base.files) & set(new.files)):
-        configs.setdefault(key.rsplit('/', 1)[0], []).append(key)
+        if not key.startswith('meta/'):
+            configs.setdefault(key.rsplit('/', 1)[0], []).append(key)
     appended: set[int] = set()
     print(f'{"configuration":44s} {"rows":>6s} {"max |difference|":>18s}  identical')
     for config, keys in configs.items():
@@ -114,7 +143,8 @@ def compare(base_path: Path, new_path: Path) -> int:
                 # Columns appended since base (a new model's, outputs.OUTPUTS): the old ones
                 # must agree to the bit, the new ones be zero (their model off).
                 extra = b[:, a.shape[1]:]
-                if np.any(extra != 0.0) or np.any(np.signbit(extra)):
+                own = [i for i, n in enumerate(names[a.shape[1]:]) if n not in ON_BY_DEFAULT]
+                if np.any(extra[:, own] != 0.0) or np.any(np.signbit(extra[:, own])):
                     print(f'{key}: appended columns {a.shape[1]}.. not zero')
                     same = False
                 appended.add(b.shape[1] - a.shape[1])
@@ -129,7 +159,8 @@ def compare(base_path: Path, new_path: Path) -> int:
         bad |= not same
         print(f'{config:44s} {rows:6d} {worst:18.3g}  {"yes" if same else "NO"}')
     if appended:
-        print(f'outputs: {sorted(appended)} column(s) appended since base, all zero')
+        print(f'outputs: {sorted(appended)} column(s) appended since base, all zero but the '
+              f'one-way outputs on by default ({", ".join(sorted(ON_BY_DEFAULT))})')
     print('bit for bit: ' + ('NO' if bad else 'yes, every array'))
     return int(bad)
 

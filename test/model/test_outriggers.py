@@ -3,18 +3,25 @@ outriggers"."""
 from __future__ import annotations
 
 import math
+import os
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from model_helpers import CONFIG, PAPER, at_rest, dynamics
+import yaml
+from model_helpers import CONFIG, PAPER, REPO, at_rest, dynamics
 
+from crane_sim.bag.reader import BagReader
 from crane_sim.errors import ParameterError, TippingError
 from crane_sim.model import drives, outriggers
 from crane_sim.model import kernels as kn
 from crane_sim.model.outputs import OUTPUTS
 from crane_sim.model.scenario import load_scenario
 from crane_sim.model.system import parameter_vector, simulate
+from crane_sim.runs.offline import FAILURE_KEY
 
 STABILITY = OUTPUTS.slice('pad_force').start
 HEAVY = CONFIG / 'scenarios' / 'heavy_lift_over_side.yaml'
@@ -426,3 +433,28 @@ def test_bad_stability_input_is_refused(name: str, value: float, allowed: str) -
     with pytest.raises(ParameterError, match=allowed) as caught:
         load_scenario([PAPER], overrides={name: value})
     assert name in str(caught.value) or 'pad_x_m' in str(caught.value)
+
+
+def test_crane_sim_simulate_stops_at_the_tipping_step(tmp_path: Path) -> None:
+    # As a user runs it: the heavy lift through `python -m crane_sim.cli simulate` in a
+    # subprocess: one error line on stderr naming the time, the edge, its pads and how far
+    # outside; exit status 1; the CSV and the bag keep every row up to the tipping step.
+    out = tmp_path / 'out'
+    done = subprocess.run([sys.executable, '-m', 'crane_sim.cli', 'simulate', str(HEAVY),
+                           '--output', str(out), '--csv', '--duration', '28.0'],
+                          capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, PYTHONPATH=str(REPO)))
+    assert done.returncode == 1, done.stderr
+    errors = [line for line in done.stderr.splitlines() if 'error' in line]
+    assert len(errors) == 1
+    assert re.fullmatch(r'crane-sim: error: the crane tips at t = 27\.600 s about edge 1-2 '
+                        r'\(pads 1 and 2\): the centre of pressure is 0\.00\d\d m outside the '
+                        r'support rectangle', errors[0]), errors[0]
+    table = np.genfromtxt(out / 'trajectory.csv', delimiter=',', names=True)
+    assert len(table) == 1381 and table['t_s'][-1] == pytest.approx(27.6, abs=1e-9)
+    assert table['tipping_margin'][-1] < 0.0 <= table['tipping_margin'][:-1].min()
+    with BagReader(out / 'bag') as bag:
+        failure = yaml.safe_load(bag.metadata.custom_data[FAILURE_KEY])
+        assert 'tips at t = 27.600 s' in failure['reason']
+        assert sum(1 for _ in bag.messages(topics=['/joint_states'])) == 1381
+    assert 'up to the tipping step' in done.stdout
