@@ -19,8 +19,10 @@ from crane_sim.errors import ParameterError, TippingError
 from crane_sim.model import drives, outriggers
 from crane_sim.model import kernels as kn
 from crane_sim.model.outputs import OUTPUTS
+from crane_sim.model.params import DutyCycle
+from crane_sim.model.profiles import actuator_state
 from crane_sim.model.scenario import load_scenario
-from crane_sim.model.system import parameter_vector, simulate
+from crane_sim.model.system import Trajectory, parameter_vector, simulate
 from crane_sim.runs.offline import FAILURE_KEY
 
 STABILITY = OUTPUTS.slice('pad_force').start
@@ -458,3 +460,42 @@ def test_crane_sim_simulate_stops_at_the_tipping_step(tmp_path: Path) -> None:
         assert 'tips at t = 27.600 s' in failure['reason']
         assert sum(1 for _ in bag.messages(topics=['/joint_states'])) == 1381
     assert 'up to the tipping step' in done.stdout
+
+
+def independent_pad_forces(run: Trajectory, cycle: DutyCycle, q0: tuple[float, ...],
+                           rows: slice) -> np.ndarray:
+    """R_1..R_4 (n, 4) of the rows, from the rows' q, q' and tension, the rope's end and the
+    tip only, by this file's numpy reimplementation of section 11: q'' the left limit of the
+    duty cycle's pulses (the step ending at a breakpoint; at t = 0 the first step's)."""
+    index = np.arange(len(run.t))[rows]
+    out = np.zeros((len(index), 4))
+    for n, k in enumerate(index):
+        t = run.t[k]
+        q, qd = run.vector('q')[k], run.vector('q_rate')[k]
+        qdd = actuator_state(cycle, q0, t - 1e-7 if t > 0.0 else 0.0)[2]
+        rope = run.vector('block')[k] - run.vector('tip')[k]
+        pull = run['tension'][k] * rope / np.linalg.norm(rope)
+        w, p = support(q, parts_accelerations(q, qd, qdd), pull)
+        out[n] = pads_of(w, p)
+    return out
+
+
+@pytest.mark.parametrize('coupling', ['full', 'one_way'])
+def test_paper_cycle_pad_forces_agree_with_an_independent_computation(coupling: str) -> None:
+    # Body 1 over the whole 50 s cycle: the compiled pad forces against the numpy ones (their
+    # parts' accelerations by finite differences, 1e-7 m/s^2 on 615 kg: 1e-4 N), to 1e-3 N
+    # (0.1 mN: far below the 0.01 N the section's figures are given to). The cycle's least
+    # margin and greatest utilisation (section 11: about 0.67 m and 18 % for full coupling).
+    params, cycle = _scenario([PAPER, CONFIG / 'loads' / 'paper_body_1.yaml'],
+                              {'load.coupling': coupling})
+    run = simulate(params, cycle)
+    rows = slice(None)   # every row, the profile's breakpoints (left limits there) included
+    mine = run.vector('pad_force')[rows]
+    np.testing.assert_allclose(mine, independent_pad_forces(run, cycle, params.q0, rows),
+                               atol=1e-3)
+    least, most = run['tipping_margin'].min(), run['utilisation'].max()
+    print(f'{coupling}: least margin {least:.4f} m at {run.t[np.argmin(run["tipping_margin"])]}'
+          f' s, greatest utilisation {most:.4f} at {run.t[np.argmax(run["utilisation"])]} s')
+    if coupling == 'full':
+        assert least == pytest.approx(0.67, abs=0.01)
+        assert most == pytest.approx(0.18, abs=0.01)
