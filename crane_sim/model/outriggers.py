@@ -482,3 +482,19 @@ def refuse_tipped_start(margin_m: float, cop_m: tuple[float, float], edge: float
             f'rectangle about edge {EDGES[k]} (pads {EDGE_PADS[k][0]} and {EDGE_PADS[k][1]}); '
             f'refused before the run ({names}); allowed: an initial state whose centre of '
             'pressure is inside |x| <= stability.pad_x_m, |y| <= stability.pad_y_m')
+
+
+def hanging_still(p: Vec, q: Vec, weight_n: float) -> Vec:
+    """The stability outputs (n, COLUMNS.size) of the poses q (n, 4) with the crane at rest
+    and the load hanging still straight below the tip, the rope pulling its weight weight_n
+    (N): the static reference the load's dynamics is measured against."""
+    from crane_sim.model.kinematics import crane_kinematics
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    out = np.zeros((len(q), COLUMNS.size))
+    zero = np.zeros(4)
+    kin = np.zeros(12)
+    down = np.array([0.0, 0.0, 1.0])
+    for k in range(len(q)):
+        crane_kinematics(p, q[k], zero, zero, kin)
+        fill(p, q[k], zero, zero, kin[:3], weight_n, kin[:3] - down, out[k], 0)
+    return out

@@ -25,6 +25,7 @@ from crane_sim.report.figures import (
     series_plot,
     time_plots,
 )
+from crane_sim.report.stability import stability_section
 from crane_sim.runs.offline import write_trajectory_bag
 from crane_sim.runs.trajectory import parameters_custom_data
 
@@ -132,8 +133,12 @@ def run_paper(output: Path, *, params_files: list[Path], config: Path,
                            TENSION_PANELS))
     comparisons = [compare(results[c], c) for c in COUPLINGS]
     beyond = beyond_the_paper(results[Coupling.FULL], config, figures, output)
+    standing = stability_section(
+        {c.text: {b: (scenario_for(params_files, config, b, c).dynamics, results[c][b])
+                  for b in BODIES} for c in COUPLINGS}, config, figures, output)
     report = output / 'report.md'
-    report.write_text(_report_text(comparisons, results, timing, made, output) + beyond)
+    report.write_text(_report_text(comparisons, results, timing, made, output) + standing
+                      + beyond)
     return report
 
 
