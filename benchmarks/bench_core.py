@@ -12,8 +12,11 @@ with each of the paper's three bodies on the paper's cycle, adaptive at rtol 1e-
 configured rtol: steps against outputs, right-hand-side evaluations, wall and CPU time (best
 of --repeat) and the hook's largest distance from the run at rtol 1e-12 (goal: <= 10 ms on
 one core and <= 1e-6 m), with the cost of one right-hand side per load model.
+``--part stability`` times the paper cycle and the stepper with the stability outputs
+(stability.outputs) on and off side by side.
 
-    python benchmarks/bench_core.py [--repeat 5] [--body 3] [--part paper|beyond|goal|all]
+    python benchmarks/bench_core.py [--repeat 5] [--body 3]
+        [--part paper|beyond|goal|stability|all]
 """
 from __future__ import annotations
 
@@ -156,12 +159,59 @@ def goal_rows(repeat: int) -> None:
     print('one right-hand side (CPU): ' + ', '.join(costs))
 
 
+def stability_rows(repeat: int) -> None:
+    """The stability outputs' cost: the paper cycle offline (body 1 and 3, each coupling,
+    adaptive at the configured rtol and fixed-step) and the stepper's step (CraneSimulator,
+    the node's core), with stability.outputs on and off side by side, best of repeat each,
+    the two interleaved so that a load change on the machine hits both."""
+    from crane_sim.model.system import CraneSimulator
+    print(f'stability outputs on/off, best of {repeat} (CPU s of this process)')
+    print(f'{"run":44s} {"off s":>9s} {"on s":>9s} {"added":>8s}')
+    for body in (1, 3):
+        for coupling in ('one_way', 'full'):
+            files = [ROOT / 'config/paper_cycle.yaml',
+                     ROOT / f'config/loads/paper_body_{body}.yaml']
+            on = load_scenario(files, overrides={'load.coupling': coupling})
+            off = load_scenario(files, overrides={'load.coupling': coupling,
+                                                  'stability.outputs': False})
+            for method in ('adaptive', 'fixed_step'):
+                for sc in (on, off):
+                    simulate(sc.dynamics, sc.cycle, method=method)   # compile outside
+                best = {True: float('inf'), False: float('inf')}
+                for _ in range(repeat):
+                    for flag, sc in ((False, off), (True, on)):
+                        c0 = time.process_time()
+                        simulate(sc.dynamics, sc.cycle, method=method)
+                        best[flag] = min(best[flag], time.process_time() - c0)
+                name = f'paper cycle body {body} {coupling} {method}'
+                print(f'{name:44s} {best[False]:9.4f} {best[True]:9.4f} '
+                      f'{100 * (best[True] / best[False] - 1):7.1f}%', flush=True)
+    files = [ROOT / 'config/paper_cycle.yaml']
+    on, off = load_scenario(files), load_scenario(files, overrides={'stability.outputs': False})
+    steps = 500
+    best = {True: float('inf'), False: float('inf')}
+    for _ in range(repeat):
+        for flag, sc in ((False, off), (True, on)):
+            sim = CraneSimulator(sc.dynamics)
+            c0 = time.process_time()
+            for k in range(steps):
+                sim.step(np.array([0.2 * min(1.0, k / 25.0), 0.0, 0.0, 0.0]))
+                sim.outputs()
+            best[flag] = min(best[flag], (time.process_time() - c0) / steps)
+    print(f'{"stepper step + outputs (the node), per step":44s} {best[False] * 1e6:8.1f}u '
+          f'{best[True] * 1e6:8.1f}u {100 * (best[True] / best[False] - 1):7.1f}%')
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--body', type=int, default=3, choices=(1, 2, 3))
-    parser.add_argument('--part', choices=('paper', 'beyond', 'goal', 'all'), default='all')
+    parser.add_argument('--part', choices=('paper', 'beyond', 'goal', 'stability', 'all'),
+                        default='all')
     args = parser.parse_args()
+    if args.part == 'stability':
+        stability_rows(args.repeat)
+        return 0
     if args.part == 'beyond':
         beyond(args.repeat)
         return 0

@@ -338,26 +338,33 @@ def tipping_load(p, q):
     gravity alone, puts the centre of pressure on the edge of the rectangle; inf where the
     tip is inside the rectangle (no vertical tip force tips the crane), 0 where the parts'
     own centre of gravity is not inside it."""
+    c0 = local(2)
+    parts_centre(p, q, c0)
+    tx, ty = tip_horizontal(p, q)
+    return tipping_load_at(p, c0[0], c0[1], tx, ty)
+
+
+@njit
+def tipping_load_at(p, c0x, c0y, tx, ty):
+    """P_tip (N) for the parts' centre of gravity (c0x, c0y) and the tip at (tx, ty) (world
+    x, y, m): tipping_load's ray from c_0 through the tip to the rectangle's edge."""
     x_o, y_o = p[P_PAD], p[P_PAD + 1]
     w0 = 0.0
     for i in range(N_PARTS):
         w0 += p[P_PART_MASS + i]
     w0 *= p[P_G]
-    c0 = local(2)
-    parts_centre(p, q, c0)
-    if not (abs(c0[0]) < x_o and abs(c0[1]) < y_o):
+    if not (abs(c0x) < x_o and abs(c0y) < y_o):
         return 0.0
-    tx, ty = tip_horizontal(p, q)
-    dx, dy = tx - c0[0], ty - c0[1]
+    dx, dy = tx - c0x, ty - c0y
     lam = math.inf
     if dx > 0.0:
-        lam = min(lam, (x_o - c0[0]) / dx)
+        lam = min(lam, (x_o - c0x) / dx)
     elif dx < 0.0:
-        lam = min(lam, (-x_o - c0[0]) / dx)
+        lam = min(lam, (-x_o - c0x) / dx)
     if dy > 0.0:
-        lam = min(lam, (y_o - c0[1]) / dy)
+        lam = min(lam, (y_o - c0y) / dy)
     elif dy < 0.0:
-        lam = min(lam, (-y_o - c0[1]) / dy)
+        lam = min(lam, (-y_o - c0y) / dy)
     if not lam < 1.0:
         return math.inf
     return w0 * lam / (1.0 - lam)
@@ -395,8 +402,12 @@ def fill(p, q, qd, qdd, tip, tension, end, row, at):
     g = p[P_G]
     f = local(3)
     m = local(3)
+    total, cx, cy = 0.0, 0.0, 0.0
     for i in range(N_PARTS):
         mass = p[P_PART_MASS + i]
+        total += mass
+        cx += mass * pos[i, 0]
+        cy += mass * pos[i, 1]
         fx = -mass * acc[i, 0]
         fy = -mass * acc[i, 1]
         fz = mass * (-g - acc[i, 2])
@@ -434,7 +445,10 @@ def fill(p, q, qd, qdd, tip, tension, end, row, at):
     d, edge = margin(p, px, py)
     row[at + C_MARGIN] = d
     row[at + C_EDGE] = float(edge)
-    p_tip = tipping_load(p, q)
+    if total > 0.0:
+        cx /= total
+        cy /= total
+    p_tip = tipping_load_at(p, cx, cy, tip[0], tip[1])
     row[at + C_PTIP] = p_tip
     if p_tip == math.inf:
         row[at + C_UTIL] = 0.0

@@ -77,7 +77,8 @@ def pad_force_figure(runs: dict[str, Trajectory], path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, ncol=3)
     axes[-1].set_xlabel('time, s')
-    fig.suptitle("outrigger pad forces over the paper's cycle")
+    fig.suptitle("outrigger pad forces over the paper's cycle (one_way: the three bodies'"
+                 ' curves coincide)')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
