@@ -18,11 +18,12 @@ from crane_sim.bag.reader import BagReader
 from crane_sim.errors import ParameterError, TippingError
 from crane_sim.model import drives, outriggers
 from crane_sim.model import kernels as kn
+from crane_sim.model.commanded import simulate_commands
 from crane_sim.model.outputs import OUTPUTS
 from crane_sim.model.params import DutyCycle
 from crane_sim.model.profiles import actuator_state
 from crane_sim.model.scenario import load_scenario
-from crane_sim.model.system import Trajectory, parameter_vector, simulate
+from crane_sim.model.system import CraneSimulator, Trajectory, parameter_vector, simulate
 from crane_sim.runs.offline import FAILURE_KEY
 
 STABILITY = OUTPUTS.slice('pad_force').start
@@ -499,3 +500,44 @@ def test_paper_cycle_pad_forces_agree_with_an_independent_computation(coupling: 
     if coupling == 'full':
         assert least == pytest.approx(0.67, abs=0.01)
         assert most == pytest.approx(0.18, abs=0.01)
+
+
+def _heavy_commands() -> tuple[object, np.ndarray, np.ndarray]:
+    """The heavy lift's duty cycle as a commands table on the output grid (its rates at each
+    step's start), with its scenario."""
+    sc = load_scenario([HEAVY])
+    t_s = np.arange(0, 2251) * 0.02
+    rates = np.array([actuator_state(sc.cycle, sc.dynamics.q0, t)[1] for t in t_s])
+    return sc, (t_s * 1e9).round().astype(np.int64), rates
+
+
+def test_stepper_raises_after_the_tipping_step() -> None:
+    # CraneSimulator (the node's core) driven by the cycle's rates at each step end: the step
+    # ending at 27.60 s raises (as the adaptive offline run's); the state and outputs are that
+    # step's, every earlier step stood.
+    sc = load_scenario([HEAVY])
+    sim = CraneSimulator(sc.dynamics)
+    margins = []
+    with pytest.raises(TippingError) as caught:
+        for k in range(1, 2251):
+            sim.step(actuator_state(sc.cycle, sc.dynamics.q0, k * 0.02)[1])
+            margins.append(sim.outputs()[kn.COLUMN['tipping_margin']])
+    assert caught.value.t_s == pytest.approx(27.60, abs=1e-9) and caught.value.edge == '1-2'
+    assert sim.t_ns == 27_600_000_000 and sim.outputs()[kn.COLUMN['tipping_margin']] < 0.0
+    assert caught.value.trajectory is None and min(margins) > 0.0
+
+
+def test_commands_table_tips_and_the_limiter_stops_it() -> None:
+    # simulate --commands' core: the cycle as a ramped table tips at the same step; with the
+    # limiter on (stepped through it) the crane stands and the slew stops near 60.9 deg.
+    sc, t_ns, rates = _heavy_commands()
+    accel = np.array([1.0, 0.4, 1.0, 2.0])
+    with pytest.raises(TippingError) as caught:
+        simulate_commands(sc.dynamics, t_ns, rates, hold=False, max_accel=accel)
+    assert caught.value.t_s == pytest.approx(27.60, abs=1e-9) and caught.value.edge == '1-2'
+    assert caught.value.trajectory.t[-1] == pytest.approx(27.60, abs=1e-9)
+    limited = load_scenario([HEAVY], overrides={'stability.limiter': True})
+    run = simulate_commands(limited.dynamics, t_ns, rates, hold=False, max_accel=accel)
+    assert np.all(run['tipping_margin'] > 0.0)
+    assert math.degrees(run['slew'][-1]) == pytest.approx(60.9, abs=0.2)
+    assert run.limiter is not None and run.limiter.cut_steps[0] > 0
