@@ -254,6 +254,19 @@ def stop_at_tipping(run: Trajectory) -> Trajectory:
                                    float(run['critical_edge'][k]), kept)
 
 
+def check_standing(row: Vec, t_s: float) -> None:
+    """Raise where an output row (N_OUT,) at t_s (s) has the crane tipped (its tipping margin
+    below zero; a row with the stability outputs off has a zero margin and stands): for a host
+    that steps the model itself.
+
+    Raises:
+        TippingError: naming the time, the edge, its pads and how far outside (its trajectory
+            None: the host keeps its own rows).
+    """
+    if row[_C_MARGIN] < 0.0:
+        raise outriggers.tipping_error(t_s, float(row[_C_MARGIN]), float(row[_C_EDGE]))
+
+
 def limited_run(params: DynamicsParams, segs: SegmentTable, end_ns: int, *,
                 max_accel: Vec | None = None,
                 progress: Callable[[float, float], None] | None = None) -> Trajectory:
@@ -527,9 +540,7 @@ class CraneSimulator:
         self.t_ns += step_ns
         self._segs = segs
         self._row = self._output_row()
-        if self.params.stability.outputs and self._row[_C_MARGIN] < 0.0:
-            raise outriggers.tipping_error(self.t_ns / NS, float(self._row[_C_MARGIN]),
-                                           float(self._row[_C_EDGE]))
+        check_standing(self._row, self.t_ns / NS)
         return rates_end
 
     def _output_row(self) -> Vec:
