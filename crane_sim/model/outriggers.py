@@ -143,8 +143,14 @@ def check(stability: StabilityParams, heel_m: tuple[float, float, float],
             actuator positions (4,).
     Raises:
         ParameterError: the unloaded crane's centre of gravity at the initial pose outside
-            (or on the edge of) the pads' rectangle; stability.hysteresis >= stability.limit.
+            (or on the edge of) the pads' rectangle; stability.hysteresis >= stability.limit;
+            the limiter on with the outputs off.
     """
+    if stability.limiter and not stability.outputs:
+        raise ParameterError(
+            'parameter stability.limiter = true with stability.outputs = false: the limiter '
+            'reads the utilisation those outputs compute; allowed: stability.outputs = true '
+            'with the limiter')
     if not stability.hysteresis < stability.limit:
         raise ParameterError(
             f'parameter stability.hysteresis = {stability.hysteresis!r}: not below '

@@ -433,6 +433,7 @@ def test_a_tipped_start_is_refused_before_running() -> None:
     ('stability.hysteresis', 1.0, 'not below stability.limit'),
 ])
 def test_bad_stability_input_is_refused(name: str, value: float, allowed: str) -> None:
+    # Each refused on loading, before anything runs, naming the parameter and what is allowed.
     with pytest.raises(ParameterError, match=allowed) as caught:
         load_scenario([PAPER], overrides={name: value})
     assert name in str(caught.value) or 'pad_x_m' in str(caught.value)
@@ -541,3 +542,9 @@ def test_commands_table_tips_and_the_limiter_stops_it() -> None:
     assert np.all(run['tipping_margin'] > 0.0)
     assert math.degrees(run['slew'][-1]) == pytest.approx(60.9, abs=0.2)
     assert run.limiter is not None and run.limiter.cut_steps[0] > 0
+
+
+def test_the_limiter_without_the_outputs_is_refused() -> None:
+    with pytest.raises(ParameterError, match='stability.limiter = true with stability.outputs'):
+        load_scenario([PAPER], overrides={'stability.limiter': True,
+                                          'stability.outputs': False})
