@@ -155,6 +155,10 @@ def start(node: str, values: dict[str, Any]) -> None:
     values set for node: the scenario, the node's cost check, its stepper's first step and two
     output steps of each offline integrator.
 
+    A run that the values tip off its pads (a hook thrown out at 6 m/s, say) stops with
+    TippingError, one line naming the time, the edge and how far outside: a clear end of the
+    run, returned here.
+
     Raises:
         ParameterError: the values are refused (anything else is a failure of a check).
     """
@@ -163,7 +167,7 @@ def start(node: str, values: dict[str, Any]) -> None:
 
     import numpy as np
 
-    from crane_sim.errors import ParamsFileWarning
+    from crane_sim.errors import ParamsFileWarning, TippingError
     from crane_sim.model.scenario import load_scenario
     from crane_sim.model.stability import check_node_cost
     from crane_sim.model.system import CraneSimulator, simulate
@@ -173,10 +177,13 @@ def start(node: str, values: dict[str, Any]) -> None:
         sc = load_scenario([paper], overrides=values if node == 'crane_dynamics' else {},
                            control_overrides=values if node == 'control_profiles' else {})
     check_node_cost(sc.dynamics)
-    CraneSimulator(sc.dynamics).step(np.zeros(4))
-    for method in ('fixed_step', 'adaptive'):
-        simulate(sc.dynamics, sc.cycle, duration_s=2 * sc.dynamics.step_ns / 1e9,
-                 method=method)
+    try:
+        CraneSimulator(sc.dynamics).step(np.zeros(4))
+        for method in ('fixed_step', 'adaptive'):
+            simulate(sc.dynamics, sc.cycle, duration_s=2 * sc.dynamics.step_ns / 1e9,
+                     method=method)
+    except TippingError as err:
+        assert is_one_line(str(err)) and 'the crane tips at t = ' in str(err), str(err)
 
 
 def misspelt(name: str, cut: int, letter: str) -> str:
