@@ -140,16 +140,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         shutil.rmtree(bag)
     custom = {**parameters_custom_data(scenario.parameters),
               REFERENCE_KEY: reference_yaml(args.params, _shaper(args))}
-    if tipped is not None:
-        import yaml
-
-        from crane_sim.runs.offline import FAILURE_KEY
-        custom[FAILURE_KEY] = yaml.safe_dump({'time_s': tipped.t_s, 'reason': str(tipped)})
     if run.limiter is not None:
-        import yaml
         custom[LIMITER_KEY] = yaml.safe_dump(run.limiter.summary())
     write_trajectory_bag(bag, scenario.dynamics, run, options=scenario.options,
-                         custom_data=custom)
+                         custom_data=custom,
+                         tipped=None if tipped is None else str(tipped))
     if stopped is not None:
         print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
         print(f'crane-sim: the run stopped: {stopped}', file=sys.stderr)

@@ -97,7 +97,8 @@ FAILURE_KEY = 'crane_sim.failure'
 def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: Trajectory, *,
                          compression: str = 'zstd', namespace: str = '',
                          custom_data: dict[str, str] | None = None,
-                         options: NodeOptions | None = None) -> Path:
+                         options: NodeOptions | None = None,
+                         tipped: str | None = None) -> Path:
     """Write a trajectory as the contract's topics into a new MCAP bag (rosbag2 layout).
 
     Every output row becomes one message on each state topic and the clock; diagnostics
@@ -115,6 +116,9 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
         custom_data: string pairs for metadata.yaml (the run's parameters, for one).
         options: the node's options the bag follows (diagnostics rate, /tf, frame prefix);
             None: their defaults.
+        tipped: the TippingError's line of a run that stopped where the crane tipped: every
+            row is written (the last is the tipping step's), its diagnostics say ERROR with
+            this line, and custom_data[FAILURE_KEY] holds it.
     Returns:
         The bag folder.
     """
@@ -124,8 +128,9 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     topics = [(t.name, t.msgtype) for t in contract.topics] + [(CLOCK.name, CLOCK.msgtype)]
     diag_period_ns = int(round(1e9 / options.diagnostics_rate_hz))
     rows = len(trajectory.t_ns) - (1 if trajectory.status != 0 else 0)
-    if trajectory.status != 0:
-        failure = {'time_s': float(trajectory.t_ns[-1]) / 1e9, 'reason': trajectory.message}
+    if trajectory.status != 0 or tipped is not None:
+        failure = {'time_s': float(trajectory.t_ns[-1]) / 1e9,
+                   'reason': trajectory.message if tipped is None else tipped}
         custom_data = {**(custom_data or {}), FAILURE_KEY: yaml.safe_dump(failure)}
     with BagWriter(path, compression=compression, custom_data=custom_data) as bag:
         qos = [default_qos_profile()]
@@ -151,10 +156,11 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
                 bag.write(ids[name], t_ns, serialize(types[name], fields))
             if tf_id is not None:
                 bag.write(tf_id, t_ns, serialize(TF.msgtype, contract.transforms(t_ns, row)))
-            failed = k == last and trajectory.status != 0
+            failed = k == last and (trajectory.status != 0 or tipped is not None)
             if t_ns >= next_diag or failed:
                 level = DIAGNOSTIC_ERROR if failed else DIAGNOSTIC_OK
-                message = trajectory.message if failed else 'offline run'
+                message = ((trajectory.message if tipped is None else tipped) if failed
+                           else 'offline run')
                 values = {'sim_time_s': t_ns / 1e9,
                           'energy_j': float(trajectory['energy'][k]),
                           'rope_tension_n': float(trajectory['tension'][k])}

@@ -461,6 +461,9 @@ def test_crane_sim_simulate_stops_at_the_tipping_step(tmp_path: Path) -> None:
         failure = yaml.safe_load(bag.metadata.custom_data[FAILURE_KEY])
         assert 'tips at t = 27.600 s' in failure['reason']
         assert sum(1 for _ in bag.messages(topics=['/joint_states'])) == 1381
+        # The tipping step's diagnostics (ERROR) carry the line.
+        last = list(bag.messages(topics=['/diagnostics']))[-1]
+        assert last.log_time_ns == 27_600_000_000 and b'the crane tips at t = 27.600' in last.cdr
     assert 'up to the tipping step' in done.stdout
 
 
