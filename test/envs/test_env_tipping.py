@@ -13,10 +13,12 @@ from conftest import CONFIG  # noqa: E402
 from crane_sim.envs.env import CraneSwayEnv  # noqa: E402
 
 HEAVY = CONFIG / 'scenarios' / 'heavy_lift_over_side.yaml'
-OUT = {'crane.initial_telescope_m': 3.1, 'load.mass_kg': 215.0}
-"""The heavy lift with the telescope already out and 215 kg: slewing towards +y at 0.1 rad/s
-tips it about edge 1-2 near 90 deg (the episodes start the load on the unstretched rope, whose
-drop tips it at once with the scenario's 240 kg)."""
+OUT = {'crane.initial_telescope_m': 3.1, 'load.mass_kg': 230.0}
+"""The heavy lift with the telescope already out and 230 kg at rest on its static stretch:
+slewing towards +y at 0.1 rad/s tips it about edge 1-2 near 76 deg. (With the scenario's 240 kg
+the slew's start, within max_accel rather than the scenario's 0.5 s ramp, swings the load enough
+that the crane tips with the limiter on as well, at 61 deg: the limiter reads u, not the
+swing's horizontal pull; docs/model.md.)"""
 
 
 def _slew_until_end(env: CraneSwayEnv, steps: int) -> tuple[bool, bool, dict, list[float]]:
@@ -33,24 +35,24 @@ def _slew_until_end(env: CraneSwayEnv, steps: int) -> tuple[bool, bool, dict, li
 
 
 def test_episode_terminates_where_the_crane_tips() -> None:
-    env = CraneSwayEnv(params=[HEAVY], task='slew', overrides=OUT, substeps=20,
+    env = CraneSwayEnv(params=[HEAVY], task='slew', overrides=OUT, substeps=20, action='rate',
                        task_options={'time_limit_s': 60.0})
     terminated, truncated, info, slews = _slew_until_end(env, 3000)
     assert terminated and not truncated
     assert info['end'] == 'tipped'
     assert info['reason'].startswith(f"the crane tips at t = {info['t_s']:.3f} s about edge 1-2")
-    assert 80.0 < np.degrees(slews[-1]) < 95.0
+    assert 70.0 < np.degrees(slews[-1]) < 85.0
     with pytest.raises(gym.error.ResetNeeded):
         env.step(np.zeros(env.action_space.shape, dtype=np.float32))
 
 
 def test_the_limiter_keeps_the_same_actions_from_tipping_it() -> None:
     # The same actions with stability.limiter on: the kernel cuts the slew, the crane stands
-    # for the whole 20 s; the slew stops short of where it tipped (near 71 deg).
-    env = CraneSwayEnv(params=[HEAVY], task='slew', substeps=20,
+    # for the whole 20 s; the slew stops short of where it tipped (near 76 deg).
+    env = CraneSwayEnv(params=[HEAVY], task='slew', substeps=20, action='rate',
                        overrides={**OUT, 'stability.limiter': True},
                        task_options={'time_limit_s': 20.0})
     terminated, truncated, info, slews = _slew_until_end(env, 3000)
     assert truncated and not terminated and info['end'] == 'time limit'
-    assert np.degrees(slews[-1]) < 80.0
+    assert np.degrees(slews[-1]) < 70.0
     assert slews[-1] == pytest.approx(slews[-50], abs=1e-9)     # stopped, not creeping on
