@@ -93,12 +93,14 @@ def script_text(module: str, name: str) -> str:
 
 
 def _pythonfmu_build(script: Path, output: Path, files: list[Path]) -> Path:
-    """pythonfmu's builder, with fmi2GetFMUstate/fmi2SetFMUstate on; sys.path as it was."""
+    """pythonfmu's builder, with fmi2GetFMUstate/fmi2SetFMUstate and the state's
+    serialization on; sys.path as it was."""
     output.parent.mkdir(parents=True, exist_ok=True)
     path = list(sys.path)
     try:
         return Path(FmuBuilder.build_FMU(script, dest=output, project_files=files,
-                                         canGetAndSetFMUstate=True))
+                                         canGetAndSetFMUstate=True,
+                                         canSerializeFMUstate=True))
     finally:
         sys.path[:] = path
         sys.modules.pop(script.stem, None)

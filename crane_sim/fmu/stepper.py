@@ -53,6 +53,11 @@ class StepRefused(CraneSimError):
     """A communication step the FMU does not take: its state stays at the step's start."""
 
 
+class FmiCallError(CraneSimError):
+    """An FMI call the FMU refuses: one FMI 2.0 does not allow in the instance's state, of a
+    value reference or type it does not have, or after an earlier refusal (fmi2Fatal)."""
+
+
 def substeps_for(params: DynamicsParams, step_ns: int) -> int:
     """RK4 substeps of a communication step of step_ns: the fewest that keep each no longer
     than the node's substep 1 / (rate_hz substeps)."""

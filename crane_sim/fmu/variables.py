@@ -164,10 +164,22 @@ def outputs() -> list[FmuVariable]:
             for name, unit, text in _OUTPUTS]
 
 
+LAST_ERROR = 'last_error'
+"""The String output holding the reason of the instance's last refusal ('' if none)."""
+
+
+def diagnostics() -> list[FmuVariable]:
+    """The String output last_error: what the logger says, readable with fmi2GetString."""
+    return [FmuVariable(LAST_ERROR, 'output', 'str', '',
+                        "the reason of this instance's last refused call or step (fmi2Fatal, "
+                        "fmi2Discard), '' if none: the log message, readable without the "
+                        'logger; fmi2GetString answers it in every state')]
+
+
 def variables(wind_drag: bool) -> list[FmuVariable]:
     """Every variable of an FMU built with wind.drag = wind_drag, in value-reference order."""
     params = [v for v in parameters() if not (wind_drag and v.name in WIND_INPUTS)]
-    return params + inputs(wind_drag) + outputs()
+    return params + inputs(wind_drag) + outputs() + diagnostics()
 
 
 UNITS: dict[str, tuple[dict[str, int], float]] = {
@@ -189,7 +201,7 @@ def markdown_table() -> str:
     two wind rows say where they turn into inputs."""
     rows = ['| name | causality | type | unit | start | description |',
             '|---|---|---|---|---|---|']
-    for v in parameters() + inputs(False) + outputs():
+    for v in parameters() + inputs(False) + outputs() + diagnostics():
         causality = v.causality
         if v.name in WIND_INPUTS:
             causality = 'parameter (input with wind.drag on)'

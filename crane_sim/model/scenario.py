@@ -36,7 +36,8 @@ class Scenario:
 
 def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
                   overrides: dict[str, Any] | None = None,
-                  control_overrides: dict[str, Any] | None = None) -> Scenario:
+                  control_overrides: dict[str, Any] | None = None,
+                  check_cycle: bool = True) -> Scenario:
     """Read params files and build the checked scenario: the duty cycle as control_profiles
     commands it (shaped by its shaper), checked on the crane; the fixed RK4 step checked on the
     model (stability.check_integrable).
@@ -45,6 +46,8 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
         paths: ROS 2 params files, later ones overriding earlier ones.
         overrides: crane_dynamics parameters (dotted names) applied last, like ``-p name:=v``.
         control_overrides: control_profiles parameters applied last (``--shaper``).
+        check_cycle: check the duty cycle on the crane's limits (False where nothing follows
+            it: an FMU whose commander is its inputs).
     Raises:
         ParameterError: a file without a section for crane_dynamics or control_profiles, none
             for crane_dynamics at all, a value ROS 2 would type otherwise (an integer for a
@@ -67,5 +70,6 @@ def load_scenario(paths: list[str | Path] | tuple[str | Path, ...], *,
     options = NodeOptions.from_parameters(given)
     check_integrable(dynamics)
     cycle = commanded_cycle(control, dynamics)
-    check_cycle_limits(dynamics, cycle, max_rates(given), max_accels(given))
+    if check_cycle:
+        check_cycle_limits(dynamics, cycle, max_rates(given), max_accels(given))
     return Scenario(dynamics, cycle, given, options)
