@@ -39,6 +39,7 @@ import yaml
 
 from crane_sim.configuration import config_dir
 from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning
+from crane_sim.fmu import DEFAULT_COSIM_CRANE
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
@@ -161,11 +162,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         **parameters_custom_data(scenario.parameters),
         REFERENCE_KEY: reference_yaml(args.params, _shaper(args))})
     if stopped is not None:
-        print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
+        print(f"bag: {bag} ({len(run.t_ns) - 1} steps, up to the controller's failure)")
         print(f'crane-sim: the run stopped: {stopped}', file=sys.stderr)
         return 1
     good = _good_steps(run)
-    print(f'bag: {bag} ({len(good.t_ns)} steps, {run.stats["wall_s"]:.3f} s integration)')
+    print(f'bag: {bag} ({len(good.t_ns) - 1} steps, {run.stats["wall_s"]:.3f} s integration)')
     if args.csv:
         print(f'csv: {write_csv(good, output / "trajectory.csv")}')
     if args.plot and len(good.t_ns) > 1:
@@ -639,7 +640,7 @@ def parser() -> argparse.ArgumentParser:
     cosim.add_argument('--output', '-o', type=Path, required=True, help='results folder')
     cosim.add_argument('--params', nargs='+', type=Path,
                        help="the crane FMU's params files (default: the shipped "
-                       'config/paper_cycle.yaml)')
+                       f'config/{DEFAULT_COSIM_CRANE})')
     cosim.add_argument('--duration', help='simulated time, s (default: the commander cycle)')
     cosim.set_defaults(func=cmd_cosim)
     return top

@@ -4,7 +4,8 @@ The structure's simulators name their FMUs by file: ``crane.fmu`` (built from th
 given, default config/antisway_demo.yaml) and ``commander.fmu`` (built from the same files and
 ``commander.yaml`` beside the structure). Both are built into the output folder beside a copy of
 the structure, which libcosim then runs with its fixed-step algorithm, step by step; every
-output of both is recorded after each step into ``cosim.csv``, and figures are drawn from it.
+output of both is recorded at t = 0 and after each step into ``cosim.csv``, and figures are drawn
+from it.
 """
 from __future__ import annotations
 
@@ -20,12 +21,13 @@ import numpy.typing as npt
 
 from crane_sim.configuration import config_dir
 from crane_sim.errors import CraneSimError, ParameterError
+from crane_sim.fmu import DEFAULT_COSIM_CRANE
 from crane_sim.fmu.build import build_commander_fmu, build_crane_fmu
 
 CRANE_FMU = 'crane.fmu'
 COMMANDER_FMU = 'commander.fmu'
 COMMANDER_PARAMS = 'commander.yaml'
-DEFAULT_CRANE = 'antisway_demo.yaml'
+DEFAULT_CRANE = DEFAULT_COSIM_CRANE
 OSP = '{http://opensimulationplatform.com/MSMI/OSPSystemStructure}'
 
 Vec = npt.NDArray[np.float64]
@@ -37,8 +39,8 @@ class CosimError(CraneSimError):
 
 @dataclass
 class CosimResult:
-    """A co-simulation's record: times (n,) s after each step and every output by
-    'simulator.variable'; the files written."""
+    """A co-simulation's record: times (n + 1,) s, t = 0 then after each of n steps, and
+    every real input and output by 'simulator.variable'; the files written."""
 
     t_s: Vec
     values: dict[str, Vec]
@@ -109,6 +111,10 @@ def run_cosim(structure: str | Path, output: Path, *, params: Sequence[str | Pat
         raise CosimError(f'libcosim: {err}') from err
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer=observer)
+    initial = CosimObserver.create_time_series()
+    """libcosim initializes the FMUs in its first step: the last-value observer sees t = 0
+    only as it was after it; a time series keeps step 0, the values at t = 0."""
+    execution.add_observer(observer=initial)
     columns: list[tuple[str, int, list[int]]] = []
     names: list[str] = []
     for info in execution.slave_infos():
@@ -117,20 +123,39 @@ def run_cosim(structure: str | Path, output: Path, *, params: Sequence[str | Pat
                    CosimVariableCausality.INPUT.value, CosimVariableCausality.OUTPUT.value)]
         columns.append((info.name.decode(), info.index, [v.reference for v in own]))
         names += [f'{info.name.decode()}.{v.name.decode()}' for v in own]
+        for v in own:
+            initial.start_time_series(info.index, value_reference=v.reference,
+                                      variable_type=CosimVariableType.REAL)
     steps = int(round(duration_s / step_s))
-    rows = np.zeros((steps, len(names)))
+    rows = np.zeros((steps + 1, len(names)))
     for k in range(steps):
         if not execution.step():
             raise CosimError(f'libcosim: the step from t = {k * step_s:g} s failed: '
                              f'{execution.status()}')
-        rows[k] = [value for _, index, refs in columns
-                   for value in observer.last_real_values(slave_index=index,
-                                                          variable_references=refs)]
-    result = CosimResult(np.arange(1, steps + 1, dtype=np.float64) * step_s,
+        if k == 0:
+            rows[0] = [_step_zero(initial.time_series_real_samples(index, ref, 0, 2))
+                       for _, index, refs in columns for ref in refs]
+            for _, index, refs in columns:
+                for ref in refs:
+                    initial.stop_time_series(index, value_reference=ref,
+                                             variable_type=CosimVariableType.REAL)
+        rows[k + 1] = [value for _, index, refs in columns
+                       for value in observer.last_real_values(slave_index=index,
+                                                              variable_references=refs)]
+    result = CosimResult(np.arange(steps + 1, dtype=np.float64) * step_s,
                          {name: rows[:, j] for j, name in enumerate(names)})
     result.files.append(_write_csv(result, output / 'cosim.csv'))
     result.files += _figures(result, output / 'figures')
     return result
+
+
+def _step_zero(samples: tuple[list[int], list[int], list[float]]) -> float:
+    """The value at step 0 of libcosimpy's time series samples (times, steps, values); asked
+    for one sample it answers none, so two are asked for."""
+    _, steps, values = samples
+    if 0 not in steps:
+        raise CosimError(f'libcosim: no value at t = 0 in its time series (steps {steps})')
+    return float(values[steps.index(0)])
 
 
 def read_cosim_csv(path: Path) -> CosimResult:

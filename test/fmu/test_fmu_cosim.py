@@ -39,17 +39,19 @@ def test_coupled_run_is_the_offline_run_of_the_rates_received(cosim: Path) -> No
     earlier, and the offline run of those rates held gives the same hook, to 1e-9 m."""
     run = read_cosim_csv(cosim / 'cosim.csv')
     v = run.values
+    assert run.t_s[0] == 0.0 and len(run.t_s) == 1501
     assert np.allclose(np.diff(run.t_s), 0.02, rtol=0, atol=1e-12) and run.t_s[-1] == 30.0
-    received = np.column_stack([v[f'crane.{name}'] for name in RATES])
-    sent = v['commander.command.slew_rad_per_s']
+    received = np.column_stack([v[f'crane.{name}'] for name in RATES])[1:]
+    sent = v['commander.command.slew_rad_per_s'][1:]
     assert np.array_equal(received[1:, 0], sent[:-1])
     assert received[:, 0].max() == pytest.approx(0.2) and np.all(received[:, 1:] == 0.0)
     scenario = load_scenario([CONFIG / 'antisway_demo.yaml'],
                              overrides={'integrator.method': 'fixed_step'})
-    t_ns = np.round((run.t_s - 0.02) * 1e9).astype(np.int64)
+    t_ns = np.round((run.t_s[1:] - 0.02) * 1e9).astype(np.int64)
     ref = simulate_commands(scenario.dynamics, t_ns, received, hold=True, duration_s=30.0)
     hook = np.column_stack([v[f'crane.hook_{c}'] for c in 'xyz'])
-    assert np.abs(hook - ref.vector('hook')[1:]).max() < 1e-9
+    # Row 0 is t = 0, the initial state: the offline run's first row.
+    assert np.abs(hook - ref.vector('hook')).max() < 1e-9
 
 
 def test_the_commander_sends_the_shaped_slew(cosim: Path) -> None:
@@ -60,3 +62,22 @@ def test_the_commander_sends_the_shaped_slew(cosim: Path) -> None:
     assert np.sum(sent) * 0.02 == pytest.approx(1.9, abs=0.01)
     moving = np.flatnonzero(sent > 1e-9)
     assert (moving[-1] - moving[0]) * 0.02 > 10.5
+
+
+def test_one_default_crane(cosim: Path) -> None:
+    """--params' default is one file everywhere: crane-sim cosim --help, docs/fmu.md, the
+    structure's comment and the FMU it built (its resources hold that params file)."""
+    import zipfile
+
+    from crane_sim.fmu.cosim import DEFAULT_CRANE
+    shown = subprocess.run([sys.executable, '-m', 'crane_sim.cli', 'cosim', '--help'],
+                           cwd=REPO, capture_output=True, text=True, timeout=120).stdout
+    assert f'config/{DEFAULT_CRANE}' in ' '.join(shown.split())
+    assert 'paper_cycle' not in shown
+    docs = (REPO / 'docs' / 'fmu.md').read_text()
+    assert f'`--params`, default config/{DEFAULT_CRANE}' in ' '.join(docs.split())
+    xml = (CONFIG / 'cosim' / 'OspSystemStructure.xml').read_text()
+    assert f'config/{DEFAULT_CRANE}' in xml and 'paper_cycle' not in xml
+    with zipfile.ZipFile(cosim / 'crane.fmu') as z:
+        params = [n for n in z.namelist() if n.startswith('resources/params_')]
+    assert params == [f'resources/params_1_{DEFAULT_CRANE}']

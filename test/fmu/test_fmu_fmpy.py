@@ -128,6 +128,30 @@ def test_inputs_from_a_csv_are_the_offline_held_run(checks: dict[str, Any]) -> N
     assert np.abs(checks['inputs_hook'] - ref.vector('hook')).max() < 1e-9
 
 
+def test_held_run_takes_the_steps_the_fmu_took(checks: dict[str, Any], tmp_path: Path) -> None:
+    """crane-sim simulate --commands FILE --hold, as a user runs it, on the CSV fmpy fed the
+    FMU with a stop time one step after its last row: as many steps as the FMU's doSteps
+    (400 rows, 400 steps: each row held over one 20 ms step, the last one too), said so on
+    stdout, its trajectory.csv at the FMU's communication points."""
+    out = tmp_path / 'held'
+    child = subprocess.run([sys.executable, '-m', 'crane_sim.cli', 'simulate',
+                            str(CONFIG / 'paper_cycle.yaml'), '--commands',
+                            str(checks['commands']), '--hold', '--csv', '--output', str(out),
+                            '-p', 'integrator.method:=fixed_step'],
+                           cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert child.returncode == 0, child.stderr[-2000:]
+    fmu_steps = len(checks['inputs_t']) - 1
+    assert fmu_steps == 400
+    assert f'({fmu_steps} steps, ' in child.stdout
+    header = (out / 'trajectory.csv').read_text().splitlines()[0].split(',')
+    table = np.loadtxt(out / 'trajectory.csv', delimiter=',', skiprows=1)
+    assert np.allclose(table[:, 0], checks['inputs_t'], rtol=0, atol=1e-9)
+    hook = table[:, [header.index(f'hook_{c}') for c in 'xyz']]
+    # The CSV prints 10 significant digits: the FMU's hook to that (the files' rates are
+    # within max_accel, so the FMU received them as written).
+    assert np.abs(hook - checks['inputs_hook']).max() < 1e-8
+
+
 def test_two_instances_each_their_own_run(checks: dict[str, Any]) -> None:
     """Two instances in one process (pythonfmu's known failure is the second instantiation),
     stepped in turn with different loads: each gives its own offline run, to 1e-6 m."""
