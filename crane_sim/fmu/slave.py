@@ -434,6 +434,7 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
                                f'refused: {err}')
             self.log(self.last_error, Fmi2Status.discard)
             self._mode = STEP_FAILED
+            self._out = self._crane.outputs()
             return False
         self._out = self._crane.outputs()
         return True

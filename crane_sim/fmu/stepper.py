@@ -26,7 +26,7 @@ from crane_sim.control.loop import LoopCommander, control_setup
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.fmu.variables import COMMAND_INPUTS
 from crane_sim.model import kernels as kn
-from crane_sim.model import schema
+from crane_sim.model import outriggers, schema
 from crane_sim.model.drives import limit_rates
 from crane_sim.model.enums import Method
 from crane_sim.model.params import DynamicsParams
@@ -40,7 +40,13 @@ from crane_sim.model.profiles import (
 )
 from crane_sim.model.scenario import Scenario
 from crane_sim.model.schema import ACTUATOR_UNITS, ACTUATORS, max_accels, max_rates
-from crane_sim.model.system import initial_state, integrate, output_table, parameter_vector
+from crane_sim.model.system import (
+    INITIAL_STATE_NAMES,
+    initial_state,
+    integrate,
+    output_table,
+    parameter_vector,
+)
 
 Vec = npt.NDArray[np.float64]
 
@@ -109,6 +115,12 @@ class CoSimCrane:
         _, _, _, auxes, _ = integrate(self.params, self._p, self.y,
                                       np.array([0], dtype=np.int64), self._segs, Method.FIXED_STEP)
         self.aux = auxes[0]
+        if self.params.stability.outputs:
+            row = self.outputs()
+            outriggers.refuse_tipped_start(
+                float(row[kn.COLUMN['tipping_margin']]),
+                (float(row[kn.COLUMN['cop_x']]), float(row[kn.COLUMN['cop_y']])),
+                float(row[kn.COLUMN['critical_edge']]), INITIAL_STATE_NAMES)
 
     def set_wind(self, mean_speed_m_per_s: float, direction_deg: float) -> None:
         """The mean wind from now on (the wind inputs): speed m/s, direction deg."""
@@ -127,9 +139,11 @@ class CoSimCrane:
         Raises:
             StepRefused: an earlier step failed, a step size not > 0, a step that does not start
                 at the last communication point, a rate input that is not finite or beyond its
-                max_rate.*, an actuator driven past its limit, or a model failure (NaN, ...).
-                The state stays at t_s, and every later step is refused until restore() (or a
-                new CoSimCrane: fmi2Reset).
+                max_rate.*, an actuator driven past its limit, or a model failure (NaN, ...):
+                the state stays at t_s; or the crane tips in the step (its tipping margin
+                below zero with stability.outputs on): the state is the tipping step's, as
+                the offline run keeps that row. Every later step is refused until restore()
+                (or a new CoSimCrane: fmi2Reset).
         """
         if self.failed:
             raise StepRefused(f'an earlier step was refused ({self.failed}); fmi2Reset or '
@@ -169,6 +183,14 @@ class CoSimCrane:
             h = step_ns / NS
             self.q = segs.q[0] + segs.v[0] * h + 0.5 * segs.a[0] * h * h
             self.rates = segs.v[0] + segs.a[0] * h
+        if self.params.stability.outputs:
+            row = self.outputs()
+            if row[kn.COLUMN['tipping_margin']] < 0.0:
+                tipped = outriggers.tipping_error(self.t_ns / NS,
+                                                  float(row[kn.COLUMN['tipping_margin']]),
+                                                  float(row[kn.COLUMN['critical_edge']]))
+                raise StepRefused(f'{tipped}; the outputs are those of the tipping step, '
+                                  'the last one kept') from tipped
 
     def _controlled(self, controller: LoopCommander, step_ns: int) -> SegmentTable:
         """The step's motion under the controller's command, as CraneSimulator.step: the rates

@@ -158,10 +158,23 @@ def inputs(wind_drag: bool) -> list[FmuVariable]:
     return rates + wind
 
 
+def _stability_outputs() -> tuple[tuple[str, str, str], ...]:
+    """The stability columns (model.outriggers.COLUMNS), generated from that layout: each
+    entry an output with its unit ('-' there: none)."""
+    from crane_sim.model.outriggers import COLUMNS
+    out = []
+    for f in COLUMNS.fields:
+        for i, (name, unit) in enumerate(zip(f.entry_names(), f.entry_units())):
+            part = f' (entry {i + 1} of {f.width})' if f.width > 1 else ''
+            out.append((name, '' if unit == '-' else unit, f.doc + part))
+    return tuple(out)
+
+
 def outputs() -> list[FmuVariable]:
-    """The outputs, each a column of the core's output table."""
+    """The outputs, each a column of the core's output table: those listed here, then the
+    stability columns as their layout declares them."""
     return [FmuVariable(name, 'output', 'float', unit, text, column=name)
-            for name, unit, text in _OUTPUTS]
+            for name, unit, text in _OUTPUTS + _stability_outputs()]
 
 
 LAST_ERROR = 'last_error'

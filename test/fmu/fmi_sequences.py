@@ -9,6 +9,7 @@ child process (test_fmu_machine.py checks the exit status and the JSON printed):
     python fmi_sequences.py refused CRANE.fmu      simulate_fmu with a NaN input from 0.2 s
     python fmi_sequences.py inputs CRANE.fmu       commander inputs with a rope the duty cycle
                                                    would drive past the winch's limit
+    python fmi_sequences.py tipping HEAVY.fmu      the heavy lift over the side until it tips
 """
 from __future__ import annotations
 
@@ -166,10 +167,26 @@ def inputs(f: Fmu) -> dict[str, Any]:
     return out
 
 
+def tipping(f: Fmu) -> dict[str, Any]:
+    """The heavy lift over the side at 20 ms steps until a step is refused: where, why, and
+    the outputs then."""
+    fmu = f.started('heavy', **{'integrator.method': 'fixed_step'})
+    k, code = 0, 0
+    while k < 2000 and code == 0:
+        code = status(lambda k=k: fmu.doStep(k * 0.02, 0.02))
+        k += 1
+    out = {'status': code, 'steps': k, 'last_error': f.last_error(fmu),
+           'margin': fmu.getReal([f.vr['tipping_margin']])[0],
+           'hook': [x.hex() for x in fmu.getReal([f.vr[f'hook_{c}'] for c in 'xyz'])],
+           'after': status(lambda: fmu.doStep(k * 0.02, 0.02))}
+    fmu.freeInstance()
+    return out
+
+
 def main(what: str, path: str, *rest: str) -> int:
     f = Fmu(path)
     result = {'issue27': issue27, 'save': save, 'load': load, 'refused': refused,
-              'inputs': inputs}[what](f, *rest)
+              'inputs': inputs, 'tipping': tipping}[what](f, *rest)
     print(json.dumps(result))
     return 0
 

@@ -100,3 +100,31 @@ def test_inputs_commander_does_not_check_the_unused_duty_cycle(fmu: Path) -> Non
     assert found['winch'] == 2.5
     assert found['duty_cycle'] == 4
     assert 'the duty cycle drives winch past its limit 3 m' in found['duty_cycle_last_error']
+
+
+def test_the_fmu_answers_discard_at_the_tipping_step(tmp_path: Path) -> None:
+    """The FMU of config/scenarios/heavy_lift_over_side.yaml in fmpy at 20 ms: fmi2Discard at
+    the step to 27.60 s (the 1380th, as crane-sim simulate tips), last_error the tipping line,
+    the outputs the tipping step's (its margin below zero, the hook simulate's last row to the
+    bit); the next step refused too."""
+    import numpy as np
+
+    from crane_sim.errors import TippingError
+    from crane_sim.model.scenario import load_scenario
+    from crane_sim.model.system import simulate
+    heavy = CONFIG / 'scenarios' / 'heavy_lift_over_side.yaml'
+    fmu = tmp_path / 'heavy.fmu'
+    subprocess.run([sys.executable, '-m', 'crane_sim.cli', 'fmu', str(heavy), '--output',
+                    str(fmu)], check=True, cwd=REPO, timeout=300, capture_output=True)
+    found = sequence('tipping', str(fmu))
+    scenario = load_scenario([heavy], overrides={'integrator.method': 'fixed_step'})
+    with pytest.raises(TippingError) as tipped:
+        simulate(scenario.dynamics, scenario.cycle)
+    ref = tipped.value.trajectory
+    assert found['status'] == 2 and found['steps'] == 1380 == len(ref.t_ns) - 1
+    said = found['last_error']
+    assert said.startswith('heavy: fmi2DoStep at t = 27.58') and f'refused: {tipped.value}' in said
+    assert found['margin'] < 0.0
+    hook = [float.fromhex(x) for x in found['hook']]
+    assert np.array_equal(hook, ref.vector('hook')[-1])
+    assert found['after'] == 2

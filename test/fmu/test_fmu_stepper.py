@@ -218,3 +218,40 @@ def test_adaptive_steps_stay_with_the_offline_adaptive_run() -> None:
     ref = simulate(scenario.dynamics, scenario.cycle, duration_s=12.0)
     hooks = _hooks(CoSimCrane(scenario, 'duty_cycle', 12.0), 600, 0.02)
     assert np.abs(hooks - ref.vector('hook')).max() < 1e-8
+
+
+HEAVY = CONFIG / 'scenarios' / 'heavy_lift_over_side.yaml'
+
+
+def test_the_fmu_tips_at_the_offline_run_s_step() -> None:
+    """config/scenarios/heavy_lift_over_side.yaml at the node's 20 ms step: the stepper
+    refuses the step that tips the crane (27.58 -> 27.60 s, as simulate's TippingError) with
+    the same line, its outputs are simulate's last row (fixed step: the same arithmetic, to
+    the bit), and every later step is refused."""
+    from crane_sim.errors import TippingError
+    scenario = load_scenario([HEAVY], overrides=FIXED)
+    with pytest.raises(TippingError) as tipped:
+        simulate(scenario.dynamics, scenario.cycle)
+    ref = tipped.value.trajectory
+    crane = CoSimCrane(scenario, 'duty_cycle')
+    k = 0
+    with pytest.raises(StepRefused) as refused:
+        while k < 2000:
+            crane.step(k * 0.02, 0.02)
+            k += 1
+    assert k == 1379 and crane.t_ns == ref.t_ns[-1] == 27_600_000_000
+    assert str(refused.value).startswith(str(tipped.value))
+    assert 'about edge 1-2 (pads 1 and 2)' in str(refused.value)
+    assert np.array_equal(crane.outputs(), ref.table[-1])
+    with pytest.raises(StepRefused, match='an earlier step was refused'):
+        crane.step(27.6, 0.02)
+
+
+def test_a_tipped_start_is_refused_up_front() -> None:
+    """500 kg over the side at rest: the initial state already stands outside the pads; the
+    FMU's crane is refused when it is built (leaving initialization mode), naming why."""
+    from crane_sim.errors import ParameterError
+    scenario = load_scenario([HEAVY], overrides={'crane.initial_slew_rad': 1.5708,
+                                                 'load.mass_kg': 500.0}, check_cycle=False)
+    with pytest.raises(ParameterError, match='the initial state tips the crane: at t = 0'):
+        CoSimCrane(scenario, 'inputs')
