@@ -24,7 +24,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / 'test' / 'fmu'))
 
-from fmi_machine import COUNTS, WORKER, Worker, make_machine  # noqa: E402
+from fmi_machine import COUNTS, PROGRESS, WORKER, Worker, make_machine  # noqa: E402
 
 OUTCOMES = ('clear error', 'documented result', 'crash', 'hang', 'silent')
 
@@ -47,6 +47,7 @@ def main() -> int:
                             str(REPO / 'config' / 'paper_cycle.yaml'), '--output', str(fmu)],
                            check=True, cwd=REPO, capture_output=True)
         machine = make_machine(fmu)
+        PROGRESS['every'] = 100
         calls = {'n': 0}
         original = Worker.request
 

@@ -45,11 +45,12 @@ HANG_S = 120.0
 """A call unanswered this long is a hang (the first instantiation compiles or loads numba's
 cache: tens of seconds on a loaded machine)."""
 START = {'load.mass_kg': 50.0, 'substeps': 20, 'integrator.method': 'adaptive',
-         'commander': 'duty_cycle'}
+         'commander': 'duty_cycle', 'rope.torsion': False}
 """The fixed parameters the machine sets, at their start values in config/paper_cycle.yaml."""
 GOOD = {'load.mass_kg': [50.0, 80.0], 'substeps': [20, 40],
         'integrator.method': ['fixed_step', 'adaptive'], 'commander': ['duty_cycle', 'inputs'],
-        'max_rate.slew_rad_per_s': [0.5, 0.3], 'command.slew_rad_per_s': [0.0, 0.1, -0.1]}
+        'max_rate.slew_rad_per_s': [0.5, 0.3], 'command.slew_rad_per_s': [0.0, 0.1, -0.1],
+        'rope.torsion': [False]}
 BAD = {'load.mass_kg': [-5.0, math.nan, math.inf], 'substeps': [0, -3],
        'integrator.method': ['euler'], 'commander': ['no_such_commander'],
        'max_rate.slew_rad_per_s': [-1.0, math.nan]}
@@ -57,10 +58,12 @@ BAD_INPUTS = [math.nan, 0.9]
 """Rate inputs that are set (fmi2OK) but refuse the step under commander inputs."""
 KIND = {'load.mass_kg': 'Real', 'substeps': 'Integer', 'integrator.method': 'String',
         'commander': 'String', 'max_rate.slew_rad_per_s': 'Real',
-        'command.slew_rad_per_s': 'Real'}
+        'command.slew_rad_per_s': 'Real', 'rope.torsion': 'Boolean'}
 OUTPUTS = ['hook_x', 'hook_y', 'hook_z', 'tension', 'slew_rate']
 COUNTS: Counter[str] = Counter()
 """Per sequence (example): its outcome (benchmarks/fuzz_fmu.py prints them)."""
+PROGRESS = {'every': 0}
+"""Print the counts on stderr every this many sequences (0: never; fuzz_fmu.py sets it)."""
 
 
 class WorkerDied(AssertionError):
@@ -292,7 +295,7 @@ class FmiMachine(RuleBasedStateMachine):
         value = choices[pick % len(choices)]
         if name == 'command.slew_rad_per_s' and not good:
             value = BAD_INPUTS[pick % 2]
-        allowed = m.mode != TERMINATED and (good or name == 'command.slew_rad_per_s')
+        allowed = m.mode != TERMINATED and (good or name not in BAD)
         if allowed and name in START and m.mode in (STEP, FAILED):
             allowed = value == m.values[name]
         want = self.guarded(inst, allowed)
@@ -308,8 +311,9 @@ class FmiMachine(RuleBasedStateMachine):
             elif name in START:
                 m.values[name] = value
 
-    @rule(inst=instances, what=st.sampled_from(['output', 'integer', 'string', 'wrong_type',
-                                                 'no_such_vr', 'set_output']))
+    @rule(inst=instances, what=st.sampled_from(['output', 'integer', 'string', 'boolean',
+                                                 'wrong_type', 'no_such_vr', 'set_output',
+                                                 'set_wrong_type']))
     def get_variable(self, inst: Instance, what: str) -> None:
         if inst not in self.live:
             return
@@ -318,15 +322,20 @@ class FmiMachine(RuleBasedStateMachine):
             'output': ('getReal', [[vr[n] for n in OUTPUTS]]),
             'integer': ('getInteger', [[vr['substeps']]]),
             'string': ('getString', [[vr['commander'], vr['integrator.method']]]),
+            'boolean': ('getBoolean', [[vr['rope.torsion']]]),
+            'set_wrong_type': ('setBoolean', [[vr['load.mass_kg']], [True]]),
             'wrong_type': ('getInteger', [[vr['load.mass_kg']]]),
             'no_such_vr': ('getReal', [[100000]]),
             'set_output': ('setReal', [[vr['hook_x']], [1.0]]),
         }[what]
-        allowed = (inst.model.mode in READABLE and what in ('output', 'integer', 'string'))
+        allowed = (inst.model.mode in READABLE and what in ('output', 'integer', 'string',
+                                                           'boolean'))
         status, value = self.call(inst, method, *args)
         self.expect(inst, status, self.guarded(inst, allowed), f'{method} {what}')
         if status == OK and what == 'output':
             assert all(math.isfinite(x) for x in value), value
+        if status == OK and what == 'boolean':
+            assert value == [inst.model.values['rope.torsion']], value
         if status == OK and what == 'string':
             assert value == [inst.model.values['commander'],
                              inst.model.values['integrator.method']], value
@@ -454,6 +463,9 @@ class FmiMachine(RuleBasedStateMachine):
             status, value = self.w.request(op='clear')
             assert status == OK, value
         COUNTS[outcome] += 1
+        if PROGRESS['every'] and sum(COUNTS.values()) % PROGRESS['every'] == 0:
+            print(f'  {sum(COUNTS.values())} sequences: {dict(COUNTS)}', file=sys.stderr,
+                  flush=True)
 
 
 def _bits(values: list[float]) -> list[str]:
