@@ -40,6 +40,7 @@ import yaml
 
 from crane_sim.configuration import config_dir
 from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning, TippingError
+from crane_sim.fmu import DEFAULT_COSIM_CRANE
 
 
 def _overrides(items: list[str]) -> dict[str, Any]:
@@ -147,7 +148,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                          custom_data=custom,
                          tipped=None if tipped is None else str(tipped))
     if stopped is not None:
-        print(f"bag: {bag} ({len(run.t_ns)} steps, up to the controller's failure)")
+        print(f"bag: {bag} ({len(run.t_ns) - 1} steps, up to the controller's failure)")
         log = _write_traceback(stopped, output / RUN_LOG)
         print(f'crane-sim: the run stopped: {stopped} (traceback: {log})', file=sys.stderr)
         if args.debug:
@@ -155,7 +156,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         return 1
     good = _good_steps(run)
     upto = ', up to the tipping step' if tipped is not None else ''
-    print(f'bag: {bag} ({len(good.t_ns)} steps{upto}, {run.stats["wall_s"]:.3f} s integration)')
+    print(f'bag: {bag} ({len(good.t_ns) - 1} steps{upto}, {run.stats["wall_s"]:.3f} s integration)')
     if run.limiter is not None:
         print(run.limiter.describe())
     if args.csv:
@@ -705,7 +706,7 @@ def parser() -> argparse.ArgumentParser:
     cosim.add_argument('--output', '-o', type=Path, required=True, help='results folder')
     cosim.add_argument('--params', nargs='+', type=Path,
                        help="the crane FMU's params files (default: the shipped "
-                       'config/paper_cycle.yaml)')
+                       f'config/{DEFAULT_COSIM_CRANE})')
     cosim.add_argument('--duration', help='simulated time, s (default: the commander cycle)')
     cosim.set_defaults(func=cmd_cosim)
     debug = "on an error, also print its traceback (a controller's own frames included)"
