@@ -156,7 +156,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         return 1
     good = _good_steps(run)
     upto = ', up to the tipping step' if tipped is not None else ''
-    print(f'bag: {bag} ({len(good.t_ns) - 1} steps{upto}, {run.stats["wall_s"]:.3f} s integration)')
+    steps = len(good.t_ns) - 1
+    print(f'bag: {bag} ({steps} steps{upto}, {run.stats["wall_s"]:.3f} s integration)')
     if run.limiter is not None:
         print(run.limiter.describe())
     if args.csv:
