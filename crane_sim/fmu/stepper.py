@@ -27,7 +27,7 @@ from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.fmu.variables import COMMAND_INPUTS
 from crane_sim.model import kernels as kn
 from crane_sim.model import outriggers, schema
-from crane_sim.model.drives import limit_rates
+from crane_sim.model.drives import LoadMomentLimiter, limit_rates
 from crane_sim.model.enums import Method
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.profiles import (
@@ -115,6 +115,10 @@ class CoSimCrane:
         _, _, _, auxes, _ = integrate(self.params, self._p, self.y,
                                       np.array([0], dtype=np.int64), self._segs, Method.FIXED_STEP)
         self.aux = auxes[0]
+        self.limiter = (LoadMomentLimiter(self._p, self.params.step_ns / NS)
+                        if self.params.stability.limiter else None)
+        """The load moment limiter (stability.limiter), None while it is off: its log says
+        what it cut."""
         if self.params.stability.outputs:
             row = self.outputs()
             outriggers.refuse_tipped_start(
@@ -130,6 +134,8 @@ class CoSimCrane:
             self.params = dataclasses.replace(self.params, wind=wind)
             self._by_substeps.clear()
             self._p = parameter_vector(self.params)
+            if self.limiter is not None:
+                self.limiter.rebind(self._p)
 
     def step(self, t_s: float, h_s: float, rates: Vec | None = None) -> None:
         """Integrate from the communication point t_s over h_s (s).
@@ -166,6 +172,8 @@ class CoSimCrane:
             segs = self._held(rates, step_ns)
         elif self._controller is not None:
             segs = self._controlled(self._controller, step_ns)
+        elif self.limiter is not None:
+            segs = self._cycle_commanded(step_ns)
         else:
             segs = self._cycle_until(self.t_ns + step_ns)
         params = self._substepped(step_ns)
@@ -177,7 +185,7 @@ class CoSimCrane:
                               f'{self.t_ns / NS!r} s')
         self.y, self.aux, self._segs = states[-1], auxes[-1], segs
         self.t_ns += step_ns
-        if self.commander == 'duty_cycle':
+        if segs is self._cycle:
             self.q, self.rates, _ = segs.state_at(self.t_ns / NS)
         else:
             h = step_ns / NS
@@ -204,7 +212,7 @@ class CoSimCrane:
             command = controller.rates(self.outputs(), self.t_ns)
         except ControllerError as err:
             raise StepRefused(f'{err}; the crane was not moved by it') from err
-        end = limit_rates(self.rates, command, step_ns / NS, self.max_accel)
+        end = limit_rates(self.rates, self._limited(command), step_ns / NS, self.max_accel)
         return self._checked(command_segment(self.q, self.rates, end, self.t_ns, step_ns),
                              f'commander {self.commander!r}: rate {{rate!r}}')
 
@@ -223,11 +231,29 @@ class CoSimCrane:
             if abs(value) > largest:
                 raise StepRefused(f'input {name} = {value!r} {unit}: beyond the actuator'"'"'s '
                                   f'largest rate; allowed: |rate| <= {limit_name} = {largest:g}')
-        rates = np.array(rates, dtype=float)
+        rates = self._limited(np.array(rates, dtype=float))
         end = limit_rates(self.rates, rates, step_ns / NS, self.max_accel)
         start = np.where(end == rates, rates, self.rates)
         return self._checked(command_segment(self.q, start, end, self.t_ns, step_ns),
                              'input {name} = {rate!r}')
+
+    def _cycle_commanded(self, step_ns: int) -> SegmentTable:
+        """The step's motion under the duty cycle commanded through the load moment limiter,
+        as the offline run with the limiter on (system.limited_run): the cycle's rate at the
+        step's end, the limiter's cut, the drives' ramp."""
+        end_ns = self.t_ns + step_ns
+        asked = self._cycle_until(end_ns).state_at(end_ns / NS)[1]
+        end = limit_rates(self.rates, self._limited(asked), step_ns / NS, self.max_accel)
+        return self._checked(command_segment(self.q, self.rates, end, self.t_ns, step_ns),
+                             'the duty cycle through the load moment limiter: rate {rate!r}')
+
+    def _limited(self, rates: Vec) -> Vec:
+        """rates (4,) through the load moment limiter at the state now (unchanged while it
+        is off or inactive)."""
+        if self.limiter is None:
+            return rates
+        return self.limiter.apply(self.t_ns / NS, self.q,
+                                  float(self.outputs()[kn.COLUMN['utilisation']]), rates)
 
     def _checked(self, segs: SegmentTable, what: str) -> SegmentTable:
         """segs, refused (StepRefused) if they drive an actuator past its limit; what names the
@@ -267,7 +293,8 @@ class CoSimCrane:
         return {'t_ns': self.t_ns, 'y': self.y.copy(), 'aux': self.aux.copy(),
                 'q': self.q.copy(), 'rates': self.rates.copy(), 'segs': self._segs,
                 'failed': self.failed, 'params': self.params, 'p': self._p.copy(),
-                'controller': copy.deepcopy(self._controller)}
+                'controller': copy.deepcopy(self._controller),
+                'limiter': copy.deepcopy(self.limiter)}
 
     def restore(self, state: dict[str, Any]) -> None:
         """Back to a snapshot (fmi2SetFMUstate)."""
@@ -280,4 +307,7 @@ class CoSimCrane:
             self._by_substeps.clear()
         self._p = state['p'].copy()
         self._controller = copy.deepcopy(state['controller'])
+        self.limiter = copy.deepcopy(state.get('limiter'))
+        if self.limiter is not None:
+            self.limiter.rebind(self._p)
 

@@ -208,6 +208,12 @@ class LoadMomentLimiter:
         self.cut = 0
         """The bit mask of the actuators cut at the last command (bit i: actuator i)."""
 
+    def rebind(self, p: Vec) -> None:
+        """Keep the limiter's state in p, a new parameter vector of the same crane (its
+        state carried over)."""
+        p[P_LIMITER_STATE] = self._p[P_LIMITER_STATE]
+        self._p = p
+
     @property
     def active(self) -> bool:
         """Whether the limiter is active (as decided at the last command)."""

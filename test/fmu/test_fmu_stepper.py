@@ -221,6 +221,7 @@ def test_adaptive_steps_stay_with_the_offline_adaptive_run() -> None:
 
 
 HEAVY = CONFIG / 'scenarios' / 'heavy_lift_over_side.yaml'
+_HOOK = slice(OUTPUT_COLUMNS.index('hook_x'), OUTPUT_COLUMNS.index('hook_x') + 3)
 
 
 def test_the_fmu_tips_at_the_offline_run_s_step() -> None:
@@ -255,3 +256,42 @@ def test_a_tipped_start_is_refused_up_front() -> None:
                                                  'load.mass_kg': 500.0}, check_cycle=False)
     with pytest.raises(ParameterError, match='the initial state tips the crane: at t = 0'):
         CoSimCrane(scenario, 'inputs')
+
+
+def test_the_fmu_s_duty_cycle_passes_the_load_moment_limiter() -> None:
+    """The heavy lift with stability.limiter on, at the node's 20 ms step: the FMU's crane
+    stands for the whole 45 s as the offline run with the limiter does, the same commands cut
+    at the same steps (fixed step, the same arithmetic: the hook to 1e-9 m, the limiter's log
+    equal), the slew stopped near 60.9 deg."""
+    scenario = load_scenario([HEAVY], overrides=FIXED | {'stability.limiter': True})
+    ref = simulate(scenario.dynamics, scenario.cycle)
+    crane = CoSimCrane(scenario, 'duty_cycle')
+    hooks = [crane.outputs()[_HOOK]]
+    for k in range(len(ref.t_ns) - 1):
+        crane.step(k * 0.02, 0.02)
+        hooks.append(crane.outputs()[_HOOK])
+    assert np.max(np.abs(np.array(hooks) - ref.vector('hook'))) < 1e-9
+    assert crane.limiter.log.summary() == ref.limiter.summary()
+    assert sum(crane.limiter.log.cut_steps) > 0
+    assert math.degrees(crane.q[0]) == pytest.approx(60.85, abs=0.1)
+
+
+def test_the_fmu_s_inputs_pass_the_load_moment_limiter() -> None:
+    """230 kg with the telescope out, a held slew input of 0.1 rad/s towards +y: without the
+    limiter the FMU refuses the step that tips the crane about edge 1-2; with it the slew
+    input is cut (the drive brakes within max_accel) and the crane stands for 20 s."""
+    over = {'crane.initial_telescope_m': 3.1, 'load.mass_kg': 230.0}
+    held = np.array([0.1, 0.0, 0.0, 0.0])
+    for limiter in (False, True):
+        scenario = load_scenario([HEAVY], overrides=FIXED | over | {
+            'stability.limiter': limiter}, check_cycle=False)
+        crane = CoSimCrane(scenario, 'inputs')
+        if not limiter:
+            with pytest.raises(StepRefused, match='about edge 1-2'):
+                for k in range(1000):
+                    crane.step(k * 0.02, 0.02, held)
+            continue
+        for k in range(1000):
+            crane.step(k * 0.02, 0.02, held)
+        assert crane.limiter.log.cut_steps[0] > 0 and crane.rates[0] == 0.0
+        assert math.degrees(crane.q[0]) < 70.0
