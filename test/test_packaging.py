@@ -94,3 +94,37 @@ def test_extras_name_their_imports() -> None:
         missing = {m for m in own if m.lower() not in wanted and ROSDEP_KEYS.get(m, m) not in ros}
         assert 'gymnasium' in own or package != 'envs'
         assert not missing, f'{package}: imports neither in {requirements} nor package.xml'
+
+
+def test_the_installed_requirements_are_consistent() -> None:
+    # What scripts/bootstrap.sh installed (every requirements file at once) must satisfy every
+    # installed package's own requirements: pip's resolver otherwise prints an ERROR line
+    # during the set-up (fmpy >= 0.3.26 against the cmake pin of the rosidl build, issue 26).
+    out = subprocess.run([sys.executable, '-m', 'pip', 'check'], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert 'No broken requirements found.' in out.stdout
+
+
+def test_the_installed_versions_meet_the_requirements_files() -> None:
+    # The venv holds what the requirements files ask (a pin changed since the set-up shows
+    # here, before pip check can see it: run scripts/bootstrap.sh).
+    from importlib.metadata import PackageNotFoundError, version
+
+    from packaging.requirements import Requirement
+    wrong = []
+    for name in ('requirements.txt', 'requirements-dev.txt', 'requirements-fmu.txt',
+                 'requirements-envs.txt'):
+        for line in (REPO / name).read_text().splitlines():
+            line = line.split('#')[0].strip()
+            if not line:
+                continue
+            req = Requirement(line)
+            try:
+                found = version(req.name)
+            except PackageNotFoundError:
+                wrong.append(f'{name}: {req.name} is not installed')
+                continue
+            if req.specifier and not req.specifier.contains(found, prereleases=True):
+                wrong.append(f'{name}: {req.name} {found} does not meet {req.specifier}')
+    assert not wrong, '; '.join(wrong)
