@@ -181,6 +181,7 @@ class CraneDynamics(Node):
         self._latest = np.zeros(4)        # the latest good command (without lockstep)
         self._queue.clear()
         self._waiting_since: float | None = None   # lockstep: waiting for a command since
+        self._ready_since: float | None = None     # the step's command at hand since (wall s)
         self._state_published = False     # has the state at sim.t_ns been published?
         self._matched: list[int] = []     # subscriptions matched per state topic ...
         self._matched_since = time.perf_counter()   # ... unchanged since, s
@@ -355,8 +356,11 @@ class CraneDynamics(Node):
         self._start()
         while rclpy.ok(context=self.context):
             if not self._can_step():
+                self._ready_since = None
                 self._idle()
                 continue
+            if self._ready_since is None:
+                self._ready_since = time.perf_counter()   # from here on: the pace's wait
             if not self._wait_for_deadline():
                 continue
             self._advance()
@@ -468,8 +472,11 @@ class CraneDynamics(Node):
             # The first step of a lockstep run, or after a reset while paused: the state the
             # step starts from.
             self._publish_state()
-        waited = 0.0 if self._waiting_since is None else start - self._waiting_since
-        self._waiting_since = None
+        # The wait before the step: for its command (lockstep), then for its paced deadline.
+        ready = start if self._ready_since is None else self._ready_since
+        waited = 0.0 if self._waiting_since is None else max(0.0, ready - self._waiting_since)
+        paced = start - ready
+        self._waiting_since = self._ready_since = None
         try:
             before = self.sim.rates
             reached = self.sim.step(self._hold)
@@ -492,7 +499,7 @@ class CraneDynamics(Node):
         self._state_published = False
         self._publish_clock()
         self._publish_state(row)
-        self._stats.step_done(start, integrated, waited)
+        self._stats.step_done(start, integrated, waited, paced)
         if self.sim.t_ns >= self._next_diag_ns:
             self._publish_diagnostics()
         stop = int(round(self._own['stop_at_s'] * NS))
@@ -592,15 +599,22 @@ class CraneDynamics(Node):
             return contract.DIAGNOSTIC_WARN, (
                 f'behind real time: factor {achieved:.3g} of {rtf:g}')
         if self.options.lockstep:
+            pace = (f', {values["pacing_wait_ms_mean"]:.2f} ms for the pace' if rtf > 0
+                    else '')
             return contract.DIAGNOSTIC_OK, (
                 f'stepping (lockstep; waiting {values["command_wait_ms_mean"]:.2f} ms a step '
-                'for crane/command)')
+                f'for crane/command{pace})')
+        if rtf > 0:
+            return contract.DIAGNOSTIC_OK, (
+                f'stepping (waiting {values["pacing_wait_ms_mean"]:.2f} ms a step for the pace)')
         return contract.DIAGNOSTIC_OK, 'stepping'
 
     def _waited_s(self) -> float:
         """How long (wall s) a lockstep crane has been waiting for a command; 0 if not."""
         since = self._waiting_since
-        return 0.0 if since is None else time.perf_counter() - since
+        if since is None or self._ready_since is not None:   # its command is at hand
+            return 0.0
+        return time.perf_counter() - since
 
     def _values(self) -> dict[str, float | str]:
         figures = self._stats.figures(self.sim.t_ns, self._step_ns, self.options.real_time_factor)
@@ -611,7 +625,7 @@ class CraneDynamics(Node):
         values: dict[str, float | str] = {
             'state': ('error' if self._failure else 'paused' if self._paused
                       else 'waiting for subscribers' if self._awaiting
-                      else 'waiting for command' if self._waiting_since is not None
+                      else 'waiting for command' if self._waited_s() > 0.0
                       else 'stepping'),
             'sim_time_s': self.sim.t_ns / NS,
             'steps': float(self._stats.steps),

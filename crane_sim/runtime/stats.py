@@ -4,8 +4,11 @@ Periods are the wall time between the starts of consecutive steps (a pause, a fa
 wait that the caller leaves out with break_period() is not a period); jitter is a period's
 distance from the paced period step / real_time_factor. Costs are the wall time of one step's
 integration and of the whole step (integration plus publishing), collected per diagnostics
-window. The achieved rate and real-time factor are measured over the window since the last
-figures() call.
+window. The wait before a step is reported in two parts: the wall time a lockstep crane waited
+for the step's command (command_wait), and the wall time from then until the step's paced
+deadline (pacing_wait): a crane paced at real time that has its command at once waits about a
+period for the pace, not for the command. The achieved rate and real-time factor are measured
+over the window since the last figures() call.
 """
 from __future__ import annotations
 
@@ -36,6 +39,7 @@ class StepStats:
         self._step_costs: deque[float] = deque(maxlen=COST_WINDOW)
         self._integrate_costs: deque[float] = deque(maxlen=COST_WINDOW)
         self._waits: deque[float] = deque(maxlen=COST_WINDOW)
+        self._paced: deque[float] = deque(maxlen=COST_WINDOW)
         self.reset()
 
     def reset(self) -> None:
@@ -47,11 +51,13 @@ class StepStats:
         self._window = (self._clock(), 0, 0)   # wall s, steps, sim ns at the window start
         self._costs = {'step_cost_ms_mean': 0.0, 'step_cost_ms_max': 0.0,
                        'integrate_cost_ms_mean': 0.0, 'command_wait_ms_mean': 0.0,
-                       'command_wait_ms_max': 0.0}   # of the last window with steps
+                       'command_wait_ms_max': 0.0, 'pacing_wait_ms_mean': 0.0,
+                       'pacing_wait_ms_max': 0.0}   # of the last window with steps
         self._periods.clear()
         self._step_costs.clear()
         self._integrate_costs.clear()
         self._waits.clear()
+        self._paced.clear()
 
     def break_period(self) -> None:
         """The next step start is not measured from the last one (paused, failed, resumed)."""
@@ -65,11 +71,14 @@ class StepStats:
         self._last_start = now
         return now
 
-    def step_done(self, started: float, integrated: float, waited: float = 0.0) -> None:
+    def step_done(self, started: float, integrated: float, waited: float = 0.0,
+                  paced: float = 0.0) -> None:
         """The step begun at started (clock s) was integrated at integrated and is done now;
-        before it began, the crane had waited waited s for its command (lockstep)."""
+        before it began, the crane had waited waited s for its command (lockstep), then paced s
+        for its deadline (paced at a real-time factor)."""
         self.steps += 1
         self._waits.append(waited)
+        self._paced.append(paced)
         self._integrate_costs.append(integrated - started)
         self._step_costs.append(self._clock() - started)
 
@@ -83,7 +92,8 @@ class StepStats:
         Returns:
             achieved_rate_hz, real_time_factor, step_cost_ms_mean/max,
             integrate_cost_ms_mean and command_wait_ms_mean/max (the wall time a lockstep
-            crane waited for each step's command) over the window (the last window's with
+            crane waited for each step's command), pacing_wait_ms_mean/max (the wall time it
+            then waited for the step's paced deadline) over the window (the last window's with
             steps when no step was taken in this one: paused, waiting),
             step_period_ms_p50/p99/max, step_period_samples and
             step_jitter_ms_p50/p99/max over the latest PERIOD_WINDOW periods.
@@ -96,12 +106,14 @@ class StepStats:
         self._window = (now, self.steps, t_ns)
         if self._step_costs:
             costs, integ = _ms(self._step_costs), _ms(self._integrate_costs)
-            waits = _ms(self._waits)
+            waits, paced = _ms(self._waits), _ms(self._paced)
             self._costs = {'step_cost_ms_mean': float(costs.mean()),
                            'step_cost_ms_max': float(costs.max()),
                            'integrate_cost_ms_mean': float(integ.mean()),
                            'command_wait_ms_mean': float(waits.mean()),
-                           'command_wait_ms_max': float(waits.max())}
+                           'command_wait_ms_max': float(waits.max()),
+                           'pacing_wait_ms_mean': float(paced.mean()),
+                           'pacing_wait_ms_max': float(paced.max())}
         periods = _ms(self._periods)
         if factor > 0 and self._periods:
             jitter = np.abs(periods - step_ns / 1e6 / factor)
@@ -110,6 +122,7 @@ class StepStats:
         self._step_costs.clear()
         self._integrate_costs.clear()
         self._waits.clear()
+        self._paced.clear()
         return {
             'achieved_rate_hz': self.achieved_rate_hz,
             'real_time_factor': self.achieved_factor,

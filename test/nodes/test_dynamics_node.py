@@ -394,3 +394,41 @@ def test_runs_without_tf2_msgs(ros_env, tmp_path, observer):
                             what='joint_states', children=[node])
         assert '/tf' not in dict(observer.node.get_topic_names_and_types())
     assert 'tf2_msgs does not import here: /tf is not broadcast' in node.output
+
+
+def test_paced_lockstep_reports_the_pacing_wait_apart_from_the_command_wait(
+        ros_env, tmp_path, observer):
+    # A lockstep crane paced at real time with control_profiles answering every clock: the
+    # command is there within a few ms of the clock, and the rest of each 20 ms period is the
+    # pace's wait (issue 26: it was reported as 18.49 ms a step waiting for crane/command).
+    observer.subscribe('diagnostics', DiagnosticArray, depth=100)
+    with Children(ros_env, tmp_path) as kids:
+        crane = kids.start('dynamics', dynamics('-p', 'lockstep:=true', '-p',
+                                                'real_time_factor:=1.0', '-p',
+                                                'diagnostics_rate_hz:=2.0'))
+        profiles = kids.start('profiles', node_argv('control_profiles', '--params-file',
+                                                    str(PAPER)))
+
+        def stepping() -> Any:
+            last = observer.last('diagnostics')
+            values = diag_values(last) if last else {}
+            # A window of steps well after the start (the first has the commander's start).
+            return (values.get('state') == 'stepping' and float(values['sim_time_s']) > 3.0
+                    and last)
+        observer.spin_until(stepping, what='3 s of paced lockstep steps',
+                            children=[crane, profiles])
+        last = stepping()
+    values = diag_values(last)
+    period_ms = STEP_NS / 1e6
+    command_ms, pace_ms = float(values['command_wait_ms_mean']), float(
+        values['pacing_wait_ms_mean'])
+    # The commander's answer takes a DDS round trip and a callback (about 1 ms here; 5 ms
+    # leaves room for a loaded machine); the pace fills the rest of the period less the
+    # step's own cost (about 1 ms), so well over half of it.
+    assert command_ms < 5.0, values
+    assert 0.5 * period_ms < pace_ms < 1.05 * period_ms, values
+    assert 0.9 * period_ms < command_ms + pace_ms + float(values['step_cost_ms_mean']) \
+        < 1.2 * period_ms, values
+    message = last.status[0].message
+    assert message.startswith('stepping (lockstep; waiting ') and 'for the pace)' in message, \
+        message

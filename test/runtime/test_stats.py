@@ -85,3 +85,16 @@ def test_reset_forgets_everything():
     figures = stats.figures(0, STEP_NS, 1.0)
     assert stats.steps == 0 and figures['step_period_samples'] == 0
     assert figures['achieved_rate_hz'] == 0.0 and figures['step_period_ms_max'] == 0.0
+
+
+def test_the_command_wait_and_the_pacing_wait_are_apart():
+    clock = FakeClock()
+    stats = StepStats(clock=clock)
+    for _ in range(4):   # 1 ms for the command, then 17 ms for the deadline, 2 ms of step
+        started = clock.now
+        stats.step_done(stats.step_started(), started + 0.001, waited=0.001, paced=0.017)
+        clock.now += 0.020
+    figures = stats.figures(4 * STEP_NS, STEP_NS, 1.0)
+    assert figures['command_wait_ms_mean'] == pytest.approx(1.0)
+    assert figures['pacing_wait_ms_mean'] == pytest.approx(17.0)
+    assert figures['pacing_wait_ms_max'] == pytest.approx(17.0)
