@@ -320,6 +320,8 @@ def cmd_bag(args: argparse.Namespace) -> int:
         from crane_sim.bag.info import bag_info, format_bag_info
         info = bag_info(args.bag)
         print(format_bag_info(info))
+        for warning in info.warnings:
+            print(f'crane-sim: warning: {info.path}: {warning}', file=sys.stderr)
         if info.problems:
             print(f'crane-sim: error: {info.path}: metadata.yaml disagrees with the .mcap '
                   f'files in {len(info.problems)} place(s) (listed above)', file=sys.stderr)
@@ -342,9 +344,15 @@ def cmd_bag(args: argparse.Namespace) -> int:
     elif args.bag_command == 'repair':
         from crane_sim.bag.repair import repair_bag
         done = repair_bag(args.bag)
+        if done.relogged:
+            changed = (f'{done.relogged} messages logged at wall-clock times now logged at '
+                       f'the first simulation time, t = {done.first_clock_ns / 1e9:.3f} s '
+                       '(their bytes unchanged), and metadata.yaml follows')
+        else:
+            changed = 'no message was changed'
         print(f'{done.path}: rewrote the rosbag2 record of '
               f'{", ".join(done.rewritten) or "no file"}; '
-              f'{len(done.unchanged)} file(s) were right already; no message was changed')
+              f'{len(done.unchanged)} file(s) were right already; {changed}')
     else:
         from crane_sim.runs.trajectory import trajectory_from_bag, write_csv
         csv = _output_file(args.csv, '--csv')

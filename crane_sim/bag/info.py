@@ -8,7 +8,7 @@ from pathlib import Path
 
 from crane_sim.bag.metadata import METADATA_FILE, RECORD_KEY, RECORD_NAME, BagMetadata, TopicInfo
 from crane_sim.bag.reader import CORRUPTION_ERRORS, BagReader, McapFile
-from crane_sim.timebase import NS
+from crane_sim.timebase import NS, on_wall_clock
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,7 @@ class BagInfo:
     message_count: int
     topics: tuple[TopicInfo, ...]
     problems: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
 
 
 def bag_info(path: str | Path) -> BagInfo:
@@ -38,13 +39,33 @@ def bag_info(path: str | Path) -> BagInfo:
         meta = reader.metadata
         files = reader.open_files()
         problems = metadata_problems(reader.path, meta, files) if reader.path.is_dir() else []
+        warnings = []
+        mixed = mixed_clocks(reader.start_time_ns, reader.end_time_ns)
+        if mixed:
+            warnings.append(mixed)
         return BagInfo(
             path=reader.path, files=tuple(p.name for p in reader.files),
             size_bytes=sum(p.stat().st_size for p in reader.files),
             storage_identifier=meta.storage_identifier, ros_distro=meta.ros_distro,
             start_ns=reader.start_time_ns, end_ns=reader.end_time_ns,
             duration_ns=reader.duration_ns, message_count=reader.message_count,
-            topics=reader.topics, problems=tuple(problems))
+            topics=reader.topics, problems=tuple(problems), warnings=tuple(warnings))
+
+
+def mixed_clocks(start_ns: int, end_ns: int) -> str | None:
+    """Why a bag's log times from start_ns to end_ns mix the simulation clock and the wall
+    clock (timebase.WALL_CLOCK_FLOOR_NS between them), or None: one clock.
+
+    A recorder on simulation time that logged the messages received before the first clock
+    (rosout, parameter events) at their wall-clock stamps leaves such a bag: its duration
+    then spans decades.
+    """
+    if on_wall_clock(start_ns) or not on_wall_clock(end_ns):
+        return None
+    return (f'the log times mix two clocks: from {start_ns / NS:.3f} s (simulation time) to '
+            f'{format_time(end_ns)} (wall clock), so the duration means nothing; '
+            'run: crane-sim bag repair (it logs the wall-clock messages at the first '
+            'simulation time)')
 
 
 def _record_problem(file: McapFile) -> str | None:
@@ -160,6 +181,8 @@ def format_bag_info(info: BagInfo) -> str:
     lines.append('Topic information: ' + (('\n' + pad).join(topics)))
     lines.append('Services:          0')
     lines.append('Service information: ')
+    for warning in info.warnings:
+        lines.append(f'Warning:           {warning}')
     if info.problems:
         lines.append(f'Disagreements:     {len(info.problems)} (metadata.yaml against the files)')
         lines += [pad + p for p in info.problems]

@@ -5,10 +5,19 @@ at the root (version 9 keys). Bags written by crane_sim before that was fixed ho
 metadata.yaml form (`rosbag2_bagfile_information:` around the mapping), on which the plugin
 fails. Repair rewrites, in place, each file whose record is not right: the messages are copied
 byte for byte in their order into a new file beside it, checked against the old file with
-mcap's reader, and only then renamed over it. metadata.yaml is not changed.
+mcap's reader, and only then renamed over it.
+
+It also mends a bag whose log times mix two clocks (a recorder on simulation time that logged
+the messages received before the first clock, rosout and parameter events, at their wall-clock
+stamps: bag info warns about it): each message logged at a wall-clock time
+(timebase.on_wall_clock) is logged at the first simulation time instead (the first /clock
+message's log time, else the earliest simulation log time), as the recorder logs them now;
+its bytes, publish time and order are kept. Only then are metadata.yaml's start and durations
+rewritten, from the files.
 """
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,15 +30,18 @@ from crane_sim.bag.metadata import (
     METADATA_ROOT,
     BagMetadata,
     bag_folder,
+    combine_files,
     dump_record,
     file_record,
     load_yaml,
     parse_metadata,
     read_metadata,
     to_record_mapping,
+    write_metadata,
 )
 from crane_sim.bag.scan import Scan, scan_mcap, write_mcap
 from crane_sim.bag.writer import DEFAULT_CHUNK_SIZE_BYTES, PROFILE, library_name
+from crane_sim.timebase import on_wall_clock
 
 ROOT_KEYS = tuple(to_record_mapping(BagMetadata(files=(), topics=(), starting_time_ns=0,
                                                 duration_ns=0, message_count=0)))
@@ -38,11 +50,14 @@ ROOT_KEYS = tuple(to_record_mapping(BagMetadata(files=(), topics=(), starting_ti
 
 @dataclass(frozen=True)
 class RepairReport:
-    """What repair_bag() did: the files rewritten and those whose record was right already."""
+    """What repair_bag() did: the files rewritten and those whose record was right already;
+    relogged messages moved from wall-clock log times to first_clock_ns (ns)."""
 
     path: Path
     rewritten: tuple[str, ...]
     unchanged: tuple[str, ...]
+    relogged: int = 0
+    first_clock_ns: int = 0
 
 
 def record_problem(text: str, where: str) -> str | None:
@@ -85,11 +100,14 @@ def _message_list(path: Path) -> list[tuple[str, int, int, int, bytes]]:
                 for _s, channel, m in make_reader(stream).iter_messages(log_time_order=False)]
 
 
-def rewrite_with_record(path: Path, scan: Scan, record: str) -> None:
+def rewrite_with_record(path: Path, scan: Scan, record: str,
+                        relogged: dict[int, int] | None = None) -> None:
     """Replace an intact .mcap file by the same messages with a new `rosbag2` record.
 
     The new file is written beside the old one, its messages are compared with the old
     file's (topic, times, sequence, bytes, order), and only then is it renamed over it.
+    relogged: the new log time (ns) of the messages at those positions in the file (the
+    scan's messages carry it already); every other field must stay.
 
     Raises:
         BagWriterError: the new file cannot be written or differs; the old file is untouched.
@@ -99,7 +117,10 @@ def rewrite_with_record(path: Path, scan: Scan, record: str) -> None:
     write_mcap(tmp, scan, record, chunk_size_bytes=DEFAULT_CHUNK_SIZE_BYTES, profile=PROFILE,
                library=library_name())
     try:
-        same = _message_list(tmp) == _message_list(path)
+        expected = _message_list(path)
+        for i, log_time in (relogged or {}).items():
+            expected[i] = (expected[i][0], log_time, *expected[i][2:])
+        same = _message_list(tmp) == expected
     except (McapError, OSError, ValueError) as err:
         tmp.unlink(missing_ok=True)
         msg = f'{path}: the rewritten file does not read back ({err}); nothing was changed'
@@ -157,10 +178,17 @@ def repair_bag(path: str | Path, *, only_last: bool = False) -> RepairReport:
             msg = f'{file} is damaged ({what}): run: crane-sim bag recover {folder}'
             raise BagReaderError(msg)
         scans.append(scan)
+    relogged, first_clock_ns = mend_clocks(scans)
+    if relogged:
+        meta = _meta_from_files(meta, scans)
     records = expected_records(meta, scans)
     rewritten, unchanged = [], []
     last = len(scans) - 1
     for i, scan in enumerate(scans):
+        if relogged.get(i):
+            rewrite_with_record(scan.path, scan, records[i], relogged[i])
+            rewritten.append(scan.path.name)
+            continue
         found = scan.rosbag2_records()
         where = f'{scan.path.name}: rosbag2 record'
         if i == last:
@@ -173,4 +201,47 @@ def repair_bag(path: str | Path, *, only_last: bool = False) -> RepairReport:
         else:
             rewrite_with_record(scan.path, scan, records[i])
             rewritten.append(scan.path.name)
-    return RepairReport(path=folder, rewritten=tuple(rewritten), unchanged=tuple(unchanged))
+    if relogged:
+        write_metadata(folder, meta)
+    return RepairReport(path=folder, rewritten=tuple(rewritten), unchanged=tuple(unchanged),
+                        relogged=sum(len(r) for r in relogged.values()),
+                        first_clock_ns=first_clock_ns)
+
+
+def mend_clocks(scans: list[Scan]) -> tuple[dict[int, dict[int, int]], int]:
+    """Move the messages logged at a wall-clock time to the first simulation time, in the
+    scans, when a bag's log times mix the two clocks.
+
+    Returns:
+        by file index, {message position: new log time ns} of the messages moved (empty: one
+        clock, nothing moved); and the first simulation time, ns (the first /clock message's
+        log time, else the earliest simulation log time; 0 when nothing moved).
+    """
+    times = [m.log_time for scan in scans for m in scan.messages]
+    if not times or not on_wall_clock(max(times)) or on_wall_clock(min(times)):
+        return {}, 0
+    clocks = [m.log_time for scan in scans for m in scan.messages
+              if not on_wall_clock(m.log_time) and
+              scan.channels.get(m.channel_id) is not None and
+              scan.channels[m.channel_id].topic.endswith('/clock')]
+    first = min(clocks) if clocks else min(t for t in times if not on_wall_clock(t))
+    moved: dict[int, dict[int, int]] = {}
+    for i, scan in enumerate(scans):
+        for k, message in enumerate(scan.messages):
+            if on_wall_clock(message.log_time):
+                scan.messages[k] = dataclasses.replace(message, log_time=first)
+                moved.setdefault(i, {})[k] = first
+    return moved, first
+
+
+def _meta_from_files(meta: BagMetadata, scans: list[Scan]) -> BagMetadata:
+    """meta with each file's start and duration, and the bag's, from the scans' log times."""
+    files = []
+    for info, scan in zip(meta.files, scans, strict=True):
+        times = [m.log_time for m in scan.messages]
+        start = min(times) if times else info.starting_time_ns
+        files.append(dataclasses.replace(info, starting_time_ns=start,
+                                         duration_ns=max(times) - start if times else 0))
+    start, duration, _count = combine_files(files)
+    return dataclasses.replace(meta, files=tuple(files), starting_time_ns=start,
+                               duration_ns=duration)

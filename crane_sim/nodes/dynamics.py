@@ -54,6 +54,7 @@ from crane_sim.runtime.commands import MAX_RATE_PARAMETERS, LockstepQueue, check
 from crane_sim.runtime.pacing import Pacer
 from crane_sim.runtime.stats import StepStats
 from crane_sim.timebase import NS, stamp_ns
+from crane_sim.warm import compile_notice
 
 try:  # every real Jazzy install has it; the PyPI wheels do not (scripts/build_msgs.sh)
     from tf2_msgs.msg import TFMessage
@@ -169,6 +170,9 @@ class CraneDynamics(Node):
         Raises:
             ParameterError: the model cannot start from params (see startable).
         """
+        notice = compile_notice()
+        if notice:   # else the node is silent for as long (issue 26)
+            self.get_logger().info(notice)
         self.sim = startable(params)
         self.sim.max_accel = self._max_accel()
         self.params, self.options = params, options

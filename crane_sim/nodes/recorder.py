@@ -14,9 +14,13 @@ through its parameter services when it appears, and again whenever they change, 
 the bag's metadata.yaml (custom_data crane_sim.parameters, as crane-sim run stores them), so
 that export, plot and metrics rebuild the run from the bag alone.
 
-On simulation time (use_sim_time), a message received before the recorder's clock has moved
-from 0 (no clock yet) is logged at its header stamp, where its type has one at the front, so
-that the bag's first messages do not all share the log time of the first clock.
+On simulation time (use_sim_time) nothing is logged at wall time. Before the recorder's clock
+has moved from 0 (no clock yet), a message whose type starts with a header (or a time, as
+rosgraph_msgs/Clock) is logged at that stamp when it is a simulation time (the crane's first
+messages keep their own times), others at 0; one stamped with a wall-clock time (rosout,
+parameter events: timebase.on_wall_clock) is held (at most HELD_LIMIT, the oldest dropped and
+counted beyond) and logged at the clock's first time once it moves (at 0 if the recorder stops
+before any clock).
 
 SIGINT and SIGTERM stop it one executor wake-up later (the callbacks ready then run first),
 after it has taken what waits in its subscriptions; SIGINT, SIGTERM and shutdown finish the
@@ -35,6 +39,7 @@ from __future__ import annotations
 import re
 import signal
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import FrameType
@@ -67,8 +72,11 @@ from crane_sim.model import schema
 from crane_sim.nodes import _ros, conversions
 from crane_sim.output_path import check_output
 from crane_sim.runs.trajectory import PARAMETERS_KEY, parameters_custom_data
-from crane_sim.timebase import NS
+from crane_sim.timebase import NS, on_wall_clock
 
+HELD_LIMIT = 10_000
+"""Wall-stamped messages held on simulation time until the first clock, at most (the oldest
+are dropped first)."""
 PERIOD_RANGE_S = (1e-3, 3600.0)
 """Allowed discovery_period_s and flush_period_s, s (wall clock)."""
 
@@ -244,6 +252,9 @@ class Recorder(Node):
         self._lost_logged = 0
         self._sim_time = self.get_parameter('use_sim_time').value
         self._stamped: dict[str, bool] = {}   # by type: a header stamp at the front?
+        # On simulation time before the first clock: (recording, cdr, publish time ns).
+        self._held: deque[tuple[_TopicRecording, bytes, int]] = deque(maxlen=HELD_LIMIT)
+        self._held_dropped = 0
         self._parameters_client = None
         self._parameters_asked = False
         self._parameters_stored = False
@@ -399,6 +410,8 @@ class Recorder(Node):
             elif self._bag is not None:
                 if len(cdr) % 4:   # as on the wire: rmw pads a message to whole 4 bytes
                     cdr += bytes(-len(cdr) % 4)
+                if self._held and self._sim_time and time_ns:
+                    self._release_held(time_ns)
                 wall = time.time_ns()
                 try:
                     self._bag.write(recording.topic_id, time_ns if self._sim_time else wall,
@@ -453,14 +466,38 @@ class Recorder(Node):
             return
         if now_ns is None:
             log_time = info['received_timestamp']
-        elif now_ns == 0 and self._has_stamp(recording.msg_class):
-            log_time = _front_stamp_ns(cdr)
+        elif now_ns == 0:   # no clock yet
+            log_time = _front_stamp_ns(cdr) if self._has_stamp(recording.msg_class) else 0
+            if on_wall_clock(log_time):   # never a wall time on simulation time: hold it
+                if len(self._held) == HELD_LIMIT:
+                    self._held_dropped += 1
+                self._held.append((recording, cdr, info['source_timestamp']))
+                return
         else:
+            if self._held:
+                self._release_held(now_ns)
             log_time = now_ns
         try:
             bag.write(recording.topic_id, log_time, cdr, publish_time_ns=info['source_timestamp'])
         except BagWriterError as err:
             self._fail(err)
+
+    def _release_held(self, clock_ns: int) -> None:
+        """Log what was held before the first clock (wall-clock stamps) at clock_ns, the
+        clock's first time, ns."""
+        held, self._held = self._held, deque(maxlen=HELD_LIMIT)
+        if self._held_dropped:
+            self.get_logger().warning(
+                f'{self._held_dropped} messages stamped with wall-clock time before the first '
+                f'clock were dropped (more than {HELD_LIMIT} held)')
+        for recording, cdr, publish_ns in held:
+            if self._bag is None:
+                return
+            try:
+                self._bag.write(recording.topic_id, clock_ns, cdr, publish_time_ns=publish_ns)
+            except BagWriterError as err:
+                self._fail(err)
+                return
 
     def _has_stamp(self, msg_class: type) -> bool:
         """Whether messages of msg_class start with a header or a time (their stamp)."""
@@ -479,6 +516,10 @@ class Recorder(Node):
             self.take_waiting()
         if self._bag is None:
             return
+        if self._held:
+            now_ns = self.now_ns()
+            if now_ns:
+                self._release_held(now_ns)
         try:
             self._bag.flush()
         except BagWriterError as err:
@@ -549,6 +590,10 @@ class Recorder(Node):
         """Finish the bag and write metadata.yaml (once); logs what was recorded and lost."""
         if self._bag is None:
             return
+        if self._held:   # stopped before any clock: at the clock's reading, 0
+            self._release_held(self.now_ns() or 0)
+            if self._bag is None:
+                return
         bag, self._bag = self._bag, None
         lost = sum(r.lost for r in self._recordings.values())
         bag.set_custom_data('lost_messages', str(lost))

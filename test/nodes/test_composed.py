@@ -89,15 +89,25 @@ def test_composed_bag_is_the_separate_processes_bag(in_domain, tmp_path):
         assert [(s, cdr) for s, _, cdr in one[topic]] == [
             (s, cdr) for s, _, cdr in other[topic]], topic
         assert all(stamp == log for stamp, log, _ in other[topic]), topic
+    end_ns = composed.steps * 20_000_000   # the last step's end: 4 s (rate_hz 50)
     for topic in ('/clock', '/crane/command'):
-        # The same, and as many as there were steps; the repeats differ (a lockstep crane
-        # waiting for its first command repeats its clock, control_profiles its command).
-        assert {(s, cdr) for s, _, cdr in one[topic]} == {(s, cdr) for s, _, cdr in
-                                                           other[topic]}, topic
-        # control_profiles sends its commands RUN_COMMANDS_AHEAD periods ahead: so many past
-        # the end of the run are recorded too.
-        ahead = RUN_COMMANDS_AHEAD if topic == '/crane/command' else 0
-        assert len({s for s, _, _ in other[topic]}) == 201 + ahead, topic
+        # What the run defines: the clock of every step and the command for every step that
+        # ran (stamped at the step's end), the same in both bags; the repeats differ (a
+        # lockstep crane waiting for its first command repeats its clock, control_profiles
+        # its command). control_profiles sends its commands RUN_COMMANDS_AHEAD periods ahead:
+        # which of those past the end of the run the recorder gets before the stop is a race,
+        # so they are only bounded, not compared.
+        ran = [{(s, cdr) for s, _, cdr in bag[topic] if s <= end_ns} for bag in (one, other)]
+        assert ran[0] == ran[1], topic
+        # The clock at t = 0, 0.02, ..., 4 s; a command for the end of each of the 200 steps.
+        assert len({s for s, _ in ran[1]}) == (201 if topic == '/clock' else 200), topic
+        # Beyond the end: no clock; the commands answering the last clocks, at most
+        # RUN_COMMANDS_AHEAD + 1 steps past the end (the answer to the clock of 4 s).
+        ahead = RUN_COMMANDS_AHEAD + 1 if topic == '/crane/command' else 0
+        for bag in (one, other):
+            beyond = {s for s, _, _ in bag[topic] if s > end_ns}
+            assert beyond <= {end_ns + k * 20_000_000 for k in range(1, ahead + 1)}, (
+                topic, sorted(beyond))
 
     # The crane still publishes for the others: a subscriber in another process heard it.
     assert heard, 'the listener heard no joint_states of the composed crane'

@@ -258,3 +258,45 @@ def test_pause_resume_split_services(tmp_path: Path, ros_env: dict[str, str], py
         assert [f.message_count for f in reader.metadata.files] == [10, 10]
         assert reader.metadata.custom_data['skipped_while_paused'] == '20'
     assert joint_positions_rosbags(bag) == [float(k) for k in range(10, 30)]
+
+
+def test_a_recorder_started_before_the_crane_logs_nothing_at_wall_time(
+        tmp_path: Path, ros_env: dict[str, str], python: str, processes: list) -> None:
+    # Issue 26: started by hand with all_topics on, before any clock, the recorder logged
+    # rosout and parameter events (stamped with wall-clock time) at their stamps beside the
+    # simulation-time messages: a bag of 57 years. Now they wait for the first clock.
+    from crane_sim.timebase import on_wall_clock
+    bag = tmp_path / 'bag'
+    recorder = subprocess.Popen(
+        [python, '-m', 'crane_sim.nodes.recorder', '--ros-args', '--params-file',
+         str(REPO / 'config' / 'recorder.yaml'), '-p', f'output:={bag}', '-p',
+         'all_topics:=true'], env=ros_env, cwd=REPO, text=True, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT)
+    processes.append(recorder)
+    wait_for_line(recorder, 'recording /rosout')   # its own lines reach its bag from here on
+    crane = subprocess.Popen(
+        [python, '-m', 'crane_sim.nodes.dynamics', '--ros-args', '--params-file',
+         str(REPO / 'config' / 'paper_cycle.yaml'), '-p', 'real_time_factor:=1.0', '-p',
+         'stop_at_s:=2.0'], env=ros_env, cwd=REPO, text=True, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT)
+    processes.append(crane)
+    wait_for_line(crane, 'reached stop_at_s')   # the crane's log: paused at t = 2 s
+    wait_for_line(recorder, 'recording /clock')
+    assert stop(recorder) == 0
+    stop(crane)
+    info = subprocess.run([python, '-m', 'crane_sim.cli', 'bag', 'info', str(bag)],
+                          capture_output=True, text=True, timeout=120)
+    assert info.returncode == 0, info.stdout + info.stderr
+    assert 'Warning' not in info.stdout and 'warning' not in info.stderr, info.stdout
+    with BagReader(bag) as reader:
+        meta = reader.metadata
+        rosout = [m for m in reader.messages() if m.topic == '/rosout']
+        clock = [m.log_time_ns for m in reader.messages() if m.topic == '/clock']
+    # The bag spans the simulated time: from the first clock (the recorder subscribes to
+    # /clock as the crane appears: at most a few steps late) to the last, 2 s. Every wall-
+    # clock line the recorder logged before the first clock is in it, at a simulation time.
+    assert rosout and not any(on_wall_clock(m.log_time_ns) for m in rosout)
+    assert meta.starting_time_ns + meta.duration_ns == max(clock) <= 2 * NS
+    assert 1.5 * NS <= meta.duration_ns <= 2 * NS, meta.duration_ns
+    with AnyReader([bag]) as reader:
+        assert reader.duration - 1 == meta.duration_ns
