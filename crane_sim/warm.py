@@ -27,9 +27,10 @@ from crane_sim.model import _jit
 
 WARM_MARKER = 'warm.json'
 """The file crane_sim.warm leaves in the cache directory once every entry point is cached."""
-FIRST_COMPILE_S = (30, 60)
-"""How long the compilation from an empty cache takes, s (measured on this project's 2-core
-machine, idle to loaded: docs/ros.md, "First start")."""
+FIRST_COMPILE_S = (30, 120)
+"""How long the compilation from an empty cache takes, s of wall time: 47 s of CPU for every
+entry point (26 s for crane_dynamics alone), 110 s of wall time at a load average of 5.5 on
+this project's 2-core machine (benchmarks/README.md, "First run")."""
 
 
 def marker() -> Path:
@@ -115,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix='crane_sim_warm_') as folder:
         import contextlib
         import io
-        with contextlib.redirect_stdout(io.StringIO()):
+        with contextlib.redirect_stdout(io.StringIO()), \
+                contextlib.redirect_stderr(io.StringIO()):   # their progress lines
             done = _entry_points(Path(folder))
     total = time.perf_counter() - start
     marker().write_text(json.dumps({'seconds': round(total, 2),

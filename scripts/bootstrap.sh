@@ -51,3 +51,6 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   fi
   echo "$want" >"$stamp"
 fi
+# The compiled core's cache (numba, keyed on the core's sources: crane_sim/model/_jit.py), built
+# once so that a first run is as fast as the second; a no-op when it is built already.
+(CRANE_SIM_VENV=$venv; . "$root/scripts/env.sh"; "$venv/bin/python" -m crane_sim.warm)

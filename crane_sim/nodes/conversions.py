@@ -24,7 +24,8 @@ _ELEMENT_CLASS: dict[tuple[type, str], type | None] = {}
 
 
 def msg_class(msgtype: str) -> type:
-    """The rclpy message class of a type name such as 'geometry_msgs/msg/PointStamped'.
+    """The rclpy message class of a type name such as 'geometry_msgs/msg/PointStamped' (or an
+    action's message: 'control_msgs/action/FollowJointTrajectory_FeedbackMessage').
 
     Raises:
         ImportError: the name is not of the form pkg/msg/Name, or the interface package is not
@@ -32,7 +33,15 @@ def msg_class(msgtype: str) -> type:
     """
     try:
         package, kind, name = msgtype.split('/')
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+        module = importlib.import_module(f'{package}.{kind}')
+        if kind == 'action' and '_' in name:
+            # An action's own messages (FollowJointTrajectory_FeedbackMessage, what its
+            # _action/feedback topic carries; _Goal, _Result, ...) live in the module of the
+            # action's class (as FollowJointTrajectory.Impl.FeedbackMessage), not in the
+            # package's namespace.
+            action = getattr(module, name.split('_', 1)[0])
+            return getattr(importlib.import_module(action.__module__), name)
+        return getattr(module, name)
     except (ValueError, ModuleNotFoundError, AttributeError) as err:
         raise ImportError(f'no Python message class for {msgtype!r}: {err}') from err
 

@@ -300,3 +300,78 @@ def test_a_recorder_started_before_the_crane_logs_nothing_at_wall_time(
     assert 1.5 * NS <= meta.duration_ns <= 2 * NS, meta.duration_ns
     with AnyReader([bag]) as reader:
         assert reader.duration - 1 == meta.duration_ns
+
+
+FEEDBACK = '/crane_trajectory_controller/follow_joint_trajectory/_action/feedback'
+STATUS = '/crane_trajectory_controller/follow_joint_trajectory/_action/status'
+
+
+def test_action_feedback_and_status_recorded_and_read_by_rosbags_and_mcap(
+        tmp_path: Path, ros_env: dict[str, str], python: str, processes: list) -> None:
+    # Issue 26: asked for the action's topics, the recorder said "no Python message class for
+    # 'control_msgs/action/FollowJointTrajectory_FeedbackMessage'" and left them out.
+    demo = REPO / 'config' / 'antisway_demo.yaml'
+    bag = tmp_path / 'bag'
+
+    def start(*argv: str) -> subprocess.Popen[str]:
+        proc = subprocess.Popen([python, *argv], env=ros_env, cwd=REPO, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        processes.append(proc)
+        return proc
+    recorder = start('-m', 'crane_sim.nodes.recorder', '--ros-args', '--params-file',
+                     str(REPO / 'config' / 'recorder.yaml'), '-p', f'output:={bag}', '-p',
+                     f'topics:=[joint_states, clock, {FEEDBACK}, {STATUS}]', '-p',
+                     "include_regex:=''")
+    crane = start('-m', 'crane_sim.nodes.dynamics', '--ros-args', '--params-file', str(demo),
+                  '-p', 'lockstep:=true', '-p', 'real_time_factor:=2.0')
+    controller = start('-m', 'crane_sim.nodes.trajectory_controller', '--ros-args',
+                       '--params-file', str(demo), '--params-file',
+                       str(REPO / 'config' / 'trajectory_controller.yaml'))
+    wait_for_line(recorder, f'recording {FEEDBACK} '
+                  '[control_msgs/action/FollowJointTrajectory_FeedbackMessage]')
+    sent = subprocess.run([python, '-m', 'crane_sim.cli', 'trajectory', 'send',
+                           str(REPO / 'config' / 'trajectories' / 'four_joints.yaml')],
+                          env=ros_env, cwd=REPO, capture_output=True, text=True, timeout=180)
+    assert sent.returncode == 0, sent.stdout + sent.stderr
+    assert stop(recorder) == 0
+    stop(controller)
+    stop(crane)
+    with BagReader(bag) as reader:
+        types = {t.name: t.msgtype for t in reader.topics}
+        hashes = {t.name: t.type_description_hash for t in reader.topics}
+    assert types[FEEDBACK] == 'control_msgs/action/FollowJointTrajectory_FeedbackMessage'
+    assert types[STATUS] == 'action_msgs/msg/GoalStatusArray'
+    # The publisher's type hashes, which the schemas in the bag reproduce (rosbags checks).
+    assert hashes[FEEDBACK].startswith('RIHS01_') and hashes[STATUS].startswith('RIHS01_')
+    # rosbags decodes them from the bag's own schemas (no type store given) ...
+    with AnyReader([bag]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        feedback = [reader.deserialize(raw, c.msgtype) for c, _, raw in
+                    reader.messages(connections=[conns[FEEDBACK]])]
+        statuses = [reader.deserialize(raw, c.msgtype) for c, _, raw in
+                    reader.messages(connections=[conns[STATUS]])]
+    assert len(feedback) > 50   # about one per step of the 6 s trajectory
+    assert list(feedback[-1].feedback.joint_names) == [
+        'slew', 'luff_cylinder', 'telescope', 'winch']
+    goal = bytes(feedback[0].goal_id.uuid)
+    assert all(bytes(f.goal_id.uuid) == goal for f in feedback)
+    # ... and the goal's last status is SUCCEEDED (4).
+    assert [s.status for s in statuses[-1].status_list
+            if bytes(s.goal_info.goal_id.uuid) == goal] == [4]
+    # mcap's reader finds every message with its schema; rclpy decodes their bytes as the
+    # same messages. (mcap's ROS 2 decoder, mcap_ros2, refuses any action type: its message
+    # names must match ^[A-Z][A-Za-z0-9]*$, and rosidl's FollowJointTrajectory_FeedbackMessage
+    # has an underscore.)
+    from control_msgs.action import FollowJointTrajectory
+    from rclpy.serialization import deserialize_message
+    raw = []
+    for path in sorted(bag.glob('*.mcap')):
+        with path.open('rb') as stream:
+            for schema, _channel, message in make_reader(stream).iter_messages(
+                    topics=[FEEDBACK]):
+                assert schema.name == types[FEEDBACK] and schema.encoding == 'ros2msg'
+                assert b'MSG: control_msgs/action/FollowJointTrajectory_Feedback' in schema.data
+                raw.append(deserialize_message(
+                    message.data, FollowJointTrajectory.Impl.FeedbackMessage))
+    assert [list(m.feedback.actual.positions) for m in raw] == [
+        list(f.feedback.actual.positions) for f in feedback]
