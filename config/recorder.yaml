@@ -6,11 +6,12 @@
     # Bag folder to create; '' names it rosbag2_YYYY_MM_DD-HH_MM_SS in the working folder.
     output: ''
     # The contract's topics (relative: they follow the node's namespace, e.g. __ns:=/crane1).
-    # /tf is absolute, as tf2 has it; it is skipped with a warning where tf2_msgs is missing.
+    # /tf and /tf_static are absolute, as tf2 has them; they are skipped with a warning where
+    # tf2_msgs is missing.
     topics: [joint_states, load/pose, load/odom, load/hook, load/bryant_angles, load/sway,
              load/sway_rate,
              rope/wrench, boom/tip, markers, clock, diagnostics, crane/command, /tf,
-             robot_description]
+             /tf_static, robot_description]
     # The topics of the models that have them (four slings, air drag; docs/model.md).
     include_regex: 'load/(sling_[1-4]/wrench|hook_block|drag)$'
     exclude_regex: ''

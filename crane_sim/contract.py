@@ -77,6 +77,10 @@ DRAG_ARROW_M_PER_N = 0.05
 CLOCK = Topic('clock', 'rosgraph_msgs/msg/Clock')
 DIAGNOSTICS = Topic('diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
 TF = Topic('/tf', 'tf2_msgs/msg/TFMessage')
+"""The moving joints' transforms (and world to load), every step."""
+TF_STATIC = Topic('/tf_static', 'tf2_msgs/msg/TFMessage')
+"""Every fixed joint of the URDF, once, transient local, reliable, depth 1 (as
+robot_state_publisher and tf2's static broadcaster offer it)."""
 COMMAND = Topic('crane/command', 'sensor_msgs/msg/JointState')
 ROBOT_DESCRIPTION = Topic('robot_description', 'std_msgs/msg/String')
 """The URDF (crane_sim.description), published once, transient local, reliable, depth 1."""
@@ -293,16 +297,29 @@ class ContractMessages:
         """std_msgs/String: the crane's URDF."""
         return {'data': self.description.to_urdf()}
 
-    def transforms(self, t_ns: int, row: Vec) -> Fields:
-        """tf2_msgs/TFMessage: every joint of the robot description, parent to child, as
-        robot_state_publisher would give them from joint_states (fixed joints too), and world
-        to load (centre of mass)."""
+    def _joint_transforms(self, t_ns: int, row: Vec | None, fixed: bool) -> list[Fields]:
+        """geometry_msgs/TransformStamped of the URDF's fixed joints (fixed) or its moving
+        ones, parent to child, stamped t_ns."""
         stamp_fields = stamp(t_ns)
-        out = [{'header': {'stamp': stamp_fields, 'frame_id': tf.parent},
-                'child_frame_id': tf.child,
-                'transform': {'translation': dict(zip('xyz', tf.translation)),
-                              'rotation': to_ros_quaternion(tf.rotation)}}
-               for tf in self._kinematics.joint_transforms(self._joint_positions(row))]
+        kinds = {j.child: j.kind for j in self.description.joints}
+        positions = {} if row is None else self._joint_positions(row)
+        return [{'header': {'stamp': stamp_fields, 'frame_id': tf.parent},
+                 'child_frame_id': tf.child,
+                 'transform': {'translation': dict(zip('xyz', tf.translation)),
+                               'rotation': to_ros_quaternion(tf.rotation)}}
+                for tf in self._kinematics.joint_transforms(positions)
+                if (kinds[tf.child] == 'fixed') == fixed]
+
+    def static_transforms(self, t_ns: int) -> Fields:
+        """tf2_msgs/TFMessage for /tf_static: every fixed joint of the robot description (read
+        from the URDF's joints, whatever links it has), parent to child, stamped t_ns."""
+        return {'transforms': self._joint_transforms(t_ns, None, fixed=True)}
+
+    def transforms(self, t_ns: int, row: Vec) -> Fields:
+        """tf2_msgs/TFMessage for /tf: every moving joint of the robot description, parent to
+        child, as robot_state_publisher gives them from joint_states (the fixed ones go to
+        /tf_static: static_transforms), and world to load (centre of mass)."""
+        out = self._joint_transforms(t_ns, row, fixed=False)
         out.append({'header': self.header(t_ns), 'child_frame_id': self.load_frame,
                     'transform': {'translation': _xyz(row, 'com'), 'rotation': _quat(row)}})
         return {'transforms': out}

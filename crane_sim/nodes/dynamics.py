@@ -73,6 +73,10 @@ while the node is paused (or failed) and takes effect at the next ~/reset."""
 TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 """QoS of /tf, as tf2_ros' broadcaster offers it."""
+TF_STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""QoS of /tf_static, as tf2_ros' static broadcaster (and robot_state_publisher) offers it."""
 DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -122,8 +126,10 @@ class CraneDynamics(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
                                                _ros.TOPIC_QOS)
         self._tf_pub = None
+        self._tf_static_pub = None
         self._counts: dict[str, int] = dict.fromkeys(
-            names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name], 0)
+            names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name,
+                     contract.TF_STATIC.name], 0)
         self._set_tf(self.options.publish_tf)
         # robot_description: the URDF, published again by _build_model whenever it changes.
         self._description_pub = self.create_publisher(
@@ -179,6 +185,7 @@ class CraneDynamics(Node):
         self._contract = contract.ContractMessages(params, options.frame_prefix)
         self._description_pub.publish(conversions.build(
             self._description_pub.msg_type, self._contract.robot_description()))
+        self._publish_static_transforms()
         self._add_publishers(self._contract.topics)  # a model's own (four slings, drag)
         self._step_ns = params.step_ns
         self._hold = np.zeros(4)          # the command in force (rates at t_k)
@@ -203,14 +210,28 @@ class CraneDynamics(Node):
                     conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
 
     def _set_tf(self, on: bool) -> None:
+        """/tf (the moving joints, every step) and /tf_static (the fixed ones, once) on or
+        off."""
         if on and self._tf_pub is None:
             if TFMessage is None:
                 self.get_logger().info('tf2_msgs does not import here: /tf is not broadcast')
                 return
             self._tf_pub = self.create_publisher(TFMessage, contract.TF.name, TF_QOS)
+            self._tf_static_pub = self.create_publisher(TFMessage, contract.TF_STATIC.name,
+                                                        TF_STATIC_QOS)
+            if hasattr(self, '_contract'):   # else _build_model publishes them
+                self._publish_static_transforms()
         elif not on and self._tf_pub is not None:
             self.destroy_publisher(self._tf_pub)
-            self._tf_pub = None
+            self.destroy_publisher(self._tf_static_pub)
+            self._tf_pub = self._tf_static_pub = None
+
+    def _publish_static_transforms(self) -> None:
+        """Every fixed joint of the URDF on /tf_static (latched: late subscribers get it)."""
+        if self._tf_static_pub is not None:
+            self._tf_static_pub.publish(conversions.build(
+                TFMessage, self._contract.static_transforms(self.sim.t_ns)))
+            self._counts[contract.TF_STATIC.name] += 1
 
     # -- callbacks -------------------------------------------------------------------------
 

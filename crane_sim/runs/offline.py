@@ -25,6 +25,7 @@ from crane_sim.contract import (
     DIAGNOSTICS,
     ROBOT_DESCRIPTION,
     TF,
+    TF_STATIC,
     ContractMessages,
     Fields,
 )
@@ -101,8 +102,9 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     """Write a trajectory as the contract's topics into a new MCAP bag (rosbag2 layout).
 
     Every output row becomes one message on each state topic and the clock; diagnostics
-    follow diagnostics_rate_hz; /tf is written when publish_tf is set; robot_description once,
-    at the start. Log times are the simulation times. A failed run (status not 0) ends at its
+    follow diagnostics_rate_hz; /tf (the moving joints) is written when publish_tf is set, and
+    /tf_static (the fixed joints) then once, at the start; robot_description once, at the
+    start. Log times are the simulation times. A failed run (status not 0) ends at its
     last good step, whose diagnostics say ERROR, and custom_data[FAILURE_KEY] holds the
     failure's time and reason.
 
@@ -135,6 +137,11 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
                                 offered_qos_profiles=qos)
         tf_id = (bag.add_topic(TF.name, TF.msgtype, offered_qos_profiles=qos)
                  if options.publish_tf else None)
+        if options.publish_tf:   # the fixed joints once, latched, as the node offers them
+            static_id = bag.add_topic(TF_STATIC.name, TF_STATIC.msgtype, offered_qos_profiles=[
+                default_qos_profile(durability='transient_local', depth=1)])
+            bag.write(static_id, int(trajectory.t_ns[0]), serialize(
+                TF_STATIC.msgtype, contract.static_transforms(int(trajectory.t_ns[0]))))
         types = dict(topics)
         # robot_description once, at the start, offered transient local as the node does.
         desc_id = bag.add_topic(prefix + ROBOT_DESCRIPTION.name, ROBOT_DESCRIPTION.msgtype,

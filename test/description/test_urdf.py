@@ -76,7 +76,11 @@ def test_frame_prefix_names_every_link(params):  # type: ignore[no-untyped-def]
     contract = ContractMessages(params, 'crane1/')
     row = simulate(params, load_scenario([PAPER]).cycle, duration_s=0.1).table[-1]
     frames = {tr['child_frame_id'] for tr in contract.transforms(0, row)['transforms']}
-    assert frames == {link.name for link in desc.links} - {'crane1/world'} | {'crane1/load'}
+    static = {tr['child_frame_id'] for tr in contract.static_transforms(0)['transforms']}
+    fixed = {j.child for j in urdf.robot.joints if j.type == 'fixed'}   # yourdfpy's reading
+    assert static == fixed and 'crane1/base_link' in static
+    assert frames == {link.name for link in desc.links} - {'crane1/world'} - fixed | {
+        'crane1/load'}
 
 
 def test_cylinder_joints_follow_the_pin_triangle(params):  # type: ignore[no-untyped-def]

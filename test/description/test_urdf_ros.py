@@ -1,5 +1,6 @@
 """Through real processes: the bag `crane-sim run` records holds robot_description, and
-yourdfpy's FK of it at the recorded joint_states equals the recorded /tf and boom/tip; replay
+yourdfpy's FK of it at the recorded joint_states equals the recorded /tf and boom/tip, and its
+fixed joints the recorded /tf_static; replay
 offers the description transient local, so a late subscriber (RViz, Foxglove) gets it."""
 from __future__ import annotations
 
@@ -39,6 +40,13 @@ def test_recorded_run_matches_yourdfpy_and_replays_latched(in_domain, tmp_path):
     assert result.description == crane_urdf(params)
     assert result.steps == 201
     assert result.children == result.urdf_links
+    # The fixed joints (read from the URDF by yourdfpy, whatever links it has) once on
+    # /tf_static, latched; /tf only the moving ones.
+    assert result.static_messages == 1
+    assert result.fixed_links and result.static_children == result.fixed_links
+    assert result.tf_children == result.urdf_links - result.fixed_links
+    static = topics['/tf_static']
+    assert all(o['durability'] == 'transient_local' for o in static.offered_qos_profiles)
     assert result.translation_m < 1e-9, result
     assert result.rotation < 1e-9, result
     assert result.tip_m < 1e-9, result

@@ -42,12 +42,17 @@ class Agreement:
     tip_m: float = 0.0              # boom/tip against world -> boom_tip
     cylinder_pins_m: float = 0.0    # the rod's end on the boom's pin, the barrel on the base pin
     description: str = ''
-    children: set[str] = field(default_factory=set)
+    children: set[str] = field(default_factory=set)   # on /tf and /tf_static together
     urdf_links: set[str] = field(default_factory=set)
+    tf_children: set[str] = field(default_factory=set)       # child frames on /tf
+    static_children: set[str] = field(default_factory=set)   # child frames on /tf_static
+    fixed_links: set[str] = field(default_factory=set)       # children of fixed URDF joints
+    static_messages: int = 0
 
 
 def compare_bag(bag: Path, pin_distance_m: float, prefix: str = '/') -> Agreement:
-    """Every step of the bag: yourdfpy at joint_states against /tf and boom/tip.
+    """Every step of the bag: yourdfpy at joint_states against /tf and boom/tip; its fixed
+    joints against /tf_static.
 
     Args:
         bag: a bag of the contract's topics with robot_description.
@@ -58,11 +63,14 @@ def compare_bag(bag: Path, pin_distance_m: float, prefix: str = '/') -> Agreemen
     joints: dict[int, object] = {}
     tfs: dict[int, object] = {}
     tips: dict[int, object] = {}
+    statics: list[object] = []
     with BagReader(bag) as reader:
         for msg in reader.messages(topics=[prefix + 'robot_description', prefix + 'joint_states',
-                                           '/tf', prefix + 'boom/tip']):
+                                           '/tf', '/tf_static', prefix + 'boom/tip']):
             decoded = reader.deserialize(msg.cdr, msg.msgtype)
-            if msg.topic.endswith('robot_description'):
+            if msg.topic == '/tf_static':
+                statics.append(decoded)
+            elif msg.topic.endswith('robot_description'):
                 out.description = decoded.data
             elif msg.topic.endswith('joint_states'):
                 joints[_stamp(decoded.header)] = decoded
@@ -74,6 +82,19 @@ def compare_bag(bag: Path, pin_distance_m: float, prefix: str = '/') -> Agreemen
     urdf = load_urdf(out.description)
     root = urdf.base_link
     out.urdf_links = set(urdf.link_map) - {root}
+    # /tf_static: yourdfpy's transform of every fixed joint (at any configuration).
+    out.fixed_links = {j.child for j in urdf.robot.joints if j.type == 'fixed'}
+    out.static_messages = len(statics)
+    for static in statics:
+        for tr in static.transforms:  # type: ignore[attr-defined]
+            out.static_children.add(tr.child_frame_id)
+            out.children.add(tr.child_frame_id)
+            expected = urdf.get_transform(tr.child_frame_id, tr.header.frame_id)
+            p = tr.transform.translation
+            out.translation_m = max(out.translation_m, float(np.abs(
+                np.array([p.x, p.y, p.z]) - expected[:3, 3]).max()))
+            out.rotation = max(out.rotation, float(np.abs(
+                _rotation(tr.transform.rotation) - expected[:3, :3]).max()))
     stamps = sorted(set(joints) & set(tfs) & set(tips))
     assert len(stamps) == len(joints) == len(tips), (len(stamps), len(joints), len(tips))
     for t in stamps:
@@ -86,6 +107,7 @@ def compare_bag(bag: Path, pin_distance_m: float, prefix: str = '/') -> Agreemen
             if tr.child_frame_id not in urdf.link_map:
                 continue   # the load: no link of the crane
             out.children.add(tr.child_frame_id)
+            out.tf_children.add(tr.child_frame_id)
             expected = urdf.get_transform(tr.child_frame_id, tr.header.frame_id)
             p = tr.transform.translation
             out.translation_m = max(out.translation_m, float(np.abs(

@@ -84,8 +84,10 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
             stamps = [stamp_ns(m.transforms[0]) for m in msgs]
             frames = {tr.header.frame_id for m in msgs for tr in m.transforms
                       if tr.child_frame_id == 'load'}
-            links = {j.child for j in crane_description(load_scenario([PAPER]).dynamics).joints}
-            assert {tr.child_frame_id for tr in msgs[0].transforms} == links | {'load'}
+            # /tf: the moving joints (the fixed ones are on /tf_static), and the load.
+            moving = {j.child for j in crane_description(load_scenario([PAPER]).dynamics).joints
+                      if j.kind != 'fixed'}
+            assert {tr.child_frame_id for tr in msgs[0].transforms} == moving | {'load'}
         else:
             stamps = [stamp_ns(m) for m in msgs]
             frames = {m.header.frame_id for m in msgs}
@@ -106,6 +108,39 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
                 'limits_reached', 'state'):
         assert key in values
     assert observer.last('diagnostics').status[0].level == bytes([contract.DIAGNOSTIC_OK])
+
+
+def test_fixed_joints_on_tf_static_once_latched(ros_env, tmp_path, observer):
+    # As robot_state_publisher: every fixed joint of the URDF the crane publishes, once, on
+    # /tf_static (transient local, reliable, depth 1), which a subscriber that joins late gets.
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from crane_sim.description.urdf import CraneDescription
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    descriptions: list = []
+    observer.node.create_subscription(String, 'robot_description', descriptions.append, latched)
+    observer.subscribe('/tf', TFMessage)
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0'))
+        observer.spin_until(lambda: descriptions, what='robot_description', children=[node])
+        observer.spin_until(lambda: observer.node.count_publishers('/tf_static'),
+                            what='the /tf_static publisher', children=[node])
+        (offer,) = observer.node.get_publishers_info_by_topic('/tf_static')
+        assert offer.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        statics: list = []
+        observer.node.create_subscription(TFMessage, '/tf_static', statics.append, latched)
+        observer.spin_until(lambda: statics, what='/tf_static, late', children=[node])
+        observer.spin_until(lambda: len(observer.messages['/tf']) > 5, what='/tf',
+                            children=[node])
+        assert len(statics) == 1   # once
+    urdf = CraneDescription.from_urdf(descriptions[-1].data)
+    fixed = {(j.parent, j.child) for j in urdf.joints if j.kind == 'fixed'}
+    assert fixed and {(tr.header.frame_id, tr.child_frame_id)
+                      for tr in statics[0].transforms} == fixed
+    assert not fixed & {(tr.header.frame_id, tr.child_frame_id)
+                        for tr in observer.last('/tf').transforms}
 
 
 def start_commanded_crane(kids: Children, observer: Observer, pub: Any,
