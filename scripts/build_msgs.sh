@@ -114,8 +114,11 @@ if [ ${#need_apt[@]} -gt 0 ]; then
 fi
 
 log "installing the build wheels (requirements-msgs-build.txt)"
-"$py" -m pip install -q --disable-pip-version-check -r "$root/requirements-msgs-build.txt" ||
+# (without the warnings a machine-wide pip.conf raises about absent local indexes, as bootstrap)
+if ! "$py" -m pip install -q --disable-pip-version-check -r "$root/requirements-msgs-build.txt" \
+    2>&1 | { grep -v "^WARNING: Location '.*' is ignored" || true; }; then
   die "pip install -r $root/requirements-msgs-build.txt failed"
+fi
 for tool in cmake ninja; do
   [ -x "$VIRTUAL_ENV/bin/$tool" ] || die "$VIRTUAL_ENV/bin/$tool is missing after pip install"
 done
