@@ -41,14 +41,17 @@ def params():  # type: ignore[no-untyped-def]
 
 
 def test_offline_bag_tf_and_tip_equal_yourdfpy_fk(tmp_path, params):  # type: ignore[no-untyped-def]
-    """A 25 s offline run (slew, luffing cylinder and telescope move): every /tf joint
-    transform, boom/tip and the cylinder's upper pin equal yourdfpy's FK to 1e-9 m."""
+    """A 25 s offline run (slew, luffing cylinder and telescope move): every /tf and /tf_static
+    joint transform, boom/tip and the cylinder's upper pin equal yourdfpy's FK to 1e-9 m."""
     sc = load_scenario([PAPER])
     run = simulate(sc.dynamics, sc.cycle, duration_s=25.0, method='fixed_step')
     bag = write_trajectory_bag(tmp_path / 'bag', sc.dynamics, run)
     result = compare_bag(bag, params.crane.cylinder_boom_distance_m)
     assert result.steps == len(run.t_ns)
-    assert result.children == result.urdf_links   # /tf has every crane link
+    assert result.children == result.urdf_links   # /tf and /tf_static: every crane link
+    # The fixed joints as yourdfpy reads them from the URDF, once on /tf_static; /tf the rest.
+    assert result.static_messages == 1 and result.static_children == result.fixed_links
+    assert result.tf_children == result.urdf_links - result.fixed_links
     assert result.translation_m < FK_TOLERANCE_M, result
     assert result.rotation < FK_TOLERANCE_M, result
     assert result.tip_m < FK_TOLERANCE_M, result
