@@ -97,11 +97,13 @@ def _entry_points(folder: Path) -> list[tuple[str, float]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Build the cache; prints what it ran and how long each took. Returns 0."""
-    args = sys.argv[1:] if argv is None else argv
-    if args and args[0] in ('-h', '--help'):
-        print('usage: python -m crane_sim.warm\n\n' + (__doc__ or '').split('\n\n')[1])
-        return 0
+    """Build the cache; prints what it ran and how long each took. Returns 0 (2 for an
+    argument: it takes none but -h)."""
+    import argparse
+    parser = argparse.ArgumentParser(
+        prog='python -m crane_sim.warm', description=(__doc__ or '').split('\n\n')[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.parse_args(argv)   # no arguments: -h, or a clear error (exit status 2)
     if is_warm():
         print(f'crane_sim.warm: the compiled core is cached already ({marker()})')
         return 0

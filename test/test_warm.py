@@ -108,3 +108,13 @@ def test_the_node_says_when_it_compiles(warm_cache: tuple[Path, str], tmp_path: 
     notice = [line for line in log.splitlines() if 'compiling the numba core' in line]
     assert len(notice) == 1, log
     assert ' s before the first step' in notice[0] and 'python -m crane_sim.warm' in notice[0]
+
+
+def test_warm_takes_no_arguments() -> None:
+    out = subprocess.run([sys.executable, '-m', 'crane_sim.warm', '--output', 'x'],
+                         capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert out.returncode == 2
+    assert 'unrecognized arguments: --output x' in out.stderr and 'Traceback' not in out.stderr
+    shown = subprocess.run([sys.executable, '-m', 'crane_sim.warm', '--help'],
+                           capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert shown.returncode == 0 and shown.stdout.startswith('usage: python -m crane_sim.warm')
