@@ -54,6 +54,7 @@ from crane_sim.runtime.commands import MAX_RATE_PARAMETERS, LockstepQueue, check
 from crane_sim.runtime.pacing import Pacer
 from crane_sim.runtime.stats import StepStats
 from crane_sim.timebase import NS, stamp_ns
+from crane_sim.warm import compile_notice
 
 try:  # every real Jazzy install has it; the PyPI wheels do not (scripts/build_msgs.sh)
     from tf2_msgs.msg import TFMessage
@@ -72,6 +73,10 @@ while the node is paused (or failed) and takes effect at the next ~/reset."""
 TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 """QoS of /tf, as tf2_ros' broadcaster offers it."""
+TF_STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""QoS of /tf_static, as tf2_ros' static broadcaster (and robot_state_publisher) offers it."""
 DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -121,8 +126,10 @@ class CraneDynamics(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name,
                                                _ros.TOPIC_QOS)
         self._tf_pub = None
+        self._tf_static_pub = None
         self._counts: dict[str, int] = dict.fromkeys(
-            names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name], 0)
+            names + [contract.CLOCK.name, contract.DIAGNOSTICS.name, contract.TF.name,
+                     contract.TF_STATIC.name], 0)
         self._set_tf(self.options.publish_tf)
         # robot_description: the URDF, published again by _build_model whenever it changes.
         self._description_pub = self.create_publisher(
@@ -169,18 +176,23 @@ class CraneDynamics(Node):
         Raises:
             ParameterError: the model cannot start from params (see startable).
         """
+        notice = compile_notice()
+        if notice:   # else the node is silent for as long (issue 26)
+            self.get_logger().info(notice)
         self.sim = startable(params)
         self.sim.max_accel = self._max_accel()
         self.params, self.options = params, options
         self._contract = contract.ContractMessages(params, options.frame_prefix)
         self._description_pub.publish(conversions.build(
             self._description_pub.msg_type, self._contract.robot_description()))
+        self._publish_static_transforms()
         self._add_publishers(self._contract.topics)  # a model's own (four slings, drag)
         self._step_ns = params.step_ns
         self._hold = np.zeros(4)          # the command in force (rates at t_k)
         self._latest = np.zeros(4)        # the latest good command (without lockstep)
         self._queue.clear()
         self._waiting_since: float | None = None   # lockstep: waiting for a command since
+        self._ready_since: float | None = None     # the step's command at hand since (wall s)
         self._state_published = False     # has the state at sim.t_ns been published?
         self._matched: list[int] = []     # subscriptions matched per state topic ...
         self._matched_since = time.perf_counter()   # ... unchanged since, s
@@ -198,14 +210,28 @@ class CraneDynamics(Node):
                     conversions.msg_class(t.msgtype), t.name, _ros.TOPIC_QOS)
 
     def _set_tf(self, on: bool) -> None:
+        """/tf (the moving joints, every step) and /tf_static (the fixed ones, once) on or
+        off."""
         if on and self._tf_pub is None:
             if TFMessage is None:
                 self.get_logger().info('tf2_msgs does not import here: /tf is not broadcast')
                 return
             self._tf_pub = self.create_publisher(TFMessage, contract.TF.name, TF_QOS)
+            self._tf_static_pub = self.create_publisher(TFMessage, contract.TF_STATIC.name,
+                                                        TF_STATIC_QOS)
+            if hasattr(self, '_contract'):   # else _build_model publishes them
+                self._publish_static_transforms()
         elif not on and self._tf_pub is not None:
             self.destroy_publisher(self._tf_pub)
-            self._tf_pub = None
+            self.destroy_publisher(self._tf_static_pub)
+            self._tf_pub = self._tf_static_pub = None
+
+    def _publish_static_transforms(self) -> None:
+        """Every fixed joint of the URDF on /tf_static (latched: late subscribers get it)."""
+        if self._tf_static_pub is not None:
+            self._tf_static_pub.publish(conversions.build(
+                TFMessage, self._contract.static_transforms(self.sim.t_ns)))
+            self._counts[contract.TF_STATIC.name] += 1
 
     # -- callbacks -------------------------------------------------------------------------
 
@@ -355,8 +381,11 @@ class CraneDynamics(Node):
         self._start()
         while rclpy.ok(context=self.context):
             if not self._can_step():
+                self._ready_since = None
                 self._idle()
                 continue
+            if self._ready_since is None:
+                self._ready_since = time.perf_counter()   # from here on: the pace's wait
             if not self._wait_for_deadline():
                 continue
             self._advance()
@@ -468,8 +497,11 @@ class CraneDynamics(Node):
             # The first step of a lockstep run, or after a reset while paused: the state the
             # step starts from.
             self._publish_state()
-        waited = 0.0 if self._waiting_since is None else start - self._waiting_since
-        self._waiting_since = None
+        # The wait before the step: for its command (lockstep), then for its paced deadline.
+        ready = start if self._ready_since is None else self._ready_since
+        waited = 0.0 if self._waiting_since is None else max(0.0, ready - self._waiting_since)
+        paced = start - ready
+        self._waiting_since = self._ready_since = None
         try:
             before = self.sim.rates
             reached = self.sim.step(self._hold)
@@ -492,7 +524,7 @@ class CraneDynamics(Node):
         self._state_published = False
         self._publish_clock()
         self._publish_state(row)
-        self._stats.step_done(start, integrated, waited)
+        self._stats.step_done(start, integrated, waited, paced)
         if self.sim.t_ns >= self._next_diag_ns:
             self._publish_diagnostics()
         stop = int(round(self._own['stop_at_s'] * NS))
@@ -592,15 +624,22 @@ class CraneDynamics(Node):
             return contract.DIAGNOSTIC_WARN, (
                 f'behind real time: factor {achieved:.3g} of {rtf:g}')
         if self.options.lockstep:
+            pace = (f', {values["pacing_wait_ms_mean"]:.2f} ms for the pace' if rtf > 0
+                    else '')
             return contract.DIAGNOSTIC_OK, (
                 f'stepping (lockstep; waiting {values["command_wait_ms_mean"]:.2f} ms a step '
-                'for crane/command)')
+                f'for crane/command{pace})')
+        if rtf > 0:
+            return contract.DIAGNOSTIC_OK, (
+                f'stepping (waiting {values["pacing_wait_ms_mean"]:.2f} ms a step for the pace)')
         return contract.DIAGNOSTIC_OK, 'stepping'
 
     def _waited_s(self) -> float:
         """How long (wall s) a lockstep crane has been waiting for a command; 0 if not."""
         since = self._waiting_since
-        return 0.0 if since is None else time.perf_counter() - since
+        if since is None or self._ready_since is not None:   # its command is at hand
+            return 0.0
+        return time.perf_counter() - since
 
     def _values(self) -> dict[str, float | str]:
         figures = self._stats.figures(self.sim.t_ns, self._step_ns, self.options.real_time_factor)
@@ -611,7 +650,7 @@ class CraneDynamics(Node):
         values: dict[str, float | str] = {
             'state': ('error' if self._failure else 'paused' if self._paused
                       else 'waiting for subscribers' if self._awaiting
-                      else 'waiting for command' if self._waiting_since is not None
+                      else 'waiting for command' if self._waited_s() > 0.0
                       else 'stepping'),
             'sim_time_s': self.sim.t_ns / NS,
             'steps': float(self._stats.steps),

@@ -41,14 +41,17 @@ def params():  # type: ignore[no-untyped-def]
 
 
 def test_offline_bag_tf_and_tip_equal_yourdfpy_fk(tmp_path, params):  # type: ignore[no-untyped-def]
-    """A 25 s offline run (slew, luffing cylinder and telescope move): every /tf joint
-    transform, boom/tip and the cylinder's upper pin equal yourdfpy's FK to 1e-9 m."""
+    """A 25 s offline run (slew, luffing cylinder and telescope move): every /tf and /tf_static
+    joint transform, boom/tip and the cylinder's upper pin equal yourdfpy's FK to 1e-9 m."""
     sc = load_scenario([PAPER])
     run = simulate(sc.dynamics, sc.cycle, duration_s=25.0, method='fixed_step')
     bag = write_trajectory_bag(tmp_path / 'bag', sc.dynamics, run)
     result = compare_bag(bag, params.crane.cylinder_boom_distance_m)
     assert result.steps == len(run.t_ns)
-    assert result.children == result.urdf_links   # /tf has every crane link
+    assert result.children == result.urdf_links   # /tf and /tf_static: every crane link
+    # The fixed joints as yourdfpy reads them from the URDF, once on /tf_static; /tf the rest.
+    assert result.static_messages == 1 and result.static_children == result.fixed_links
+    assert result.tf_children == result.urdf_links - result.fixed_links
     assert result.translation_m < FK_TOLERANCE_M, result
     assert result.rotation < FK_TOLERANCE_M, result
     assert result.tip_m < FK_TOLERANCE_M, result
@@ -76,7 +79,11 @@ def test_frame_prefix_names_every_link(params):  # type: ignore[no-untyped-def]
     contract = ContractMessages(params, 'crane1/')
     row = simulate(params, load_scenario([PAPER]).cycle, duration_s=0.1).table[-1]
     frames = {tr['child_frame_id'] for tr in contract.transforms(0, row)['transforms']}
-    assert frames == {link.name for link in desc.links} - {'crane1/world'} | {'crane1/load'}
+    static = {tr['child_frame_id'] for tr in contract.static_transforms(0)['transforms']}
+    fixed = {j.child for j in urdf.robot.joints if j.type == 'fixed'}   # yourdfpy's reading
+    assert static == fixed and 'crane1/base_link' in static
+    assert frames == {link.name for link in desc.links} - {'crane1/world'} - fixed | {
+        'crane1/load'}
 
 
 def test_cylinder_joints_follow_the_pin_triangle(params):  # type: ignore[no-untyped-def]

@@ -84,8 +84,10 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
             stamps = [stamp_ns(m.transforms[0]) for m in msgs]
             frames = {tr.header.frame_id for m in msgs for tr in m.transforms
                       if tr.child_frame_id == 'load'}
-            links = {j.child for j in crane_description(load_scenario([PAPER]).dynamics).joints}
-            assert {tr.child_frame_id for tr in msgs[0].transforms} == links | {'load'}
+            # /tf: the moving joints (the fixed ones are on /tf_static), and the load.
+            moving = {j.child for j in crane_description(load_scenario([PAPER]).dynamics).joints
+                      if j.kind != 'fixed'}
+            assert {tr.child_frame_id for tr in msgs[0].transforms} == moving | {'load'}
         else:
             stamps = [stamp_ns(m) for m in msgs]
             frames = {m.header.frame_id for m in msgs}
@@ -106,6 +108,39 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
                 'limits_reached', 'state'):
         assert key in values
     assert observer.last('diagnostics').status[0].level == bytes([contract.DIAGNOSTIC_OK])
+
+
+def test_fixed_joints_on_tf_static_once_latched(ros_env, tmp_path, observer):
+    # As robot_state_publisher: every fixed joint of the URDF the crane publishes, once, on
+    # /tf_static (transient local, reliable, depth 1), which a subscriber that joins late gets.
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from crane_sim.description.urdf import CraneDescription
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    descriptions: list = []
+    observer.node.create_subscription(String, 'robot_description', descriptions.append, latched)
+    observer.subscribe('/tf', TFMessage)
+    with Children(ros_env, tmp_path) as kids:
+        node = kids.start('dynamics', dynamics('-p', 'real_time_factor:=1.0'))
+        observer.spin_until(lambda: descriptions, what='robot_description', children=[node])
+        observer.spin_until(lambda: observer.node.count_publishers('/tf_static'),
+                            what='the /tf_static publisher', children=[node])
+        (offer,) = observer.node.get_publishers_info_by_topic('/tf_static')
+        assert offer.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        statics: list = []
+        observer.node.create_subscription(TFMessage, '/tf_static', statics.append, latched)
+        observer.spin_until(lambda: statics, what='/tf_static, late', children=[node])
+        observer.spin_until(lambda: len(observer.messages['/tf']) > 5, what='/tf',
+                            children=[node])
+        assert len(statics) == 1   # once
+    urdf = CraneDescription.from_urdf(descriptions[-1].data)
+    fixed = {(j.parent, j.child) for j in urdf.joints if j.kind == 'fixed'}
+    assert fixed and {(tr.header.frame_id, tr.child_frame_id)
+                      for tr in statics[0].transforms} == fixed
+    assert not fixed & {(tr.header.frame_id, tr.child_frame_id)
+                        for tr in observer.last('/tf').transforms}
 
 
 def start_commanded_crane(kids: Children, observer: Observer, pub: Any,
@@ -394,3 +429,48 @@ def test_runs_without_tf2_msgs(ros_env, tmp_path, observer):
                             what='joint_states', children=[node])
         assert '/tf' not in dict(observer.node.get_topic_names_and_types())
     assert 'tf2_msgs does not import here: /tf is not broadcast' in node.output
+
+
+def test_paced_lockstep_reports_the_pacing_wait_apart_from_the_command_wait(
+        ros_env, tmp_path, observer):
+    # A lockstep crane paced at real time with control_profiles answering every clock: the
+    # command is there within a few ms of the clock, and the rest of each 20 ms period is the
+    # pace's wait (issue 26: it was reported as 18.49 ms a step waiting for crane/command).
+    observer.subscribe('diagnostics', DiagnosticArray, depth=100)
+    with Children(ros_env, tmp_path) as kids:
+        crane = kids.start('dynamics', dynamics('-p', 'lockstep:=true', '-p',
+                                                'real_time_factor:=1.0', '-p',
+                                                'diagnostics_rate_hz:=2.0'))
+        profiles = kids.start('profiles', node_argv('control_profiles', '--params-file',
+                                                    str(PAPER)))
+
+        def stepping() -> Any:
+            last = observer.last('diagnostics')
+            values = diag_values(last) if last else {}
+            # A window of steps well after the start (the first has the commander's start).
+            return (values.get('state') == 'stepping' and float(values['sim_time_s']) > 3.0
+                    and last)
+        observer.spin_until(stepping, what='3 s of paced lockstep steps',
+                            children=[crane, profiles])
+        last = stepping()
+    values = diag_values(last)
+    period_ms = STEP_NS / 1e6
+    command_ms, pace_ms = float(values['command_wait_ms_mean']), float(
+        values['pacing_wait_ms_mean'])
+    # The commander's answer takes a DDS round trip and a callback: about 1 ms on a quiet
+    # machine, 6 to 8 ms at a load average of 18 on 2 cores (measured); the pace fills the rest
+    # of the period less the step's own cost. Before, the whole wait (18.49 ms) was reported
+    # as the command's and there was no pacing figure.
+    # At a load average above 20 the crane falls behind its pace (steps of 6 ms, periods of
+    # 22.5 ms, measured) and then has little or no pace to wait for: the pacing wait is checked
+    # where the window kept the pace.
+    figures = {k: values[k] for k in ('command_wait_ms_mean', 'pacing_wait_ms_mean',
+                                      'step_cost_ms_mean', 'step_period_ms_p50',
+                                      'real_time_factor')}
+    assert command_ms < 0.5 * period_ms, figures
+    assert pace_ms >= 0.0, figures
+    if float(values['real_time_factor']) >= 0.97:
+        assert pace_ms > max(0.3 * period_ms, command_ms), figures
+    message = last.status[0].message
+    assert message.startswith('stepping (lockstep; waiting ') and 'for the pace)' in message, \
+        message
