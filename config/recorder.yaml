@@ -11,8 +11,9 @@
              load/sway_rate,
              rope/wrench, boom/tip, markers, clock, diagnostics, crane/command, /tf,
              robot_description]
-    # The topics of the models that have them (four slings, air drag; docs/model.md).
-    include_regex: 'load/(sling_[1-4]/wrench|hook_block|drag)$'
+    # The topics of the models that have them (four slings, air drag, the outriggers'
+    # stability outputs; docs/model.md).
+    include_regex: 'load/(sling_[1-4]/wrench|hook_block|drag)$|crane/(outrigger_[1-4]/wrench|center_of_pressure|load_moment)$'
     exclude_regex: ''
     all_topics: false
     include_hidden: false

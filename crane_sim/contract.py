@@ -19,7 +19,7 @@ from crane_sim.description.kinematics import (
     ForwardKinematics,
     crane_joint_positions,
 )
-from crane_sim.description.urdf import crane_description
+from crane_sim.description.urdf import PAD_SIGNS, PADS, crane_description
 from crane_sim.model import kernels as kn
 from crane_sim.model.enums import Suspension
 from crane_sim.model.params import DynamicsParams
@@ -70,10 +70,38 @@ HOOK_BLOCK = Topic('load/hook_block', 'nav_msgs/msg/Odometry')
 also on load/hook)."""
 DRAG = Topic('load/drag', 'geometry_msgs/msg/WrenchStamped')
 """wind.drag: the air drag on the load at its centre of mass (world, N)."""
-MODEL_TOPICS = SLING_TOPICS + (HOOK_BLOCK, DRAG)
+OUTRIGGER_TOPICS = tuple(Topic(f'crane/outrigger_{i}/wrench', 'geometry_msgs/msg/WrenchStamped')
+                         for i in range(1, 5))
+"""stability.outputs: the ground's force on outrigger pad i (N), in the pad's frame
+outrigger_pad_i (a URDF link, axes parallel to world's): force z = R_i, the pad's support
+force; x, y and the torque zero (the friction the pads hold is one total, the output columns
+pad_friction_x, _y, not shared among the pads). Pads 1 (+, +), 2 (-, +),
+3 (-, -), 4 (+, -) in world x, y."""
+CENTER_OF_PRESSURE = Topic('crane/center_of_pressure', 'geometry_msgs/msg/PointStamped')
+"""stability.outputs: where the pads' resultant acts on the ground (world, m; z = 0)."""
+LOAD_MOMENT = Topic('crane/load_moment', 'sensor_msgs/msg/JointState')
+"""stability.outputs: the load moment indicator, as a JointState whose names are
+LOAD_MOMENT_NAMES and whose positions their values (velocity and effort empty): one stamped
+message that Foxglove and PlotJuggler plot field by field (docs/interface.md)."""
+LOAD_MOMENT_NAMES = ('utilisation', 'tipping_margin_m', 'tipping_load_n', 'critical_edge',
+                     'limiter_active')
+"""crane/load_moment's names: u (1), the tipping margin d (m, positive inside), the static
+tipping load P_tip (N; infinity where a vertical tip load cannot tip the crane), the critical
+edge (1: pads 1-2, 2: 2-3, 3: 3-4, 4: 4-1) and the limiter (1 while active, else 0)."""
+LOAD_MOMENT_COLUMNS = ('utilisation', 'tipping_margin', 'tipping_load', 'critical_edge',
+                       'limiter_active')
+"""The output columns of LOAD_MOMENT_NAMES, in the same order."""
+STABILITY_TOPICS = OUTRIGGER_TOPICS + (CENTER_OF_PRESSURE, LOAD_MOMENT)
+"""stability.outputs: the crane on its outriggers (docs/model.md section 11)."""
+MODEL_TOPICS = SLING_TOPICS + (HOOK_BLOCK, DRAG) + STABILITY_TOPICS
 """Published every step by the models that have them (model_topics)."""
 DRAG_ARROW_M_PER_N = 0.05
 """Length of the drag marker's arrow per newton of drag, m/N."""
+PAD_ARROW_M_PER_N = 3e-4
+"""Length of a pad force's marker arrow per newton, m/N (0.3 m per kN: the paper's crane
+stands on about 1.5 kN a pad)."""
+COP_MARKER_M = 0.12
+"""Diameter of the centre of pressure's marker, m."""
 CLOCK = Topic('clock', 'rosgraph_msgs/msg/Clock')
 DIAGNOSTICS = Topic('diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
 TF = Topic('/tf', 'tf2_msgs/msg/TFMessage')
@@ -96,6 +124,8 @@ def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:
         extra += SLING_TOPICS + (HOOK_BLOCK,)
     if params.wind.drag:
         extra += (DRAG,)
+    if params.stability.outputs:
+        extra += STABILITY_TOPICS
     return extra
 
 
@@ -152,6 +182,9 @@ class ContractMessages:
         """The state topics of this parameter set, STATE_TOPICS first."""
         self._slung = params.suspension.kind is Suspension.FOUR_SLINGS
         self._corners = params.suspension.corners(params.load.size_m)
+        self._stability = params.stability.outputs
+        self.pad_frames = tuple(prefix + pad for pad in PADS)
+        """The frames of the pads' wrenches (outrigger_pad_1 .. 4, prefixed)."""
 
     def header(self, t_ns: int) -> Fields:
         """std_msgs/Header in the world frame."""
@@ -209,7 +242,25 @@ class ContractMessages:
                                     'angular': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}}
         if self._params.wind.drag:
             messages[DRAG.name] = _wrench(header, row[_OUT.slice('drag')])
+        if self._stability:
+            self._stability_messages(header, row, messages)
         return messages
+
+    def _stability_messages(self, header: Fields, row: Vec,
+                            messages: dict[str, Fields]) -> None:
+        """STABILITY_TOPICS' messages of one output row into messages."""
+        stamp_fields = header['stamp']
+        for topic, frame, force in zip(OUTRIGGER_TOPICS, self.pad_frames,
+                                       row[_OUT.slice('pad_force')]):
+            messages[topic.name] = _wrench({'stamp': stamp_fields, 'frame_id': frame},
+                                           np.array([0.0, 0.0, float(force)]))
+        cop = row[_OUT.slice('cop')]
+        messages[CENTER_OF_PRESSURE.name] = {'header': header, 'point': {
+            'x': float(cop[0]), 'y': float(cop[1]), 'z': 0.0}}
+        messages[LOAD_MOMENT.name] = {
+            'header': header, 'name': list(LOAD_MOMENT_NAMES),
+            'position': [float(row[_C[c]]) for c in LOAD_MOMENT_COLUMNS],
+            'velocity': [], 'effort': []}
 
     def _corner_points(self, row: Vec, rot: Vec) -> Vec:
         """The four top corners (4, 3) in the world frame, m (rot: the load's attitude)."""
@@ -278,7 +329,33 @@ class ContractMessages:
             drag['ns'] = 'load'
             drag['scale'] = {'x': 0.02, 'y': 0.04, 'z': 0.05}
             markers.append(drag)
+        if self._stability:
+            markers += self._stability_markers(header, row, marker)
         return markers
+
+    def _stability_markers(self, header: Fields, row: Vec, marker: Any) -> list[Fields]:
+        """ns 'outriggers': an arrow up from each pad, PAD_ARROW_M_PER_N long per newton of
+        its support force (what a Wrench display draws, for viewers without one), and the
+        centre of pressure, a sphere on the ground (red once the crane tips)."""
+        out = []
+        stab = self._params.stability
+        for i, ((sx, sy), force) in enumerate(zip(PAD_SIGNS, row[_OUT.slice('pad_force')])):
+            x, y = sx * stab.pad_x_m, sy * stab.pad_y_m
+            arrow = marker(7 + i, 0, [{'x': x, 'y': y, 'z': 0.0}, {
+                'x': x, 'y': y, 'z': PAD_ARROW_M_PER_N * float(force)}], 0.04,
+                (0.1, 0.7, 0.2, 1.0))
+            arrow['ns'] = 'outriggers'
+            arrow['scale'] = {'x': 0.04, 'y': 0.08, 'z': 0.1}
+            out.append(arrow)
+        cop = row[_OUT.slice('cop')]
+        inside = float(row[_C['tipping_margin']]) >= 0.0
+        sphere = marker(11, 2, [], COP_MARKER_M,
+                        (0.1, 0.7, 0.2, 1.0) if inside else (0.9, 0.1, 0.1, 1.0))
+        sphere['ns'] = 'outriggers'
+        sphere['pose'] = {'position': {'x': float(cop[0]), 'y': float(cop[1]), 'z': 0.0},
+                          'orientation': {'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}}
+        out.append(sphere)
+        return out
 
     def clock(self, t_ns: int) -> Fields:
         """rosgraph_msgs/Clock."""

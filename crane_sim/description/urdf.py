@@ -3,6 +3,7 @@
 The tree (link names carry frame_prefix; joint names do not, they are the joint_states names):
 
     world --base_joint (fixed)--> base_link            the carrier, at the world origin
+      base_link --outrigger_pad_N_joint (fixed)--> outrigger_pad_N   N = 1..4, on the ground
       base_link --slew (continuous, +z)--> platform    the slewing superstructure, frame P
         platform --boom_angle (revolute, -y, at the heel pivot h)--> boom   x along the boom
           boom --telescope (prismatic, +x)--> boom_telescope   origin at the rope exit point
@@ -16,6 +17,11 @@ slew phi (rad), boom_angle alpha (rad), telescope L (m), luff_cylinder s (m, pin
 luff_cylinder_tilt, the cylinder's angle above the horizontal (rad), which follows from alpha
 (crane_sim.model.params.CraneGeometry.cylinder_tilt). The rope and the load are no rigid links;
 the markers and the /tf frame `load` show them.
+
+The carrier (base_link: the truck frame, which does not slew) stands on four outrigger pads,
+links outrigger_pad_N at (+-x_o, +-y_o, 0) in world (stability.pad_x_m, pad_y_m; the ground is
+z = 0), numbered 1 (+, +), 2 (-, +), 3 (-, -), 4 (+, -) as docs/model.md numbers them: the
+frames of the pads' wrenches (crane/outrigger_N/wrench), axes parallel to world's.
 
 The geometry (boxes and cylinders) is sized from the heel pivot, the cylinder pins and the
 telescope and cylinder limits; sizes never fall below MIN_SIZE_M. The parameters refuse zero
@@ -41,6 +47,14 @@ WORLD, BASE, PLATFORM, BOOM, TELESCOPE_LINK, TIP, BARREL, ROD = (
     'world', 'base_link', 'platform', 'boom', 'boom_telescope', 'boom_tip',
     'luff_cylinder_barrel', 'luff_cylinder_rod')
 """Link names, before frame_prefix."""
+PAD_SIGNS = ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0))
+"""The signs of x and y of outrigger pads 1 to 4 (docs/model.md's numbering)."""
+PADS = tuple(f'outrigger_pad_{n}' for n in range(1, 5))
+"""The pads' link names, before frame_prefix, in the order of PAD_SIGNS."""
+PAD_RADIUS_M = 0.15
+"""Radius of a drawn outrigger pad (a float on the ground), m."""
+PAD_THICKNESS_M = 0.04
+"""Its thickness, m."""
 SLEW, BOOM_ANGLE, TELESCOPE, CYLINDER, CYLINDER_TILT = (
     'slew', 'boom_angle', 'telescope', 'luff_cylinder', 'luff_cylinder_tilt')
 """Names of the moving joints, as in joint_states."""
@@ -246,7 +260,8 @@ def crane_description(params: DynamicsParams, frame_prefix: str = '') -> CraneDe
     """The crane of params as a robot description (links named with frame_prefix).
 
     Args:
-        params: the crane's geometry (heel pivot, cylinder pins) and actuator limits.
+        params: the crane's geometry (heel pivot, cylinder pins), actuator limits and
+            outrigger pads (stability.pad_x_m, pad_y_m).
         frame_prefix: the node option frame_prefix (NodeOptions).
     Returns:
         The description; its to_urdf() is what crane_dynamics publishes on robot_description.
@@ -269,7 +284,11 @@ def crane_description(params: DynamicsParams, frame_prefix: str = '') -> CraneDe
     width = size(0.06 * l_high)                     # boom section
     reach = max(abs(hx), abs(pin[0]), 0.5)
     deck = size(0.5 * min(hz, pin[2]))              # top of the turntable
-    carrier = (size(3.0 * reach), size(1.5 * reach), size(2.0 * deck / 3.0))
+    pad_x, pad_y = params.stability.pad_x_m, params.stability.pad_y_m
+    carrier = (size(max(3.0 * reach, 2.0 * pad_x + 2.0 * PAD_RADIUS_M)),
+               size(min(1.5 * reach, pad_y)), size(2.0 * deck / 3.0))
+    beam = (size(0.8 * PAD_RADIUS_M), size(2.0 * pad_y), size(carrier[2] / 2.0))
+    jack = size(carrier[2] / 2.0 - PAD_THICKNESS_M)
     slab = size(deck - carrier[2])
     base_length = size(max(l_low, d))
     inner = size(min(l_low, l_high - l_low + 0.2 * l_low))
@@ -280,7 +299,15 @@ def crane_description(params: DynamicsParams, frame_prefix: str = '') -> CraneDe
     links = (
         Link(p + WORLD),
         Link(p + BASE, (Visual('box', carrier, (0.0, 0.0, carrier[2] / 2), (0.0, 0.0, 0.0),
-                               _DARK),)),
+                               _DARK),) + tuple(
+            Visual('box', beam, (sign * pad_x, 0.0, carrier[2] / 2), (0.0, 0.0, 0.0), _YELLOW)
+            for sign in (1.0, -1.0))),
+        *(Link(p + pad, (
+            Visual('cylinder', (PAD_RADIUS_M, PAD_THICKNESS_M), (0.0, 0.0, PAD_THICKNESS_M / 2),
+                   (0.0, 0.0, 0.0), _STEEL),
+            Visual('cylinder', (0.3 * PAD_RADIUS_M, jack),
+                   (0.0, 0.0, PAD_THICKNESS_M + jack / 2), (0.0, 0.0, 0.0), _CHROME)))
+          for pad in PADS),
         Link(p + PLATFORM, (
             Visual('cylinder', (size(0.45 * carrier[1]), slab),
                    (0.0, 0.0, carrier[2] + slab / 2), (0.0, 0.0, 0.0), _YELLOW),
@@ -303,6 +330,8 @@ def crane_description(params: DynamicsParams, frame_prefix: str = '') -> CraneDe
     up = (0.0, -1.0, 0.0)   # a positive angle about -y turns +x towards +z
     joints = (
         Joint('base_joint', 'fixed', p + WORLD, p + BASE, (0.0, 0.0, 0.0)),
+        *(Joint(f'{pad}_joint', 'fixed', p + BASE, p + pad, (sx * pad_x, sy * pad_y, 0.0))
+          for pad, (sx, sy) in zip(PADS, PAD_SIGNS)),
         Joint(SLEW, 'continuous', p + BASE, p + PLATFORM, (0.0, 0.0, 0.0),
               axis=(0.0, 0.0, 1.0)),
         Joint(BOOM_ANGLE, 'revolute', p + PLATFORM, p + BOOM, (hx, hy, hz), axis=up,

@@ -16,7 +16,8 @@ REPO = Path(__file__).resolve().parents[2]
 RVIZ = REPO / 'config' / 'rviz' / 'crane_sim.rviz'
 FOXGLOVE = REPO / 'config' / 'foxglove' / 'crane_sim_layout.json'
 CONTRACT = {('/' + t.name.lstrip('/')): t.msgtype for t in contract.STATE_TOPICS + (
-    contract.CLOCK, contract.DIAGNOSTICS, contract.TF, contract.ROBOT_DESCRIPTION)}
+    contract.CLOCK, contract.DIAGNOSTICS, contract.TF, contract.ROBOT_DESCRIPTION)
+    + contract.STABILITY_TOPICS}
 
 
 def _walk(node: Any, key: str | None = None) -> Any:
@@ -33,6 +34,7 @@ def _walk(node: Any, key: str | None = None) -> Any:
 def _has_field_path(msgtype: str, path: list[str]) -> bool:
     store = jazzy_typestore()
     for name in path:
+        name = name.split('[')[0]   # position[1]: an element of the array position
         fields = dict(store.fielddefs[msgtype][1])
         if name not in fields:
             return False
@@ -55,17 +57,35 @@ def test_rviz_config_shows_the_crane_tf_and_markers_in_world() -> None:
     assert robot['Description Topic']['Reliability Policy'] == 'Reliable'
     topics = [v['Value'] for k, v in _walk(manager['Displays'])
               if k.endswith('Topic') and isinstance(v, dict)]
-    assert sorted(topics) == ['/markers', '/robot_description']
+    pads = ['/' + t.name for t in contract.OUTRIGGER_TOPICS]
+    assert sorted(topics) == sorted(['/markers', '/robot_description',
+                                     '/' + contract.CENTER_OF_PRESSURE.name, *pads])
     for topic in topics:
         assert topic in CONTRACT, topic
     assert CONTRACT['/markers'] == 'visualization_msgs/msg/MarkerArray'
+
+
+def test_rviz_config_draws_each_pad_wrench_in_its_frame() -> None:
+    """A Wrench display per outrigger pad, on its topic (WrenchStamped, whose frame is the pad's
+    URDF link), and a PointStamped display of the centre of pressure."""
+    displays = yaml.safe_load(RVIZ.read_text())['Visualization Manager']['Displays']
+    wrenches = [d for d in displays if d['Class'] == 'rviz_default_plugins/Wrench']
+    assert [d['Topic']['Value'] for d in wrenches] == [
+        '/' + t.name for t in contract.OUTRIGGER_TOPICS]
+    for display in wrenches:
+        assert CONTRACT[display['Topic']['Value']] == 'geometry_msgs/msg/WrenchStamped'
+        # 1.5 kN a pad: an arrow of about half a metre, neither lost nor through the boom.
+        assert 0.2 < 1500 * display['Force Arrow Scale'] < 1.0
+    points = [d for d in displays if d['Class'] == 'rviz_default_plugins/PointStamped']
+    assert [d['Topic']['Value'] for d in points] == ['/' + contract.CENTER_OF_PRESSURE.name]
 
 
 def test_foxglove_layout_names_contract_topics_and_fields() -> None:
     layout = json.loads(FOXGLOVE.read_text())
     panels = layout['configById']
     kinds = sorted(pid.split('!')[0] for pid in panels)
-    assert kinds == ['3D', 'DiagnosticStatusPanel', 'DiagnosticSummary', 'Plot', 'Plot']
+    assert kinds == ['3D', 'DiagnosticStatusPanel', 'DiagnosticSummary', 'Plot', 'Plot',
+                     'Plot', 'Plot']
     # The layout tree places exactly the configured panels.
     placed = [v for k, v in _walk(layout['layout']) if k in ('first', 'second')
               and isinstance(v, str)]
@@ -81,7 +101,7 @@ def test_foxglove_layout_names_contract_topics_and_fields() -> None:
     assert any(p.startswith('/load/sway.') for p in paths)
     assert any(p.startswith('/rope/wrench.') for p in paths)
     for path in paths:
-        match = re.fullmatch(r'(/[a-z_/]+)\.([a-z_.]+)', path)
+        match = re.fullmatch(r'(/[a-z0-9_/]+)\.([a-z_.]+(?:\[\d\])?)', path)
         assert match, path
         topic, fields = match.groups()
         assert topic in CONTRACT, topic
@@ -90,3 +110,20 @@ def test_foxglove_layout_names_contract_topics_and_fields() -> None:
     for topic in named:
         assert topic in CONTRACT, topic
     assert panels['DiagnosticStatusPanel!crane']['selectedName'] == 'crane_dynamics'
+
+
+def test_foxglove_layout_plots_the_pad_forces_and_the_margin() -> None:
+    """The pads' plot holds R_1..R_4 (force z of each pad's wrench), the margin plot the
+    elements of crane/load_moment that its names say are d and u; the 3D panel shows the
+    markers' outriggers namespace (the pads' arrows: Foxglove's 3D panel draws no
+    WrenchStamped)."""
+    panels = json.loads(FOXGLOVE.read_text())['configById']
+    pads = [p['value'] for p in panels['Plot!pads']['paths']]
+    assert pads == [f'/{t.name}.wrench.force.z' for t in contract.OUTRIGGER_TOPICS]
+    names = contract.LOAD_MOMENT_NAMES
+    margin = {p['label']: p['value'] for p in panels['Plot!margin']['paths']}
+    topic = '/' + contract.LOAD_MOMENT.name
+    assert margin['margin d, m'] == f'{topic}.position[{names.index("tipping_margin_m")}]'
+    assert margin['utilisation u'] == f'{topic}.position[{names.index("utilisation")}]'
+    markers = panels['3D!crane']['topics']['/markers']
+    assert markers['namespaces']['outriggers']['visible'] is True
