@@ -35,7 +35,15 @@ from pathlib import Path
 from typing import Any
 
 from crane_sim.configuration import config_file
-from crane_sim.contract import CLOCK, COMMAND, DIAGNOSTICS, STATE_TOPICS, TF
+from crane_sim.contract import (
+    CLOCK,
+    COMMAND,
+    DIAGNOSTICS,
+    STATE_TOPICS,
+    TF,
+    Topic,
+    model_topics,
+)
 from crane_sim.control.measurement import CONTROLLER_NODE
 from crane_sim.errors import CraneSimError
 from crane_sim.timebase import NS, stamp_ns
@@ -61,6 +69,23 @@ class LaunchError(CraneSimError):
 
 class IncompleteBagError(LaunchError):
     """The bag misses messages the crane published: the recorder did not keep up."""
+
+
+class TippedRunError(LaunchError):
+    """The crane tipped (crane_sim.errors.TippingError in crane_dynamics): the run stopped at
+    the tipping step, and the bag, closed, holds every message up to and including it.
+
+    Attributes:
+        result: what the run did, up to the tipping step.
+    """
+
+    def __init__(self, message: str, result: RunResult) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+TIPPED = 'tipped'
+"""The state crane_dynamics' diagnostics report once the crane has tipped (its last)."""
 
 
 @dataclass
@@ -115,6 +140,8 @@ class RunResult:
     bag: Path | None = None
     bag_counts: dict[str, int] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
+    tipped: str = ''
+    """The crane's tipping line (TippingError's message) when the run ended by tipping."""
 
 
 PROGRESS_PERIOD_S = 10.0
@@ -201,6 +228,9 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
         What the run did (the cycle ran to its end, and the bag is complete).
     Raises:
         ParameterError: a params file is bad (checked before anything starts).
+        TippedRunError: the crane tipped: the run stopped at the tipping step (the message
+            is crane_dynamics' tipping line); the bag is closed and complete up to that step,
+            its parameters stored and its figures drawn as after a whole cycle.
         LaunchError: the model failed, a node died, the recorder failed, the run timed out,
             or the bag misses messages; the message is one line with the reason.
     """
@@ -230,6 +260,8 @@ def run_graph(params_files: list[Path], output: Path, *, real_time_factor: float
             REFERENCE_KEY: reference_yaml(files, control_overrides or {})})
         if plot:
             _plot(result.bag, scenario.dynamics, Path(output) / 'figures', say)
+    if result.tipped:
+        raise TippedRunError(result.tipped, result)
     return result
 
 
@@ -292,10 +324,15 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             executor.spin_once(timeout_sec=0.05)
             for child in children:
                 if not child.alive():
-                    if record:   # a recorder says why on diagnostics before it exits
-                        serve(0.1)
+                    # A recorder says why on diagnostics before it exits; a crane that
+                    # tipped has had its last diagnostics acknowledged before it exits.
+                    serve(0.1)
+                    if record:
                         for msg in diagnostics:
                             _check_recorder(msg, sim_now[0])
+                    value = condition()
+                    if value:
+                        return value
                     raise LaunchError(child.exited(f'while waiting for {what}'))
         raise LaunchError(f'timed out after {limit:g} s waiting for {what}')
 
@@ -328,6 +365,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
                 'ros__parameters': values}}))
         commanding = (commander.node, own_files, [*commander.node_args, *waits])
         prefix = (ns + '/') if ns else '/'
+        recorded_models = _recorded_model_topics(recorder_params, model_topics(
+            scenario.dynamics), prefix) if record else ()
         watched = [prefix + t for t in ('joint_states', 'load/hook', 'clock', 'diagnostics')]
         if composed:
             # One process: the recorder is built first and takes the crane's messages as
@@ -346,7 +385,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             spin_until(lambda: all(node.count_publishers(t) for t in watched), 'the crane',
                        60.0)
             if record:
-                topics = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)]
+                topics = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)
+                          + recorded_models]
                 if TF.name in _recorded_topics(recorder_params) and node.count_publishers(
                         TF.name):
                     topics.append(TF.name)   # absolute, in every namespace
@@ -381,6 +421,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
                 if status is None:
                     continue
                 if status.level[0] == ERROR:
+                    if _value(status, 'state') == TIPPED:
+                        return msg   # the run ends at the tipping step
                     raise LaunchError(f'the crane failed: {status.message}')
                 if 'stop_at_s' in status.message:
                     return msg
@@ -398,8 +440,13 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         result.final_values = {kv.key: kv.value for kv in final.status[0].values}
         result.steps = int(float(result.final_values.get('steps', 0)))
         result.sim_time_s = float(result.final_values.get('sim_time_s', 0.0))
-        say(f'cycle done: {result.steps} steps, {result.sim_time_s:g} s simulated in '
-            f'{result.wall_s:.1f} s wall')
+        if result.final_values.get('state') == TIPPED:
+            result.tipped = result.final_values.get('error', 'the crane tipped')
+            say(f'the crane tipped: {result.steps} steps, {result.sim_time_s:g} s simulated in '
+                f'{result.wall_s:.1f} s wall; closing the bag')
+        else:
+            say(f'cycle done: {result.steps} steps, {result.sim_time_s:g} s simulated in '
+                f'{result.wall_s:.1f} s wall')
         if record:
             diagnostics.clear()
             if not composed:   # composed, the recorder has written all the crane published
@@ -408,11 +455,15 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             serve(0.1)   # what it said on diagnostics just before it exited
             for msg in diagnostics:
                 _check_recorder(msg, result.sim_time_s)
-            if code not in (0, -signal.SIGINT):
+            # Composed, the crane's process is the recorder's: it exits 1 once tipped.
+            tipped_here = composed and result.tipped and code == 1
+            if code not in (0, -signal.SIGINT) and not tipped_here:
                 raise LaunchError(recorder.exited('as the run ended'))
     finally:
         for child in reversed(children):
             code = child.stop()
+            if result.tipped and child.name in ('crane_dynamics', 'composed') and code == 1:
+                continue   # as it should: the crane stopped at the tipping step
             if code not in (0, None, -signal.SIGINT):
                 say(f'{child.name} exited with {code} (log: {child.log})')
         executor.shutdown()
@@ -420,7 +471,8 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         rclpy.try_shutdown(context=context)
     if record:
         result.bag = bag
-        result.bag_counts, result.problems = check_bag(bag, result.final_values, ns)
+        result.bag_counts, result.problems = check_bag(bag, result.final_values, ns,
+                                                       recorded_models)
         for line in result.problems:
             say(f'bag: {line}')
         if result.problems:
@@ -428,6 +480,11 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
         say(f'bag: {bag} ({sum(result.bag_counts.values())} messages, every message of the '
             'crane recorded)')
     return result
+
+
+def _value(status: Any, key: str) -> str | None:
+    """The value of key in a DiagnosticStatus (None: it has none)."""
+    return next((kv.value for kv in status.values if kv.key == key), None)
 
 
 def _check_recorder(msg: Any, sim_time_s: float) -> None:
@@ -445,9 +502,34 @@ def _check_recorder(msg: Any, sim_time_s: float) -> None:
 
 
 def _recorded_topics(recorder_params: Path | None) -> list[str]:
+    return list(_recorder_parameters(recorder_params).get('topics', []))
+
+
+def _recorder_parameters(recorder_params: Path | None) -> dict[str, Any]:
     from crane_sim.params_file import node_parameters, read_params_files
     sections = read_params_files([recorder_params or config_file('recorder.yaml')])
-    return list(node_parameters(sections, 'recorder').get('topics', []))
+    return node_parameters(sections, 'recorder')
+
+
+def _recorded_model_topics(recorder_params: Path | None, topics: tuple[Topic, ...],
+                           prefix: str) -> tuple[Topic, ...]:
+    """The model topics (four slings, drag, the outriggers) the recorder records, as its
+    options select them: named in topics, or matching include_regex (or all_topics), and not
+    exclude_regex (crane_sim.nodes.recorder)."""
+    import re
+    options = _recorder_parameters(recorder_params)
+    listed = {t if t.startswith('/') else prefix + t for t in options.get('topics', [])}
+    include = re.compile(options['include_regex']) if options.get('include_regex') else None
+    exclude = re.compile(options['exclude_regex']) if options.get('exclude_regex') else None
+    out = []
+    for topic in topics:
+        name = prefix + topic.name
+        if exclude is not None and exclude.search(name):
+            continue
+        if name in listed or options.get('all_topics') or (include is not None
+                                                             and include.search(name)):
+            out.append(topic)
+    return tuple(out)
 
 
 def _cpu_seconds(pid: int) -> float | None:
@@ -477,14 +559,14 @@ def _drain(recorder: _Child, say: Callable[[str], None], serve: Callable[[float]
     say('the recorder was still busy when the run ended')
 
 
-def check_bag(bag: Path, final_values: dict[str, str],
-              namespace: str = '') -> tuple[dict[str, int], list[str]]:
+def check_bag(bag: Path, final_values: dict[str, str], namespace: str = '',
+              model_topics: tuple[Topic, ...] = ()) -> tuple[dict[str, int], list[str]]:
     """Compare a run's bag with what the crane says it published (its final diagnostics).
 
-    Every state topic must hold exactly the messages the crane published, one per step time
-    from 0 to the end; the clock every step time; diagnostics every message of the run (the
-    crane's keep-alive clock and diagnostics from before the recorder subscribed are not
-    required).
+    Every state topic (and each of model_topics: those of the crane's models the recorder
+    records) must hold exactly the messages the crane published, one per step time from 0 to
+    the end; the clock every step time; diagnostics every message of the run (the crane's
+    keep-alive clock and diagnostics from before the recorder subscribed are not required).
 
     Returns:
         (messages per topic in the bag, problems found; empty when complete).
@@ -498,12 +580,13 @@ def check_bag(bag: Path, final_values: dict[str, str],
     stamps: dict[str, list[int]] = {}
     with BagReader(bag) as reader:
         counts = {t.name: t.message_count for t in reader.topics}
-        wanted = [prefix + t.name for t in STATE_TOPICS + (CLOCK, DIAGNOSTICS)] + [TF.name]
+        wanted = [prefix + t.name for t in STATE_TOPICS + model_topics
+                  + (CLOCK, DIAGNOSTICS)] + [TF.name]
         for msg in reader.messages(topics=[t for t in wanted if t in counts]):
             decoded = reader.deserialize(msg.cdr, msg.msgtype)
             stamps.setdefault(msg.topic, []).append(_stamp(decoded))
     problems = []
-    for topic in STATE_TOPICS:
+    for topic in STATE_TOPICS + model_topics:
         name = prefix + topic.name
         published = int(float(final_values.get(f'published {topic.name}', '-1')))
         got = stamps.get(name, [])

@@ -1,5 +1,6 @@
 """Figures of runs: the paper's Fig. 2 (3D trajectory with the load drawn at chosen times) and
-time plots of the Bryant angles, sway angles and rope tension.
+time plots of the Bryant angles, sway angles and rope tension, and the crane on its outriggers
+(the pads' forces, the tipping margin, the load moment utilisation).
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
+from crane_sim.model.outputs import COLUMN  # noqa: E402
 from crane_sim.model.rotations import quaternion_matrix  # noqa: E402
 from crane_sim.model.system import Trajectory  # noqa: E402
 
@@ -172,9 +174,49 @@ DRAG_PANELS = (('drag_x', 'drag x, N', 1.0), ('drag_y', 'drag y, N', 1.0),
                ('wind_y', 'wind y, m/s', 1.0))
 
 
+PAD_STYLES = ('-', '--', ':', '-.')
+"""Line style per run in the stability figure (the colours are the pads')."""
+
+
+def has_stability(run: Trajectory) -> bool:
+    """Does the run carry the stability outputs (the pads' forces are zero with them off)?"""
+    return bool(np.any(run.table[:, COLUMN['support_load']]))
+
+
+def stability_plot(runs: dict[str, Trajectory], path: Path, title: str) -> Path:
+    """The four pads' support forces R_1..R_4 (N), the tipping margin d (m) and the load moment
+    utilisation u against time, every run overlaid (one line style per run)."""
+    fig, (pads, margin, use) = plt.subplots(3, 1, figsize=(9, 7.4), sharex=True,
+                                            gridspec_kw={'height_ratios': (2.2, 1.2, 1.0)})
+    colours = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red')
+    for (label, run), style in zip(runs.items(), PAD_STYLES * len(runs)):
+        prefix = f'{label}: ' if len(runs) > 1 else ''
+        for i, colour in enumerate(colours):
+            pads.plot(run.t, run[f'pad_force_{i + 1}'], style, color=colour, lw=0.9,
+                      label=f'{prefix}pad {i + 1}')
+        margin.plot(run.t, run['tipping_margin'], style, color='k', lw=0.9, label=label)
+        use.plot(run.t, run['utilisation'], style, color='tab:purple', lw=0.9, label=label)
+    pads.set_ylabel('pad force R, N')
+    pads.legend(fontsize=8, ncol=4)
+    margin.axhline(0.0, color='tab:red', lw=0.8)
+    margin.set_ylabel('tipping margin d, m')
+    use.set_ylabel('utilisation u')
+    use.set_xlabel('time, s')
+    for ax in (pads, margin, use):
+        ax.grid(alpha=0.3)
+    if len(runs) > 1:
+        margin.legend(fontsize=8, ncol=len(runs))
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def run_figures(runs: dict[str, tuple[Trajectory, tuple[float, float, float]]], folder: Path,
                 stem: str, title: str) -> list[Path]:
-    """The figure set of a group of runs: 3D trajectory, Bryant angles, sway, tension."""
+    """The figure set of a group of runs: 3D trajectory, Bryant angles, sway, tension (and
+    the slings', the drag, the pad forces and tipping margin where the runs have them)."""
     folder.mkdir(parents=True, exist_ok=True)
     plain = {label: run for label, (run, _) in runs.items()}
     return [
@@ -188,4 +230,8 @@ def run_figures(runs: dict[str, tuple[Trajectory, tuple[float, float, float]]], 
                      SLING_PANELS)] if any(slung(r) for r in plain.values()) else []) + (
         [time_plots(plain, folder / f'{stem}_drag.png', f'{title}: air drag on the load',
                     DRAG_PANELS)] if any(np.any(r.vector('drag')) for r in plain.values())
-        else [])
+        else []) + (
+        [stability_plot({k: r for k, r in plain.items() if has_stability(r)},
+                        folder / f'{stem}_stability.png',
+                        f'{title}: the crane on its outriggers')]
+        if any(has_stability(r) for r in plain.values()) else [])

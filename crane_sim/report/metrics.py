@@ -24,7 +24,10 @@ Per window:
 - peak rope tension over the window and its dynamic factor, peak / (m g);
 - the hook's distance from its rest point (below the tip, on the rope stretched by m g / k):
   peak during the motion, residual envelope after;
-- settle time: from the stop until the rope angle stays below the threshold.
+- settle time: from the stop until the rope angle stays below the threshold;
+- the crane's stability (docs/model.md, "The crane on its outriggers"), with the stability
+  outputs on: the least tipping margin d over the window (m, with its time and critical edge)
+  and the greatest load moment utilisation u (with its time); the same over the whole run.
 
 Everything is computed from a bag's messages (and the crane_dynamics parameters stored in it,
 or given), or from an offline Trajectory; what a source lacks is named in one line each, and a
@@ -44,6 +47,7 @@ import yaml
 
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.reader import BagReader
+from crane_sim.contract import LOAD_MOMENT, LOAD_MOMENT_NAMES
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.model.enums import Body, RopeModel
 from crane_sim.model.params import DynamicsParams
@@ -94,6 +98,9 @@ class Signals:
         tip_m: boom tip (n, 3), m, world.
         load: mass, gravity, static stretch (None: no parameters).
         missing: one line per quantity the source lacks, saying what and why.
+        margin_m: the tipping margin d (n,), m, positive inside the pads' rectangle.
+        utilisation: the load moment utilisation u (n,).
+        critical_edge: the margin's edge (n,): 1 pads 1-2, 2 pads 2-3, 3 pads 3-4, 4 pads 4-1.
     """
 
     t_s: Vec
@@ -105,6 +112,9 @@ class Signals:
     tip_m: Vec | None
     load: LoadInfo | None
     missing: tuple[str, ...] = ()
+    margin_m: Vec | None = None
+    utilisation: Vec | None = None
+    critical_edge: Vec | None = None
 
 
 @dataclass(frozen=True)
@@ -141,6 +151,11 @@ class WindowMetrics:
     dynamic_factor: float | None = None
     peak_hook_offset_m: float | None = None
     residual_hook_offset_m: float | None = None
+    least_margin_m: float | None = None
+    least_margin_s: float | None = None
+    least_margin_edge: str | None = None
+    greatest_utilisation: float | None = None
+    greatest_utilisation_s: float | None = None
     notes: list[str] = field(default_factory=list)
 
 
@@ -153,6 +168,9 @@ class SwayReport:
     sway_period_s: float | None
     windows: list[WindowMetrics]
     cannot_compute: list[str]
+    stability: WindowMetrics | None = None
+    """The stability figures over the whole run (least margin, greatest utilisation, their
+    times); None without the stability outputs."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready mapping: non-finite numbers become None."""
@@ -382,7 +400,8 @@ def sway_metrics(signals: Signals, *, threshold_deg: float = DEFAULT_THRESHOLD_D
         lo, hi = _span(t, windows[0][0], windows[0][1])
         return SwayReport(source, threshold_deg, sway_period(signals, lo, hi),
                           [window_metrics(signals, a, b, threshold_deg=threshold_deg)
-                           for a, b in windows], list(signals.missing))
+                           for a, b in windows], list(signals.missing),
+                          _whole_run_stability(signals))
     motions = find_motions(t, signals.rates, rest_fraction=rest_fraction)
     windows: list[tuple[str, str | None, float, float, float]] = []
     counts: dict[str, int] = {}
@@ -402,7 +421,37 @@ def sway_metrics(signals: Signals, *, threshold_deg: float = DEFAULT_THRESHOLD_D
     lo_all, _ = _span(t, last_stop, float(t[-1]))
     period_all = sway_period(signals, lo_all, len(t) - 1)
     rows = [_window(signals, hook_offset, threshold_deg, *w) for w in windows]
-    return SwayReport(source, threshold_deg, period_all, rows, cannot)
+    return SwayReport(source, threshold_deg, period_all, rows, cannot,
+                      _whole_run_stability(signals))
+
+
+EDGES = {1: '1-2', 2: '2-3', 3: '3-4', 4: '4-1'}
+"""The critical edge's number (outputs' critical_edge) as its two pads."""
+
+
+def _stability(signals: Signals, row: WindowMetrics, lo: int, hi: int) -> None:
+    """The least margin and greatest utilisation over samples lo..hi into row."""
+    if hi < lo:
+        return
+    t = signals.t_s
+    if signals.margin_m is not None:
+        k = lo + int(np.argmin(signals.margin_m[lo:hi + 1]))
+        row.least_margin_m, row.least_margin_s = float(signals.margin_m[k]), float(t[k])
+        if signals.critical_edge is not None:
+            row.least_margin_edge = EDGES.get(int(round(float(signals.critical_edge[k]))))
+    if signals.utilisation is not None:
+        k = lo + int(np.argmax(signals.utilisation[lo:hi + 1]))
+        row.greatest_utilisation = float(signals.utilisation[k])
+        row.greatest_utilisation_s = float(t[k])
+
+
+def _whole_run_stability(signals: Signals) -> WindowMetrics | None:
+    if signals.margin_m is None and signals.utilisation is None:
+        return None
+    t = signals.t_s
+    row = WindowMetrics('whole run', None, float(t[0]), float(t[-1]), float(t[-1]))
+    _stability(signals, row, 0, len(t) - 1)
+    return row
 
 
 def _window(signals: Signals, hook_offset: Vec | None, threshold_deg: float, label: str,
@@ -448,6 +497,7 @@ def _window(signals: Signals, hook_offset: Vec | None, threshold_deg: float, lab
         if signals.load is not None:
             static = signals.load.mass_kg * signals.load.gravity_m_per_s2
             row.dynamic_factor = row.peak_tension_n / static if static > 0 else None
+    _stability(signals, row, w_lo, w_hi)
     if hook_offset is not None:
         if moving:
             row.peak_hook_offset_m = float(np.max(hook_offset[m_lo:m_hi + 1]))
@@ -471,7 +521,18 @@ def signals_from_trajectory(trajectory: Trajectory, params: DynamicsParams) -> S
         tension_n=trajectory['tension'].copy(),
         hook_m=trajectory.vector('hook'),
         tip_m=trajectory.vector('tip'),
-        load=LoadInfo.from_params(params))
+        load=LoadInfo.from_params(params),
+        **_stability_columns(trajectory, params))
+
+
+def _stability_columns(trajectory: Trajectory, params: DynamicsParams) -> dict[str, Any]:
+    """margin_m, utilisation, critical_edge of a run with the stability outputs on (its
+    columns are zero with them off: then none)."""
+    if not params.stability.outputs:
+        return {}
+    return {'margin_m': trajectory['tipping_margin'].copy(),
+            'utilisation': trajectory['utilisation'].copy(),
+            'critical_edge': trajectory['critical_edge'].copy()}
 
 
 def _stored_params(text: str) -> DynamicsParams:
@@ -497,6 +558,7 @@ def signals_from_bag(path: str | Path, params: DynamicsParams | None = None,
     """
     wanted = {'sway': 'load/sway', 'wrench': 'rope/wrench', 'hook': 'load/hook',
               'tip': 'boom/tip'}
+    optional = {'load_moment': LOAD_MOMENT.name}   # read where the bag has it
     missing = []
     with BagReader(path) as reader:
         if params is None:
@@ -511,7 +573,7 @@ def signals_from_bag(path: str | Path, params: DynamicsParams | None = None,
         if prefix is None:
             raise BagError(f'{path}: no joint_states topic: the motions cannot be found without '
                            'the actuator rates')
-        present = {key: prefix + topic for key, topic in wanted.items()
+        present = {key: prefix + topic for key, topic in (wanted | optional).items()
                    if prefix + topic in names}
         for key, topic in wanted.items():
             if key not in present:
@@ -545,6 +607,11 @@ def signals_from_bag(path: str | Path, params: DynamicsParams | None = None,
         return np.array([get(data[key][s]) for s in stamps], dtype=float)
 
     wrench = series('wrench', lambda m: (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z))
+    moment = series('load_moment', _load_moment_values)
+    indicator = {} if moment is None else {
+        'margin_m': moment[:, LOAD_MOMENT_NAMES.index('tipping_margin_m')],
+        'utilisation': moment[:, LOAD_MOMENT_NAMES.index('utilisation')],
+        'critical_edge': moment[:, LOAD_MOMENT_NAMES.index('critical_edge')]}
     return Signals(
         t_s=np.array(stamps, dtype=float) / NS, rates=rates, rope_length_m=length,
         sway_rad=series('sway', lambda m: (m.vector.x, m.vector.y, m.vector.z)),
@@ -552,7 +619,21 @@ def signals_from_bag(path: str | Path, params: DynamicsParams | None = None,
         hook_m=series('hook', lambda m: (m.point.x, m.point.y, m.point.z)),
         tip_m=series('tip', lambda m: (m.point.x, m.point.y, m.point.z)),
         load=None if params is None else LoadInfo.from_params(params),
-        missing=tuple(dict.fromkeys(missing)))
+        missing=tuple(dict.fromkeys(missing)), **indicator)
+
+
+def _load_moment_values(msg: Any) -> list[float]:
+    """crane/load_moment's values in the order of LOAD_MOMENT_NAMES, by name.
+
+    Raises:
+        BagError: a name of LOAD_MOMENT_NAMES is missing (not crane_sim's load moment).
+    """
+    index = {name: i for i, name in enumerate(msg.name)}
+    try:
+        return [float(msg.position[index[name]]) for name in LOAD_MOMENT_NAMES]
+    except (KeyError, IndexError) as err:
+        raise BagError(f'{LOAD_MOMENT.name} names {list(msg.name)}, not '
+                       f"{list(LOAD_MOMENT_NAMES)}: not crane_sim's load moment") from err
 
 
 def find_bags(path: str | Path) -> list[Path]:
@@ -602,6 +683,16 @@ def format_report(report: SwayReport) -> str:
             f'{_fmt(w.residual_tangential_deg, ".3f"):>7} {_fmt(w.settle_time_s, ".2f"):>7} | '
             f'{_fmt(w.peak_tension_n, ".1f"):>8} {_fmt(w.dynamic_factor, ".3f"):>6} | '
             f'{_fmt(w.peak_hook_offset_m, ".4f"):>9} {_fmt(w.residual_hook_offset_m, ".4f"):>7}')
+    if report.stability is not None:
+        lines.append(f'{"window":<16} | {"least margin":>12} {"at":>7} {"edge":>5} | '
+                     f'{"greatest u":>10} {"at":>7}')
+        lines.append(f'{"":<16} | {"m":>12} {"s":>7} {"":>5} | {"":>10} {"s":>7}')
+        for w in [*report.windows, report.stability]:
+            lines.append(
+                f'{w.label:<16} | {_fmt(w.least_margin_m, ".4f"):>12} '
+                f'{_fmt(w.least_margin_s, ".2f"):>7} {w.least_margin_edge or "n/a":>5} | '
+                f'{_fmt(w.greatest_utilisation, ".4f"):>10} '
+                f'{_fmt(w.greatest_utilisation_s, ".2f"):>7}')
     for w in report.windows:
         for note in w.notes:
             lines.append(f'  {w.label}: {note}')
