@@ -113,6 +113,14 @@ WIND = Topic('wind', 'geometry_msgs/msg/Vector3Stamped')
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR = 0, 1, 2
 
+LOAD_MOMENT_STATUS = 'load_moment_indicator'
+"""Name of the load moment indicator's status in diagnostics (stability.outputs), beside the
+crane's own status 'crane_dynamics' (which stays the first)."""
+LOAD_MOMENT_WARN = 0.9
+"""The indicator warns (WARN) from this utilisation on: 90 % of the rated load."""
+EDGE_NAMES = {1: '1-2', 2: '2-3', 3: '3-4', 4: '4-1'}
+"""The critical_edge column's numbers as their two pads."""
+
 _C = kn.COLUMN
 _OUT = kn.OUTPUTS
 
@@ -385,14 +393,54 @@ class ContractMessages:
         return {'transforms': out}
 
     def diagnostics(self, t_ns: int, level: int, message: str,
-                    values: dict[str, float | str]) -> Fields:
-        """diagnostic_msgs/DiagnosticArray with one status, 'crane_dynamics'."""
+                    values: dict[str, float | str], more: tuple[Fields, ...] = ()) -> Fields:
+        """diagnostic_msgs/DiagnosticArray with one status, 'crane_dynamics' (then those of
+        more: load_moment_status's)."""
         return {'header': self.header(t_ns), 'status': [{
             'level': level, 'name': 'crane_dynamics', 'message': message,
             'hardware_id': 'crane_sim',
             'values': [{'key': k, 'value': v if isinstance(v, str) else f'{v:.9g}'}
                        for k, v in values.items()],
-        }]}
+        }, *more]}
+
+    def load_moment_status(self, row: Vec, limited: str = 'none',
+                           tipped: str = '') -> Fields:
+        """The load moment indicator's DiagnosticStatus (LOAD_MOMENT_STATUS) at one output
+        row: OK below LOAD_MOMENT_WARN of the rated load, WARN from it (or while the limiter
+        is active), ERROR while the limiter cuts a motion and once the crane has tipped.
+
+        Args:
+            row: the output row (its stability columns).
+            limited: what the limiter cut, one line ('none': nothing).
+            tipped: the tipping line (TippingError's message), '' while the crane stands.
+        """
+        u, d, p_tip = (float(row[_C[c]]) for c in ('utilisation', 'tipping_margin',
+                                                     'tipping_load'))
+        edge = EDGE_NAMES.get(int(round(float(row[_C['critical_edge']]))), 'none')
+        active = float(row[_C['limiter_active']]) > 0.5
+        said = f'u = {u:.3f} of the rated load, tipping margin {d:.3f} m (edge {edge})'
+        if tipped:
+            level, message = DIAGNOSTIC_ERROR, tipped
+        elif active and limited != 'none':
+            level, message = DIAGNOSTIC_ERROR, f'limiter cut {limited}: {said}'
+        elif active:
+            level, message = DIAGNOSTIC_WARN, f'limiter active: {said}'
+        elif u >= LOAD_MOMENT_WARN:
+            level, message = DIAGNOSTIC_WARN, f'{said}: {LOAD_MOMENT_WARN:.0%} of the rated ' \
+                'load or more'
+        else:
+            level, message = DIAGNOSTIC_OK, said
+        return _status(level, LOAD_MOMENT_STATUS, message, {
+            'utilisation': u, 'tipping_margin_m': d, 'critical_edge': edge,
+            'tipping_load_n': p_tip, 'limiter_active': str(active).lower(),
+            'limiter_cut': limited, 'tipped': tipped or 'no'})
+
+
+def _status(level: int, name: str, message: str, values: dict[str, float | str]) -> Fields:
+    """diagnostic_msgs/DiagnosticStatus of crane_sim (numbers to 9 significant digits)."""
+    return {'level': level, 'name': name, 'message': message, 'hardware_id': 'crane_sim',
+            'values': [{'key': k, 'value': v if isinstance(v, str) else f'{v:.9g}'}
+                       for k, v in values.items()]}
 
 
 def command(t_ns: int, rates: Vec | list[float]) -> Fields:

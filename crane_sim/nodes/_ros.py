@@ -24,7 +24,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning
+from crane_sim.errors import CraneSimError, ParameterError, ParamsFileWarning, TippingError
 from crane_sim.model.schema import EXECUTORS, ParamSpec
 from crane_sim.params_file import read_params_file
 
@@ -324,7 +324,8 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
         label: what the one-line error starts with.
         help_text: the node's usage (see usage()).
     Returns:
-        The exit code: 0, or 2 after a CraneSimError or an unknown argument.
+        The exit code: 0; 1 after a TippingError (the crane tipped: the run failed); 2 after
+        another CraneSimError or an unknown argument.
     """
     # DDS stays on loopback unless the user says otherwise (SUBNET reaches other machines).
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -355,6 +356,9 @@ def run_main(make_node: Callable[[], Node], args: list[str] | None,
         if rclpy.ok():
             raise
         # A signal shut the context down while the node was publishing: a normal stop.
+    except TippingError as err:   # the run failed (the crane tipped), not its input
+        print(f'{label}: {err}', file=sys.stderr, flush=True)
+        code = 1
     except CraneSimError as err:
         print(f'{label}: {err}', file=sys.stderr, flush=True)
         code = 2

@@ -20,7 +20,8 @@ of the executor costs for every entity in it): the recorder takes what they rece
 publication of `clock`, at every flush and when it stops.
 
 SIGINT and SIGTERM stop it cleanly, the bag finished. Exit code 0; 2 for a bad argument or
-parameter; 1 if the recorder failed (its ERROR log line says why).
+parameter; 1 if the recorder failed (its ERROR log line says why) or the crane tipped (one
+line: crane_sim.errors.TippingError's message; the bag finished, up to the tipping step).
 """
 from __future__ import annotations
 
@@ -145,6 +146,10 @@ class Composition:
         try:
             crane.run()
         finally:
+            if self.recorder is not None:
+                # What the crane published through its subscriptions last (a tipping's
+                # diagnostics: the crane had them acknowledged) goes into the bag too.
+                self.recorder.take_waiting()
             self.destroy()
 
     def destroy(self) -> None:

@@ -33,6 +33,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -41,7 +42,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
 from crane_sim import contract
-from crane_sim.errors import ModelError, ParameterError
+from crane_sim.errors import ModelError, ParameterError, TippingError
 from crane_sim.model import kernels as kn
 from crane_sim.model import schema
 from crane_sim.model.params import DynamicsParams, NodeOptions
@@ -90,6 +91,12 @@ SUBSCRIBERS_SETTLE_S = 1.0
 """With wait_for_subscribers, the crane starts once the subscriptions matched on its topics have
 not changed for this long (wall s): a recorder discovers and subscribes the topics one
 discovery period (0.1 s) after another, joint_states possibly first."""
+
+ACKED_TIMEOUT = Duration(seconds=5.0)
+"""After tipping, how long (wall) the crane waits for its subscribers to acknowledge every
+message of the run before it exits (rclpy's wait_for_all_acked, each publisher)."""
+TIPPED = 'tipped'
+"""diagnostics' state once the crane has tipped (crane_sim.launcher.TIPPED)."""
 
 _COL = kn.COLUMN
 
@@ -145,6 +152,7 @@ class CraneDynamics(Node):
         self._last_limit_warning = -math.inf
         self._paused = False
         self._pause_reason = ''
+        self._tipped: TippingError | None = None   # the crane tipped: the run ends
         self._awaiting = False            # waiting for wait_for_subscribers
         self._failure = ''
         self._pacer = Pacer()
@@ -360,6 +368,8 @@ class CraneDynamics(Node):
             if not self._wait_for_deadline():
                 continue
             self._advance()
+            if self._tipped is not None:
+                raise self._tipped
 
     def _wait_for_subscribers(self) -> None:
         """Serve callbacks, publishing nothing but diagnostics, until wait_for_subscribers
@@ -480,6 +490,9 @@ class CraneDynamics(Node):
                 bad = [kn.OUTPUT_COLUMNS[i] for i in np.nonzero(~np.isfinite(row))[0]]
                 raise ModelError(f'output {", ".join(bad[:5])} not finite at t = '
                                  f'{self.sim.t_ns / NS:.6f} s')
+        except TippingError as err:
+            self._tip(err)
+            return
         except ModelError as err:
             self._fail(str(err))
             return
@@ -523,6 +536,18 @@ class CraneDynamics(Node):
             f'at the limit ({self._commands_limited} steps limited so far; at most one '
             'warning per second)')
 
+    def _tip(self, err: TippingError) -> None:
+        """The crane tipped in this step: publish the tipping step (the simulator stands at
+        it), then the diagnostics that say so, wait until every subscriber has them, and stop
+        the loop (run raises err: one error line, exit code 1)."""
+        self._tipped = err
+        self._state_published = False
+        self._publish_clock()
+        self._publish_state()
+        self._publish_diagnostics()
+        for publisher in self.publishers:
+            publisher.wait_for_all_acked(timeout=ACKED_TIMEOUT)
+
     def _fail(self, why: str) -> None:
         self._failure = why
         self.get_logger().error(
@@ -564,13 +589,27 @@ class CraneDynamics(Node):
         self._last_idle_diag = time.perf_counter()
         values = self._values()
         level, message = self._status(values)
-        fields = self._contract.diagnostics(t, level, message, values)
+        fields = self._contract.diagnostics(t, level, message, values, self._indicator())
         self._diag_pub.publish(conversions.build(DiagnosticArray, fields))
         self._counts[contract.DIAGNOSTICS.name] += 1
+
+    def _indicator(self) -> tuple[dict[str, Any], ...]:
+        """The load moment indicator's status (stability.outputs), or none."""
+        if not self.params.stability.outputs:
+            return ()
+        tipped = str(self._tipped) if self._tipped is not None else ''
+        return (self._contract.load_moment_status(self.sim.outputs(), self._limited(),
+                                                  tipped),)
+
+    def _limited(self) -> str:
+        """What the load moment limiter cut since the last diagnostics, one line."""
+        return 'none'
 
     def _status(self, values: dict[str, float | str]) -> tuple[int, str]:
         """Level and message of the diagnostics: what the crane is doing, from values."""
         t = self.sim.t_ns / NS
+        if self._tipped is not None:
+            return contract.DIAGNOSTIC_ERROR, f'ERROR: {self._tipped}'
         if self._failure:
             return contract.DIAGNOSTIC_ERROR, f'ERROR: {self._failure}'
         if self._paused:
@@ -609,7 +648,8 @@ class CraneDynamics(Node):
         except Exception:  # noqa: BLE001 - after a failure the state may be beyond outputs
             row = np.full(len(kn.OUTPUT_COLUMNS), np.nan)
         values: dict[str, float | str] = {
-            'state': ('error' if self._failure else 'paused' if self._paused
+            'state': (TIPPED if self._tipped else 'error' if self._failure
+                      else 'paused' if self._paused
                       else 'waiting for subscribers' if self._awaiting
                       else 'waiting for command' if self._waiting_since is not None
                       else 'stepping'),
@@ -628,7 +668,7 @@ class CraneDynamics(Node):
             'command_wait_s': self._waited_s(),
             'lockstep': str(self.options.lockstep).lower(),
             'pending_reset': ', '.join(self._pending_names) or 'none',
-            'error': self._failure or 'none',
+            'error': str(self._tipped or '') or self._failure or 'none',
         }
         for name, count in self._counts.items():
             values[f'published {name}'] = float(count)

@@ -47,7 +47,7 @@ import yaml
 
 from crane_sim.bag.errors import BagError
 from crane_sim.bag.reader import BagReader
-from crane_sim.contract import LOAD_MOMENT, LOAD_MOMENT_NAMES
+from crane_sim.contract import EDGE_NAMES, LOAD_MOMENT, LOAD_MOMENT_NAMES
 from crane_sim.errors import CraneSimError, ParameterError
 from crane_sim.model.enums import Body, RopeModel
 from crane_sim.model.params import DynamicsParams
@@ -425,10 +425,6 @@ def sway_metrics(signals: Signals, *, threshold_deg: float = DEFAULT_THRESHOLD_D
                       _whole_run_stability(signals))
 
 
-EDGES = {1: '1-2', 2: '2-3', 3: '3-4', 4: '4-1'}
-"""The critical edge's number (outputs' critical_edge) as its two pads."""
-
-
 def _stability(signals: Signals, row: WindowMetrics, lo: int, hi: int) -> None:
     """The least margin and greatest utilisation over samples lo..hi into row."""
     if hi < lo:
@@ -438,7 +434,7 @@ def _stability(signals: Signals, row: WindowMetrics, lo: int, hi: int) -> None:
         k = lo + int(np.argmin(signals.margin_m[lo:hi + 1]))
         row.least_margin_m, row.least_margin_s = float(signals.margin_m[k]), float(t[k])
         if signals.critical_edge is not None:
-            row.least_margin_edge = EDGES.get(int(round(float(signals.critical_edge[k]))))
+            row.least_margin_edge = EDGE_NAMES.get(int(round(float(signals.critical_edge[k]))))
     if signals.utilisation is not None:
         k = lo + int(np.argmax(signals.utilisation[lo:hi + 1]))
         row.greatest_utilisation = float(signals.utilisation[k])

@@ -158,7 +158,8 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
                 values = {'sim_time_s': t_ns / 1e9,
                           'energy_j': float(trajectory['energy'][k]),
                           'rope_tension_n': float(trajectory['tension'][k])}
-                bag.write(diag_id, t_ns, serialize(
-                    DIAGNOSTICS.msgtype, contract.diagnostics(t_ns, level, message, values)))
+                more = (contract.load_moment_status(row),) if params.stability.outputs else ()
+                bag.write(diag_id, t_ns, serialize(DIAGNOSTICS.msgtype, contract.diagnostics(
+                    t_ns, level, message, values, more)))
                 next_diag += diag_period_ns
     return Path(path)

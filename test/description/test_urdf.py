@@ -127,3 +127,34 @@ def test_cli_urdf_prints_the_description(capsys, params):  # type: ignore[no-unt
     assert main(['urdf', str(PAPER), '-p', 'frame_prefix:=c2/']) == 0
     text = capsys.readouterr().out
     assert load_urdf(text).base_link == 'c2/world'
+
+
+@pytest.mark.parametrize('pad_x, pad_y', [(1.20, 0.90), (1.55, 1.10)])
+def test_outrigger_pads_stand_at_the_rectangle_on_the_ground(params, pad_x, pad_y):  # type: ignore[no-untyped-def]
+    """yourdfpy's FK: outrigger_pad_1..4 at (+-x_o, +-y_o, 0) in world, numbered 1 (+, +),
+    2 (-, +), 3 (-, -), 4 (+, -), axes parallel to world's, children of the carrier (they do
+    not slew: the same at any slew); each pad's disc rests on the ground (its lowest point at
+    z = 0). Tolerance 1e-12 m: one translation, no rotation."""
+    import dataclasses
+    stability = dataclasses.replace(params.stability, pad_x_m=pad_x, pad_y_m=pad_y)
+    desc = crane_description(dataclasses.replace(params, stability=stability), 'c2/')
+    urdf = load_urdf(desc.to_urdf())
+    joints = {j.child: j for j in desc.joints}
+    signs = ((1, 1), (-1, 1), (-1, -1), (1, -1))
+    for slew in (0.0, 1.3, -2.9):
+        urdf.update_cfg({name: (slew if name == 'slew' else urdf.cfg[i])
+                         for i, name in enumerate(urdf.actuated_joint_names)})
+        for n, (sx, sy) in enumerate(signs, start=1):
+            pad = f'c2/outrigger_pad_{n}'
+            assert joints[pad].parent == 'c2/base_link' and joints[pad].kind == 'fixed'
+            pose = urdf.get_transform(pad, 'c2/world')
+            np.testing.assert_allclose(pose[:3, 3], [sx * pad_x, sy * pad_y, 0.0], atol=1e-12)
+            np.testing.assert_allclose(pose[:3, :3], np.eye(3), atol=1e-12)
+    for n in range(1, 5):
+        disc = desc.link(f'c2/outrigger_pad_{n}').visuals[0]
+        assert disc.shape == 'cylinder'
+        assert disc.xyz[2] - disc.size[1] / 2 == pytest.approx(0.0, abs=1e-15)
+    # The carrier's outrigger beams reach the pads.
+    beams = [v for v in desc.link('c2/base_link').visuals[1:]]
+    assert sorted(round(v.xyz[0], 12) for v in beams) == [-pad_x, pad_x]
+    assert all(v.size[1] == pytest.approx(2 * pad_y) for v in beams)
