@@ -1,7 +1,8 @@
 """Benchmark of the ROS nodes: prints figures, asserts nothing.
 
     python benchmarks/bench_nodes.py [--repeats 5] [--paced-s 30] [--skip-paced] [--params FILE]
-        [--rows 'PART;...'] [--commanders-only] [--recorded-only] [--rounds 3]
+        [--rows 'PART;...'] [--commanders-only] [--recorded-only] [--stability-only]
+        [--rounds 3]
 
 --params runs the graph on another complete params file, e.g.
 config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra topics included).
@@ -23,6 +24,8 @@ config/scenarios/four_slings_crosswind.yaml (four slings and wind: its extra top
 3. Where the time of one step goes, in this process: integration, the contract's field
    mappings, serializing them (the node's CDR templates, crane_sim.nodes.serialized),
    publishing the bytes; and, for scale, rclpy's own way (filling messages, publishing them).
+   --stability-only: the node's way with stability.outputs off and on, interleaved in
+   --rounds rounds, and the ratio of the medians.
 4. The commanders side by side (--commanders-only): `crane-sim run --no-record` of the paper's
    cycle with control_profiles and with the trajectory controller following the same cycle
    written as a trajectory (config/trajectories/paper_cycle.yaml), interleaved in --rounds
@@ -351,7 +354,11 @@ def paced(seconds: float, n_hogs: int, executor: str, ahead: int = 1) -> None:
     print(f'   CPU per wall second         crane {(cpu1 - cpu0) / (t1 - t0):.3f} s')
 
 
-def hot_path(n: int = 3000) -> None:
+def hot_path(n: int = 3000, stability: bool | None = None, quiet: bool = False) -> float:
+    """Part 3: where one step's time goes; returns the node's way's total, s per step.
+
+    stability: stability.outputs over the params file's (None: as the file says).
+    """
     import rclpy
     from rclpy.context import Context
 
@@ -363,8 +370,10 @@ def hot_path(n: int = 3000) -> None:
     from crane_sim.nodes.serialized import Template
     from crane_sim.params_file import node_parameters, read_params_files
 
-    params = DynamicsParams.from_parameters(
-        node_parameters(read_params_files(PARAMS), DYNAMICS_NODE))
+    given = node_parameters(read_params_files(PARAMS), DYNAMICS_NODE)
+    if stability is not None:
+        given['stability.outputs'] = stability
+    params = DynamicsParams.from_parameters(given)
     sim = CraneSimulator(params)
     messages = contract.ContractMessages(params)
     topics = list(messages.topics) + [contract.CLOCK]
@@ -413,6 +422,10 @@ def hot_path(n: int = 3000) -> None:
             cost[key] += dt
     node_way = list(cost)[:4]
     total = sum(cost[key] for key in node_way)
+    if quiet:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        return total / n
     print(f'3. one step in one process ({len(msgs)} messages, no subscriber), mean of {n}')
     for key in node_way:
         print(f'   {key:24s} {cost[key] / n * 1e3:7.3f} ms  ({cost[key] / total * 100:4.1f} %)')
@@ -425,6 +438,27 @@ def hot_path(n: int = 3000) -> None:
           f'{rclpy_way / n * 1e3:.3f} ms, {rclpy_way / templates_way:.1f} x the templates')
     node.destroy_node()
     rclpy.try_shutdown(context=context)
+    return total / n
+
+
+def stability_cost(rounds: int, n: int = 3000) -> None:
+    """Part 3 with the stability outputs off and on (--stability-only), interleaved in rounds:
+    the node's step (integration and outputs, the contract's mappings, serializing, publishing)
+    per step, the load average beside each, the medians and their ratio (goal: at most 5 %
+    more with them on)."""
+    print(f'3b. one step in one process, stability.outputs off and on, {rounds} rounds of '
+          f'{n} steps, interleaved')
+    figures: dict[bool, list[float]] = {False: [], True: []}
+    for k in range(rounds):
+        for on in ((False, True) if k % 2 == 0 else (True, False)):
+            with own_domain():
+                cost = hot_path(n, stability=on, quiet=True)
+            figures[on].append(cost)
+            print(f'   round {k + 1}: stability {"on " if on else "off"} {cost * 1e3:7.4f} ms a '
+                  f'step (load {_load():.2f})')
+    off, on = (float(np.median(figures[v])) for v in (False, True))
+    print(f'   median: off {off * 1e3:.4f} ms, on {on * 1e3:.4f} ms a step: '
+          f'{(on / off - 1) * 100:+.1f} %')
 
 
 def commanders(rounds: int) -> None:
@@ -530,8 +564,13 @@ def main() -> None:
                         help='interleaved rounds of part 4 (each runs both commanders)')
     parser.add_argument('--recorded-only', action='store_true',
                         help='only part 5: crane-sim run recorded, separate and composed')
+    parser.add_argument('--stability-only', action='store_true',
+                        help='only part 3 with the stability outputs off and on (--rounds)')
     args = parser.parse_args()
     PARAMS[0] = args.params.resolve()
+    if args.stability_only:
+        stability_cost(args.rounds)
+        return
     if args.recorded_only:
         recorded(args.rounds)
         return
