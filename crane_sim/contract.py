@@ -19,9 +19,10 @@ from crane_sim.description.kinematics import (
     ForwardKinematics,
     crane_joint_positions,
 )
-from crane_sim.description.urdf import PAD_SIGNS, PADS, crane_description
+from crane_sim.description.urdf import PADS, crane_description
 from crane_sim.model import kernels as kn
 from crane_sim.model.enums import Suspension
+from crane_sim.model.outriggers import EDGES, PAD_SIGNS
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.rotations import quaternion_matrix, to_ros_quaternion
 from crane_sim.timebase import ns_stamp
@@ -118,8 +119,8 @@ LOAD_MOMENT_STATUS = 'load_moment_indicator'
 crane's own status 'crane_dynamics' (which stays the first)."""
 LOAD_MOMENT_WARN = 0.9
 """The indicator warns (WARN) from this utilisation on: 90 % of the rated load."""
-EDGE_NAMES = {1: '1-2', 2: '2-3', 3: '3-4', 4: '4-1'}
-"""The critical_edge column's numbers as their two pads."""
+EDGE_NAMES = dict(enumerate(EDGES, start=1))
+"""The critical_edge column's numbers (1..4) as their two pads ('1-2', ...)."""
 
 _C = kn.COLUMN
 _OUT = kn.OUTPUTS

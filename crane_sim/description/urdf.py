@@ -35,6 +35,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 from crane_sim.errors import CraneSimError
+from crane_sim.model.outriggers import PAD_SIGNS
 from crane_sim.model.params import DynamicsParams
 
 Vec3 = tuple[float, float, float]
@@ -47,10 +48,9 @@ WORLD, BASE, PLATFORM, BOOM, TELESCOPE_LINK, TIP, BARREL, ROD = (
     'world', 'base_link', 'platform', 'boom', 'boom_telescope', 'boom_tip',
     'luff_cylinder_barrel', 'luff_cylinder_rod')
 """Link names, before frame_prefix."""
-PAD_SIGNS = ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0))
-"""The signs of x and y of outrigger pads 1 to 4 (docs/model.md's numbering)."""
 PADS = tuple(f'outrigger_pad_{n}' for n in range(1, 5))
-"""The pads' link names, before frame_prefix, in the order of PAD_SIGNS."""
+"""The pads' link names, before frame_prefix, in the order of the model's pads
+(outriggers.PAD_SIGNS: 1 (+, +), 2 (-, +), 3 (-, -), 4 (+, -))."""
 PAD_RADIUS_M = 0.15
 """Radius of a drawn outrigger pad (a float on the ground), m."""
 PAD_THICKNESS_M = 0.04

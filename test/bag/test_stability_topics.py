@@ -151,7 +151,7 @@ def test_stability_off_publishes_none_of_it_and_changes_nothing_else(runs):  # t
     on, off, _, _ = runs
     by_topic: dict[str, dict[str, list]] = {'on': defaultdict(list), 'off': defaultdict(list)}
     for label, bag in (('on', on), ('off', off)):
-        for _, topic, log_time, msg in _messages(bag):
+        for _, topic, _time, msg in _messages(bag):
             if topic in ('/load/hook', '/rope/wrench', '/joint_states'):
                 by_topic[label][topic].append(str(msg))
             elif topic == '/markers':
