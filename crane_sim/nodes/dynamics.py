@@ -153,6 +153,7 @@ class CraneDynamics(Node):
         self._paused = False
         self._pause_reason = ''
         self._tipped: TippingError | None = None   # the crane tipped: the run ends
+        self._cut_mask = 0   # the actuators the load moment limiter cut since the last report
         self._awaiting = False            # waiting for wait_for_subscribers
         self._failure = ''
         self._pacer = Pacer()
@@ -483,7 +484,9 @@ class CraneDynamics(Node):
         try:
             before = self.sim.rates
             reached = self.sim.step(self._hold)
-            if np.any(reached != self._hold):
+            if self._note_cut():
+                self._warn_cut()
+            elif np.any(reached != self._hold):
                 self._accel_limited(before, reached)
             row = self.sim.outputs()
             if not np.all(np.isfinite(row)):
@@ -491,7 +494,7 @@ class CraneDynamics(Node):
                 raise ModelError(f'output {", ".join(bad[:5])} not finite at t = '
                                  f'{self.sim.t_ns / NS:.6f} s')
         except TippingError as err:
-            self._tip(err)
+            self._tip(err, start, waited)
             return
         except ModelError as err:
             self._fail(str(err))
@@ -536,14 +539,16 @@ class CraneDynamics(Node):
             f'at the limit ({self._commands_limited} steps limited so far; at most one '
             'warning per second)')
 
-    def _tip(self, err: TippingError) -> None:
-        """The crane tipped in this step: publish the tipping step (the simulator stands at
-        it), then the diagnostics that say so, wait until every subscriber has them, and stop
-        the loop (run raises err: one error line, exit code 1)."""
+    def _tip(self, err: TippingError, start: float, waited: float) -> None:
+        """The crane tipped in the step that started at start (perf_counter s): publish the
+        tipping step as every step (the simulator stands at it), then the diagnostics that
+        say so, wait until every subscriber has acknowledged every message, and stop the loop
+        (run raises err: one error line, exit code 1)."""
         self._tipped = err
-        self._state_published = False
+        integrated = time.perf_counter()
         self._publish_clock()
         self._publish_state()
+        self._stats.step_done(start, integrated, waited)
         self._publish_diagnostics()
         for publisher in self.publishers:
             publisher.wait_for_all_acked(timeout=ACKED_TIMEOUT)
@@ -602,8 +607,36 @@ class CraneDynamics(Node):
                                                   tipped),)
 
     def _limited(self) -> str:
-        """What the load moment limiter cut since the last diagnostics, one line."""
-        return 'none'
+        """What the load moment limiter cut since the last diagnostics, one line ('none'),
+        with what it did since the reset (drives.LimiterLog)."""
+        limiter = self.sim.load_moment_limiter
+        mask, self._cut_mask = self._cut_mask, 0
+        if limiter is None or not mask:
+            return 'none'
+        cut = ', '.join(name for i, name in enumerate(ACTUATORS) if mask >> i & 1)
+        return f'{cut} (since the last report; {limiter.log.describe()})'
+
+    def _note_cut(self) -> int:
+        """Keep which actuators the load moment limiter cut in the step just taken; their
+        bit mask (0: none)."""
+        limiter = self.sim.load_moment_limiter
+        cut = 0 if limiter is None else limiter.cut
+        self._cut_mask |= cut
+        return cut
+
+    def _warn_cut(self) -> None:
+        """WARN that the load moment limiter cut a command, at most once a second."""
+        now = time.monotonic()
+        if now - self._last_limit_warning < 1.0:
+            return
+        self._last_limit_warning = now
+        limiter = self.sim.load_moment_limiter
+        assert limiter is not None
+        cut = ', '.join(name for i, name in enumerate(ACTUATORS) if limiter.cut >> i & 1)
+        self.get_logger().warning(
+            f'load moment limiter at t = {self.sim.t_ns / NS:.3f} s: {cut} stopped (the '
+            'command would raise the utilisation; stability.limiter); at most one warning per '
+            'second')
 
     def _status(self, values: dict[str, float | str]) -> tuple[int, str]:
         """Level and message of the diagnostics: what the crane is doing, from values."""

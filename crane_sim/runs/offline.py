@@ -28,6 +28,8 @@ from crane_sim.contract import (
     ContractMessages,
     Fields,
 )
+from crane_sim.model.outputs import COLUMN
+from crane_sim.model.outriggers import tipping_error
 from crane_sim.model.params import DynamicsParams, NodeOptions
 from crane_sim.model.system import Trajectory
 
@@ -104,7 +106,9 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     follow diagnostics_rate_hz; /tf is written when publish_tf is set; robot_description once,
     at the start. Log times are the simulation times. A failed run (status not 0) ends at its
     last good step, whose diagnostics say ERROR, and custom_data[FAILURE_KEY] holds the
-    failure's time and reason.
+    failure's time and reason. A run that ends at its tipping step (stability.outputs: the
+    last row outside the pads' rectangle) keeps that step; its last diagnostics say ERROR,
+    state tipped, with the tipping line, and custom_data[FAILURE_KEY] holds it.
 
     Args:
         path: the bag folder to create (refused if it exists).
@@ -126,6 +130,10 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     rows = len(trajectory.t_ns) - (1 if trajectory.status != 0 else 0)
     if trajectory.status != 0:
         failure = {'time_s': float(trajectory.t_ns[-1]) / 1e9, 'reason': trajectory.message}
+        custom_data = {**(custom_data or {}), FAILURE_KEY: yaml.safe_dump(failure)}
+    tipped = _tipped(params, trajectory, rows)
+    if tipped and FAILURE_KEY not in (custom_data or {}):
+        failure = {'time_s': float(trajectory.t_ns[rows - 1]) / 1e9, 'reason': tipped}
         custom_data = {**(custom_data or {}), FAILURE_KEY: yaml.safe_dump(failure)}
     with BagWriter(path, compression=compression, custom_data=custom_data) as bag:
         qos = [default_qos_profile()]
@@ -151,15 +159,35 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
                 bag.write(ids[name], t_ns, serialize(types[name], fields))
             if tf_id is not None:
                 bag.write(tf_id, t_ns, serialize(TF.msgtype, contract.transforms(t_ns, row)))
-            failed = k == last and trajectory.status != 0
+            failed = k == last and (trajectory.status != 0 or bool(tipped))
             if t_ns >= next_diag or failed:
                 level = DIAGNOSTIC_ERROR if failed else DIAGNOSTIC_OK
-                message = trajectory.message if failed else 'offline run'
-                values = {'sim_time_s': t_ns / 1e9,
-                          'energy_j': float(trajectory['energy'][k]),
-                          'rope_tension_n': float(trajectory['tension'][k])}
-                more = (contract.load_moment_status(row),) if params.stability.outputs else ()
+                message = (tipped or trajectory.message) if failed else 'offline run'
+                values: dict[str, float | str] = {
+                    'sim_time_s': t_ns / 1e9, 'energy_j': float(trajectory['energy'][k]),
+                    'rope_tension_n': float(trajectory['tension'][k])}
+                if failed and tipped:   # as crane_dynamics says it
+                    values |= {'state': TIPPED, 'error': tipped}
+                more = (contract.load_moment_status(
+                    row, tipped=tipped if failed else ''),) if params.stability.outputs else ()
                 bag.write(diag_id, t_ns, serialize(DIAGNOSTICS.msgtype, contract.diagnostics(
                     t_ns, level, message, values, more)))
                 next_diag += diag_period_ns
     return Path(path)
+
+
+TIPPED = 'tipped'
+"""The diagnostics' state of a tipping step (crane_dynamics' and crane_sim.launcher's)."""
+
+
+def _tipped(params: DynamicsParams, trajectory: Trajectory, rows: int) -> str:
+    """The tipping line (TippingError's message) of a run that ends at its tipping step (its
+    last kept row outside the pads' rectangle), else ''."""
+    if not params.stability.outputs or rows < 1:
+        return ''
+    row = trajectory.table[rows - 1]
+    margin = float(row[COLUMN['tipping_margin']])
+    if not margin < 0.0:
+        return ''
+    return str(tipping_error(float(trajectory.t_ns[rows - 1]) / 1e9, margin,
+                             float(row[COLUMN['critical_edge']])))
