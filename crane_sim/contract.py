@@ -99,8 +99,8 @@ MODEL_TOPICS = SLING_TOPICS + (HOOK_BLOCK, DRAG) + STABILITY_TOPICS
 DRAG_ARROW_M_PER_N = 0.05
 """Length of the drag marker's arrow per newton of drag, m/N."""
 PAD_ARROW_M_PER_N = 3e-4
-"""Length of a pad force's marker arrow per newton, m/N (0.3 m per kN: the paper's crane
-stands on about 1.5 kN a pad)."""
+"""Length of a pad force's marker line per newton, m/N (0.3 m per kN: the paper's crane
+stands on about 1.5 to 3 kN a pad)."""
 COP_MARKER_M = 0.12
 """Diameter of the centre of pressure's marker, m."""
 CLOCK = Topic('clock', 'rosgraph_msgs/msg/Clock')
@@ -165,6 +165,13 @@ def _wrench(header: Fields, force: Vec, torque: Vec = _NO_TORQUE) -> Fields:
 def _rotation(row: Vec) -> Vec:
     return quaternion_matrix(row[_OUT.slice('quat')])
 
+
+_PAD_TOPIC_NAMES = tuple(t.name for t in OUTRIGGER_TOPICS)
+_PAD_FORCES = _OUT.slice('pad_force')
+_COP = _OUT.slice('cop')
+_LOAD_MOMENT_AT = np.array([_C[c] for c in LOAD_MOMENT_COLUMNS])
+_ZERO_VECTOR: Fields = {'x': 0.0, 'y': 0.0, 'z': 0.0}
+"""A zero Vector3's fields, shared by the pads' wrenches (read, never written)."""
 
 _NO_CORNERS = np.empty((0, 3))
 """The sling corners of a load without slings."""
@@ -259,17 +266,17 @@ class ContractMessages:
                             messages: dict[str, Fields]) -> None:
         """STABILITY_TOPICS' messages of one output row into messages."""
         stamp_fields = header['stamp']
-        for topic, frame, force in zip(OUTRIGGER_TOPICS, self.pad_frames,
-                                       row[_OUT.slice('pad_force')]):
-            messages[topic.name] = _wrench({'stamp': stamp_fields, 'frame_id': frame},
-                                           np.array([0.0, 0.0, float(force)]))
-        cop = row[_OUT.slice('cop')]
+        for name, frame, force in zip(_PAD_TOPIC_NAMES, self.pad_frames,
+                                      row[_PAD_FORCES].tolist()):
+            messages[name] = {'header': {'stamp': stamp_fields, 'frame_id': frame},
+                              'wrench': {'force': {'x': 0.0, 'y': 0.0, 'z': force},
+                                         'torque': _ZERO_VECTOR}}
+        cop_x, cop_y = row[_COP].tolist()
         messages[CENTER_OF_PRESSURE.name] = {'header': header, 'point': {
-            'x': float(cop[0]), 'y': float(cop[1]), 'z': 0.0}}
+            'x': cop_x, 'y': cop_y, 'z': 0.0}}
         messages[LOAD_MOMENT.name] = {
             'header': header, 'name': list(LOAD_MOMENT_NAMES),
-            'position': [float(row[_C[c]]) for c in LOAD_MOMENT_COLUMNS],
-            'velocity': [], 'effort': []}
+            'position': row[_LOAD_MOMENT_AT].tolist(), 'velocity': [], 'effort': []}
 
     def _corner_points(self, row: Vec, rot: Vec) -> Vec:
         """The four top corners (4, 3) in the world frame, m (rot: the load's attitude)."""
@@ -343,28 +350,26 @@ class ContractMessages:
         return markers
 
     def _stability_markers(self, header: Fields, row: Vec, marker: Any) -> list[Fields]:
-        """ns 'outriggers': an arrow up from each pad, PAD_ARROW_M_PER_N long per newton of
-        its support force (what a Wrench display draws, for viewers without one), and the
-        centre of pressure, a sphere on the ground (red once the crane tips)."""
-        out = []
+        """ns 'outriggers': id 7 a line up from each pad, PAD_ARROW_M_PER_N long per newton
+        of its support force (one line list: what RViz's Wrench displays draw, for viewers
+        without them), id 8 the centre of pressure, a sphere on the ground (red once the
+        crane tips)."""
         stab = self._params.stability
-        for i, ((sx, sy), force) in enumerate(zip(PAD_SIGNS, row[_OUT.slice('pad_force')])):
+        ends = []
+        for (sx, sy), force in zip(PAD_SIGNS, row[_OUT.slice('pad_force')]):
             x, y = sx * stab.pad_x_m, sy * stab.pad_y_m
-            arrow = marker(7 + i, 0, [{'x': x, 'y': y, 'z': 0.0}, {
-                'x': x, 'y': y, 'z': PAD_ARROW_M_PER_N * float(force)}], 0.04,
-                (0.1, 0.7, 0.2, 1.0))
-            arrow['ns'] = 'outriggers'
-            arrow['scale'] = {'x': 0.04, 'y': 0.08, 'z': 0.1}
-            out.append(arrow)
+            ends += [{'x': x, 'y': y, 'z': 0.0},
+                     {'x': x, 'y': y, 'z': PAD_ARROW_M_PER_N * float(force)}]
+        lines = marker(7, 5, ends, 0.05, (0.1, 0.7, 0.2, 1.0))
+        lines['ns'] = 'outriggers'
         cop = row[_OUT.slice('cop')]
         inside = float(row[_C['tipping_margin']]) >= 0.0
-        sphere = marker(11, 2, [], COP_MARKER_M,
+        sphere = marker(8, 2, [], COP_MARKER_M,
                         (0.1, 0.7, 0.2, 1.0) if inside else (0.9, 0.1, 0.1, 1.0))
         sphere['ns'] = 'outriggers'
         sphere['pose'] = {'position': {'x': float(cop[0]), 'y': float(cop[1]), 'z': 0.0},
                           'orientation': {'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}}
-        out.append(sphere)
-        return out
+        return [lines, sphere]
 
     def clock(self, t_ns: int) -> Fields:
         """rosgraph_msgs/Clock."""

@@ -6,8 +6,9 @@ changes only in its numbers (stamps, positions, forces); its strings and sequenc
 so the byte layout of its CDR serialization, stay. A Template serializes a topic's first
 message once (its own CDR writer, which notes where each number of the contract's field
 mapping lies in the bytes), and from then on writes each new mapping's numbers into a copy of
-them, which rclpy publishes as serialized data as it is. rclpy reads back from them the
-message it would have serialized itself (checked when a template is made, and tested message
+them (one precompiled struct per run of numbers of one type lying back to back), which rclpy
+publishes as serialized data as it is. rclpy reads back from them the message it would have
+serialized itself (checked when a template is made, and tested message
 by message over whole runs); the padding between fields is zero, where rclpy's own bytes
 leave it uninitialised. A mapping of another shape (a string, a key or a sequence length
 changed) makes the template learn that shape afresh.
@@ -117,26 +118,28 @@ class Template:
         numbers: list[Path] = []
         shape: list[str] = []
         _leaves(fields, (), numbers, shape)
-        by_type: dict[str, list[Path]] = {}
-        for path in numbers:
-            by_type.setdefault(writer.slots[path][1], []).append(path)
-        groups = list(by_type.items())
+        # Runs of numbers of one type lying back to back in the bytes: each is written by
+        # one precompiled struct (a WrenchStamped's six doubles by one pack_into).
+        ordered = sorted(numbers, key=lambda path: writer.slots[path][0])
+        runs: list[tuple[str, list[Path]]] = []
+        for path in ordered:
+            offset, typename = writer.slots[path]
+            size = struct.calcsize(_CODES[typename])
+            if runs and runs[-1][0] == typename and writer.slots[runs[-1][1][-1]][0] + size \
+                    == offset:
+                runs[-1][1].append(path)
+            else:
+                runs.append((typename, [path]))
         source = ('def numbers(m):\n    return ('
                   + ''.join('(' + ''.join(_expression(p) + ', ' for p in paths) + '), '
-                            for _, paths in groups)
+                            for _, paths in runs)
                   + '), (' + ''.join(s + ', ' for s in shape) + ')\n')
         scope: dict[str, Any] = {}
         exec(compile(source, f'<cdr template {self.msg_type.__name__}>', 'exec'), scope)
         self._numbers: Callable[[Mapping[str, Any]], tuple[tuple, tuple]] = scope['numbers']
         self._buffer = writer.data
-        self._views = []
-        for typename, paths in groups:
-            dtype = np.dtype('<' + _CODES[typename].replace('?', 'b1'))
-            base = len(ENCAPSULATION)
-            view = np.frombuffer(self._buffer, dtype, offset=base,
-                                 count=(len(self._buffer) - base) // dtype.itemsize)
-            index = np.array([(writer.slots[p][0] - base) // dtype.itemsize for p in paths])
-            self._views.append((view, index))
+        self._runs = [(struct.Struct(f'<{len(paths)}{_CODES[typename]}'),
+                       writer.slots[paths[0]][0]) for typename, paths in runs]
         self._shape = self._numbers(fields)[1]
 
     def serialize(self, fields: Mapping[str, Any]) -> bytes:
@@ -148,6 +151,7 @@ class Template:
         if shape != self._shape:
             self._learn(fields)
             groups = self._numbers(fields)[0]
-        for (view, index), values in zip(self._views, groups):
-            view[index] = values
-        return bytes(self._buffer)
+        buffer = self._buffer
+        for (packer, offset), values in zip(self._runs, groups):
+            packer.pack_into(buffer, offset, *values)
+        return bytes(buffer)

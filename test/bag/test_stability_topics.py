@@ -147,7 +147,7 @@ def test_the_load_moment_indicator_is_in_the_diagnostics(runs):  # type: ignore
 
 def test_stability_off_publishes_none_of_it_and_changes_nothing_else(runs):  # type: ignore
     """stability.outputs false: no crane/* topic; every other state topic carries the same
-    values as with it on (the markers lose the outriggers' five)."""
+    values as with it on (the markers lose the outriggers' two)."""
     on, off, _, _ = runs
     by_topic: dict[str, dict[str, list]] = {'on': defaultdict(list), 'off': defaultdict(list)}
     for label, bag in (('on', on), ('off', off)):
@@ -163,7 +163,7 @@ def test_stability_off_publishes_none_of_it_and_changes_nothing_else(runs):  # t
         '/' + t.name for t in contract.STABILITY_TOPICS}
     for topic in ('/load/hook', '/rope/wrench', '/joint_states'):
         assert by_topic['on'][topic] == by_topic['off'][topic], topic
-    assert {n for n in by_topic['on']['/markers']} == {n + 5 for n in by_topic['off']['/markers']}
+    assert {n for n in by_topic['on']['/markers']} == {n + 2 for n in by_topic['off']['/markers']}
 
 
 def test_bag_export_rebuilds_the_stability_columns(runs, tmp_path):  # type: ignore

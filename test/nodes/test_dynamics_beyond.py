@@ -43,7 +43,7 @@ def test_four_slings_and_live_wind(ros_env, tmp_path, observer):
         lift = sum(observer.last(t.name).wrench.force.z for t in contract.SLING_TOPICS)
         assert 0.8 * 50 * 9.81 < lift < 1.2 * 50 * 9.81
         assert abs(observer.last(contract.DRAG.name).wrench.force.x) < 1.0
-        assert len(observer.last('markers').markers) == 7 + 5   # + the outriggers'
+        assert len(observer.last('markers').markers) == 7 + 2   # + the outriggers'
 
         def drag_x() -> float:
             return observer.last(contract.DRAG.name).wrench.force.x

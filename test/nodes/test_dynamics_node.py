@@ -100,7 +100,7 @@ def test_every_contract_topic_with_types_rates_and_stamps(ros_env, tmp_path, obs
     assert list(joints.name) == list(contract.JOINT_NAMES)
     assert len(joints.position) == len(joints.velocity) == len(contract.JOINT_NAMES)
     assert observer.last('load/odom').child_frame_id == 'load'
-    assert len(observer.last('markers').markers) == 4 + 5   # + the outriggers' arrows and p
+    assert len(observer.last('markers').markers) == 4 + 2   # + the outriggers' lines and p
     values = diag_values(observer.last('diagnostics'))
     for key in ('achieved_rate_hz', 'real_time_factor', 'step_cost_ms_mean', 'energy_j',
                 'limits_reached', 'state'):
