@@ -115,7 +115,7 @@ def test_foxglove_layout_names_contract_topics_and_fields() -> None:
 def test_foxglove_layout_plots_the_pad_forces_and_the_margin() -> None:
     """The pads' plot holds R_1..R_4 (force z of each pad's wrench), the margin plot the
     elements of crane/load_moment that its names say are d and u; the 3D panel shows the
-    markers' outriggers namespace (the pads' arrows: Foxglove's 3D panel draws no
+    markers' outriggers namespace (the pads' force lines: Foxglove's 3D panel draws no
     WrenchStamped)."""
     panels = json.loads(FOXGLOVE.read_text())['configById']
     pads = [p['value'] for p in panels['Plot!pads']['paths']]

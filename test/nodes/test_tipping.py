@@ -97,8 +97,8 @@ def test_crane_sim_run_tips_where_simulate_does(ros_env, tmp_path, offline, comp
     _check_tipped_bag(out / 'bag', float(match.group(1)))
     assert (out / 'figures' / 'run_stability.png').is_file()
     log = (out / 'logs' / ('composed.log' if composed else 'crane_dynamics.log')).read_text()
-    assert _error_lines(log) == [f'{"composed" if composed else "error"}: {match.group(0)}'], \
-        log
+    said = [line for line in log.splitlines() if 'error' in line.lower() or TIPPING.search(line)]
+    assert said == [f'{"composed" if composed else "error"}: {match.group(0)}'], log
 
 
 def test_crane_dynamics_exits_1_with_one_error_line(ros_env, tmp_path, offline):  # type: ignore
