@@ -325,3 +325,56 @@ def test_cli_windows_rest_and_parameter_overrides(rest_cycle, tmp_path: Path,
     capsys.readouterr()
     assert main(['metrics', str(bag), '--window', '12-20']) == 2
     assert "--window '12-20': allowed: START:END" in capsys.readouterr().err
+
+
+def test_stability_metrics_are_the_extremes_of_margin_and_utilisation(rest_cycle,
+                                                                       tmp_path) -> None:  # type: ignore
+    """With the stability outputs (the default), the whole run's and each window's least
+    margin and greatest utilisation are the extremes of the run's columns over the same
+    samples, with their times and edges, from the bag (crane/load_moment) as from the
+    Trajectory; the CLI prints them and the JSON holds them; a bag without crane/load_moment
+    gets none."""
+    scenario, run, _, bag = rest_cycle
+    signals = metrics.signals_from_bag(bag)
+    report = metrics.sway_metrics(signals)
+    whole = report.stability
+    assert whole is not None
+    k = int(np.argmin(run['tipping_margin']))
+    assert (whole.least_margin_m, whole.least_margin_s) == (run['tipping_margin'][k], run.t[k])
+    assert whole.least_margin_edge == {1: '1-2', 2: '2-3', 3: '3-4', 4: '4-1'}[
+        int(run['critical_edge'][k])]
+    j = int(np.argmax(run['utilisation']))
+    assert (whole.greatest_utilisation, whole.greatest_utilisation_s) == (
+        run['utilisation'][j], run.t[j])
+    for window in report.windows:
+        inside = (run.t >= window.start_s - 1e-9) & (run.t <= window.end_s + 1e-9)
+        assert window.least_margin_m == run['tipping_margin'][inside].min(), window.label
+        assert window.greatest_utilisation == run['utilisation'][inside].max(), window.label
+    # The paper's crane with box 1: far from tipping, a small share of the rated load.
+    assert 0.3 < whole.least_margin_m < 0.9 and 0.0 < whole.greatest_utilisation < 0.5
+    direct = metrics.sway_metrics(metrics.signals_from_trajectory(run, scenario.dynamics))
+    assert direct.to_dict()['stability'] == report.to_dict()['stability']
+    out = subprocess.run([sys.executable, '-m', 'crane_sim.cli', 'metrics', str(bag), '--json',
+                          str(tmp_path / 'm.json')], cwd=REPO, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    row = next(line for line in out.stdout.splitlines() if line.startswith('whole run'))
+    assert f'{whole.least_margin_m:.4f}' in row and f'{whole.greatest_utilisation:.4f}' in row
+    (data,) = json.loads((tmp_path / 'm.json').read_text(), parse_constant=pytest.fail)
+    assert data['stability']['least_margin_m'] == whole.least_margin_m
+    bare = _copy_without(bag, tmp_path / 'bare', {'/crane/load_moment'}, True)
+    assert metrics.sway_metrics(metrics.signals_from_bag(bare)).stability is None
+
+
+def test_plot_draws_the_pad_forces_and_the_margin(rest_cycle, tmp_path, capsys) -> None:  # type: ignore
+    """crane-sim plot of a bag with the stability outputs writes run_stability.png (the four
+    pad forces, the margin, the utilisation over time) and names it; of one without, not."""
+    _, _, _, bag = rest_cycle
+    assert main(['plot', str(bag), '--output', str(tmp_path / 'with')]) == 0
+    figure = tmp_path / 'with' / 'run_stability.png'
+    assert f'figure: {figure}' in capsys.readouterr().out
+    import matplotlib.image
+    height, width, _ = matplotlib.image.imread(figure).shape
+    assert (width, height) == (990, 814)   # 9 x 7.4 in at 110 dpi
+    off = tmp_path / 'off'
+    assert main(['plot', str(bag), '--output', str(off), '-p', 'stability.outputs:=false']) == 0
+    assert (off / 'run_sway.png').is_file() and not (off / 'run_stability.png').exists()
