@@ -354,8 +354,10 @@ def paced(seconds: float, n_hogs: int, executor: str, ahead: int = 1) -> None:
     print(f'   CPU per wall second         crane {(cpu1 - cpu0) / (t1 - t0):.3f} s')
 
 
-def hot_path(n: int = 3000, stability: bool | None = None, quiet: bool = False) -> float:
-    """Part 3: where one step's time goes; returns the node's way's total, s per step.
+def hot_path(n: int = 3000, stability: bool | None = None,
+             quiet: bool = False) -> tuple[float, float]:
+    """Part 3: where one step's time goes; returns the node's way's total per step, wall and
+    process time (s).
 
     stability: stability.outputs over the params file's (None: as the file says).
     """
@@ -393,7 +395,9 @@ def hot_path(n: int = 3000, stability: bool | None = None, quiet: bool = False) 
     cost = dict.fromkeys(('integrate + outputs', 'contract mappings', 'serialize (templates)',
                           'publish bytes', 'fill messages (rclpy)', 'publish messages (rclpy)'),
                          0.0)
+    cpu = 0.0   # process time of the node's way (integration to publishing), s
     for _ in range(n):
+        cpu_start = time.process_time()
         a = time.perf_counter()
         sim.step(rates)
         row = sim.outputs()
@@ -412,6 +416,7 @@ def hot_path(n: int = 3000, stability: bool | None = None, quiet: bool = False) 
         for name, raw in data.items():
             pubs[name].publish(raw)
         e = time.perf_counter()
+        cpu += time.process_time() - cpu_start
         for name, value in fields.items():
             conversions.fill(msgs[name], value)
         f = time.perf_counter()
@@ -425,7 +430,7 @@ def hot_path(n: int = 3000, stability: bool | None = None, quiet: bool = False) 
     if quiet:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        return total / n
+        return total / n, cpu / n
     print(f'3. one step in one process ({len(msgs)} messages, no subscriber), mean of {n}')
     for key in node_way:
         print(f'   {key:24s} {cost[key] / n * 1e3:7.3f} ms  ({cost[key] / total * 100:4.1f} %)')
@@ -438,7 +443,7 @@ def hot_path(n: int = 3000, stability: bool | None = None, quiet: bool = False) 
           f'{rclpy_way / n * 1e3:.3f} ms, {rclpy_way / templates_way:.1f} x the templates')
     node.destroy_node()
     rclpy.try_shutdown(context=context)
-    return total / n
+    return total / n, cpu / n
 
 
 def stability_cost(rounds: int, n: int = 3000) -> None:
@@ -448,17 +453,19 @@ def stability_cost(rounds: int, n: int = 3000) -> None:
     more with them on)."""
     print(f'3b. one step in one process, stability.outputs off and on, {rounds} rounds of '
           f'{n} steps, interleaved')
-    figures: dict[bool, list[float]] = {False: [], True: []}
+    figures: dict[bool, list[tuple[float, float]]] = {False: [], True: []}
     for k in range(rounds):
         for on in ((False, True) if k % 2 == 0 else (True, False)):
             with own_domain():
-                cost = hot_path(n, stability=on, quiet=True)
-            figures[on].append(cost)
-            print(f'   round {k + 1}: stability {"on " if on else "off"} {cost * 1e3:7.4f} ms a '
-                  f'step (load {_load():.2f})')
-    off, on = (float(np.median(figures[v])) for v in (False, True))
-    print(f'   median: off {off * 1e3:.4f} ms, on {on * 1e3:.4f} ms a step: '
-          f'{(on / off - 1) * 100:+.1f} %')
+                wall, cpu = hot_path(n, stability=on, quiet=True)
+            figures[on].append((wall, cpu))
+            print(f'   round {k + 1}: stability {"on " if on else "off"} {wall * 1e3:7.4f} ms '
+                  f'wall, {cpu * 1e3:7.4f} ms CPU a step (load {_load():.2f})')
+    for what, i in (('wall', 0), ('CPU', 1)):
+        for how, pick in (('median', np.median), ('least', np.min)):
+            off, on = (float(pick([f[i] for f in figures[v]])) for v in (False, True))
+            print(f'   {how} {what}: off {off * 1e3:.4f} ms, on {on * 1e3:.4f} ms a step: '
+                  f'{(on / off - 1) * 100:+.1f} %')
 
 
 def commanders(rounds: int) -> None:
