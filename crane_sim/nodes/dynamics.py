@@ -92,9 +92,10 @@ SUBSCRIBERS_SETTLE_S = 1.0
 not changed for this long (wall s): a recorder discovers and subscribes the topics one
 discovery period (0.1 s) after another, joint_states possibly first."""
 
-ACKED_TIMEOUT = Duration(seconds=5.0)
-"""After tipping, how long (wall) the crane waits for its subscribers to acknowledge every
-message of the run before it exits (rclpy's wait_for_all_acked, each publisher)."""
+ACKED_TIMEOUT_S = 5.0
+"""After tipping, how long (wall s, in all) the crane waits for its subscribers to acknowledge
+every message of the run before it exits (rclpy's wait_for_all_acked, publisher by
+publisher)."""
 TIPPED = 'tipped'
 """diagnostics' state once the crane has tipped (crane_sim.launcher.TIPPED)."""
 
@@ -550,8 +551,15 @@ class CraneDynamics(Node):
         self._publish_state()
         self._stats.step_done(start, integrated, waited)
         self._publish_diagnostics()
+        deadline = time.monotonic() + ACKED_TIMEOUT_S
         for publisher in self.publishers:
-            publisher.wait_for_all_acked(timeout=ACKED_TIMEOUT)
+            left = deadline - time.monotonic()
+            if left <= 0.0 or not publisher.wait_for_all_acked(
+                    timeout=Duration(nanoseconds=int(left * NS))):
+                self.get_logger().warning(
+                    f'not every subscriber acknowledged {publisher.topic_name} within '
+                    f'{ACKED_TIMEOUT_S:g} s of the tipping: it may miss the last messages')
+                break
 
     def _fail(self, why: str) -> None:
         self._failure = why
