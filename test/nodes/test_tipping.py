@@ -125,3 +125,47 @@ def test_simulate_keeps_every_row_up_to_the_tipping_step(offline):  # type: igno
     _check_tipped_bag(out / 'bag', float(match.group(1)))
     assert np.isclose(float(match.group(1)), 27.59, atol=0.011), match.group(0)
     assert (match.group(2), match.group(3), match.group(4)) == ('1-2', '1', '2')
+
+
+def test_the_limiter_through_ros_stands_and_says_what_it_cut(ros_env, tmp_path):  # type: ignore
+    """The heavy lift with the load moment limiter on, through crane-sim run: exit 0, the
+    crane stands (every margin in the bag positive), the bag's diagnostics carry the load
+    moment indicator at ERROR while the limiter cuts the slew, saying so; and the run is
+    crane-sim simulate's with the limiter (the same commands through the same limiter, lockstep
+    RK4 = the offline stepped run): the final slew agrees to 1e-9 rad."""
+    limited = tmp_path / 'limiter.yaml'
+    limited.write_text('/**/crane_dynamics:\n  ros__parameters:\n    stability:\n'
+                       '      limiter: true\n')
+    out = tmp_path / 'run'
+    done = _cli(ros_env, 'run', str(HEAVY), str(limited), '--output', str(out))
+    assert done.returncode == 0, done.stderr
+    assert not _error_lines(done.stderr), done.stderr
+    offline = tmp_path / 'offline'
+    simulated = _cli(ros_env, 'simulate', str(HEAVY), str(limited), '--output', str(offline))
+    assert simulated.returncode == 0, simulated.stderr
+    levels, cuts, margins, slews = [], [], [], {}
+    for bag, label in ((out / 'bag', 'ros'), (offline / 'bag', 'offline')):
+        with BagReader(bag) as reader:
+            for msg in reader.messages(topics=['/diagnostics', '/crane/load_moment',
+                                               '/joint_states']):
+                decoded = reader.deserialize(msg.cdr, msg.msgtype)
+                if msg.topic == '/joint_states':
+                    slews[label] = decoded.position[0]
+                elif label == 'offline':
+                    continue
+                elif msg.topic == '/crane/load_moment':
+                    margins.append(decoded.position[1])
+                else:
+                    indicator = decoded.status[1]
+                    levels.append(indicator.level)
+                    values = {kv.key: kv.value for kv in indicator.values}
+                    if values['limiter_cut'] != 'none':
+                        cuts.append((indicator.message, values['limiter_cut']))
+    assert min(margins) > 0.0
+    assert cuts and all('slew' in cut for _, cut in cuts), cuts
+    assert all(message.startswith('limiter cut slew') for message, _ in cuts), cuts
+    error = contract.DIAGNOSTIC_ERROR
+    assert sum(level in (error, bytes([error])) for level in levels) == len(cuts)
+    # Stopped near 60.9 deg (docs/model.md), as offline.
+    assert abs(np.degrees(slews['ros']) - 60.9) < 0.5, slews
+    assert abs(slews['ros'] - slews['offline']) < 1e-9, slews

@@ -18,7 +18,7 @@ def test_the_figures_written_are_the_documented_ones(tmp_path: Path) -> None:
                                   'run', 'run')
     names = [path.name for path in written]
     assert names == ['run_trajectory.png', 'run_bryant_angles.png', 'run_sway.png',
-                     'run_tension.png']
+                     'run_tension.png', 'run_stability.png']   # the stability outputs: on
     assert all(path.stat().st_size > 10_000 for path in written)
     doc = (REPO / 'docs' / 'metrics.md').read_text()
     for name in names + ['run_slings.png', 'run_drag.png']:
