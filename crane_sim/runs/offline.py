@@ -172,8 +172,9 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
                     'rope_tension_n': float(trajectory['tension'][k])}
                 if failed and tipped is not None:   # as crane_dynamics says it
                     values |= {'state': TIPPED, 'error': tipped}
-                more = (contract.load_moment_status(
-                    row, tipped=(tipped or '') if failed else ''),) if params.stability.outputs else ()
+                said = (tipped or '') if failed else ''
+                more = ((contract.load_moment_status(row, tipped=said),)
+                        if params.stability.outputs else ())
                 bag.write(diag_id, t_ns, serialize(DIAGNOSTICS.msgtype, contract.diagnostics(
                     t_ns, level, message, values, more)))
                 next_diag += diag_period_ns
