@@ -144,6 +144,12 @@ class RunResult:
     """The crane's tipping line (TippingError's message) when the run ended by tipping."""
 
 
+CRANE_BUILD_S = 180.0
+"""How long (wall s) the launcher waits for the crane's first answer to ~/pause: the crane
+serves its services once it has built its model, which, the first time after the core
+changed, includes numba's compile of it (measured: more than 30 s on the loaded 2-core
+machine)."""
+
 PROGRESS_PERIOD_S = 10.0
 """crane-sim run reports its progress every this much simulated time, s."""
 
@@ -343,7 +349,7 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
 
     def call_pause(client: Any, hold: bool) -> None:
         future = client.call_async(SetBool.Request(data=hold))
-        spin_until(future.done, 'the crane to answer ~/pause', 30.0)
+        spin_until(future.done, 'the crane to answer ~/pause', CRANE_BUILD_S)
         if not future.result().success:
             raise LaunchError(f'~/pause({hold}) refused: {future.result().message}')
 
