@@ -86,6 +86,9 @@ class TippedRunError(LaunchError):
 
 TIPPED = 'tipped'
 """The state crane_dynamics' diagnostics report once the crane has tipped (its last)."""
+TIPPED_EXIT_S = 20.0
+"""How long (wall s) a crane that tipped is given to exit by itself (it waits up to 5 s for
+its subscribers' acknowledgements first) before it is stopped."""
 
 
 @dataclass
@@ -450,6 +453,14 @@ def _run(scenario: Any, params_files: list[Path], output: Path, *,
             result.tipped = result.final_values.get('error', 'the crane tipped')
             say(f'the crane tipped: {result.steps} steps, {result.sim_time_s:g} s simulated in '
                 f'{result.wall_s:.1f} s wall; closing the bag')
+            # It exits by itself once its subscribers (the recorder's too) have acknowledged
+            # the tipping step, saying so in one line: let it, rather than stop it.
+            for child in children:
+                if child.name in ('crane_dynamics', 'composed'):
+                    try:
+                        child.proc.wait(TIPPED_EXIT_S)
+                    except subprocess.TimeoutExpired:
+                        say(f'{child.name} still running {TIPPED_EXIT_S:g} s after tipping')
         else:
             say(f'cycle done: {result.steps} steps, {result.sim_time_s:g} s simulated in '
                 f'{result.wall_s:.1f} s wall')

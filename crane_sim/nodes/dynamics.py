@@ -34,6 +34,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -552,14 +553,17 @@ class CraneDynamics(Node):
         self._stats.step_done(start, integrated, waited)
         self._publish_diagnostics()
         deadline = time.monotonic() + ACKED_TIMEOUT_S
-        for publisher in self.publishers:
-            left = deadline - time.monotonic()
-            if left <= 0.0 or not publisher.wait_for_all_acked(
-                    timeout=Duration(nanoseconds=int(left * NS))):
-                self.get_logger().warning(
-                    f'not every subscriber acknowledged {publisher.topic_name} within '
-                    f'{ACKED_TIMEOUT_S:g} s of the tipping: it may miss the last messages')
-                break
+        try:
+            for publisher in self.publishers:
+                left = deadline - time.monotonic()
+                if left <= 0.0 or not publisher.wait_for_all_acked(
+                        timeout=Duration(nanoseconds=int(left * NS))):
+                    self.get_logger().warning(
+                        f'not every subscriber acknowledged {publisher.topic_name} within '
+                        f'{ACKED_TIMEOUT_S:g} s of the tipping: it may miss the last messages')
+                    break
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass   # stopped while waiting: the run still ends with the tipping line
 
     def _fail(self, why: str) -> None:
         self._failure = why
