@@ -19,9 +19,10 @@ from crane_sim.description.kinematics import (
     ForwardKinematics,
     crane_joint_positions,
 )
-from crane_sim.description.urdf import crane_description
+from crane_sim.description.urdf import PADS, crane_description
 from crane_sim.model import kernels as kn
 from crane_sim.model.enums import Suspension
+from crane_sim.model.outriggers import EDGES, PAD_SIGNS
 from crane_sim.model.params import DynamicsParams
 from crane_sim.model.rotations import quaternion_matrix, to_ros_quaternion
 from crane_sim.timebase import ns_stamp
@@ -70,10 +71,38 @@ HOOK_BLOCK = Topic('load/hook_block', 'nav_msgs/msg/Odometry')
 also on load/hook)."""
 DRAG = Topic('load/drag', 'geometry_msgs/msg/WrenchStamped')
 """wind.drag: the air drag on the load at its centre of mass (world, N)."""
-MODEL_TOPICS = SLING_TOPICS + (HOOK_BLOCK, DRAG)
+OUTRIGGER_TOPICS = tuple(Topic(f'crane/outrigger_{i}/wrench', 'geometry_msgs/msg/WrenchStamped')
+                         for i in range(1, 5))
+"""stability.outputs: the ground's force on outrigger pad i (N), in the pad's frame
+outrigger_pad_i (a URDF link, axes parallel to world's): force z = R_i, the pad's support
+force; x, y and the torque zero (the friction the pads hold is one total, the output columns
+pad_friction_x, _y, not shared among the pads). Pads 1 (+, +), 2 (-, +),
+3 (-, -), 4 (+, -) in world x, y."""
+CENTER_OF_PRESSURE = Topic('crane/center_of_pressure', 'geometry_msgs/msg/PointStamped')
+"""stability.outputs: where the pads' resultant acts on the ground (world, m; z = 0)."""
+LOAD_MOMENT = Topic('crane/load_moment', 'sensor_msgs/msg/JointState')
+"""stability.outputs: the load moment indicator, as a JointState whose names are
+LOAD_MOMENT_NAMES and whose positions their values (velocity and effort empty): one stamped
+message that Foxglove and PlotJuggler plot field by field (docs/interface.md)."""
+LOAD_MOMENT_NAMES = ('utilisation', 'tipping_margin_m', 'tipping_load_n', 'critical_edge',
+                     'limiter_active')
+"""crane/load_moment's names: u (1), the tipping margin d (m, positive inside), the static
+tipping load P_tip (N; infinity where a vertical tip load cannot tip the crane), the critical
+edge (1: pads 1-2, 2: 2-3, 3: 3-4, 4: 4-1) and the limiter (1 while active, else 0)."""
+LOAD_MOMENT_COLUMNS = ('utilisation', 'tipping_margin', 'tipping_load', 'critical_edge',
+                       'limiter_active')
+"""The output columns of LOAD_MOMENT_NAMES, in the same order."""
+STABILITY_TOPICS = OUTRIGGER_TOPICS + (CENTER_OF_PRESSURE, LOAD_MOMENT)
+"""stability.outputs: the crane on its outriggers (docs/model.md section 11)."""
+MODEL_TOPICS = SLING_TOPICS + (HOOK_BLOCK, DRAG) + STABILITY_TOPICS
 """Published every step by the models that have them (model_topics)."""
 DRAG_ARROW_M_PER_N = 0.05
 """Length of the drag marker's arrow per newton of drag, m/N."""
+PAD_ARROW_M_PER_N = 3e-4
+"""Length of a pad force's marker line per newton, m/N (0.3 m per kN: the paper's crane
+stands on about 1.5 to 3 kN a pad)."""
+COP_MARKER_M = 0.12
+"""Diameter of the centre of pressure's marker, m."""
 CLOCK = Topic('clock', 'rosgraph_msgs/msg/Clock')
 DIAGNOSTICS = Topic('diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
 TF = Topic('/tf', 'tf2_msgs/msg/TFMessage')
@@ -89,6 +118,14 @@ WIND = Topic('wind', 'geometry_msgs/msg/Vector3Stamped')
 
 DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR = 0, 1, 2
 
+LOAD_MOMENT_STATUS = 'load_moment_indicator'
+"""Name of the load moment indicator's status in diagnostics (stability.outputs), beside the
+crane's own status 'crane_dynamics' (which stays the first)."""
+LOAD_MOMENT_WARN = 0.9
+"""The indicator warns (WARN) from this utilisation on: 90 % of the rated load."""
+EDGE_NAMES = dict(enumerate(EDGES, start=1))
+"""The critical_edge column's numbers (1..4) as their two pads ('1-2', ...)."""
+
 _C = kn.COLUMN
 _OUT = kn.OUTPUTS
 
@@ -100,6 +137,8 @@ def model_topics(params: DynamicsParams) -> tuple[Topic, ...]:
         extra += SLING_TOPICS + (HOOK_BLOCK,)
     if params.wind.drag:
         extra += (DRAG,)
+    if params.stability.outputs:
+        extra += STABILITY_TOPICS
     return extra
 
 
@@ -131,6 +170,13 @@ def _rotation(row: Vec) -> Vec:
     return quaternion_matrix(row[_OUT.slice('quat')])
 
 
+_PAD_TOPIC_NAMES = tuple(t.name for t in OUTRIGGER_TOPICS)
+_PAD_FORCES = _OUT.slice('pad_force')
+_COP = _OUT.slice('cop')
+_LOAD_MOMENT_AT = np.array([_C[c] for c in LOAD_MOMENT_COLUMNS])
+_ZERO_VECTOR: Fields = {'x': 0.0, 'y': 0.0, 'z': 0.0}
+"""A zero Vector3's fields, shared by the pads' wrenches (read, never written)."""
+
 _NO_CORNERS = np.empty((0, 3))
 """The sling corners of a load without slings."""
 
@@ -156,6 +202,9 @@ class ContractMessages:
         """The state topics of this parameter set, STATE_TOPICS first."""
         self._slung = params.suspension.kind is Suspension.FOUR_SLINGS
         self._corners = params.suspension.corners(params.load.size_m)
+        self._stability = params.stability.outputs
+        self.pad_frames = tuple(prefix + pad for pad in PADS)
+        """The frames of the pads' wrenches (outrigger_pad_1 .. 4, prefixed)."""
 
     def header(self, t_ns: int) -> Fields:
         """std_msgs/Header in the world frame."""
@@ -213,7 +262,25 @@ class ContractMessages:
                                     'angular': {'x': 0.0, 'y': 0.0, 'z': 0.0}}}}
         if self._params.wind.drag:
             messages[DRAG.name] = _wrench(header, row[_OUT.slice('drag')])
+        if self._stability:
+            self._stability_messages(header, row, messages)
         return messages
+
+    def _stability_messages(self, header: Fields, row: Vec,
+                            messages: dict[str, Fields]) -> None:
+        """STABILITY_TOPICS' messages of one output row into messages."""
+        stamp_fields = header['stamp']
+        for name, frame, force in zip(_PAD_TOPIC_NAMES, self.pad_frames,
+                                      row[_PAD_FORCES].tolist()):
+            messages[name] = {'header': {'stamp': stamp_fields, 'frame_id': frame},
+                              'wrench': {'force': {'x': 0.0, 'y': 0.0, 'z': force},
+                                         'torque': _ZERO_VECTOR}}
+        cop_x, cop_y = row[_COP].tolist()
+        messages[CENTER_OF_PRESSURE.name] = {'header': header, 'point': {
+            'x': cop_x, 'y': cop_y, 'z': 0.0}}
+        messages[LOAD_MOMENT.name] = {
+            'header': header, 'name': list(LOAD_MOMENT_NAMES),
+            'position': row[_LOAD_MOMENT_AT].tolist(), 'velocity': [], 'effort': []}
 
     def _corner_points(self, row: Vec, rot: Vec) -> Vec:
         """The four top corners (4, 3) in the world frame, m (rot: the load's attitude)."""
@@ -282,7 +349,31 @@ class ContractMessages:
             drag['ns'] = 'load'
             drag['scale'] = {'x': 0.02, 'y': 0.04, 'z': 0.05}
             markers.append(drag)
+        if self._stability:
+            markers += self._stability_markers(header, row, marker)
         return markers
+
+    def _stability_markers(self, header: Fields, row: Vec, marker: Any) -> list[Fields]:
+        """ns 'outriggers': id 7 a line up from each pad, PAD_ARROW_M_PER_N long per newton
+        of its support force (one line list: what RViz's Wrench displays draw, for viewers
+        without them), id 8 the centre of pressure, a sphere on the ground (red once the
+        crane tips)."""
+        stab = self._params.stability
+        ends = []
+        for (sx, sy), force in zip(PAD_SIGNS, row[_OUT.slice('pad_force')]):
+            x, y = sx * stab.pad_x_m, sy * stab.pad_y_m
+            ends += [{'x': x, 'y': y, 'z': 0.0},
+                     {'x': x, 'y': y, 'z': PAD_ARROW_M_PER_N * float(force)}]
+        lines = marker(7, 5, ends, 0.05, (0.1, 0.7, 0.2, 1.0))
+        lines['ns'] = 'outriggers'
+        cop = row[_OUT.slice('cop')]
+        inside = float(row[_C['tipping_margin']]) >= 0.0
+        sphere = marker(8, 2, [], COP_MARKER_M,
+                        (0.1, 0.7, 0.2, 1.0) if inside else (0.9, 0.1, 0.1, 1.0))
+        sphere['ns'] = 'outriggers'
+        sphere['pose'] = {'position': {'x': float(cop[0]), 'y': float(cop[1]), 'z': 0.0},
+                          'orientation': {'x': 0.0, 'y': 0.0, 'z': 0.0, 'w': 1.0}}
+        return [lines, sphere]
 
     def clock(self, t_ns: int) -> Fields:
         """rosgraph_msgs/Clock."""
@@ -325,14 +416,54 @@ class ContractMessages:
         return {'transforms': out}
 
     def diagnostics(self, t_ns: int, level: int, message: str,
-                    values: dict[str, float | str]) -> Fields:
-        """diagnostic_msgs/DiagnosticArray with one status, 'crane_dynamics'."""
+                    values: dict[str, float | str], more: tuple[Fields, ...] = ()) -> Fields:
+        """diagnostic_msgs/DiagnosticArray with one status, 'crane_dynamics' (then those of
+        more: load_moment_status's)."""
         return {'header': self.header(t_ns), 'status': [{
             'level': level, 'name': 'crane_dynamics', 'message': message,
             'hardware_id': 'crane_sim',
             'values': [{'key': k, 'value': v if isinstance(v, str) else f'{v:.9g}'}
                        for k, v in values.items()],
-        }]}
+        }, *more]}
+
+    def load_moment_status(self, row: Vec, limited: str = 'none',
+                           tipped: str = '') -> Fields:
+        """The load moment indicator's DiagnosticStatus (LOAD_MOMENT_STATUS) at one output
+        row: OK below LOAD_MOMENT_WARN of the rated load, WARN from it (or while the limiter
+        is active), ERROR while the limiter cuts a motion and once the crane has tipped.
+
+        Args:
+            row: the output row (its stability columns).
+            limited: what the limiter cut, one line ('none': nothing).
+            tipped: the tipping line (TippingError's message), '' while the crane stands.
+        """
+        u, d, p_tip = (float(row[_C[c]]) for c in ('utilisation', 'tipping_margin',
+                                                     'tipping_load'))
+        edge = EDGE_NAMES.get(int(round(float(row[_C['critical_edge']]))), 'none')
+        active = float(row[_C['limiter_active']]) > 0.5
+        said = f'u = {u:.3f} of the rated load, tipping margin {d:.3f} m (edge {edge})'
+        if tipped:
+            level, message = DIAGNOSTIC_ERROR, tipped
+        elif active and limited != 'none':
+            level, message = DIAGNOSTIC_ERROR, f'limiter cut {limited}: {said}'
+        elif active:
+            level, message = DIAGNOSTIC_WARN, f'limiter active: {said}'
+        elif u >= LOAD_MOMENT_WARN:
+            level, message = DIAGNOSTIC_WARN, f'{said}: {LOAD_MOMENT_WARN:.0%} of the rated ' \
+                'load or more'
+        else:
+            level, message = DIAGNOSTIC_OK, said
+        return _status(level, LOAD_MOMENT_STATUS, message, {
+            'utilisation': u, 'tipping_margin_m': d, 'critical_edge': edge,
+            'tipping_load_n': p_tip, 'limiter_active': str(active).lower(),
+            'limiter_cut': limited, 'tipped': tipped or 'no'})
+
+
+def _status(level: int, name: str, message: str, values: dict[str, float | str]) -> Fields:
+    """diagnostic_msgs/DiagnosticStatus of crane_sim (numbers to 9 significant digits)."""
+    return {'level': level, 'name': name, 'message': message, 'hardware_id': 'crane_sim',
+            'values': [{'key': k, 'value': v if isinstance(v, str) else f'{v:.9g}'}
+                       for k, v in values.items()]}
 
 
 def command(t_ns: int, rates: Vec | list[float]) -> Fields:

@@ -29,6 +29,8 @@ from crane_sim.contract import (
     ContractMessages,
     Fields,
 )
+from crane_sim.model.outputs import COLUMN
+from crane_sim.model.outriggers import tipping_error
 from crane_sim.model.params import DynamicsParams, NodeOptions
 from crane_sim.model.system import Trajectory
 
@@ -107,7 +109,9 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     /tf_static (the fixed joints) then once, at the start; robot_description once, at the
     start. Log times are the simulation times. A failed run (status not 0) ends at its
     last good step, whose diagnostics say ERROR, and custom_data[FAILURE_KEY] holds the
-    failure's time and reason.
+    failure's time and reason. A run that ends at its tipping step (stability.outputs: the
+    last row outside the pads' rectangle) keeps that step; its last diagnostics say ERROR,
+    state tipped, with the tipping line, and custom_data[FAILURE_KEY] holds it.
 
     Args:
         path: the bag folder to create (refused if it exists).
@@ -120,7 +124,8 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
             None: their defaults.
         tipped: the TippingError's line of a run that stopped where the crane tipped: every
             row is written (the last is the tipping step's), its diagnostics say ERROR with
-            this line, and custom_data[FAILURE_KEY] holds it.
+            this line (state tipped, as crane_dynamics says it), and custom_data[FAILURE_KEY]
+            holds it. None: found from the run itself (its last row outside the pads).
     Returns:
         The bag folder.
     """
@@ -130,6 +135,8 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
     topics = [(t.name, t.msgtype) for t in contract.topics] + [(CLOCK.name, CLOCK.msgtype)]
     diag_period_ns = int(round(1e9 / options.diagnostics_rate_hz))
     rows = len(trajectory.t_ns) - (1 if trajectory.status != 0 else 0)
+    if tipped is None:   # a run that ends at its tipping step says so itself
+        tipped = _tipped(params, trajectory, rows) or None
     if trajectory.status != 0 or tipped is not None:
         failure = {'time_s': float(trajectory.t_ns[-1]) / 1e9,
                    'reason': trajectory.message if tipped is None else tipped}
@@ -166,12 +173,33 @@ def write_trajectory_bag(path: str | Path, params: DynamicsParams, trajectory: T
             failed = k == last and (trajectory.status != 0 or tipped is not None)
             if t_ns >= next_diag or failed:
                 level = DIAGNOSTIC_ERROR if failed else DIAGNOSTIC_OK
-                message = ((trajectory.message if tipped is None else tipped) if failed
-                           else 'offline run')
-                values = {'sim_time_s': t_ns / 1e9,
-                          'energy_j': float(trajectory['energy'][k]),
-                          'rope_tension_n': float(trajectory['tension'][k])}
-                bag.write(diag_id, t_ns, serialize(
-                    DIAGNOSTICS.msgtype, contract.diagnostics(t_ns, level, message, values)))
+                message = (tipped or trajectory.message) if failed else 'offline run'
+                values: dict[str, float | str] = {
+                    'sim_time_s': t_ns / 1e9, 'energy_j': float(trajectory['energy'][k]),
+                    'rope_tension_n': float(trajectory['tension'][k])}
+                if failed and tipped is not None:   # as crane_dynamics says it
+                    values |= {'state': TIPPED, 'error': tipped}
+                said = (tipped or '') if failed else ''
+                more = ((contract.load_moment_status(row, tipped=said),)
+                        if params.stability.outputs else ())
+                bag.write(diag_id, t_ns, serialize(DIAGNOSTICS.msgtype, contract.diagnostics(
+                    t_ns, level, message, values, more)))
                 next_diag += diag_period_ns
     return Path(path)
+
+
+TIPPED = 'tipped'
+"""The diagnostics' state of a tipping step (crane_dynamics' and crane_sim.launcher's)."""
+
+
+def _tipped(params: DynamicsParams, trajectory: Trajectory, rows: int) -> str:
+    """The tipping line (TippingError's message) of a run that ends at its tipping step (its
+    last kept row outside the pads' rectangle), else ''."""
+    if not params.stability.outputs or rows < 1:
+        return ''
+    row = trajectory.table[rows - 1]
+    margin = float(row[COLUMN['tipping_margin']])
+    if not margin < 0.0:
+        return ''
+    return str(tipping_error(float(trajectory.t_ns[rows - 1]) / 1e9, margin,
+                             float(row[COLUMN['critical_edge']])))

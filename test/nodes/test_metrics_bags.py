@@ -27,7 +27,8 @@ CYCLE = """/**/control_profiles:
     telescope: {start_s: [11.0], stop_s: [12.0], peak_velocity: [0.1]}
     winch: {start_s: [16.0], stop_s: [17.0], peak_velocity: [0.1]}
 """
-TOPICS = '[/joint_states, /load/sway, /rope/wrench, /load/hook, /boom/tip]'
+TOPICS = '[/joint_states, /load/sway, /rope/wrench, /load/hook, /boom/tip, /crane/load_moment]'
+"""What metrics reads (crane/load_moment: the least margin and greatest utilisation)."""
 
 
 def _floats(report: metrics.SwayReport) -> list[dict]:
