@@ -88,31 +88,32 @@ def test_pad_wrenches_cop_and_load_moment_are_the_run_columns(runs):  # type: ig
 
 def test_pad_forces_at_their_tf_frames_balance_the_centre_of_pressure(runs):  # type: ignore
     """Statics from the bag alone: at every step the pads carry W (support_load), and
-    sum_j R_j p_j = (sum_j R_j) p, with p_j the pad frames' origins taken from /tf (world ->
-    base_link -> outrigger_pad_j) and p from crane/center_of_pressure. Tolerance 1e-12 m on
-    the moment over the load: the rounding of four products of about 1.5 kN and 1.2 m."""
+    sum_j R_j p_j = (sum_j R_j) p, with p_j the pad frames' origins taken from /tf_static
+    (world -> base_link -> outrigger_pad_j: fixed joints) and p from crane/center_of_pressure.
+    Tolerance 1e-12 m on the moment over the load: the rounding of four products of about
+    1.5 kN and 1.2 m."""
     on, _, _, run = runs
     pads: dict[int, list[float]] = {}
     cop: dict[int, tuple[float, float]] = {}
-    frames: dict[int, dict[str, np.ndarray]] = defaultdict(dict)
+    fixed: dict[str, np.ndarray] = {}
     for _, topic, log_time, msg in _messages(on):
         if topic.startswith('/crane/outrigger_'):
             n = int(topic.split('_')[1].split('/')[0])
             pads.setdefault(log_time, [0.0] * 4)[n - 1] = msg.wrench.force.z
         elif topic == '/crane/center_of_pressure':
             cop[log_time] = (msg.point.x, msg.point.y)
-        elif topic == '/tf':
+        elif topic == '/tf_static':
             for tr in msg.transforms:
                 p = tr.transform.translation
-                frames[log_time][tr.child_frame_id] = np.array([p.x, p.y, p.z])
+                fixed[tr.child_frame_id] = np.array([p.x, p.y, p.z])
     assert len(pads) == len(cop) == len(run.t_ns)
+    base = fixed['base_link']
     worst = 0.0
     for t, forces in pads.items():
-        base = frames[t]['base_link']
         total = sum(forces)
         assert total == pytest.approx(run['support_load'][int(np.searchsorted(run.t_ns, t))],
                                       rel=1e-12)
-        moment = sum(f * (base + frames[t][f'outrigger_pad_{n}'])[:2]
+        moment = sum(f * (base + fixed[f'outrigger_pad_{n}'])[:2]
                      for n, f in enumerate(forces, start=1))
         worst = max(worst, float(np.abs(moment - total * np.array(cop[t])).max()) / total)
     assert worst < 1e-12, worst
