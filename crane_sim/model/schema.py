@@ -571,6 +571,11 @@ TRAJECTORY_CONTROLLER: tuple[ParamSpec, ...] = (
     _f('state_timeout', 2.0, 's', "wall time without the crane's joint_states after which an"
        ' active goal is aborted (INVALID_GOAL) and the crane held; goals are rejected until'
        ' joint_states arrive again', 0.05, 3600.0),
+    _f('result_timeout', 10.0, 's', "time of the node's clock (the crane's) the action server"
+       ' keeps an ended goal (its status and result for get_result), then forgets it, as'
+       " Jazzy's rclcpp_action servers do after 10 s (rclpy's default, 900 s, kept every goal"
+       ' of 15 minutes in memory and in each status message); after a ~/reset of the crane a'
+       ' goal ended before it is kept until the clock passes its end again', 0.1, 3600.0),
     _f('cmd_timeout', 0.0, 's', 'crane time after the last forward command on'
        ' crane_velocity_controller/commands after which the controller stops within max_accel.*'
        ' and holds (0: off, the last command holds until the next)', 0.0, 1e6),

@@ -208,7 +208,7 @@ class TrajectoryController(Node):
         self._server = ActionServer(
             self, FollowJointTrajectory, '~/follow_joint_trajectory',
             execute_callback=self._execute, goal_callback=self._on_goal,
-            cancel_callback=self._on_cancel)
+            cancel_callback=self._on_cancel, result_timeout=self.setup.result_timeout)
         # Wall time: the crane's clock stops with the crane, and that is what is watched.
         self.create_timer(WATCH_PERIOD_S, self._watch, clock=RosClock(
             clock_type=ClockType.STEADY_TIME))

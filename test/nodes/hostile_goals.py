@@ -264,7 +264,7 @@ def run_stream(graph: Graph, seed: int, goals: int, report: Report | None = None
     obs, started = graph.observer, time.monotonic()
     ours: list[tuple[Any, Any]] = []   # (goal handle, result future)
     pending: list[tuple[Any, str]] = []   # (goal response future, kind of goal)
-    vanished: list[bytes] = []         # goal ids of killed clients' accepted goals
+    vanished: list[tuple[bytes, Any]] = []   # killed clients' accepted goals: id, result
     paused = False
     kill_at = sorted(rng.sample(range(1, max(2, goals)), min(kill_clients, max(0, goals - 1))))
     report.rss_kib.append((report.sent, rss_kib(graph.ctl.proc.pid)))
@@ -336,10 +336,7 @@ def run_stream(graph: Graph, seed: int, goals: int, report: Report | None = None
         elif seen and seen[-1] != response.status:
             report.problems.append(f'goal {bytes(handle.goal_id.uuid).hex()}: result '
                                    f'{response.status}, status topic {seen}')
-    for uuid in vanished:
-        request = FollowJointTrajectory.Impl.GetResultService.Request()
-        request.goal_id.uuid = list(uuid)
-        future = graph.get_result.call_async(request)
+    for uuid, future in vanished:
         obs.spin_until(future.done, timeout=120.0, what=f"a killed client's goal {uuid.hex()}",
                        children=graph.children)
         status = future.result().status
@@ -371,7 +368,8 @@ def _answered(entry: tuple[Any, str], ours: list[tuple[Any, Any]], report: Repor
         report.rejected += 1
 
 
-def _vanishing_client(graph: Graph, rng: random.Random, report: Report) -> list[bytes]:
+def _vanishing_client(graph: Graph, rng: random.Random,
+                      report: Report) -> list[tuple[bytes, Any]]:
     """A client process sends a goal and is killed (SIGKILL) while it runs: its goal id if
     the goal was accepted."""
     target = np.clip(graph.here() + np.array([0.3, 0.05, 0.1, 0.2]) * rng.choice([-1, 1]),
@@ -392,7 +390,12 @@ def _vanishing_client(graph: Graph, rng: random.Random, report: Report) -> list[
     report.killed_clients += 1
     report.sent += 1
     if words and words[0] == 'accepted':
-        return [bytes.fromhex(words[1])]
+        # Its result asked for at once, from this client: the server answers when the goal
+        # ends (it keeps an ended goal for result_timeout only).
+        uuid = bytes.fromhex(words[1])
+        request = FollowJointTrajectory.Impl.GetResultService.Request()
+        request.goal_id.uuid = list(uuid)
+        return [(uuid, graph.get_result.call_async(request))]
     report.rejected += 1
     return []
 

@@ -52,6 +52,8 @@ class ControllerSetup:
     aborted with its result code."""
     state_timeout: float = 2.0
     """Wall s without the crane's joint_states after which the active goal is aborted."""
+    result_timeout: float = 10.0
+    """Wall s the action server keeps an ended goal's status and result."""
 
     def shapers_for(self) -> Callable[[Vec], ShaperTable] | None:
         """The shaper table of a trajectory's middle positions (None: shaper none)."""
@@ -89,7 +91,8 @@ def controller_setup(crane: dict[str, Any], controller: dict[str, Any]) -> Contr
                             values.num('shaper_ei_tolerance'),
                             values.text('trajectory_file'),
                             values.integer('wait_for_subscribers'),
-                            values.text('invalid_goals'), values.num('state_timeout'))
+                            values.text('invalid_goals'), values.num('state_timeout'),
+                            values.num('result_timeout'))
     if setup.shaper is not InputShaper.NONE:   # refuse a shaper the load cannot take now
         design_shapers(dynamics, setup.shaper, setup.ei_tolerance, dynamics.q0[3],
                        dynamics.q0[0], setup.settings.rate_hz)
