@@ -46,6 +46,7 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -77,6 +78,10 @@ WAITING_LOG_PERIOD_S = 5.0
 """How often the controller says that it is still waiting for the crane's state, wall s."""
 DIAGNOSTICS_PERIOD_S = 1.0
 """Period of the controller's diagnostics, wall s."""
+ACTION_QUEUE_DEPTH = 1000
+"""Depth of the action server's goal, cancel and result request queues (rclpy's default, 10,
+kept the last 10 only: a planner sending goals at 100 a second to a busy controller lost
+requests beyond them, and its client waited for their responses for ever)."""
 
 
 def joint_state_arrays(data: bytes) -> tuple[list[str], tuple[float, ...], tuple[float, ...]]:
@@ -208,7 +213,10 @@ class TrajectoryController(Node):
         self._server = ActionServer(
             self, FollowJointTrajectory, '~/follow_joint_trajectory',
             execute_callback=self._execute, goal_callback=self._on_goal,
-            cancel_callback=self._on_cancel, result_timeout=self.setup.result_timeout)
+            cancel_callback=self._on_cancel, result_timeout=self.setup.result_timeout,
+            goal_service_qos_profile=QoSProfile(depth=ACTION_QUEUE_DEPTH),
+            cancel_service_qos_profile=QoSProfile(depth=ACTION_QUEUE_DEPTH),
+            result_service_qos_profile=QoSProfile(depth=ACTION_QUEUE_DEPTH))
         # Wall time: the crane's clock stops with the crane, and that is what is watched.
         self.create_timer(WATCH_PERIOD_S, self._watch, clock=RosClock(
             clock_type=ClockType.STEADY_TIME))

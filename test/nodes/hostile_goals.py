@@ -10,9 +10,10 @@ crane_velocity_controller/commands (good ones and ones beyond max_rate), and the
 
 - the controller process is alive;
 - every goal accepted, ours or a killed client's, gets exactly one terminal result: ours by the
-  result response, a killed client's by asking the server's get_result service for its goal
-  id; on the action's status topic no goal is ever seen with two different terminal statuses,
-  and the last one seen is the one its result gives;
+  result response, a killed client's by its terminal status on the action's status topic (a
+  get_result client beside the ActionClient in one process would share its responses); on
+  the status topic no goal is ever seen with two different terminal statuses, and the last
+  one seen is the one its result gives;
 - joint_states: positions within the crane's limits, |rate| within max_rate, and the rate's
   change between consecutive stamps within max_accel (see ACCEL_RTOL);
 - the controller's resident memory (VmRSS of /proc/PID/status), sampled as goals go.
@@ -171,16 +172,19 @@ class Graph:
             'trajectory_controller', '--params-file', str(DEMO), '--params-file',
             str(CONTROLLER), *controller_args))
         self.children = [self.dyn, self.ctl]
+        # Deep response queues: goals go out at up to 100 a second while this process spins
+        # slowly (rclpy's depth 10 would drop responses beyond the last 10).
+        deep = QoSProfile(depth=1000)
         self.client = ActionClient(obs.node, FollowJointTrajectory, ACTION,
+                                   goal_service_qos_profile=deep,
+                                   result_service_qos_profile=deep,
+                                   cancel_service_qos_profile=deep,
                                    feedback_sub_qos_profile=QoSProfile(depth=10))
         self.forward = obs.node.create_publisher(Float64MultiArray, FORWARD, 100)
         self.pause = obs.node.create_client(SetBool, '/crane_dynamics/pause')
         self.reset = obs.node.create_client(Trigger, '/crane_dynamics/reset')
-        self.get_result = obs.node.create_client(
-            FollowJointTrajectory.Impl.GetResultService, f'{ACTION}/_action/get_result')
         obs.spin_until(lambda: (self.client.server_is_ready() and self.pause.service_is_ready()
-                                and self.reset.service_is_ready()
-                                and self.get_result.service_is_ready()),
+                                and self.reset.service_is_ready()),
                        what='the action server and the crane services', children=self.children)
         obs.spin_until(lambda: obs.last('/joint_states') is not None,
                        what='the first joint_states', children=self.children)
@@ -264,7 +268,7 @@ def run_stream(graph: Graph, seed: int, goals: int, report: Report | None = None
     obs, started = graph.observer, time.monotonic()
     ours: list[tuple[Any, Any]] = []   # (goal handle, result future)
     pending: list[tuple[Any, str]] = []   # (goal response future, kind of goal)
-    vanished: list[tuple[bytes, Any]] = []   # killed clients' accepted goals: id, result
+    vanished: list[bytes] = []         # goal ids of killed clients' accepted goals
     paused = False
     kill_at = sorted(rng.sample(range(1, max(2, goals)), min(kill_clients, max(0, goals - 1))))
     report.rss_kib.append((report.sent, rss_kib(graph.ctl.proc.pid)))
@@ -336,10 +340,15 @@ def run_stream(graph: Graph, seed: int, goals: int, report: Report | None = None
         elif seen and seen[-1] != response.status:
             report.problems.append(f'goal {bytes(handle.goal_id.uuid).hex()}: result '
                                    f'{response.status}, status topic {seen}')
-    for uuid, future in vanished:
-        obs.spin_until(future.done, timeout=120.0, what=f"a killed client's goal {uuid.hex()}",
+    for uuid in vanished:
+        obs.spin_until(lambda u=uuid: graph.statuses.get(u), timeout=120.0,
+                       what=f"a terminal status of a killed client's goal {uuid.hex()}",
                        children=graph.children)
-        status = future.result().status
+        seen = graph.statuses[uuid]
+        if len(set(seen)) > 1:
+            report.problems.append(f"killed client's goal {uuid.hex()}: terminal statuses "
+                                   f'{seen} on the status topic')
+        status = seen[-1]
         report.codes[TERMINAL.get(status, f'status {status}')] += 1
         report.accepted += 1
         if status not in TERMINAL:
@@ -368,8 +377,7 @@ def _answered(entry: tuple[Any, str], ours: list[tuple[Any, Any]], report: Repor
         report.rejected += 1
 
 
-def _vanishing_client(graph: Graph, rng: random.Random,
-                      report: Report) -> list[tuple[bytes, Any]]:
+def _vanishing_client(graph: Graph, rng: random.Random, report: Report) -> list[bytes]:
     """A client process sends a goal and is killed (SIGKILL) while it runs: its goal id if
     the goal was accepted."""
     target = np.clip(graph.here() + np.array([0.3, 0.05, 0.1, 0.2]) * rng.choice([-1, 1]),
@@ -390,12 +398,7 @@ def _vanishing_client(graph: Graph, rng: random.Random,
     report.killed_clients += 1
     report.sent += 1
     if words and words[0] == 'accepted':
-        # Its result asked for at once, from this client: the server answers when the goal
-        # ends (it keeps an ended goal for result_timeout only).
-        uuid = bytes.fromhex(words[1])
-        request = FollowJointTrajectory.Impl.GetResultService.Request()
-        request.goal_id.uuid = list(uuid)
-        return [(uuid, graph.get_result.call_async(request))]
+        return [bytes.fromhex(words[1])]
     report.rejected += 1
     return []
 
