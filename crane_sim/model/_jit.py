@@ -19,6 +19,8 @@ reference counting of every array passed to a function or sliced (an atomic oper
 function that asks for them (np.zeros without numba); ``borrow(a)`` is a view of ``a``
 without its reference count, which the integrators take of every array they pass down.
 Neither may outlive the array or function it lives in: they are never returned or stored.
+An array a function allocates itself is never borrowed as its last use: numba releases an array
+after its last use, so ``f(borrow(work))`` frees ``work`` before ``f`` runs; pass it as is.
 Kernels compile with numpy's error model (a division by zero gives inf or nan, caught as a
 model failure, instead of raising).
 """

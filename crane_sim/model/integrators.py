@@ -44,8 +44,11 @@ def run_fixed(y0, t_out, seg_t, seg_q, seg_v, seg_a, p, substeps, states, auxes)
     work = np.empty((6, y0.shape[0]))
     work[0] = y0
     aux = np.zeros(N_AUX)
+    # work and aux are this function's own: passed with their reference counts, since numba
+    # releases an array after its last use, and a borrow as the last use freed them before
+    # _fixed ran (a heap corruption: the master's crash at exit of issue 27).
     return _fixed(borrow(t_out), borrow(seg_t), borrow(seg_q), borrow(seg_v), borrow(seg_a),
-                  borrow(p), substeps, borrow(states), borrow(auxes), borrow(work), borrow(aux))
+                  borrow(p), substeps, borrow(states), borrow(auxes), work, aux)
 
 
 @njit
@@ -208,11 +211,12 @@ def run_adaptive(y, t0, t_out, seg_t, seg_q, seg_v, seg_a, p, rtol, atol, max_st
     """
     work = np.empty((N_STAGES_EXTENDED + 4 + N_INTERP, y.shape[0]))
     auxes_work = np.zeros((3, N_AUX))
+    # work and auxes_work not borrowed: see run_fixed.
     return _adaptive(borrow(y), t0, borrow(t_out), borrow(seg_t), borrow(seg_q), borrow(seg_v),
                      borrow(seg_a), borrow(p), rtol, atol, max_steps, budget, h_max,
                      borrow(tab_a), borrow(tab_b), borrow(tab_c), borrow(tab_e3), borrow(tab_e5),
                      borrow(tab_d), borrow(states), borrow(auxes), borrow(counters),
-                     borrow(carry), borrow(work), borrow(auxes_work))
+                     borrow(carry), work, auxes_work)
 
 
 @njit
