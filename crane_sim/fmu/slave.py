@@ -18,12 +18,15 @@ wrapper and the master's process crashes (the crash at exit of issue 27).
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
 import functools
 import hashlib
 import io
 import json
+import os
 import pickle
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -85,6 +88,37 @@ def _hold(*objects: object) -> None:
     """Take one reference to each object that nothing releases (pythonfmu releases it)."""
     for obj in objects:
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+
+
+_RELEASED_AT_EXIT: set[str] = set()
+"""The FMU binaries whose global interpreter state is released at the interpreter's exit."""
+
+
+def _release_at_exit(resources: Path) -> None:
+    """Have the interpreter's exit release pythonfmu's global PyState of this FMU's binary
+    (its exported finalizePythonInterpreter), once per binary, when the master is a Python
+    process (sys.orig_argv set; not where the binary started the interpreter itself).
+
+    pythonfmu 0.7's binary holds that state in a global std::shared_ptr and sets it to nullptr
+    again in a function marked __attribute__((destructor)). Its std::regex makes the library
+    impossible to unload (GNU unique symbols), so both run at the process's exit: first the
+    shared_ptr's static destructor (it frees the state and its reference count), then the
+    destructor function, whose assignment releases the freed count once more (a decrement of
+    4 bytes in freed memory: malloc's list pointers there, the process aborting later with
+    "corrupted double-linked list"). Released here, before both, the pointer is null and
+    neither releases anything."""
+    binary = resources.parent / 'binaries' / 'linux64' / f'{MODEL_IDENTIFIER}.so'
+    key = str(binary)
+    if key in _RELEASED_AT_EXIT or not sys.orig_argv or not sys.platform.startswith('linux'):
+        return
+    try:
+        library = ctypes.CDLL(key, mode=os.RTLD_NOLOAD | os.RTLD_LOCAL)
+        release = library.finalizePythonInterpreter
+    except (OSError, AttributeError):
+        return
+    release.restype, release.argtypes = None, []
+    _RELEASED_AT_EXIT.add(key)
+    atexit.register(release)
 
 
 def _fmi_call(call: str, states: tuple[str, ...]) -> Callable[[F], F]:
@@ -209,6 +243,7 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
         self.last_error = ''
         self.modelName = MODEL_IDENTIFIER
         resources = Path(self.resources)
+        _release_at_exit(resources)
         build = json.loads((resources / BUILD_FILE).read_text())
         self._files = [resources / name for name in build['params']]
         self._build_id = hashlib.sha256(b''.join(
