@@ -203,7 +203,7 @@ def stability_rows(repeat: int) -> None:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--body', type=int, default=3, choices=(1, 2, 3))
     parser.add_argument('--part', choices=('paper', 'beyond', 'goal', 'stability', 'all'),

@@ -91,7 +91,7 @@ def offline(method: str) -> Callable[[], None]:
 
 
 def main() -> int:
-    args = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    args = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     args.add_argument('--repeat', type=int, default=5, help='rounds of each (default 5)')
     opts = args.parse_args()
     with tempfile.TemporaryDirectory() as tmp:

@@ -555,7 +555,7 @@ def recorded(rounds: int) -> None:
 def main() -> None:
     print(f'load average before: {_load():.2f} (2 cores; other work on the machine shows in '
           'every figure)')
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--paced-s', type=float, default=30.0)
     parser.add_argument('--skip-paced', action='store_true')
     parser.add_argument('--params', type=Path, default=PAPER)

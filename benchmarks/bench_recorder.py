@@ -210,7 +210,7 @@ def print_result(r: Result) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--role', choices=['bench', 'publisher', 'naive-recorder'],
                         default='bench')
     parser.add_argument('--duration', type=float, default=30.0, help='s per phase')

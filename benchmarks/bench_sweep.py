@@ -177,7 +177,7 @@ def components(study: Study, folder: Path, rounds: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--runs', type=int, default=200)
     parser.add_argument('--rounds', type=int, default=3)
     args = parser.parse_args()

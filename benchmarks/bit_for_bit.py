@@ -166,7 +166,7 @@ def compare(base_path: Path, new_path: Path) -> int:
 
 
 def main() -> int:
-    top = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    top = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     sub = top.add_subparsers(dest='command', required=True)
     sub.add_parser('save').add_argument('file', type=Path)
     sub.add_parser('compare').add_argument('file', type=Path)

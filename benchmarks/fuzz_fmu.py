@@ -30,7 +30,7 @@ OUTCOMES = ('clear error', 'documented result', 'crash', 'hang', 'silent')
 
 
 def main() -> int:
-    args = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    args = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     args.add_argument('--examples', type=int, default=2000)
     args.add_argument('--steps', type=int, default=40)
     args.add_argument('--seed', type=int, default=0)

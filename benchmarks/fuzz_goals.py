@@ -36,7 +36,7 @@ from hostile_goals import Graph, Report, check_joint_states, rss_kib, run_stream
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     parser.add_argument('--goals', type=int, default=10_000)
     parser.add_argument('--per-sequence', type=int, default=250)
     parser.add_argument('--seed', type=int, default=0)

@@ -585,7 +585,7 @@ def issue_18_classes(folder: Path, parallel: int) -> dict[str, Counter[str]]:
 
 
 def main() -> None:
-    cli_args = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    cli_args = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     cli_args.add_argument('--processes', type=int, default=4)
     cli_args.add_argument('--only', default='params,outputs,live,stored')
     options = cli_args.parse_args()

@@ -461,7 +461,7 @@ FAULTS = {'kill': fault_kill, 'stop': fault_stop, 'flood': fault_flood, 'disk': 
 
 
 def main() -> None:
-    options = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    options = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     options.add_argument('--only', default='kill,stop,flood,disk',
                          help='comma-separated faults (default all but hour): '
                          + ', '.join(FAULTS))

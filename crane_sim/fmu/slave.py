@@ -422,7 +422,8 @@ class CraneSimFmu(Fmi2Slave):  # type: ignore[misc]
         if commander == 'duty_cycle' and not any(scenario.cycle.pulses):
             raise ParameterError("parameter commander = 'duty_cycle': the params files hold "
                                  "no pulses; allowed: 'inputs'")
-        settings = None if commander in COMMANDERS else controller_settings(self._files)
+        settings = None if commander in COMMANDERS else controller_settings(
+            self._files, {'controller': commander})
         crane = CoSimCrane(scenario, commander, self._stop, settings)
         self._out = crane.outputs()
         return crane
