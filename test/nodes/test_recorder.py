@@ -277,7 +277,8 @@ def test_a_recorder_started_before_the_crane_logs_nothing_at_wall_time(
     crane = subprocess.Popen(
         [python, '-m', 'crane_sim.nodes.dynamics', '--ros-args', '--params-file',
          str(REPO / 'config' / 'paper_cycle.yaml'), '-p', 'real_time_factor:=1.0', '-p',
-         'stop_at_s:=2.0'], env=ros_env, cwd=REPO, text=True, stdout=subprocess.PIPE,
+         'stop_at_s:=2.0', '-p', 'wait_for_subscribers:=1'], env=ros_env, cwd=REPO, text=True,
+        stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT)
     processes.append(crane)
     wait_for_line(crane, 'reached stop_at_s')   # the crane's log: paused at t = 2 s
@@ -292,8 +293,10 @@ def test_a_recorder_started_before_the_crane_logs_nothing_at_wall_time(
         meta = reader.metadata
         rosout = [m for m in reader.messages() if m.topic == '/rosout']
         clock = [m.log_time_ns for m in reader.messages() if m.topic == '/clock']
-    # The bag spans the simulated time: from the first clock (the recorder subscribes to
-    # /clock as the crane appears: at most a few steps late) to the last, 2 s. Every wall-
+    # The bag spans the simulated time: from the first clock (the crane waits for the
+    # recorder's subscription, which an all_topics recorder makes when it discovers the crane's
+    # topics: without the wait a real-time crane ran 1.98 s of its 2 s before the recorder
+    # subscribed, once in CI) to the last, 2 s. Every wall-
     # clock line the recorder logged before the first clock is in it, at a simulation time.
     assert rosout and not any(on_wall_clock(m.log_time_ns) for m in rosout)
     assert meta.starting_time_ns + meta.duration_ns == max(clock) <= 2 * NS
