@@ -192,6 +192,12 @@ def test_preemption_cancel_topic_and_forward_commands(graph, observer):
     observer.spin_until(cancel.done, what='the cancel response', children=children)
     response = client.result(second)
     assert response.status == 5, response   # action_msgs/GoalStatus CANCELED
+
+    def braked() -> bool:   # the result may come before the brake's last command arrives
+        sent = observer.messages['crane/command'][seen:]
+        return bool(sent) and not any(max(sent, key=lambda e: stamp_ns(e[1]))[1].velocity)
+    observer.spin_until(braked, what='the crane braked to rest after the cancel',
+                        children=children)
     commands = sorted((stamp_ns(m), list(m.velocity)) for _, m in
                       observer.messages['crane/command'][seen:])
     rates = np.array([r for _, r in dict(commands).items()])
