@@ -160,11 +160,19 @@ class Composition:
         self.nodes = [node for node in self.nodes if node is self.crane]
 
 
+USAGE = ('usage: python -m crane_sim.nodes.composed [-h] [--ros-args GLOBAL --] NODE --ros-args '
+         'ARGS [-- NODE --ros-args ARGS ...]\n'
+         '   no ros2 run form: not a console script; `crane-sim run --composed` starts it\n'
+         'parameters: none of its own; each NODE takes its own (python -m '
+         'crane_sim.nodes.NODE --help lists them)\n\n')
+"""The first lines of --help: how to run it, and where its nodes' parameters are listed."""
+
+
 def main(args: list[str] | None = None) -> int:
     """Run a composition (python -m crane_sim.nodes.composed NODE --ros-args ... -- ...)."""
     argv = list(sys.argv if args is None else args)
     if any(arg in ('-h', '--help') for arg in _ros.plain_arguments(argv)):
-        print(__doc__, end='', flush=True)
+        print(USAGE + __doc__, end='', flush=True)
         return 0
     try:
         shared, nodes = parse(argv)

@@ -201,3 +201,15 @@ def test_a_full_disk_stops_the_composed_run_and_leaves_a_readable_bag(in_domain,
     with BagReader(tmp_path / 'recovered') as reader:
         assert reader.message_count == report.message_count == sum(1 for _ in
                                                                    reader.messages())
+
+
+def test_help_prints_the_usage_and_where_the_parameters_are(python: str) -> None:
+    """`python -m crane_sim.nodes.composed --help`: the usage line, that there is no ros2 run
+    form, where the nodes' parameters are listed; exit 0 before anything starts."""
+    done = subprocess.run([python, '-m', 'crane_sim.nodes.composed', '--help'],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith('usage: python -m crane_sim.nodes.composed [-h]')
+    assert 'no ros2 run form' in lines[1]
+    assert lines[2].startswith('parameters: none of its own; each NODE takes its own')
